@@ -1,0 +1,197 @@
+"""The flexible arm as a python-control `NonlinearIOSystem` block.
+
+The signal names defined here are a public interface, shared by the Python
+block and the FMU's model description:
+
+- states: ``theta[0..1]``, ``delta[0..2n-1]``, ``dtheta[0..1]``, ``ddelta[0..2n-1]``
+- inputs: ``tau[0..1]`` (joint torques) and ``d[0..1]`` (joint disturbance torques)
+- outputs: ``theta``, ``dtheta``, ``delta``, ``ddelta``, ``tip[0..1]``,
+  ``tip_angle[0..1]``, ``tip_deflection[0..1]``
+
+``delta`` is ordered link by link: with two modes per link,
+``delta[0], delta[1], delta[2], delta[3]`` are delta_11, delta_12, delta_21,
+delta_22.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+import control as ct
+
+from .arm import FlexibleArm
+from .params import ArmParameters
+
+__all__ = ["arm_plant", "PlantSignals", "plant_signals", "param_names"]
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One named signal of the plant: name, unit and description."""
+
+    name: str
+    unit: str
+    description: str
+
+
+@dataclass(frozen=True)
+class PlantSignals:
+    """The plant's signal table: states, inputs and outputs, in order."""
+
+    states: tuple[Signal, ...]
+    inputs: tuple[Signal, ...]
+    outputs: tuple[Signal, ...]
+
+    def names(self, kind: str) -> list[str]:
+        """Names of ``"states"``, ``"inputs"`` or ``"outputs"``."""
+        return [s.name for s in getattr(self, kind)]
+
+
+def _vector(base: str, n: int, unit: str, what: str) -> list[Signal]:
+    return [Signal(f"{base}[{i}]", unit, what.format(i=i)) for i in range(n)]
+
+
+def _mode_label(n_modes: int, i: int) -> str:
+    return f"delta_{i // n_modes + 1}{i % n_modes + 1}"
+
+
+@lru_cache(maxsize=8)
+def plant_signals(n_modes: int = 2) -> PlantSignals:
+    """Signal table of the plant for `n_modes` assumed modes per link.
+
+    Examples
+    --------
+    >>> from flexctl.plant import plant_signals
+    >>> sig = plant_signals(2)
+    >>> sig.names("inputs")
+    ['tau[0]', 'tau[1]', 'd[0]', 'd[1]']
+    >>> sig.names("states")[:3]
+    ['theta[0]', 'theta[1]', 'delta[0]']
+    """
+    nd = 2 * n_modes
+    theta = _vector("theta", 2, "rad", "joint angle {i}")
+    delta = [Signal(f"delta[{i}]", "m", f"modal coordinate {_mode_label(n_modes, i)}") for i in range(nd)]
+    dtheta = _vector("dtheta", 2, "rad/s", "joint velocity {i}")
+    ddelta = [Signal(f"ddelta[{i}]", "m/s", f"modal velocity {_mode_label(n_modes, i)}") for i in range(nd)]
+    inputs = (_vector("tau", 2, "N.m", "joint torque {i}")
+              + _vector("d", 2, "N.m", "disturbance torque at joint {i}"))
+    outputs = (theta + dtheta + delta + ddelta
+               + [Signal("tip[0]", "m", "end-effector x"), Signal("tip[1]", "m", "end-effector y")]
+               + _vector("tip_angle", 2, "rad", "tip angle theta_i + w_i(l_i)/l_i of link {i}")
+               + _vector("tip_deflection", 2, "m", "tip deflection w_i(l_i) of link {i}"))
+    return PlantSignals(tuple(theta + delta + dtheta + ddelta), tuple(inputs), tuple(outputs))
+
+
+def param_names(name: str = "arm") -> dict[str, str]:
+    """Map block param keys (``"<name>_<field>"``) to `ArmParameters` fields.
+
+    ``n_modes`` is not a param: it fixes the number of states.
+    """
+    return {f"{name}_{f.name}": f.name for f in fields(ArmParameters) if f.name != "n_modes"}
+
+
+class _ArmResolver:
+    """Maps a params dict to a (cached) `FlexibleArm`; cheap when nothing changed."""
+
+    def __init__(self, arm: FlexibleArm, name: str) -> None:
+        self.default = arm
+        self.keys = tuple(param_names(name))
+        self.fields = tuple(param_names(name).values())
+        self._last_vals: tuple = tuple(getattr(arm.params, f) for f in self.fields)
+        self._last_arm = arm
+        self._n_modes = arm.n_modes
+
+    def __call__(self, params: dict[str, Any]) -> FlexibleArm:
+        vals = tuple(map(params.get, self.keys))
+        if vals == self._last_vals:
+            return self._last_arm
+        arm = self._build(vals)
+        self._last_vals, self._last_arm = vals, arm
+        return arm
+
+    def _build(self, vals: tuple) -> FlexibleArm:
+        changes = {f: v for f, v, k in zip(self.fields, vals, self.keys) if v is not None}
+        try:
+            p = self.default.params.replace(**changes)
+        except ValueError as exc:
+            field = str(exc).split(" ")[0].split(".")[-1]
+            key = next((k for k, f in zip(self.keys, self.fields) if f == field), None)
+            raise ValueError(f"param {key!r}: {exc}") from None
+        return _cached_arm(p)
+
+
+@lru_cache(maxsize=32)
+def _cached_arm(p: ArmParameters) -> FlexibleArm:
+    return FlexibleArm(p)
+
+
+def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm") -> ct.NonlinearIOSystem:
+    """Two-link flexible arm as a continuous-time `control.NonlinearIOSystem`.
+
+    Parameters
+    ----------
+    arm : FlexibleArm or ArmParameters, optional
+        The arm model; the De Luca & Siciliano arm by default.
+    name : str
+        System name. It also prefixes the params: ``f"{name}_mp"``,
+        ``f"{name}_EI1"``, ... (every `ArmParameters` field but ``n_modes``),
+        so that `control.interconnect` can merge params of several blocks.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States ``theta[0..1], delta[*], dtheta[0..1], ddelta[*]``; inputs
+        ``tau[0..1], d[0..1]``; outputs ``theta, dtheta, delta, ddelta, tip,
+        tip_angle, tip_deflection`` (see `plant_signals`). The outputs depend
+        on the state only.
+
+    Raises
+    ------
+    flexctl.ModelValidityError
+        During simulation, when the state leaves the model's range of
+        validity (see `FlexibleArm.check_validity`).
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct
+    >>> from flexctl import arm_plant
+    >>> plant = arm_plant()
+    >>> plant.ninputs, plant.nstates, plant.noutputs
+    (4, 12, 18)
+    >>> T = np.linspace(0, 1, 101)
+    >>> U = np.zeros((4, T.size)); U[0] = 0.1          # 0.1 N m on joint 1
+    >>> r = ct.input_output_response(plant, T, U, params={"arm_mp": 0.2})
+    >>> bool(r.outputs["theta[0]"][-1] > 0)
+    True
+    """
+    if arm is None or isinstance(arm, ArmParameters):
+        arm = _cached_arm(arm if arm is not None else ArmParameters())
+    if not isinstance(arm, FlexibleArm):
+        raise ValueError(f"arm_plant: arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ValueError(f"arm_plant: name must be an identifier string, got {name!r}")
+    resolve = _ArmResolver(arm, name)
+    n = arm.n_q
+
+    def updfcn(t, x, u, params):
+        a = resolve(params)
+        dq = x[n:]
+        return np.concatenate((dq, a._accel(x[:n], dq, u[:2] + u[2:4])))
+
+    def outfcn(t, x, u, params):
+        a = resolve(params)
+        q = x[:n]
+        tips = a.link_tips(q)
+        w = a._tip_phi @ q
+        angles = q[:2] + w / np.array([a.params.l1, a.params.l2])
+        return np.concatenate((x[:2], x[n:n + 2], x[2:n], x[n + 2:], tips[1], angles, w))
+
+    sig = plant_signals(arm.n_modes)
+    params = {k: getattr(arm.params, f) for k, f in param_names(name).items()}
+    return ct.nlsys(updfcn, outfcn, name=name, params=params,
+                    states=sig.names("states"), inputs=sig.names("inputs"),
+                    outputs=sig.names("outputs"))
+
