@@ -1,0 +1,1 @@
+"""Benchmark suites: each module exposes ``run(repeats) -> list[flexctl.bench.Row]``."""
