@@ -61,7 +61,7 @@ def frequency_equation(lam: float | np.ndarray, mu: float, j: float) -> float | 
     Examples
     --------
     >>> from flexctl.modes import frequency_equation
-    >>> abs(frequency_equation(1.875104069, 0.0, 0.0)) < 1e-8   # clamped-free
+    >>> bool(abs(frequency_equation(1.875104069, 0.0, 0.0)) < 1e-8)   # clamped-free
     True
     """
     lam = np.asarray(lam, dtype=float)

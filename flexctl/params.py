@@ -124,6 +124,9 @@ class ArmParameters:
                 raise ValueError(
                     f"ArmParameters.{name} must be < 1 (underdamped modes), got {getattr(self, name)!r}")
         n = self.n_modes
+        if isinstance(n, np.integer):
+            n = int(n)
+            object.__setattr__(self, "n_modes", n)
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_MODES:
             raise ValueError(f"ArmParameters.n_modes must be an int from 1 to {MAX_MODES}, got {n!r}")
 

@@ -1,0 +1,388 @@
+"""Modal analysis and linearization of the flexible arm.
+
+At rest (``q' = 0``, ``delta = 0``) the arm's small motions obey
+
+    B(q0) q'' + C q' + K q = Q (tau + d),
+
+with ``C = D`` plus the slope of the joint friction at zero velocity. The
+natural frequencies are those of the undamped pencil ``(K, B(q0))``; the
+damping ratios come from the eigenvalues of the damped state-space model.
+With the joints free the two rigid-body modes (0 Hz) are set aside; with the
+joints locked only the elastic coordinates remain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import control as ct
+
+from .arm import FlexibleArm
+from .params import ArmParameters
+from .plant import param_names
+
+__all__ = [
+    "ModalResult",
+    "modal_analysis",
+    "linear_matrices",
+    "linearize_arm",
+    "arm_from_block",
+    "rest_state",
+    "resonances_hz",
+    "antiresonances_hz",
+    "frequency_map",
+]
+
+_JOINTS = ("free", "locked")
+
+
+def _as_arm(arm: FlexibleArm | ArmParameters | None) -> FlexibleArm:
+    if arm is None:
+        return FlexibleArm()
+    if isinstance(arm, ArmParameters):
+        return FlexibleArm(arm)
+    if isinstance(arm, FlexibleArm):
+        return arm
+    raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
+
+
+def _check_theta2(theta2: float) -> float:
+    try:
+        value = float(theta2)
+    except (TypeError, ValueError):
+        raise ValueError(f"theta2 must be a real number, got {theta2!r}") from None
+    if not np.isfinite(value):
+        raise ValueError(f"theta2 must be finite, got {theta2!r}")
+    return value
+
+
+def rest_state(arm: FlexibleArm, theta2: float = 0.0, theta1: float = 0.0) -> np.ndarray:
+    """Plant state vector of the undeformed arm at rest at ``(theta1, theta2)``."""
+    x = np.zeros(2 * arm.n_q)
+    x[0], x[1] = theta1, _check_theta2(theta2)
+    return x
+
+
+def linear_matrices(arm: FlexibleArm, theta2: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mass, damping and stiffness matrices ``(M, C, K)`` of the arm at rest.
+
+    Examples
+    --------
+    >>> from flexctl import FlexibleArm
+    >>> from flexctl.modal import linear_matrices
+    >>> M, C, K = linear_matrices(FlexibleArm(), 0.0)
+    >>> M.shape, bool((M == M.T).all())
+    ((6, 6), True)
+    """
+    p = arm.params
+    q0 = np.zeros(arm.n_q)
+    q0[1] = _check_theta2(theta2)
+    C = arm.D.copy()
+    slope = np.array([p.viscous1 + p.coulomb1 / p.coulomb_velocity,
+                      p.viscous2 + p.coulomb2 / p.coulomb_velocity])
+    C[0, 0] += slope[0]
+    C[1, 1] += slope[1]
+    return arm.mass_matrix(q0), C, arm.K.copy()
+
+
+@dataclass(frozen=True)
+class ModalResult:
+    """Natural frequencies, damping ratios and mode shapes of the arm.
+
+    Attributes
+    ----------
+    theta2 : float
+        Elbow angle of the configuration analysed [rad].
+    joints : {"free", "locked"}
+        Whether the joints were free (zero torque) or locked.
+    frequencies_hz : ndarray
+        Undamped natural frequencies of the elastic modes [Hz], ascending.
+    damping_ratios : ndarray
+        Damping ratio of each mode, from the damped state-space eigenvalues.
+    shapes : ndarray, shape (n_modes, n_q)
+        Mode vectors in generalized coordinates ``[theta, delta]``, scaled so
+        that the largest tip deflection of each mode is 1 (joint entries are
+        zero when the joints are locked).
+    arm : FlexibleArm
+        The model analysed.
+    """
+
+    theta2: float
+    joints: str
+    frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
+    shapes: np.ndarray
+    arm: FlexibleArm
+
+    def deflected_shape(self, mode: int, amplitude: float = 0.1, n_points: int = 41,
+                        theta1: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Planar points of both links displaced by one mode.
+
+        The displacement field is the linearization of the kinematics along the
+        mode vector (what a small vibration looks like), scaled so that the
+        largest displacement of any point of the arm equals `amplitude`.
+
+        Parameters
+        ----------
+        mode : int
+            Index into `frequencies_hz`.
+        amplitude : float
+            Largest displacement of any point of the arm [m].
+        n_points : int
+            Points per link.
+        theta1 : float
+            Shoulder angle at which to draw the arm [rad].
+
+        Returns
+        -------
+        link1, link2 : ndarray, shape (n_points, 2)
+            ``(x, y)`` of points along each link [m].
+        """
+        if not 0 <= mode < len(self.frequencies_hz):
+            raise ValueError(f"mode must be in [0, {len(self.frequencies_hz) - 1}], got {mode!r}")
+        arm = self.arm
+        rest = np.r_[theta1, self.theta2, np.zeros(arm.n_delta)]
+        eps = 1e-6
+        plus = _link_points(arm, rest + eps * self.shapes[mode], n_points)
+        minus = _link_points(arm, rest - eps * self.shapes[mode], n_points)
+        base = _link_points(arm, rest, n_points)
+        disp = [(p - m) / (2 * eps) for p, m in zip(plus, minus)]
+        scale = amplitude / max(np.abs(d).max() for d in disp)
+        return base[0] + scale * disp[0], base[1] + scale * disp[1]
+
+    def plot(self, amplitude: float = 0.15, axes=None):
+        """Plot every mode's deflected shape over the undeformed arm; returns the figure."""
+        import matplotlib.pyplot as plt
+
+        n = len(self.frequencies_hz)
+        if axes is None:
+            fig, axes = plt.subplots(n, 1, figsize=(7, 2.3 * n), squeeze=False, sharex=True)
+            axes = axes[:, 0]
+        fig = axes[0].figure
+        rest = np.r_[0.0, self.theta2, np.zeros(self.arm.n_delta)]
+        base1, base2 = _link_points(self.arm, rest, 2)
+        for k, ax in enumerate(axes):
+            l1, l2 = self.deflected_shape(k, amplitude)
+            for b in (base1, base2):
+                ax.plot(b[:, 0], b[:, 1], color="0.7", lw=1, ls="--")
+            ax.plot(l1[:, 0], l1[:, 1], "C0-", lw=2, label="link 1")
+            ax.plot(l2[:, 0], l2[:, 1], "C1-", lw=2, label="link 2")
+            ax.plot([0], [0], "ko")
+            ax.set_title(f"mode {k + 1}: {self.frequencies_hz[k]:.3f} Hz\n"
+                         f"zeta = {self.damping_ratios[k]:.3g}", fontsize=9)
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.grid(True, alpha=0.3)
+        axes[0].legend(fontsize=8, loc="best")
+        fig.suptitle(f"Mode shapes, joints {self.joints}, theta2 = {self.theta2:.3g} rad "
+                     f"(largest displacement drawn as {amplitude} m)", fontsize=10)
+        fig.tight_layout()
+        return fig
+
+
+def _link_points(arm: FlexibleArm, q: np.ndarray, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points along both links for configuration `q` (linearized E1 kinematics)."""
+    p = arm.params
+    x1 = np.linspace(0.0, p.l1, n_points)
+    x2 = np.linspace(0.0, p.l2, n_points)
+    w1 = q[arm.i1] @ arm.link1.shape(x1)
+    w2 = q[arm.i2] @ arm.link2.shape(x2)
+    e1 = np.exp(1j * q[0])
+    link1 = e1 * (x1 + 1j * w1)
+    r2 = link1[-1]
+    rot2 = e1 * (1.0 + 1j * (arm.dphi1 @ q[arm.i1])) * np.exp(1j * q[1])
+    link2 = r2 + rot2 * (x2 + 1j * w2)
+    return np.column_stack([link1.real, link1.imag]), np.column_stack([link2.real, link2.imag])
+
+
+def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float = 0.0,
+                   joints: str = "free") -> ModalResult:
+    """Natural frequencies, damping ratios and mode shapes at elbow angle `theta2`.
+
+    Parameters
+    ----------
+    arm : FlexibleArm or ArmParameters, optional
+        The model (De Luca & Siciliano arm by default).
+    theta2 : float
+        Elbow angle [rad]. The shoulder angle does not matter.
+    joints : {"free", "locked"}
+        ``"free"``: zero joint torque (the two rigid-body modes are dropped);
+        ``"locked"``: both joints clamped, elastic coordinates only.
+
+    Returns
+    -------
+    ModalResult
+
+    Examples
+    --------
+    >>> from flexctl import modal_analysis
+    >>> modal_analysis(theta2=0.0, joints="free").frequencies_hz.round(4)
+    array([ 1.4199,  2.6474, 16.1187, 29.2922])
+    >>> modal_analysis(theta2=0.0, joints="locked").frequencies_hz.round(4)
+    array([ 0.4381,  1.9728,  2.6689, 16.119 ])
+    """
+    arm = _as_arm(arm)
+    if joints not in _JOINTS:
+        raise ValueError(f"joints must be 'free' or 'locked', got {joints!r}")
+    M, C, K = linear_matrices(arm, theta2)
+    idx = np.arange(arm.n_q) if joints == "free" else np.arange(2, arm.n_q)
+    Ms, Cs, Ks = (X[np.ix_(idx, idx)] for X in (M, C, K))
+    lam, vecs = sla.eigh(Ks, Ms)
+    n_rigid = len(idx) - arm.n_delta                    # 2 when free, 0 when locked
+    lam, vecs = lam[n_rigid:], vecs[:, n_rigid:]
+    omega = np.sqrt(lam)
+    shapes = np.zeros((len(omega), arm.n_q))
+    shapes[:, idx] = vecs.T
+    tip = np.abs(shapes @ arm._tip_phi.T).max(axis=1)
+    shapes /= tip[:, None]
+    big = np.argmax(np.abs(shapes @ arm._tip_phi.T), axis=1)
+    signs = np.sign((shapes @ arm._tip_phi.T)[np.arange(len(omega)), big])
+    shapes *= signs[:, None]
+    zeta = _damping_ratios(Ms, Cs, Ks, omega)
+    return ModalResult(_check_theta2(theta2), joints, omega / (2 * np.pi), zeta, shapes, arm)
+
+
+def _damping_ratios(M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Damping ratio of the damped eigenvalue nearest to each natural frequency."""
+    n = len(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    ev = np.linalg.eigvals(A)
+    ev = ev[ev.imag > 0]
+    zeta = np.empty(len(omega))
+    for k, w in enumerate(omega):
+        nearest = ev[np.argmin(np.abs(np.abs(ev) - w))]
+        zeta[k] = -nearest.real / abs(nearest)
+    return zeta
+
+
+def linearize_arm(plant: ct.NonlinearIOSystem, theta2: float = 0.0, theta1: float = 0.0,
+                  params: dict | None = None, name: str | None = None) -> ct.StateSpace:
+    """Exact linearization of an `arm_plant` block at rest, with its signal names.
+
+    The arm at rest (undeformed, zero velocity) linearizes to
+    ``M q'' + C q' + K q = Q (tau + d)`` with ``M = B(q0)`` (see
+    `linear_matrices`); the output matrix is assembled from the tip
+    Jacobians. This is what ``ct.linearize(plant, x0, 0, copy_names=True)``
+    approximates by forward differences. Away from ``theta2 = 0`` the
+    first-order coupling ``sin(theta2) delta G`` makes that approximation
+    err by about ``eps * 2e4`` in the position columns of A (0.02 with the
+    default ``eps = 1e-6``); this function has no such error.
+
+    Parameters
+    ----------
+    plant : control.NonlinearIOSystem
+        A block made by `flexctl.arm_plant`.
+    theta2, theta1 : float
+        Joint angles of the operating point [rad].
+    params : dict, optional
+        Param overrides, e.g. ``{"arm_mp": 0.2}``; the block's params are
+        left unchanged.
+    name : str, optional
+        Name of the result; ``"<plant>$linearized"`` by default, as
+        ``ct.linearize(..., copy_names=True)`` names it.
+
+    Returns
+    -------
+    control.StateSpace
+        With the plant's state, input and output names.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> from flexctl import arm_plant, linearize_arm
+    >>> lin = linearize_arm(arm_plant(), theta2=0.0)
+    >>> lin.input_labels[:2], lin.name
+    (['tau[0]', 'tau[1]'], 'arm$linearized')
+    >>> from flexctl.modal import resonances_hz
+    >>> resonances_hz(lin).round(2)                 # joints free, theta2 = 0 [Hz]
+    array([ 1.42,  2.65, 16.12, 29.29])
+    """
+    arm = arm_from_block(plant, params)
+    n = arm.n_q
+    M, C, K = linear_matrices(arm, theta2)
+    A = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    Q = np.zeros((n, 2))
+    Q[:2, :2] = np.eye(2)
+    Bu = np.vstack([np.zeros((n, 4)), np.linalg.solve(M, np.hstack([Q, Q]))])
+    q0 = np.zeros(n)
+    q0[0], q0[1] = _check_theta2(theta1), _check_theta2(theta2)
+    Cy = _output_matrix(arm, q0)
+    return ct.ss(A, Bu, Cy, np.zeros((Cy.shape[0], 4)), name=name or f"{plant.name}$linearized",
+                 states=plant.state_labels, inputs=plant.input_labels, outputs=plant.output_labels)
+
+
+def _output_matrix(arm: FlexibleArm, q0: np.ndarray) -> np.ndarray:
+    """Output matrix of the plant at rest, rows in `plant_signals` order."""
+    n = arm.n_q
+    eye = np.eye(2 * n)
+    theta, dtheta = eye[0:2], eye[n:n + 2]
+    delta, ddelta = eye[2:n], eye[n + 2:]
+    Jt, Jd = arm.jacobians(q0)
+    tip = np.hstack([Jt, Jd, np.zeros((2, n))])
+    w = np.hstack([arm._tip_phi, np.zeros((2, n))])
+    lengths = np.array([arm.params.l1, arm.params.l2])[:, None]
+    angle = theta + w / lengths
+    return np.vstack([theta, dtheta, delta, ddelta, tip, angle, w])
+
+
+def arm_from_block(plant: ct.NonlinearIOSystem, params: dict | None = None) -> FlexibleArm:
+    """The `FlexibleArm` an `arm_plant` block simulates with the given param overrides."""
+    labels = list(getattr(plant, "state_labels", []))
+    if labels[:2] != ["theta[0]", "theta[1]"] or not hasattr(plant, "params"):
+        raise ValueError(f"plant must be an arm_plant block, got states {labels[:3]}")
+    values = {**plant.params, **(params or {})}
+    fields_ = {k: f for k, f in param_names(plant.name).items() if k in values}
+    if not fields_:
+        raise ValueError(f"plant {plant.name!r} has no '{plant.name}_*' arm params")
+    n_modes = (plant.nstates // 2 - 2) // 2
+    try:
+        p = ArmParameters(n_modes=n_modes, **{f: values[k] for k, f in fields_.items()})
+    except ValueError as exc:
+        raise ValueError(f"params of {plant.name!r}: {exc}") from None
+    return FlexibleArm(p)
+
+
+def resonances_hz(sys: ct.StateSpace) -> np.ndarray:
+    """Natural frequencies of the oscillatory poles of `sys` [Hz], ascending."""
+    p = np.asarray(sys.poles())
+    p = p[p.imag > 0]
+    return np.sort(np.abs(p)) / (2 * np.pi)
+
+
+def antiresonances_hz(sys: ct.StateSpace, output: str, input: str) -> np.ndarray:
+    """Anti-resonances of one channel: natural frequencies of its complex zeros [Hz].
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        A named linear system (e.g. from `linearize_arm`).
+    output, input : str
+        Signal names, e.g. ``"tip_deflection[0]"`` and ``"tau[0]"``.
+    """
+    try:
+        iy, iu = sys.output_labels.index(output), sys.input_labels.index(input)
+    except ValueError:
+        raise ValueError(f"no channel {input!r} -> {output!r} in {sys.name}") from None
+    siso = ct.ss(sys.A, sys.B[:, [iu]], sys.C[[iy], :], sys.D[[iy], [iu]])
+    z = np.asarray(ct.zeros(siso))
+    z = z[np.isfinite(z)]
+    z = z[z.imag > 1e-9 * max(1.0, np.abs(z).max(initial=1.0))]
+    return np.sort(np.abs(z)) / (2 * np.pi)
+
+
+def frequency_map(arm: FlexibleArm | ArmParameters | None = None, theta2: np.ndarray | None = None,
+                  joints: str = "free") -> tuple[np.ndarray, np.ndarray]:
+    """Natural frequencies [Hz] over a grid of elbow angles.
+
+    Returns
+    -------
+    theta2 : ndarray, shape (m,)
+    frequencies_hz : ndarray, shape (m, n_modes)
+    """
+    arm = _as_arm(arm)
+    grid = np.linspace(-np.pi, np.pi, 73) if theta2 is None else np.asarray(theta2, dtype=float)
+    freqs = np.array([modal_analysis(arm, t, joints).frequencies_hz for t in grid])
+    return grid, freqs

@@ -1,0 +1,35 @@
+"""The benchmark command: it runs and prints a table (timings are never asserted)."""
+
+import pytest
+
+from flexctl import bench
+
+
+def test_plant_suite_prints_table(capsys):
+    assert bench.main(["--repeats", "1", "--suite", "plant"]) == 0
+    out = capsys.readouterr().out
+    assert "| benchmark | median | target |" in out
+    assert "plant rhs call" in out and " us " in out
+
+
+def test_rows_and_ratios():
+    row = bench.Row("x", 20.0, "us", target=25.0)
+    assert row.meets_target is True
+    assert bench.Row("y", 2.0, "runs/s", target=1.8, higher_is_better=True).meets_target is True
+    assert bench.Row("z", 30.0, "us", target=25.0).meets_target is False
+    assert bench.Row("n", 1.0, "s").meets_target is None
+    table = bench.format_table([row])
+    assert "0.8" in table and "yes" in table
+
+
+def test_unknown_suite_is_a_user_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        bench.main(["--suite", "nope"])
+    assert exc.value.code == 2
+    assert "unknown benchmark suite 'nope'" in capsys.readouterr().err
+
+
+def test_median_time_counts_calls():
+    calls = []
+    t = bench.median_time(lambda: calls.append(1), repeats=3, number=4)
+    assert len(calls) == 1 + 3 * 4 and t >= 0

@@ -1,0 +1,17 @@
+"""The example scripts run end to end and write what they promise."""
+
+import runpy
+from pathlib import Path
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def test_modal_analysis_example(tmp_path, capsys):
+    module = runpy.run_path(str(EXAMPLES / "modal_analysis.py"))
+    out = module["main"](str(tmp_path))
+    for name in ("bode.png", "mode_shapes.png", "frequency_map.png", "modes.csv"):
+        assert (out / name).stat().st_size > 1000 or name == "modes.csv"
+    rows = (out / "modes.csv").read_text().splitlines()
+    assert rows[0] == "joints,mode,frequency_hz,damping_ratio" and len(rows) == 9
+    assert rows[1].startswith("free,1,1.4198")
+    assert "plots written to" in capsys.readouterr().out
