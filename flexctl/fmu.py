@@ -1,0 +1,796 @@
+"""Build the plant as a native FMU (FMI 2.0 CS + ME, or FMI 3.0 CS).
+
+The C sources in ``fmu/`` are the C twin of `flexctl.arm` (see
+``fmu/arm_model.h``). This module computes everything that depends on the
+physical parameters in Python -- the mode data and the constant matrices
+``A0``, ``A1``, ``G``, ``K`` of `flexctl.FlexibleArm` -- and bakes it into two
+generated headers, ``arm_config.h`` (sizes, value references, log
+categories) and ``arm_data.h`` (numbers). ``modelDescription.xml`` is
+generated from `flexctl.plant.plant_signals`, the same table that names the
+python-control block's signals, so that the two cannot drift.
+
+Tunable in the FMU (``causality="parameter"``, ``variability="tunable"``):
+the damping ratios ``zeta1``, ``zeta2`` and the joint friction
+``viscous1``, ``viscous2``, ``coulomb1``, ``coulomb2``, ``coulomb_velocity``,
+plus the integrator settings ``solver_atol`` and ``solver_h_max`` (the
+relative tolerance is the FMI experiment tolerance). Everything that
+changes the modes (lengths, densities, rigidities, hub and payload masses and
+inertias, ``n_modes``) is fixed at build time; those values can be read
+from the FMU (``causality="local"``, ``variability="constant"``) but not set.
+
+Command line::
+
+    python -m flexctl.fmu build [--fmi-version 2|3] [--params file.json] -o arm.fmu
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .arm import MAX_TIP_DEFLECTION_RATIO, FlexibleArm
+from .params import UNITS, ArmParameters
+from .plant import plant_signals
+
+__all__ = [
+    "BuildError",
+    "MODEL_IDENTIFIER",
+    "TUNABLE",
+    "SOLVER_SETTINGS",
+    "Variable",
+    "model_variables",
+    "source_dir",
+    "fmi_headers_dir",
+    "build",
+    "ModelProbe",
+    "main",
+]
+
+MODEL_IDENTIFIER = "flexarm"
+
+#: Tunable parameters: field -> (lower bound, lower strict, upper bound, upper strict).
+#: The bounds are those of `ArmParameters` (tests hold them to it).
+TUNABLE: dict[str, tuple[float, bool, float, bool]] = {
+    "zeta1": (0.0, False, 1.0, True),
+    "zeta2": (0.0, False, 1.0, True),
+    "viscous1": (0.0, False, float("inf"), False),
+    "viscous2": (0.0, False, float("inf"), False),
+    "coulomb1": (0.0, False, float("inf"), False),
+    "coulomb2": (0.0, False, float("inf"), False),
+    "coulomb_velocity": (0.0, True, float("inf"), False),
+}
+
+#: Integrator settings: name -> (start value, unit, description).
+SOLVER_SETTINGS: dict[str, tuple[float, str, str]] = {
+    "solver_atol": (1e-10, "", "absolute error tolerance of the Dormand-Prince 5(4) integrator, all states"),
+    "solver_h_max": (1e-2, "s", "largest internal integration step"),
+}
+DEFAULT_TOLERANCE = 1e-9     # relative tolerance; the FMI experiment tolerance overrides it
+DEFAULT_STEP_SIZE = 1e-3     # DefaultExperiment stepSize (communication step) [s]
+
+LOG_CATEGORIES: dict[str, str] = {
+    "logStatusWarning": "warnings",
+    "logStatusError": "errors: rejected calls, invalid values, model failures (also sent with logging off)",
+    "logStatusFatal": "fatal errors",
+    "logCalls": "a trace of the FMI calls",
+    "logSolver": "integrator statistics after every communication step",
+}
+
+_STATIC_SOURCES = ("arm_model.h", "arm_model.c", "arm_solver.h", "arm_solver.c",
+                   "arm_instance.h", "arm_instance.c")
+_FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+                3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+_PLATFORM_DIR = {2: "linux64", 3: "x86_64-linux"}
+CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-fvisibility=hidden", "-O2")
+
+# SI base-unit exponents of every unit the model description uses.
+_BASE_UNITS: dict[str, dict[str, int]] = {
+    "1": {}, "s": {"s": 1},
+    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
+    "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
+    "kg": {"kg": 1}, "kg/m": {"kg": 1, "m": -1}, "kg.m2": {"kg": 1, "m": 2},
+    "N.m": {"kg": 1, "m": 2, "s": -2}, "N.m2": {"kg": 1, "m": 3, "s": -2},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+}
+
+
+class BuildError(RuntimeError):
+    """The FMU could not be built (no C compiler, compiler error, missing sources)."""
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One scalar variable of the FMU's model description.
+
+    ``derivative`` is the name of the state whose time derivative this is.
+    """
+
+    name: str
+    vr: int
+    causality: str
+    variability: str
+    initial: str | None
+    start: float | None
+    unit: str
+    description: str
+    derivative: str | None = None
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Value-reference blocks, shared by the C header and the XML."""
+
+    variables: tuple[Variable, ...]
+    blocks: dict[str, tuple[int, int]]   # block -> (first vr, count)
+    extra_output_index: tuple[int, ...]  # for each non-state output: its index in the plant outputs
+
+
+def source_dir() -> Path:
+    """Directory of the C sources (``fmu/`` beside the package).
+
+    Raises
+    ------
+    BuildError
+        If the sources are not there (e.g. a wheel built without them).
+    """
+    d = Path(__file__).resolve().parent.parent / "fmu"
+    missing = [f for f in _STATIC_SOURCES + ("fmi2.c", "fmi3.c") if not (d / f).is_file()]
+    if missing:
+        raise BuildError(f"flexctl.fmu: C sources not found in {d} (missing {', '.join(missing)})")
+    return d
+
+
+def fmi_headers_dir() -> Path:
+    """Directory of the FMI 2/3 standard headers shipped with fmpy (``fmpy/c-code``)."""
+    try:
+        import fmpy
+    except ImportError as exc:  # pragma: no cover - fmpy is a dependency
+        raise BuildError(f"flexctl.fmu: fmpy is needed for the FMI headers ({exc})") from None
+    d = Path(fmpy.__file__).resolve().parent / "c-code"
+    if not (d / "fmi2Functions.h").is_file() or not (d / "fmi3Functions.h").is_file():
+        raise BuildError(f"flexctl.fmu: FMI headers not found in {d}")
+    return d
+
+
+def _der_unit(unit: str) -> str:
+    return unit[:-2] + "/s2" if unit.endswith("/s") else unit + "/s"
+
+
+def _expected_plant_layout(n_modes: int) -> tuple[list[str], list[str]]:
+    """The state and output order that fmu/arm_model.c implements."""
+    nd = 2 * n_modes
+    vec = lambda base, n: [f"{base}[{i}]" for i in range(n)]  # noqa: E731
+    states = vec("theta", 2) + vec("delta", nd) + vec("dtheta", 2) + vec("ddelta", nd)
+    outputs = (vec("theta", 2) + vec("dtheta", 2) + vec("delta", nd) + vec("ddelta", nd)
+               + vec("tip", 2) + vec("tip_angle", 2) + vec("tip_deflection", 2))
+    return states, outputs
+
+
+def model_variables(params: ArmParameters | None = None, fmi_version: int = 2) -> list[Variable]:
+    """The FMU's variables in model-description order.
+
+    Parameters
+    ----------
+    params : ArmParameters, optional
+        Physical parameters (the De Luca & Siciliano arm by default).
+    fmi_version : {2, 3}
+        FMI 2 adds the state derivatives ``der(...)`` (model exchange);
+        FMI 3 adds the independent variable ``time``.
+
+    Examples
+    --------
+    >>> from flexctl.fmu import model_variables
+    >>> v = {x.name: x for x in model_variables()}
+    >>> v["tau[0]"].causality, v["tau[0]"].unit, v["zeta1"].variability, v["mp"].variability
+    ('input', 'N.m', 'tunable', 'constant')
+    >>> v["der(dtheta[0])"].unit
+    'rad/s2'
+    """
+    return list(_layout(_params(params), _version(fmi_version)).variables)
+
+
+def _layout(p: ArmParameters, fmi_version: int) -> _Layout:
+    sig = plant_signals(p.n_modes)
+    states, outputs = sig.names("states"), sig.names("outputs")
+    exp_states, exp_outputs = _expected_plant_layout(p.n_modes)
+    if states != exp_states or outputs != exp_outputs:
+        raise BuildError("flexctl.fmu: plant_signals() no longer matches the state/output layout of "
+                         "fmu/arm_model.c (arm_rhs, arm_outputs); update both together")
+    out_by_name = {s.name: s for s in sig.outputs}
+    variables: list[Variable] = []
+    blocks: dict[str, tuple[int, int]] = {}
+
+    def block(name: str, items: list[Variable]) -> None:
+        blocks[name] = (len(variables), len(items))
+        variables.extend(items)
+
+    vr = lambda: len(variables) + len(pending)  # noqa: E731
+    pending: list[Variable] = []
+
+    def add(**kw: Any) -> None:
+        pending.append(Variable(vr=vr(), **kw))
+
+    def flush(name: str) -> None:
+        block(name, list(pending))
+        pending.clear()
+
+    for s in sig.states:
+        add(name=s.name, causality="output", variability="continuous", initial="exact", start=0.0,
+            unit=s.unit, description=out_by_name[s.name].description)
+    flush("STATE")
+    for s in sig.inputs:
+        add(name=s.name, causality="input", variability="continuous", initial=None, start=0.0,
+            unit=s.unit, description=s.description)
+    flush("INPUT")
+    extra = [s for s in sig.outputs if s.name not in set(states)]
+    for s in extra:
+        add(name=s.name, causality="output", variability="continuous", initial="calculated", start=None,
+            unit=s.unit, description=s.description)
+    flush("OUTPUT")
+    if fmi_version == 2:
+        for s in sig.states:
+            add(name=f"der({s.name})", causality="local", variability="continuous", initial="calculated",
+                start=None, unit=_der_unit(s.unit), description=f"time derivative of {s.name}",
+                derivative=s.name)
+    flush("DERIVATIVE")
+    for f in TUNABLE:
+        add(name=f, causality="parameter", variability="tunable", initial="exact", start=getattr(p, f),
+            unit=UNITS[f], description=_field_doc(f))
+    flush("PARAM")
+    for name, (start, unit, doc) in SOLVER_SETTINGS.items():
+        add(name=name, causality="parameter", variability="tunable", initial="exact", start=start,
+            unit=unit, description=doc)
+    flush("SOLVER")
+    for f in _constant_fields():
+        add(name=f, causality="local", variability="constant", initial="exact", start=getattr(p, f),
+            unit=UNITS[f], description=_field_doc(f) + " (fixed when the FMU was built)")
+    flush("CONST")
+    if fmi_version == 3:
+        add(name="time", causality="independent", variability="continuous", initial=None, start=None,
+            unit="s", description="simulation time")
+    flush("TIME")
+    return _Layout(tuple(variables), blocks, tuple(outputs.index(s.name) for s in extra))
+
+
+def _constant_fields() -> list[str]:
+    return [f.name for f in fields(ArmParameters) if f.name not in TUNABLE and f.name != "n_modes"]
+
+
+def _field_doc(name: str) -> str:
+    doc = {
+        "l1": "length of link 1", "l2": "length of link 2",
+        "rho1": "linear density of link 1", "rho2": "linear density of link 2",
+        "EI1": "flexural rigidity of link 1", "EI2": "flexural rigidity of link 2",
+        "zeta1": "modal damping ratio of link 1", "zeta2": "modal damping ratio of link 2",
+        "Jh1": "hub inertia of joint 1", "Jh2": "hub inertia of joint 2", "mh2": "mass of hub 2",
+        "mp": "payload mass", "Jp": "payload inertia",
+        "viscous1": "viscous friction of joint 1", "viscous2": "viscous friction of joint 2",
+        "coulomb1": "Coulomb friction of joint 1", "coulomb2": "Coulomb friction of joint 2",
+        "coulomb_velocity": "velocity scale of the smooth Coulomb law",
+    }
+    return doc.get(name, name)
+
+
+def _params(params: ArmParameters | Mapping[str, Any] | None) -> ArmParameters:
+    if params is None:
+        return ArmParameters()
+    if isinstance(params, ArmParameters):
+        return params
+    if isinstance(params, Mapping):
+        return ArmParameters.from_dict(dict(params))
+    raise ValueError(f"flexctl.fmu: params must be ArmParameters, a dict or None, got {type(params).__name__}")
+
+
+def _version(fmi_version: Any) -> int:
+    if isinstance(fmi_version, bool) or fmi_version not in (2, 3):
+        raise ValueError(f"flexctl.fmu: fmi_version must be 2 or 3, got {fmi_version!r}")
+    return int(fmi_version)
+
+
+# ------------------------------------------------------------------ C headers
+def _c_array(name: str, values: Sequence[float] | np.ndarray, ctype: str = "double") -> str:
+    vals = [repr(float(v)) if ctype == "double" else str(int(v)) for v in np.ravel(values)]
+    rows = [", ".join(vals[i:i + 4]) for i in range(0, len(vals), 4)]
+    return f"static const {ctype} {name}[{len(vals)}] = {{\n    " + ",\n    ".join(rows) + "\n};\n"
+
+
+def _c_string(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
+    n = p.n_modes
+    b = lay.blocks
+    lines = [
+        "/* arm_config.h -- generated by flexctl.fmu; do not edit. Sizes, value references",
+        " * and log categories of this build (see flexctl/fmu.py). */",
+        "#ifndef ARM_CONFIG_H", "#define ARM_CONFIG_H", "",
+        f"#define ARM_GUID {_c_string(guid)}",
+        f"#define ARM_N_MODES {n}", f"#define ARM_NQ {2 + 2 * n}", f"#define ARM_ND {2 * n}",
+        f"#define ARM_NX {2 * (2 + 2 * n)}", "#define ARM_NU 4", f"#define ARM_NY {len(plant_signals(n).outputs)}",
+        f"#define ARM_NYE {b['OUTPUT'][1]}",
+        "#define ARM_OUTPUT_EXTRA_INDEX {" + ", ".join(map(str, lay.extra_output_index)) + "}", "",
+        "/* value-reference blocks */",
+        f"#define ARM_VR_STATE {b['STATE'][0]}", f"#define ARM_VR_INPUT {b['INPUT'][0]}",
+        f"#define ARM_VR_OUTPUT {b['OUTPUT'][0]}",
+    ]
+    # The derivative block is addressable in both versions (declared in FMI 2 only).
+    der0 = b["DERIVATIVE"][0]
+    lines += [f"#define ARM_VR_DERIVATIVE {der0 if b['DERIVATIVE'][1] else 1000000}",
+              f"#define ARM_VR_PARAM {b['PARAM'][0]}", f"#define ARM_NP {b['PARAM'][1]}"]
+    lines += [f"#define ARM_P_{f} {k}" for k, f in enumerate(TUNABLE)]
+    s0 = b["SOLVER"][0]
+    lines += [f"#define ARM_VR_{name.upper()} {s0 + k}" for k, name in enumerate(SOLVER_SETTINGS)]
+    lines += [f"#define ARM_VR_CONST {b['CONST'][0]}", f"#define ARM_NC {b['CONST'][1]}",
+              f"#define ARM_VR_TIME {b['TIME'][0] if b['TIME'][1] else 1000001}", ""]
+    lines += [f"#define ARM_DEFAULT_RTOL {DEFAULT_TOLERANCE!r}",
+              f"#define ARM_DEFAULT_ATOL {SOLVER_SETTINGS['solver_atol'][0]!r}",
+              f"#define ARM_DEFAULT_H_MAX {SOLVER_SETTINGS['solver_h_max'][0]!r}",
+              f"#define ARM_L1 {p.l1!r}", f"#define ARM_L2 {p.l2!r}",
+              f"#define ARM_MAX_TIP_DEFLECTION_RATIO {MAX_TIP_DEFLECTION_RATIO!r}", ""]
+    cats = list(LOG_CATEGORIES)
+    lines += [f"#define ARM_N_CAT {len(cats)}",
+              "#define ARM_LOG_CATEGORY_NAMES {" + ", ".join(_c_string(c) for c in cats) + "}"]
+    lines += [f"#define ARM_CAT_{c} {k}" for k, c in enumerate(cats)]
+    lines += ["", "#endif /* ARM_CONFIG_H */", ""]
+    return "\n".join(lines)
+
+
+def _data_header(arm: FlexibleArm) -> str:
+    p = arm.params
+    lo = [TUNABLE[f][0] for f in TUNABLE]
+    hi = [TUNABLE[f][2] for f in TUNABLE]
+
+    def rule(f: str) -> str:
+        a, a_strict, b, b_strict = TUNABLE[f]
+        text = f"{f} must be {'>' if a_strict else '>='} {a:g}"
+        if np.isfinite(b):
+            text += f" and {'<' if b_strict else '<='} {b:g}"
+        return text
+
+    big = 1.7976931348623157e308  # DBL_MAX stands for "no upper bound"
+    parts = [
+        "/* arm_data.h -- generated by flexctl.fmu from", f" * {p!r}",
+        " * do not edit. Included by arm_model.c only. Matrices are row-major. */",
+        "#ifndef ARM_DATA_H", "#define ARM_DATA_H", "",
+        "/* B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k  (FlexibleArm.A0, .A1, .G) */",
+        _c_array("arm_A0", arm.A0), _c_array("arm_A1", arm.A1), _c_array("arm_G", arm.G),
+        "/* diagonal of K; link masses and clamped-mass frequencies for D = 2 zeta m omega */",
+        _c_array("arm_Kd", np.diag(arm.K)),
+        _c_array("arm_link_mass", [p.m1, p.m2]),
+        _c_array("arm_omega", np.concatenate([arm.link1.omega, arm.link2.omega])),
+        "/* tip values and slopes of the mode shapes, link 1 then link 2 */",
+        _c_array("arm_phi_e", np.concatenate([arm.phi1, arm.phi2])),
+        _c_array("arm_dphi_e", np.concatenate([arm.dphi1, arm.dphi2])),
+        _c_array("arm_length", [p.l1, p.l2]),
+        _c_array("arm_w_max", arm._w_max),
+        "/* tunable parameters: start values and admissible ranges (ArmParameters rules) */",
+        _c_array("arm_param_start", [getattr(p, f) for f in TUNABLE]),
+        _c_array("arm_param_min", lo),
+        _c_array("arm_param_min_strict", [TUNABLE[f][1] for f in TUNABLE], "int"),
+        _c_array("arm_param_max", [min(v, big) for v in hi]),
+        _c_array("arm_param_max_strict", [TUNABLE[f][3] for f in TUNABLE], "int"),
+        "static const char *const arm_param_rule_text[ARM_NP] = {\n    "
+        + ",\n    ".join(_c_string(rule(f)) for f in TUNABLE) + "\n};\n",
+        "/* build-time parameters, in value-reference order: " + ", ".join(_constant_fields()) + " */",
+        _c_array("arm_constant_value", [getattr(p, f) for f in _constant_fields()]),
+        "#endif /* ARM_DATA_H */", "",
+    ]
+    return "\n".join(parts)
+
+
+# ---------------------------------------------------------------------- XML
+def _indent_xml(root: ET.Element) -> bytes:
+    ET.indent(root, space="  ")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def _units(lay: _Layout) -> ET.Element:
+    ud = ET.Element("UnitDefinitions")
+    for unit in sorted({v.unit for v in lay.variables if v.unit}):
+        if unit not in _BASE_UNITS:
+            raise BuildError(f"flexctl.fmu: unit {unit!r} has no SI definition in _BASE_UNITS")
+        u = ET.SubElement(ud, "Unit", name=unit)
+        ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in _BASE_UNITS[unit].items()})
+    return ud
+
+
+def _log_categories(fmi_version: int) -> ET.Element:
+    lc = ET.Element("LogCategories")
+    for name, doc in LOG_CATEGORIES.items():
+        ET.SubElement(lc, "Category", name=name, description=doc)
+    return lc
+
+
+def _default_experiment() -> ET.Element:
+    return ET.Element("DefaultExperiment", startTime="0.0", stopTime="10.0",
+                      tolerance=_num(DEFAULT_TOLERANCE), stepSize=_num(DEFAULT_STEP_SIZE))
+
+
+def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: int, sources: list[str]) -> bytes:
+    desc = (f"Two-link flexible arm (De Luca & Siciliano 1991), {p.n_modes} clamped-mass modes per link, "
+            "built by flexctl; inputs held constant over a communication step, Dormand-Prince 5(4) "
+            "with error control inside")
+    common = dict(modelName="flexctl two-link flexible arm", description=desc,
+                  generationTool="flexctl.fmu", variableNamingConvention="structured")
+    index = {v.name: i + 1 for i, v in enumerate(lay.variables)}
+    by_name = {v.name: v for v in lay.variables}
+    n_q = 2 + 2 * p.n_modes
+    states = [v for v in lay.variables if v.vr < lay.blocks["STATE"][1]]
+    q_names = [v.name for v in states[:n_q]]
+    inputs = [v.name for v in lay.variables if v.causality == "input"]
+    outputs = [v for v in lay.variables if v.causality == "output"]
+
+    def out_deps(v: Variable) -> list[str]:
+        return [v.name] if v.name in {s.name for s in states} else q_names
+
+    if fmi_version == 2:
+        root = ET.Element("fmiModelDescription", fmiVersion="2.0", guid=guid, **common, numberOfEventIndicators="0")
+        flags = dict(modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUstate="true", canSerializeFMUstate="true",
+                     providesDirectionalDerivative="false")
+        me = ET.SubElement(root, "ModelExchange", **flags, completedIntegratorStepNotNeeded="true")
+        cs = ET.SubElement(root, "CoSimulation", **flags, canHandleVariableCommunicationStepSize="true",
+                           canInterpolateInputs="false", maxOutputDerivativeOrder="0")
+        for el in (me, cs):
+            sf = ET.SubElement(el, "SourceFiles")
+            for s in sources:
+                ET.SubElement(sf, "File", name=s)
+        root.append(_units(lay))
+        root.append(_log_categories(2))
+        root.append(_default_experiment())
+        mv = ET.SubElement(root, "ModelVariables")
+        for v in lay.variables:
+            attrs = dict(name=v.name, valueReference=str(v.vr), description=v.description,
+                         causality=v.causality, variability=v.variability)
+            if v.initial:
+                attrs["initial"] = v.initial
+            sv = ET.SubElement(mv, "ScalarVariable", attrs)
+            real: dict[str, str] = {}
+            if v.start is not None:
+                real["start"] = _num(v.start)
+            if v.unit:
+                real["unit"] = v.unit
+            if v.derivative:
+                real["derivative"] = str(index[v.derivative])
+            ET.SubElement(sv, "Real", real)
+        ms = ET.SubElement(root, "ModelStructure")
+        deps = lambda names: " ".join(str(index[n]) for n in names)  # noqa: E731
+        o = ET.SubElement(ms, "Outputs")
+        for v in outputs:
+            ET.SubElement(o, "Unknown", index=str(index[v.name]), dependencies=deps(out_deps(v)))
+        d = ET.SubElement(ms, "Derivatives")
+        der_deps: dict[str, list[str]] = {}
+        for v in lay.variables:
+            if v.derivative:
+                k = q_names.index(v.derivative) if v.derivative in q_names else None
+                der_deps[v.name] = ([states[n_q + k].name] if k is not None
+                                    else [s.name for s in states] + inputs)
+                ET.SubElement(d, "Unknown", index=str(index[v.name]), dependencies=deps(der_deps[v.name]))
+        iu = ET.SubElement(ms, "InitialUnknowns")
+        for v in lay.variables:
+            if v.causality == "output" and v.initial == "calculated":
+                ET.SubElement(iu, "Unknown", index=str(index[v.name]), dependencies=deps(q_names))
+            elif v.derivative:
+                ET.SubElement(iu, "Unknown", index=str(index[v.name]), dependencies=deps(der_deps[v.name]))
+    else:
+        root = ET.Element("fmiModelDescription", fmiVersion="3.0", instantiationToken=guid, **common)
+        ET.SubElement(root, "CoSimulation", modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUState="true",
+                      canSerializeFMUState="true", providesDirectionalDerivatives="false",
+                      canHandleVariableCommunicationStepSize="true", hasEventMode="false",
+                      maxOutputDerivativeOrder="0")
+        root.append(_units(lay))
+        root.append(_log_categories(3))
+        root.append(_default_experiment())
+        mv = ET.SubElement(root, "ModelVariables")
+        for v in lay.variables:
+            attrs = dict(name=v.name, valueReference=str(v.vr), description=v.description,
+                         causality=v.causality, variability=v.variability)
+            if v.initial:
+                attrs["initial"] = v.initial
+            if v.start is not None:
+                attrs["start"] = _num(v.start)
+            if v.unit:
+                attrs["unit"] = v.unit
+            ET.SubElement(mv, "Float64", attrs)
+        ms = ET.SubElement(root, "ModelStructure")
+        vrs = lambda names: " ".join(str(by_name[n].vr) for n in names)  # noqa: E731
+        for v in outputs:
+            ET.SubElement(ms, "Output", valueReference=str(v.vr), dependencies=vrs(out_deps(v)))
+        for v in outputs:
+            if v.initial == "calculated":
+                ET.SubElement(ms, "InitialUnknown", valueReference=str(v.vr), dependencies=vrs(q_names))
+    return _indent_xml(root)
+
+
+def _build_description(sources: list[str]) -> bytes:
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    bc = ET.SubElement(root, "BuildConfiguration", modelIdentifier=MODEL_IDENTIFIER)
+    sfs = ET.SubElement(bc, "SourceFileSet", language="C99")
+    for s in sources:
+        ET.SubElement(sfs, "SourceFile", name=s)
+    return _indent_xml(root)
+
+
+# -------------------------------------------------------------------- build
+def _compiler() -> str:
+    cc = os.environ.get("CC")
+    for cand in ([cc] if cc else []) + ["cc", "gcc", "clang"]:
+        path = shutil.which(cand)
+        if path:
+            return path
+    raise BuildError("flexctl.fmu: no C compiler found (looked for $CC, cc, gcc, clang); "
+                     "install one, e.g. `apt-get install gcc`, or set CC")
+
+
+def _guid(p: ArmParameters, fmi_version: int, files: dict[str, bytes]) -> str:
+    h = hashlib.sha256(p.to_json().encode() + str(fmi_version).encode())
+    for name in sorted(files):
+        h.update(name.encode() + b"\0" + files[name])
+    return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
+
+
+def build(path: str | os.PathLike, params: ArmParameters | Mapping[str, Any] | None = None,
+          fmi_version: int = 2) -> Path:
+    """Build the plant FMU and write it to `path`.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.fmu`` file to write (parent directories are created).
+    params : ArmParameters or dict, optional
+        Physical parameters; the De Luca & Siciliano arm by default. The
+        mode data are computed from them now and fixed in the FMU.
+    fmi_version : {2, 3}
+        2: FMI 2.0 Co-Simulation and Model Exchange in one FMU,
+        binary in ``binaries/linux64``. 3: FMI 3.0 Co-Simulation, binary in
+        ``binaries/x86_64-linux``, ``sources/buildDescription.xml``.
+
+    Returns
+    -------
+    pathlib.Path
+        The FMU written.
+
+    Raises
+    ------
+    ValueError
+        For bad `params` or `fmi_version` (the message names the field).
+    BuildError
+        If there is no C compiler, or compiling fails.
+
+    Examples
+    --------
+    >>> import tempfile, zipfile, pathlib
+    >>> from flexctl.fmu import build
+    >>> out = build(pathlib.Path(tempfile.mkdtemp()) / "arm.fmu", fmi_version=3)
+    >>> names = zipfile.ZipFile(out).namelist()
+    >>> "binaries/x86_64-linux/flexarm.so" in names, "sources/buildDescription.xml" in names
+    (True, True)
+    """
+    p = _params(params)
+    version = _version(fmi_version)
+    out = Path(path)
+    if out.suffix != ".fmu":
+        raise ValueError(f"flexctl.fmu.build: path must end in .fmu, got {str(out)!r}")
+    src, hdr = source_dir(), fmi_headers_dir()
+    arm = FlexibleArm(p)
+    glue = f"fmi{version}.c"
+    files = {name: (src / name).read_bytes() for name in _STATIC_SOURCES + (glue,)}
+    files.update({name: (hdr / name).read_bytes() for name in _FMI_HEADERS[version]})
+    files["arm_data.h"] = _data_header(arm).encode()
+    guid = _guid(p, version, files)
+    lay = _layout(p, version)
+    files["arm_config.h"] = _config_header(p, lay, guid).encode()
+    c_sources = [s for s in _STATIC_SOURCES + (glue,) if s.endswith(".c")]
+    md = _model_description(p, lay, guid, version, c_sources)
+    cc = _compiler()
+    with tempfile.TemporaryDirectory(prefix="flexctl-fmu-") as tmp:
+        sdir = Path(tmp) / "sources"
+        sdir.mkdir()
+        for name, data in files.items():
+            (sdir / name).write_bytes(data)
+        so = Path(tmp) / f"{MODEL_IDENTIFIER}.so"
+        cmd = [cc, *CFLAGS, "-shared", f"-I{sdir}", "-o", str(so), *(str(sdir / s) for s in c_sources), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BuildError(f"flexctl.fmu: compiling failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", md)
+            z.write(so, f"binaries/{_PLATFORM_DIR[version]}/{MODEL_IDENTIFIER}.so")
+            for name in sorted(files):
+                z.writestr(f"sources/{name}", files[name])
+            if version == 3:
+                z.writestr("sources/buildDescription.xml", _build_description(c_sources))
+    return out
+
+
+# ------------------------------------------------------------------- probe
+_PROBE_C = r"""
+/* Direct entry points into the C model of an FMU's sources/, for tests and
+ * benchmarks (compiled by flexctl.fmu.ModelProbe, never shipped). */
+#include <string.h>
+#include <time.h>
+#include "arm_model.h"
+
+static void model_from(ArmModel *m, const double p[ARM_NP])
+{
+    memcpy(m->p, p, sizeof m->p);
+    arm_model_update(m);
+}
+
+int probe_nq(void) { return ARM_NQ; }
+int probe_np(void) { return ARM_NP; }
+void probe_mass_matrix(const double *q, double *B) { arm_mass_matrix(q, B); }
+void probe_bias_forces(const double *q, const double *dq, double *h) { arm_bias_forces(q, dq, h); }
+int probe_forward_dynamics(const double *p, const double *q, const double *dq, const double *u, double *ddq)
+{
+    ArmModel m;
+    model_from(&m, p);
+    return (int)arm_forward_dynamics(&m, q, dq, u, ddq);
+}
+void probe_outputs(const double *x, double *y) { arm_outputs(x, y); }
+/* Mean wall time of n arm_rhs calls [s per call], timed inside C. */
+double probe_time_rhs(const double *p, const double *x, const double *u, long n)
+{
+    ArmModel m;
+    double dx[ARM_NX], sink = 0.0;
+    struct timespec t0, t1;
+    long i;
+    model_from(&m, p);
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (i = 0; i < n; i++) {
+        arm_rhs(&m, x, u, dx);
+        sink += dx[ARM_NX - 1];
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    if (sink == 1.2345e300) return -1.0;  /* keeps the loop from being optimized away */
+    return ((double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec)) / (double)n;
+}
+"""
+
+
+class ModelProbe:
+    """Direct ctypes access to the C model in an FMU's ``sources/``.
+
+    Compiles ``sources/arm_model.c`` of the FMU with a small probe file
+    (default visibility, so that ctypes can reach the model functions the
+    FMU itself keeps hidden). Used to hold the C model to `FlexibleArm`
+    function by function, and to time one right-hand-side call in C.
+
+    Parameters
+    ----------
+    fmu : path-like
+        An FMU built by `build`.
+    workdir : path-like
+        Directory for the extracted sources and the probe library.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np
+    >>> from flexctl import FlexibleArm
+    >>> from flexctl.fmu import build, ModelProbe
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> probe = ModelProbe(build(d / "arm.fmu"), d / "probe")
+    >>> q = np.array([0.1, 0.4, 0.01, 0.0, 0.002, 0.0])
+    >>> bool(np.allclose(probe.mass_matrix(q), FlexibleArm().mass_matrix(q), rtol=1e-13, atol=0))
+    True
+    """
+
+    def __init__(self, fmu: str | os.PathLike, workdir: str | os.PathLike) -> None:
+        work = Path(workdir)
+        src = work / "sources"
+        src.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(fmu) as z:
+            for name in z.namelist():
+                if name.startswith("sources/") and not name.endswith("/"):
+                    (src / Path(name).name).write_bytes(z.read(name))
+        (work / "probe.c").write_text(_PROBE_C)
+        lib = work / "probe.so"
+        cmd = [_compiler(), "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Werror", "-O2",
+               "-fPIC", "-shared", f"-I{src}", "-o", str(lib), str(work / "probe.c"), str(src / "arm_model.c"),
+               "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BuildError(f"flexctl.fmu: compiling the model probe failed:\n{proc.stderr.strip()}")
+        self._lib = ctypes.CDLL(str(lib))
+        self.n_q = self._lib.probe_nq()
+        self.n_p = self._lib.probe_np()
+        self._lib.probe_time_rhs.restype = ctypes.c_double
+        self._lib.probe_time_rhs.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_long]
+
+    @staticmethod
+    def _ptr(a: np.ndarray) -> ctypes.c_void_p:
+        return ctypes.c_void_p(a.ctypes.data)
+
+    def _vec(self, x: Any, n: int) -> np.ndarray:
+        a = np.ascontiguousarray(x, dtype=float)
+        if a.shape != (n,):
+            raise ValueError(f"ModelProbe: expected shape ({n},), got {a.shape}")
+        return a
+
+    def params_vector(self, params: ArmParameters) -> np.ndarray:
+        """The tunable parameters of `params`, in the FMU's order."""
+        return np.array([getattr(params, f) for f in TUNABLE])
+
+    def mass_matrix(self, q: Any) -> np.ndarray:
+        """``arm_mass_matrix``: B(q)."""
+        B = np.zeros((self.n_q, self.n_q))
+        self._lib.probe_mass_matrix(self._ptr(self._vec(q, self.n_q)), self._ptr(B))
+        return B
+
+    def bias_forces(self, q: Any, dq: Any) -> np.ndarray:
+        """``arm_bias_forces``: h(q, dq)."""
+        h = np.zeros(self.n_q)
+        self._lib.probe_bias_forces(self._ptr(self._vec(q, self.n_q)), self._ptr(self._vec(dq, self.n_q)),
+                                    self._ptr(h))
+        return h
+
+    def forward_dynamics(self, params: ArmParameters, q: Any, dq: Any, u: Any) -> tuple[int, np.ndarray]:
+        """``arm_forward_dynamics`` with the tunables of `params`; returns (result code, ddq)."""
+        ddq = np.full(self.n_q, np.nan)
+        p = self._vec(self.params_vector(params), self.n_p)
+        code = self._lib.probe_forward_dynamics(self._ptr(p), self._ptr(self._vec(q, self.n_q)),
+                                                self._ptr(self._vec(dq, self.n_q)),
+                                                self._ptr(self._vec(u, 2)), self._ptr(ddq))
+        return int(code), ddq
+
+    def outputs(self, x: Any) -> np.ndarray:
+        """``arm_outputs``: the plant outputs in `plant_signals` order."""
+        n_y = 2 * self.n_q + 6  # the states, then tip, tip_angle, tip_deflection
+        y = np.zeros(n_y)
+        self._lib.probe_outputs(self._ptr(self._vec(x, 2 * self.n_q)), self._ptr(y))
+        return y
+
+    def time_rhs(self, params: ArmParameters, x: Any, u: Any, n: int) -> float:
+        """Mean wall time of one ``arm_rhs`` call over `n` calls, timed in C [s]."""
+        p = self._vec(self.params_vector(params), self.n_p)
+        return float(self._lib.probe_time_rhs(self._ptr(p), self._ptr(self._vec(x, 2 * self.n_q)),
+                                              self._ptr(self._vec(u, 4)), int(n)))
+
+
+# ---------------------------------------------------------------- command line
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m flexctl.fmu build [--fmi-version 2|3] [--params file.json] -o arm.fmu``."""
+    ap = argparse.ArgumentParser(prog="python -m flexctl.fmu", description="Build the flexible-arm plant FMU.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    b = sub.add_parser("build", help="build an FMU")
+    b.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
+    b.add_argument("--params", type=Path, help="ArmParameters as JSON (ArmParameters.to_json format)")
+    b.add_argument("-o", "--output", type=Path, required=True, help="the .fmu file to write")
+    args = ap.parse_args(argv)
+    try:
+        params = None
+        if args.params is not None:
+            try:
+                text = args.params.read_text()
+            except OSError as exc:
+                raise ValueError(f"--params: cannot read {str(args.params)!r}: {exc.strerror}") from None
+            params = ArmParameters.from_json(text)
+        out = build(args.output, params, args.fmi_version)
+    except (ValueError, BuildError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

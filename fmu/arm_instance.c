@@ -1,0 +1,384 @@
+/* arm_instance.c -- shared FMI glue; see arm_instance.h. No physics here. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "arm_instance.h"
+
+static const char *const category_names[ARM_N_CAT] = ARM_LOG_CATEGORY_NAMES;
+
+static void copy_name(char *dst, size_t size, const char *src)
+{
+    size_t i = 0;
+    if (src)
+        for (; i + 1 < size && src[i]; i++) dst[i] = src[i];
+    dst[i] = '\0';
+}
+
+void arm_instance_init(ArmInstance *a, const char *name, int logging_on, ArmEmitFunction *emit)
+{
+    memset(a, 0, sizeof *a);
+    copy_name(a->name, sizeof a->name, name);
+    a->emit = emit;
+    a->logging_on = logging_on != 0;
+    a->categories = logging_on ? (1u << ARM_N_CAT) - 1u : 0u;
+    arm_instance_reset(a);
+}
+
+void arm_instance_reset(ArmInstance *a)
+{
+    int i;
+    memset(&a->s, 0, sizeof a->s);
+    for (i = 0; i < ARM_NX; i++) a->s.x[i] = 0.0;  /* start values of the states */
+    for (i = 0; i < ARM_NU; i++) a->s.u[i] = 0.0;
+    a->s.time = 0.0;
+    arm_model_init(&a->s.model);
+    arm_solver_init(&a->s.solver);
+}
+
+/* Filter: with debug logging on, a message goes out if its category is
+ * enabled. With debug logging off, only errors and fatal errors go out (in
+ * their logStatusError / logStatusFatal categories), so that a failing call
+ * always says why. */
+void arm_log(const ArmInstance *a, ArmStatus status, int category, const char *format, ...)
+{
+    char message[1024];
+    va_list args;
+    int enabled;
+    if (!a || !a->emit || category < 0 || category >= ARM_N_CAT) return;
+    if (a->logging_on)
+        enabled = (a->categories >> category) & 1u;
+    else
+        enabled = status >= ARM_STATUS_ERROR;
+    if (!enabled) return;
+    va_start(args, format);
+    vsnprintf(message, sizeof message, format, args);
+    va_end(args);
+    a->emit(a, status, category_names[category], message);
+}
+
+ArmStatus arm_set_debug_logging(ArmInstance *a, int on, size_t n, const char *const categories[])
+{
+    size_t i;
+    int k;
+    unsigned mask = 0;
+    if (!on) {
+        a->logging_on = 0;
+        a->categories = 0;
+        return ARM_STATUS_OK;
+    }
+    if (n == 0) {
+        mask = (1u << ARM_N_CAT) - 1u;
+    } else {
+        if (!categories) {
+            arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "SetDebugLogging: categories is NULL");
+            return ARM_STATUS_ERROR;
+        }
+        for (i = 0; i < n; i++) {
+            for (k = 0; k < ARM_N_CAT; k++)
+                if (categories[i] && strcmp(categories[i], category_names[k]) == 0) break;
+            if (k == ARM_N_CAT) {
+                arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                        "SetDebugLogging: unknown log category \"%s\"", categories[i] ? categories[i] : "(null)");
+                return ARM_STATUS_ERROR;
+            }
+            mask |= 1u << k;
+        }
+    }
+    a->logging_on = 1;
+    a->categories = mask;
+    return ARM_STATUS_OK;
+}
+
+/* ---------------------------------------------------------------- variables */
+
+static int in_block(unsigned vr, unsigned first, unsigned count)
+{
+    return vr >= first && vr < first + count;
+}
+
+static ArmStatus value_of(ArmInstance *a, unsigned vr, double *v)
+{
+    static const int extra_index[ARM_NYE] = ARM_OUTPUT_EXTRA_INDEX;
+    if (in_block(vr, ARM_VR_STATE, ARM_NX)) {
+        *v = a->s.x[vr - ARM_VR_STATE];
+    } else if (in_block(vr, ARM_VR_INPUT, ARM_NU)) {
+        *v = a->s.u[vr - ARM_VR_INPUT];
+    } else if (in_block(vr, ARM_VR_OUTPUT, ARM_NYE)) {
+        double y[ARM_NY];
+        arm_outputs(a->s.x, y);
+        *v = y[extra_index[vr - ARM_VR_OUTPUT]];
+    } else if (in_block(vr, ARM_VR_DERIVATIVE, ARM_NX)) {
+        double dx[ARM_NX];
+        ArmResult r = arm_rhs(&a->s.model, a->s.x, a->s.u, dx);
+        if (r != ARM_OK) {
+            arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                    "GetReal: derivative (value reference %u) not available: %s", vr, arm_result_text(r));
+            return ARM_STATUS_ERROR;
+        }
+        *v = dx[vr - ARM_VR_DERIVATIVE];
+    } else if (in_block(vr, ARM_VR_PARAM, ARM_NP)) {
+        *v = a->s.model.p[vr - ARM_VR_PARAM];
+    } else if (vr == ARM_VR_SOLVER_ATOL) {
+        *v = a->s.solver.atol;
+    } else if (vr == ARM_VR_SOLVER_H_MAX) {
+        *v = a->s.solver.h_max;
+    } else if (in_block(vr, ARM_VR_CONST, ARM_NC)) {
+        *v = arm_constant((int)(vr - ARM_VR_CONST));
+    } else if (vr == ARM_VR_TIME) {
+        *v = a->s.time;
+    } else {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "GetReal: unknown value reference %u", vr);
+        return ARM_STATUS_ERROR;
+    }
+    return ARM_STATUS_OK;
+}
+
+ArmStatus arm_get_real(ArmInstance *a, const unsigned vr[], size_t n, double values[])
+{
+    size_t i;
+    if (n > 0 && (!vr || !values)) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "GetReal: NULL array argument");
+        return ARM_STATUS_ERROR;
+    }
+    for (i = 0; i < n; i++)
+        if (value_of(a, vr[i], &values[i]) != ARM_STATUS_OK) return ARM_STATUS_ERROR;
+    return ARM_STATUS_OK;
+}
+
+/* Check one assignment without performing it. */
+static ArmStatus check_set(ArmInstance *a, unsigned vr, double v, ArmSetPhase phase)
+{
+    if (!isfinite(v)) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                "SetReal: value reference %u: value %g is not finite; nothing was changed", vr, v);
+        return ARM_STATUS_ERROR;
+    }
+    if (in_block(vr, ARM_VR_INPUT, ARM_NU)) return ARM_STATUS_OK;
+    if (in_block(vr, ARM_VR_STATE, ARM_NX)) {
+        if (phase == ARM_SET_RUNNING) {
+            arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                    "SetReal: value reference %u is a state; its start value can only be set before "
+                    "the end of initialization", vr);
+            return ARM_STATUS_ERROR;
+        }
+        return ARM_STATUS_OK;
+    }
+    if (in_block(vr, ARM_VR_PARAM, ARM_NP)) {
+        int k = (int)(vr - ARM_VR_PARAM);
+        if (!arm_param_valid(k, v)) {
+            arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                    "SetReal: value reference %u: %s, got %g; nothing was changed", vr, arm_param_rule(k), v);
+            return ARM_STATUS_ERROR;
+        }
+        return ARM_STATUS_OK;
+    }
+    if (vr == ARM_VR_SOLVER_ATOL || vr == ARM_VR_SOLVER_H_MAX) {
+        if (!(v > 0.0)) {
+            arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                    "SetReal: value reference %u: %s must be > 0, got %g; nothing was changed", vr,
+                    vr == ARM_VR_SOLVER_ATOL ? "solver_atol" : "solver_h_max", v);
+            return ARM_STATUS_ERROR;
+        }
+        return ARM_STATUS_OK;
+    }
+    arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+            "SetReal: value reference %u is unknown or cannot be set (outputs, derivatives, build-time "
+            "constants and time are read-only)", vr);
+    return ARM_STATUS_ERROR;
+}
+
+ArmStatus arm_set_real(ArmInstance *a, const unsigned vr[], size_t n, const double values[], ArmSetPhase phase)
+{
+    size_t i;
+    int params_changed = 0;
+    if (n > 0 && (!vr || !values)) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "SetReal: NULL array argument");
+        return ARM_STATUS_ERROR;
+    }
+    for (i = 0; i < n; i++)
+        if (check_set(a, vr[i], values[i], phase) != ARM_STATUS_OK) return ARM_STATUS_ERROR;
+    for (i = 0; i < n; i++) {
+        unsigned r = vr[i];
+        if (in_block(r, ARM_VR_INPUT, ARM_NU)) {
+            a->s.u[r - ARM_VR_INPUT] = values[i];
+        } else if (in_block(r, ARM_VR_STATE, ARM_NX)) {
+            a->s.x[r - ARM_VR_STATE] = values[i];
+        } else if (in_block(r, ARM_VR_PARAM, ARM_NP)) {
+            a->s.model.p[r - ARM_VR_PARAM] = values[i];
+            params_changed = 1;
+        } else if (r == ARM_VR_SOLVER_ATOL) {
+            a->s.solver.atol = values[i];
+        } else {
+            a->s.solver.h_max = values[i];
+        }
+    }
+    if (params_changed) arm_model_update(&a->s.model);
+    return ARM_STATUS_OK;
+}
+
+/* ----------------------------------------------------------- model exchange */
+
+static ArmStatus check_count(ArmInstance *a, const char *what, const void *array, size_t n, size_t expected)
+{
+    if (n != expected || (n > 0 && !array)) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                "%s: expected an array of %u values, got %u%s", what, (unsigned)expected, (unsigned)n,
+                array ? "" : " (NULL)");
+        return ARM_STATUS_ERROR;
+    }
+    return ARM_STATUS_OK;
+}
+
+ArmStatus arm_set_time(ArmInstance *a, double time)
+{
+    if (!isfinite(time)) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "SetTime: time %g is not finite", time);
+        return ARM_STATUS_ERROR;
+    }
+    a->s.time = time;
+    return ARM_STATUS_OK;
+}
+
+ArmStatus arm_set_states(ArmInstance *a, const double x[], size_t n)
+{
+    size_t i;
+    if (check_count(a, "SetContinuousStates", x, n, ARM_NX) != ARM_STATUS_OK) return ARM_STATUS_ERROR;
+    for (i = 0; i < n; i++)
+        if (!isfinite(x[i])) {
+            arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                    "SetContinuousStates: state %u is %g, not finite; nothing was changed", (unsigned)i, x[i]);
+            return ARM_STATUS_ERROR;
+        }
+    memcpy(a->s.x, x, sizeof a->s.x);
+    return ARM_STATUS_OK;
+}
+
+ArmStatus arm_get_states(ArmInstance *a, double x[], size_t n)
+{
+    if (check_count(a, "GetContinuousStates", x, n, ARM_NX) != ARM_STATUS_OK) return ARM_STATUS_ERROR;
+    memcpy(x, a->s.x, sizeof a->s.x);
+    return ARM_STATUS_OK;
+}
+
+static void log_model_error(const ArmInstance *a, const char *where, ArmResult r, const double x[ARM_NX])
+{
+    double w[2];
+    arm_tip_deflections(x, w);
+    arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+            "%s at t = %.17g: %s: tip deflections w1e = %.4g m (%.1f%% of l1), w2e = %.4g m (%.1f%% of l2); "
+            "the first-order model is valid for |w_e| <= %.0f%% of the link length; theta = [%.4g, %.4g]",
+            where, a->s.time, arm_result_text(r), w[0], 100.0 * fabs(w[0]) / ARM_L1, w[1],
+            100.0 * fabs(w[1]) / ARM_L2, 100.0 * ARM_MAX_TIP_DEFLECTION_RATIO, x[0], x[1]);
+}
+
+ArmStatus arm_get_derivatives(ArmInstance *a, double dx[], size_t n)
+{
+    ArmResult r;
+    if (check_count(a, "GetDerivatives", dx, n, ARM_NX) != ARM_STATUS_OK) return ARM_STATUS_ERROR;
+    r = arm_rhs(&a->s.model, a->s.x, a->s.u, dx);
+    if (r != ARM_OK) {
+        log_model_error(a, "GetDerivatives", r, a->s.x);
+        return ARM_STATUS_ERROR;
+    }
+    return ARM_STATUS_OK;
+}
+
+ArmStatus arm_get_nominals(ArmInstance *a, double nominals[], size_t n)
+{
+    size_t i;
+    if (check_count(a, "GetNominalsOfContinuousStates", nominals, n, ARM_NX) != ARM_STATUS_OK)
+        return ARM_STATUS_ERROR;
+    for (i = 0; i < n; i++) nominals[i] = 1.0;
+    return ARM_STATUS_OK;
+}
+
+ArmStatus arm_check_state(ArmInstance *a)
+{
+    ArmResult r = arm_check_validity(a->s.x);
+    if (r != ARM_OK) {
+        log_model_error(a, "ExitInitializationMode", r, a->s.x);
+        return ARM_STATUS_ERROR;
+    }
+    return ARM_STATUS_OK;
+}
+
+/* ------------------------------------------------------------ co-simulation */
+
+ArmStatus arm_do_step(ArmInstance *a, double t, double H)
+{
+    ArmSolver saved = a->s.solver;
+    double x_fail[ARM_NX];
+    ArmResult r;
+    a->model_failed = 0;
+    if (!(H > 0.0) || !isfinite(H)) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                "DoStep: communicationStepSize must be > 0 and finite, got %g", H);
+        return ARM_STATUS_ERROR;
+    }
+    if (!isfinite(t) || fabs(t - a->s.time) > 1e-9 * (fabs(t) > 1.0 ? fabs(t) : 1.0)) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                "DoStep: currentCommunicationPoint %.17g does not match the FMU's time %.17g", t, a->s.time);
+        return ARM_STATUS_ERROR;
+    }
+    r = arm_solver_advance(&a->s.solver, &a->s.model, a->s.u, a->s.x, H, x_fail);
+    if (r != ARM_OK) {
+        a->s.solver = saved;  /* leave the state as it was before the call */
+        a->model_failed = 1;
+        log_model_error(a, "DoStep", r, x_fail);
+        return ARM_STATUS_ERROR;
+    }
+    a->s.time = t + H;
+    arm_log(a, ARM_STATUS_OK, ARM_CAT_logSolver,
+            "DoStep to t = %.17g: %.0f steps, %.0f rejected, %.0f rhs calls so far; next h = %.3g",
+            a->s.time, a->s.solver.n_steps, a->s.solver.n_rejected, a->s.solver.n_rhs, a->s.solver.h);
+    return ARM_STATUS_OK;
+}
+
+ArmStatus arm_set_tolerance(ArmInstance *a, double tolerance)
+{
+    if (!(tolerance > 0.0) || !isfinite(tolerance)) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                "tolerance must be > 0 and finite, got %g", tolerance);
+        return ARM_STATUS_ERROR;
+    }
+    a->s.solver.rtol = tolerance;
+    return ARM_STATUS_OK;
+}
+
+/* ------------------------------------------------------------ FMU state */
+
+#define STATE_MAGIC "flexctl-arm-state-v1"
+#define GUID_BYTES 40
+
+size_t arm_serialized_size(void)
+{
+    return sizeof STATE_MAGIC + GUID_BYTES + sizeof(ArmState);
+}
+
+void arm_serialize(const ArmState *state, unsigned char *bytes)
+{
+    char guid[GUID_BYTES];
+    memset(guid, 0, sizeof guid);
+    copy_name(guid, sizeof guid, ARM_GUID);
+    memcpy(bytes, STATE_MAGIC, sizeof STATE_MAGIC);
+    memcpy(bytes + sizeof STATE_MAGIC, guid, GUID_BYTES);
+    memcpy(bytes + sizeof STATE_MAGIC + GUID_BYTES, state, sizeof *state);
+}
+
+ArmStatus arm_deserialize(const ArmInstance *a, const unsigned char *bytes, size_t size, ArmState *state)
+{
+    char guid[GUID_BYTES];
+    memset(guid, 0, sizeof guid);
+    copy_name(guid, sizeof guid, ARM_GUID);
+    if (!bytes || size != arm_serialized_size() || memcmp(bytes, STATE_MAGIC, sizeof STATE_MAGIC) != 0
+        || memcmp(bytes + sizeof STATE_MAGIC, guid, GUID_BYTES) != 0) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                "DeSerializeFMUstate: %u bytes are not a state of this FMU (expected %u bytes, same GUID)",
+                (unsigned)size, (unsigned)arm_serialized_size());
+        return ARM_STATUS_ERROR;
+    }
+    memcpy(state, bytes + sizeof STATE_MAGIC + GUID_BYTES, sizeof *state);
+    return ARM_STATUS_OK;
+}

@@ -1,0 +1,284 @@
+/*
+ * arm_model.c -- the C twin of flexctl/arm.py; see arm_model.h for the map.
+ *
+ * Every expression keeps the operand order of its Python counterpart, so
+ * that the two agree to rounding (the matrix products differ only in the
+ * summation order of numpy/BLAS).
+ */
+#include <math.h>
+
+#include "arm_model.h"
+#include "arm_data.h"
+
+#define NQ ARM_NQ
+#define ND ARM_ND
+#define NM ARM_N_MODES
+
+void arm_model_init(ArmModel *m)
+{
+    int k;
+    for (k = 0; k < ARM_NP; k++) m->p[k] = arm_param_start[k];
+    arm_model_update(m);
+}
+
+void arm_model_update(ArmModel *m)
+{
+    /* FlexibleArm._damping: 2 zeta_i m_i omega_ij on the modal coordinates. */
+    int k;
+    m->Dd[0] = 0.0;
+    m->Dd[1] = 0.0;
+    for (k = 0; k < NM; k++) {
+        m->Dd[2 + k] = 2 * m->p[ARM_P_zeta1] * arm_link_mass[0] * arm_omega[k];
+        m->Dd[2 + NM + k] = 2 * m->p[ARM_P_zeta2] * arm_link_mass[1] * arm_omega[NM + k];
+    }
+    m->has_friction = m->p[ARM_P_viscous1] != 0.0 || m->p[ARM_P_viscous2] != 0.0
+                   || m->p[ARM_P_coulomb1] != 0.0 || m->p[ARM_P_coulomb2] != 0.0;
+}
+
+int arm_param_valid(int k, double value)
+{
+    if (k < 0 || k >= ARM_NP || !isfinite(value)) return 0;
+    if (arm_param_min_strict[k] ? !(value > arm_param_min[k]) : !(value >= arm_param_min[k])) return 0;
+    if (arm_param_max_strict[k] ? !(value < arm_param_max[k]) : !(value <= arm_param_max[k])) return 0;
+    return 1;
+}
+
+const char *arm_param_rule(int k)
+{
+    return (k >= 0 && k < ARM_NP) ? arm_param_rule_text[k] : "unknown parameter";
+}
+
+double arm_constant(int k)
+{
+    return (k >= 0 && k < ARM_NC) ? arm_constant_value[k] : NAN;
+}
+
+double arm_param_default(int k)
+{
+    return (k >= 0 && k < ARM_NP) ? arm_param_start[k] : NAN;
+}
+
+void arm_mass_matrix(const double q[NQ], double B[NQ * NQ])
+{
+    /* A0 + cos(theta2) A1 + sin(theta2) (sum_k delta_k G_k) */
+    double c2 = cos(q[1]), s2 = sin(q[1]);
+    int i, k;
+    for (i = 0; i < NQ * NQ; i++) {
+        double g = 0.0;
+        for (k = 0; k < ND; k++) g += q[2 + k] * arm_G[k * NQ * NQ + i];
+        B[i] = arm_A0[i] + c2 * arm_A1[i] + s2 * g;
+    }
+}
+
+void arm_bias_forces(const double q[NQ], const double dq[NQ], double h[NQ])
+{
+    double c2 = cos(q[1]), s2 = sin(q[1]);
+    double Gq[ND][NQ];  /* row k: G_k dq */
+    double dB2[NQ];     /* (dB/dtheta2) dq */
+    double a, b, dqdB2 = 0.0;
+    int i, j, k;
+    for (k = 0; k < ND; k++)
+        for (j = 0; j < NQ; j++) {
+            const double *row = arm_G + (k * NQ + j) * NQ;
+            double s = 0.0;
+            for (i = 0; i < NQ; i++) s += row[i] * dq[i];
+            Gq[k][j] = s;
+        }
+    for (j = 0; j < NQ; j++) {
+        a = 0.0;
+        for (i = 0; i < NQ; i++) a += arm_A1[j * NQ + i] * dq[i];
+        b = 0.0;
+        for (k = 0; k < ND; k++) b += q[2 + k] * Gq[k][j];
+        dB2[j] = -s2 * a + c2 * b;
+    }
+    for (j = 0; j < NQ; j++) {
+        b = 0.0;
+        for (k = 0; k < ND; k++) b += dq[2 + k] * Gq[k][j];
+        h[j] = dq[1] * dB2[j] + s2 * b;  /* B' dq */
+        dqdB2 += dq[j] * dB2[j];
+    }
+    h[1] -= 0.5 * dqdB2;
+    for (k = 0; k < ND; k++) {
+        b = 0.0;
+        for (i = 0; i < NQ; i++) b += Gq[k][i] * dq[i];
+        h[2 + k] -= 0.5 * s2 * b;
+    }
+}
+
+void arm_friction(const ArmModel *m, const double dq[NQ], double f[2])
+{
+    f[0] = m->p[ARM_P_viscous1] * dq[0] + m->p[ARM_P_coulomb1] * tanh(dq[0] / m->p[ARM_P_coulomb_velocity]);
+    f[1] = m->p[ARM_P_viscous2] * dq[1] + m->p[ARM_P_coulomb2] * tanh(dq[1] / m->p[ARM_P_coulomb_velocity]);
+}
+
+void arm_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], const double u[2], double rhs[NQ])
+{
+    double h[NQ], f[2];
+    int i;
+    arm_bias_forces(q, dq, h);
+    for (i = 0; i < NQ; i++) rhs[i] = -h[i] - m->Dd[i] * dq[i] - arm_Kd[i] * q[i];
+    rhs[0] += u[0];
+    rhs[1] += u[1];
+    if (m->has_friction) {
+        arm_friction(m, dq, f);
+        rhs[0] -= f[0];
+        rhs[1] -= f[1];
+    }
+}
+
+/* Solve A x = b for symmetric positive definite A (row-major, overwritten by
+ * its Cholesky factor L, lower triangle); b is overwritten by x.
+ * Returns 0 if A is not positive definite. */
+static int cholesky_solve(double A[NQ * NQ], double b[NQ])
+{
+    int i, j, k;
+    for (j = 0; j < NQ; j++) {
+        double d = A[j * NQ + j];
+        for (k = 0; k < j; k++) d -= A[j * NQ + k] * A[j * NQ + k];
+        if (!(d > 0.0)) return 0;
+        d = sqrt(d);
+        A[j * NQ + j] = d;
+        for (i = j + 1; i < NQ; i++) {
+            double s = A[i * NQ + j];
+            for (k = 0; k < j; k++) s -= A[i * NQ + k] * A[j * NQ + k];
+            A[i * NQ + j] = s / d;
+        }
+    }
+    for (i = 0; i < NQ; i++) {          /* L y = b */
+        double s = b[i];
+        for (k = 0; k < i; k++) s -= A[i * NQ + k] * b[k];
+        b[i] = s / A[i * NQ + i];
+    }
+    for (i = NQ - 1; i >= 0; i--) {     /* L^T x = y */
+        double s = b[i];
+        for (k = i + 1; k < NQ; k++) s -= A[k * NQ + i] * b[k];
+        b[i] = s / A[i * NQ + i];
+    }
+    return 1;
+}
+
+ArmResult arm_forward_dynamics(const ArmModel *m, const double q[NQ], const double dq[NQ],
+                               const double u[2], double ddq[NQ])
+{
+    double B[NQ * NQ], x[NQ];
+    int i;
+    ArmResult r = arm_check_validity(q);
+    if (r != ARM_OK) return r;
+    arm_mass_matrix(q, B);
+    arm_forces(m, q, dq, u, x);
+    if (!cholesky_solve(B, x)) {
+        for (i = 0; i < NQ; i++)
+            if (!isfinite(q[i]) || !isfinite(dq[i])) return ARM_NOT_FINITE;
+        if (!isfinite(u[0]) || !isfinite(u[1])) return ARM_NOT_FINITE;
+        return ARM_NOT_POSITIVE_DEFINITE;
+    }
+    for (i = 0; i < NQ; i++)
+        if (!isfinite(x[i])) return ARM_NOT_FINITE;
+    for (i = 0; i < NQ; i++) ddq[i] = x[i];
+    return ARM_OK;
+}
+
+ArmResult arm_check_validity(const double q[NQ])
+{
+    double w[2];
+    arm_tip_deflections(q, w);
+    if (!isfinite(w[0]) || !isfinite(w[1])) return ARM_NOT_FINITE;
+    if (fabs(w[0]) > arm_w_max[0] || fabs(w[1]) > arm_w_max[1]) return ARM_DEFLECTION_OUT_OF_RANGE;
+    return ARM_OK;
+}
+
+void arm_tip_deflections(const double q[NQ], double w[2])
+{
+    int k;
+    w[0] = 0.0;
+    w[1] = 0.0;
+    for (k = 0; k < NM; k++) {
+        w[0] += arm_phi_e[k] * q[2 + k];
+        w[1] += arm_phi_e[NM + k] * q[2 + NM + k];
+    }
+}
+
+void arm_tip_slopes(const double q[NQ], double wp[2])
+{
+    int k;
+    wp[0] = 0.0;
+    wp[1] = 0.0;
+    for (k = 0; k < NM; k++) {
+        wp[0] += arm_dphi_e[k] * q[2 + k];
+        wp[1] += arm_dphi_e[NM + k] * q[2 + NM + k];
+    }
+}
+
+void arm_tip_angles(const double q[NQ], double angles[2])
+{
+    double w[2];
+    arm_tip_deflections(q, w);
+    angles[0] = q[0] + w[0] / arm_length[0];
+    angles[1] = q[1] + w[1] / arm_length[1];
+}
+
+/* (re, im) complex product, as numpy computes it. */
+static void cmul(double ar, double ai, double br, double bi, double *re, double *im)
+{
+    *re = ar * br - ai * bi;
+    *im = ar * bi + ai * br;
+}
+
+void arm_link_tips(const double q[NQ], double tips[4])
+{
+    /* FlexibleArm._complex_parts / link_tips:
+     * tip1 = E1 a, tip2 = E1 (a + b E2 c), E_i = exp(j theta_i),
+     * a = l1 + j w1e, b = 1 + j w1e', c = l2 + j w2e. */
+    double w[2], wp[2], e1r = cos(q[0]), e1i = sin(q[0]), e2r = cos(q[1]), e2i = sin(q[1]);
+    double ar, ai, br, bi, cr, ci, tr, ti, sr, si;
+    arm_tip_deflections(q, w);
+    arm_tip_slopes(q, wp);
+    ar = arm_length[0]; ai = w[0];
+    br = 1.0; bi = wp[0];
+    cr = arm_length[1]; ci = w[1];
+    cmul(e1r, e1i, ar, ai, &tips[0], &tips[1]);
+    cmul(br, bi, e2r, e2i, &tr, &ti);   /* b E2 */
+    cmul(tr, ti, cr, ci, &sr, &si);     /* (b E2) c */
+    cmul(e1r, e1i, ar + sr, ai + si, &tips[2], &tips[3]);
+}
+
+ArmResult arm_rhs(const ArmModel *m, const double x[ARM_NX], const double u[ARM_NU], double dx[ARM_NX])
+{
+    double ut[2];
+    int i;
+    ut[0] = u[0] + u[2];  /* tau + d */
+    ut[1] = u[1] + u[3];
+    for (i = 0; i < NQ; i++) dx[i] = x[NQ + i];
+    return arm_forward_dynamics(m, x, x + NQ, ut, dx + NQ);
+}
+
+void arm_outputs(const double x[ARM_NX], double y[ARM_NY])
+{
+    /* theta, dtheta, delta, ddelta, tip (end effector), tip_angle, tip_deflection */
+    double tips[4], w[2];
+    int i, n = 0;
+    for (i = 0; i < 2; i++) y[n++] = x[i];
+    for (i = 0; i < 2; i++) y[n++] = x[NQ + i];
+    for (i = 0; i < ND; i++) y[n++] = x[2 + i];
+    for (i = 0; i < ND; i++) y[n++] = x[NQ + 2 + i];
+    arm_link_tips(x, tips);
+    y[n++] = tips[2];
+    y[n++] = tips[3];
+    arm_tip_deflections(x, w);
+    y[n++] = x[0] + w[0] / arm_length[0];
+    y[n++] = x[1] + w[1] / arm_length[1];
+    y[n++] = w[0];
+    y[n++] = w[1];
+}
+
+const char *arm_result_text(ArmResult r)
+{
+    switch (r) {
+    case ARM_OK: return "ok";
+    case ARM_DEFLECTION_OUT_OF_RANGE: return "tip deflection beyond the model's range";
+    case ARM_NOT_POSITIVE_DEFINITE: return "B(q) is not positive definite";
+    case ARM_NOT_FINITE: return "non-finite state, input or result";
+    case ARM_STEP_SIZE_UNDERFLOW: return "step size underflow: the integrator cannot meet the tolerance";
+    }
+    return "unknown error";
+}

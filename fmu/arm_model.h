@@ -1,0 +1,93 @@
+/*
+ * arm_model.h -- the C twin of flexctl/arm.py (FlexibleArm), function for function.
+ *
+ * Generalized coordinates q = [theta1, theta2, delta_1(1..n), delta_2(1..n)],
+ * state x = [q, dq] in the order of flexctl.plant.plant_signals(), inputs
+ * u = [tau[0], tau[1], d[0], d[1]]. The equations of motion are
+ *
+ *     B(q) q'' + h(q, q') + D q' + K q + f(theta') = Q (tau + d),
+ *     B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k.
+ *
+ * A0, A1, G, K, the modal data and the build-time parameters are computed by
+ * flexctl (Python) when the FMU is built and baked into the generated header
+ * arm_data.h; arm_config.h (also generated) holds the sizes and value
+ * references. The tunable parameters (damping ratios, joint friction) live in
+ * ArmModel, so that every instance has its own. There are no globals.
+ *
+ *   arm.py                          here
+ *   FlexibleArm._mass               arm_mass_matrix
+ *   FlexibleArm._bias               arm_bias_forces
+ *   FlexibleArm.friction            arm_friction
+ *   FlexibleArm._forces             arm_forces
+ *   FlexibleArm._accel              arm_forward_dynamics (Cholesky solve)
+ *   FlexibleArm.check_validity      arm_check_validity
+ *   FlexibleArm.tip_deflections     arm_tip_deflections
+ *   FlexibleArm.tip_slopes          arm_tip_slopes
+ *   FlexibleArm.tip_angles          arm_tip_angles
+ *   FlexibleArm.link_tips           arm_link_tips
+ *   FlexibleArm._damping            arm_model_update
+ *   plant.py updfcn / outfcn        arm_rhs / arm_outputs
+ */
+#ifndef ARM_MODEL_H
+#define ARM_MODEL_H
+
+#include "arm_config.h"
+
+/* Result of a model evaluation (and of the integrator, arm_solver.h). */
+typedef enum {
+    ARM_OK = 0,
+    ARM_DEFLECTION_OUT_OF_RANGE = 1, /* |w_ie| > MAX_TIP_DEFLECTION_RATIO * l_i */
+    ARM_NOT_POSITIVE_DEFINITE = 2,   /* Cholesky of B(q) failed */
+    ARM_NOT_FINITE = 3,              /* non-finite state, input or result */
+    ARM_STEP_SIZE_UNDERFLOW = 4      /* arm_solver: error control cannot meet the tolerance */
+} ArmResult;
+
+/* One instance's model data: the tunable parameters and what depends on them. */
+typedef struct {
+    double p[ARM_NP];   /* tunable parameters, indexed by ARM_P_* (arm_config.h) */
+    double Dd[ARM_NQ];  /* diagonal of the modal damping matrix D */
+    int has_friction;   /* any viscous or Coulomb coefficient non-zero */
+} ArmModel;
+
+/* Set the tunable parameters to their build-time values and update. */
+void arm_model_init(ArmModel *m);
+/* Recompute D and the friction flag after a change of m->p (FlexibleArm._damping). */
+void arm_model_update(ArmModel *m);
+/* Non-zero if `value` is admissible for tunable parameter k (the ArmParameters rule). */
+int arm_param_valid(int k, double value);
+/* Text of the rule checked by arm_param_valid, for error messages. */
+const char *arm_param_rule(int k);
+/* Build-time parameter k (ARM_C_*), for reading through the FMI interface. */
+double arm_constant(int k);
+/* Start value of tunable parameter k. */
+double arm_param_default(int k);
+
+/* B(q), row-major ARM_NQ x ARM_NQ. */
+void arm_mass_matrix(const double q[ARM_NQ], double B[ARM_NQ * ARM_NQ]);
+/* h(q, dq) = B' dq - 1/2 d(dq^T B dq)/dq. */
+void arm_bias_forces(const double q[ARM_NQ], const double dq[ARM_NQ], double h[ARM_NQ]);
+/* Joint friction: viscous * w + coulomb * tanh(w / coulomb_velocity), w = dq[0..1]. */
+void arm_friction(const ArmModel *m, const double dq[ARM_NQ], double f[2]);
+/* rhs = Q u - h - D dq - K q - f, with u = tau + d (2 entries). */
+void arm_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ],
+                const double u[2], double rhs[ARM_NQ]);
+/* Solve B(q) ddq = arm_forces(...) by Cholesky. ddq is written only on ARM_OK. */
+ArmResult arm_forward_dynamics(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ],
+                               const double u[2], double ddq[ARM_NQ]);
+/* ARM_DEFLECTION_OUT_OF_RANGE if a tip deflection leaves the model's range. */
+ArmResult arm_check_validity(const double q[ARM_NQ]);
+
+void arm_tip_deflections(const double q[ARM_NQ], double w[2]);
+void arm_tip_slopes(const double q[ARM_NQ], double wp[2]);
+void arm_tip_angles(const double q[ARM_NQ], double angles[2]);
+/* Tips of link 1 and link 2: tips = [x1, y1, x2, y2]. */
+void arm_link_tips(const double q[ARM_NQ], double tips[4]);
+
+/* The plant block: dx = [dq, ddq] for u = [tau, d] (plant.py updfcn). */
+ArmResult arm_rhs(const ArmModel *m, const double x[ARM_NX], const double u[ARM_NU], double dx[ARM_NX]);
+/* The plant outputs y in plant_signals() order (plant.py outfcn). */
+void arm_outputs(const double x[ARM_NX], double y[ARM_NY]);
+/* Human-readable text of a result code. */
+const char *arm_result_text(ArmResult r);
+
+#endif /* ARM_MODEL_H */
