@@ -1,13 +1,13 @@
 """Numeric model of the planar two-link flexible arm (De Luca & Siciliano 1991).
 
 Generalized coordinates ``q = [theta1, theta2, delta_1(1..n), delta_2(1..n)]``
-with ``n`` clamped-mass modes per link. The equations of motion are
+with ``n`` clamped-mass modes per link. The equations of motion are::
 
     B(q) q'' + h(q, q') + D q' + K q + f(theta') = Q (tau + d),
 
 with ``Q = [I_2; 0]``. ``B`` is the paper's closed form, first order in the
 deflections. Every entry of it is a constant, a constant times cos(theta2),
-or sin(theta2) times a term linear in delta, so
+or sin(theta2) times a term linear in delta, so::
 
     B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k
 

@@ -1,6 +1,6 @@
 """Modal analysis and linearization of the flexible arm.
 
-At rest (``q' = 0``, ``delta = 0``) the arm's small motions obey
+At rest (``q' = 0``, ``delta = 0``) the arm's small motions obey::
 
     B(q0) q'' + C q' + K q = Q (tau + d),
 

@@ -1,21 +1,21 @@
 """Clamped-mass assumed modes of a flexible link.
 
 Each link is an Euler-Bernoulli beam, clamped to its hub at x = 0 and
-carrying a tip mass M and a tip inertia J at x = l:
+carrying a tip mass M and a tip inertia J at x = l::
 
     EI phi'''' = rho omega^2 phi,
     phi(0) = phi'(0) = 0,
     EI phi''(l) = J omega^2 phi'(l),   EI phi'''(l) = -M omega^2 phi(l).
 
 With lambda = beta l, mu = M/(rho l) and j = J/(rho l^3) the frequency
-equation is
+equation is::
 
     1 + cos(lam) cosh(lam) + mu lam (cos(lam) sinh(lam) - sin(lam) cosh(lam))
       - j lam^3 (cos(lam) sinh(lam) + sin(lam) cosh(lam))
       + mu j lam^4 (1 - cos(lam) cosh(lam)) = 0,
 
 and omega = beta^2 sqrt(EI/rho). The modes are normalized as De Luca &
-Siciliano do, so that the "mass" of every mode is the link mass:
+Siciliano do, so that the "mass" of every mode is the link mass::
 
     int rho phi_j phi_k dx + M phi_j(l) phi_k(l) + J phi'_j(l) phi'_k(l) = rho l delta_jk,
 

@@ -1,0 +1,369 @@
+"""Monte Carlo robustness sweeps that stream, resume and scale out.
+
+A sweep runs one closed-loop simulation per grid point (controller x sigma x
+seed x model mismatch) and appends one JSON line per finished run to a
+result file, flushed and fsync'ed, so that an interrupted sweep loses
+nothing and a restart runs only the missing points.
+
+Runs go to any `concurrent.futures.Executor`: a local process pool by
+default, or, for a cluster, dask's ``Client(...).get_executor()``; no code of
+ours stands in between.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from .progress import Progress
+
+__all__ = ["SweepGrid", "SweepResult", "sweep", "read_rows", "summarize", "point_key", "plot_robustness"]
+
+_AXES = ("controller", "sigma", "seed", "mp", "ei_scale")
+
+
+@dataclass(frozen=True)
+class SweepGrid:
+    """The grid of a robustness sweep.
+
+    Parameters
+    ----------
+    controllers : sequence of str
+        Controller names understood by the runner (``"sta"``, ``"nfsmc"``, ``"smc"``).
+    sigma : sequence of float
+        Disturbance levels on the paper's sigma axis (>= 0).
+    seeds : sequence of int
+        Random seeds of the disturbance.
+    mp : sequence of float
+        True payload masses [kg] (the controllers keep their nominal model).
+    ei_scale : sequence of float
+        True flexural rigidity of both links as a multiple of nominal (> 0),
+        e.g. ``(0.8, 1.0, 1.2)`` for EI +/- 20 %.
+    t_end : float
+        Simulated time per run [s].
+    options : dict
+        Extra keyword arguments for the runner (same for every point).
+
+    Examples
+    --------
+    >>> from flexctl.sweep import SweepGrid
+    >>> g = SweepGrid(controllers=("sta",), sigma=(0, 6), seeds=(0, 1, 2))
+    >>> len(g.points())
+    6
+    >>> SweepGrid(sigma=(-1,))
+    Traceback (most recent call last):
+    ...
+    ValueError: SweepGrid.sigma must hold finite values >= 0, got (-1,)
+    """
+
+    controllers: Sequence[str] = ("sta", "nfsmc")
+    sigma: Sequence[float] = (0.0, 6.0, 20.0, 120.0, 180.0)
+    seeds: Sequence[int] = tuple(range(10))
+    mp: Sequence[float] = (0.1,)
+    ei_scale: Sequence[float] = (1.0,)
+    t_end: float = 10.0
+    options: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("controllers", "sigma", "seeds", "mp", "ei_scale"):
+            value = getattr(self, name)
+            if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+                raise ValueError(f"SweepGrid.{name} must be a sequence, got {value!r}")
+            value = tuple(value)
+            object.__setattr__(self, name, value)
+            if not value:
+                raise ValueError(f"SweepGrid.{name} must not be empty")
+        if not all(isinstance(c, str) and c for c in self.controllers):
+            raise ValueError(f"SweepGrid.controllers must hold names, got {self.controllers!r}")
+        _check_values("sigma", self.sigma, lambda v: v >= 0, ">= 0")
+        _check_values("mp", self.mp, lambda v: v >= 0, ">= 0")
+        _check_values("ei_scale", self.ei_scale, lambda v: v > 0, "> 0")
+        if not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0 for s in self.seeds):
+            raise ValueError(f"SweepGrid.seeds must hold integers >= 0, got {self.seeds!r}")
+        if not (isinstance(self.t_end, (int, float)) and math.isfinite(self.t_end) and self.t_end > 0):
+            raise ValueError(f"SweepGrid.t_end must be a finite number > 0, got {self.t_end!r}")
+        if not isinstance(self.options, dict):
+            raise ValueError(f"SweepGrid.options must be a dict, got {self.options!r}")
+
+    def points(self) -> list[dict[str, Any]]:
+        """Every grid point as a dict (with its ``key``), in a stable order."""
+        pts = []
+        for c, s, seed, mp, ei in itertools.product(self.controllers, self.sigma, self.seeds, self.mp,
+                                                    self.ei_scale):
+            p = {"controller": c, "sigma": float(s), "seed": int(seed), "mp": float(mp),
+                 "ei_scale": float(ei), "t_end": float(self.t_end), "options": dict(self.options)}
+            p["key"] = point_key(p)
+            pts.append(p)
+        return pts
+
+
+def _check_values(name: str, values: Sequence, ok: Callable[[float], bool], rule: str) -> None:
+    try:
+        good = all(math.isfinite(float(v)) and ok(float(v)) for v in values)
+    except (TypeError, ValueError):
+        good = False
+    if not good:
+        raise ValueError(f"SweepGrid.{name} must hold finite values {rule}, got {tuple(values)!r}")
+
+
+def point_key(point: dict[str, Any]) -> str:
+    """Stable identity of a grid point, used to resume a sweep."""
+    opts = json.dumps(point.get("options", {}), sort_keys=True)
+    return (f"{point['controller']}|sigma={point['sigma']:g}|seed={point['seed']}|mp={point['mp']:g}"
+            f"|ei={point['ei_scale']:g}|t={point['t_end']:g}|{opts}")
+
+
+def read_rows(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """Rows of a result file; a truncated last line (interrupted write) is dropped."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    rows = []
+    with open(path, "r", encoding="utf-8") as fh:
+        for line in fh:
+            if not line.endswith("\n"):
+                break                      # partial line from an interrupted write
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return rows
+
+
+def _truncate_partial_line(path: Path) -> None:
+    """Cut an unterminated last line so that appends start on a fresh line."""
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with open(path, "rb+") as fh:
+        data = fh.read()
+        if data.endswith(b"\n"):
+            return
+        fh.truncate(data.rfind(b"\n") + 1)
+
+
+def _append(fh, row: dict[str, Any]) -> None:
+    fh.write(json.dumps(row, sort_keys=True) + "\n")
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+@dataclass
+class SweepResult:
+    """Rows of a sweep (one per grid point) and where they live."""
+
+    rows: list[dict[str, Any]]
+    path: Path
+    ran: int
+    skipped: int
+
+    def summary(self, metrics: Sequence[str] | None = None) -> list[dict[str, Any]]:
+        """Medians and percentiles per controller x sigma x mismatch (see `summarize`)."""
+        return summarize(self.rows, metrics)
+
+    def summary_markdown(self, metrics: Sequence[str] | None = None) -> str:
+        """The summary as a Markdown table."""
+        return _markdown(self.summary(metrics))
+
+    def write_summary(self, outdir: str | os.PathLike, metrics: Sequence[str] | None = None) -> dict[str, Path]:
+        """Write ``summary.md``, ``summary.csv`` and ``robustness.png`` into `outdir`."""
+        out = Path(outdir)
+        out.mkdir(parents=True, exist_ok=True)
+        table = self.summary(metrics)
+        paths = {"md": out / "summary.md", "csv": out / "summary.csv", "png": out / "robustness.png"}
+        paths["md"].write_text(_markdown(table) + "\n")
+        paths["csv"].write_text(_csv(table))
+        plot_robustness(table, paths["png"])
+        return paths
+
+
+def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathLike = "sweep.jsonl",
+          runner: Callable[[dict[str, Any]], dict[str, Any]] | None = None, max_workers: int | None = None,
+          progress: bool = True) -> SweepResult:
+    """Run a robustness sweep, streaming one row per run to `out`; resumable.
+
+    Parameters
+    ----------
+    grid : SweepGrid
+        The points to run.
+    executor : concurrent.futures.Executor, optional
+        Where runs execute. Default: a local `ProcessPoolExecutor` with
+        `max_workers` processes (all cores). Any Executor works, e.g. dask's
+        ``Client(LocalCluster()).get_executor()``. An executor passed in is
+        not shut down.
+    out : path
+        JSON-lines result file. Points already in it are not rerun.
+    runner : callable, optional
+        ``runner(point) -> dict`` of metrics for one point; must be picklable
+        for process pools. Default: `flexctl.sweep_runner.run_point`, the
+        paper's closed loop through the fast path.
+    max_workers : int, optional
+        Size of the default process pool.
+    progress : bool
+        Show a progress bar on standard error.
+
+    Returns
+    -------
+    SweepResult
+        One row per grid point, in grid order.
+    """
+    if not isinstance(grid, SweepGrid):
+        raise ValueError(f"grid must be a SweepGrid, got {type(grid).__name__}")
+    if executor is not None and not isinstance(executor, Executor):
+        raise ValueError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
+    if max_workers is not None and (not isinstance(max_workers, int) or max_workers < 1):
+        raise ValueError(f"max_workers must be an int >= 1, got {max_workers!r}")
+    if runner is None:
+        from .sweep_runner import run_point as runner
+    path = Path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _truncate_partial_line(path)
+    points = grid.points()
+    wanted = {p["key"] for p in points}
+    done = {r["key"]: r for r in read_rows(path) if r.get("key") in wanted}
+    pending = [p for p in points if p["key"] not in done]
+    own = executor is None and pending
+    if own:
+        executor = ProcessPoolExecutor(max_workers=max_workers)
+    try:
+        with open(path, "a", encoding="utf-8") as fh, \
+                Progress(len(pending), "sweep", enabled=progress and bool(pending)) as bar:
+            futures = {executor.submit(_run_one, runner, p): p for p in pending}
+            for fut in as_completed(futures):
+                row = fut.result()
+                _append(fh, row)
+                done[row["key"]] = row
+                bar.advance(note=f"{row['controller']} sigma={row['sigma']:g}: {row['status']}")
+    finally:
+        if own:
+            executor.shutdown(cancel_futures=True)
+    rows = [done[p["key"]] for p in points]
+    return SweepResult(rows, path, ran=len(pending), skipped=len(points) - len(pending))
+
+
+def _run_one(runner: Callable[[dict[str, Any]], dict[str, Any]], point: dict[str, Any]) -> dict[str, Any]:
+    """Run one point; an exception becomes a row with status "error", never a dead sweep."""
+    import time
+
+    t0 = time.perf_counter()
+    try:
+        metrics = dict(runner(point))
+        status = metrics.pop("status", "ok")
+        message = metrics.pop("message", "")
+    except Exception as exc:  # noqa: BLE001 - recorded in the row, the sweep goes on
+        metrics, status, message = {}, "error", f"{type(exc).__name__}: {exc}"
+    row = {k: point[k] for k in (*_AXES, "t_end", "key")}
+    row.update(status=status, message=message, elapsed_s=time.perf_counter() - t0)
+    row.update({k: _jsonable(v) for k, v in metrics.items()})
+    return row
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, (np.floating, float)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def _numeric_metrics(rows: Sequence[dict[str, Any]]) -> list[str]:
+    skip = set(_AXES) | {"t_end", "key", "status", "message", "elapsed_s"}
+    names: dict[str, None] = {}
+    for r in rows:
+        for k, v in r.items():
+            if k not in skip and isinstance(v, (int, float)) and not isinstance(v, bool):
+                names[k] = None
+    return list(names)
+
+
+def summarize(rows: Sequence[dict[str, Any]], metrics: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """Per controller x sigma x (mp, ei_scale): run count, divergence rate, p10/median/p90.
+
+    Percentiles are over the runs that did not diverge.
+    """
+    metrics = list(metrics) if metrics is not None else _numeric_metrics(rows)
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["controller"], r["sigma"], r["mp"], r["ei_scale"]), []).append(r)
+    table = []
+    for (c, s, mp, ei), rs in groups.items():
+        ok = [r for r in rs if r["status"] == "ok"]
+        entry = {"controller": c, "sigma": s, "mp": mp, "ei_scale": ei, "runs": len(rs),
+                 "diverged_rate": sum(r["status"] == "diverged" for r in rs) / len(rs),
+                 "errors": sum(r["status"] == "error" for r in rs)}
+        for m in metrics:
+            vals = np.array([r[m] for r in ok if isinstance(r.get(m), (int, float))], dtype=float)
+            p10, p50, p90 = np.percentile(vals, [10, 50, 90]) if vals.size else (np.nan,) * 3
+            entry.update({f"{m}_p10": p10, f"{m}_median": p50, f"{m}_p90": p90})
+        table.append(entry)
+    return table
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else f"{v:.4g}"
+    return str(v)
+
+
+def _markdown(table: Sequence[dict[str, Any]]) -> str:
+    if not table:
+        return "(no rows)"
+    cols = list(table[0])
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(_fmt(r[c]) for c in cols) + " |" for r in table]
+    return "\n".join(lines)
+
+
+def _csv(table: Sequence[dict[str, Any]]) -> str:
+    if not table:
+        return ""
+    cols = list(table[0])
+    return "\n".join([",".join(cols)] + [",".join(_fmt(r[c]) for c in cols) for r in table]) + "\n"
+
+
+def plot_robustness(table: Sequence[dict[str, Any]], path: str | os.PathLike, metric: str | None = None) -> Path:
+    """Median and p10-p90 band of one metric against sigma per controller, plus divergence rate."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    names = sorted({k[:-7] for r in table for k in r if k.endswith("_median")})
+    metric = metric or ("rms_position_error" if "rms_position_error" in names else (names[0] if names else None))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    for i, c in enumerate(sorted({r["controller"] for r in table})):
+        rs = sorted((r for r in table if r["controller"] == c), key=lambda r: r["sigma"])
+        for mp, ei in sorted({(r["mp"], r["ei_scale"]) for r in rs}):
+            sub = [r for r in rs if (r["mp"], r["ei_scale"]) == (mp, ei)]
+            sig = [r["sigma"] for r in sub]
+            label = f"{c} (mp={mp:g}, EI x{ei:g})"
+            if metric:
+                med = [r[f"{metric}_median"] for r in sub]
+                ax1.plot(sig, med, "o-", color=f"C{i}", label=label)
+                ax1.fill_between(sig, [r[f"{metric}_p10"] for r in sub], [r[f"{metric}_p90"] for r in sub],
+                                 color=f"C{i}", alpha=0.15)
+            ax2.plot(sig, [100 * r["diverged_rate"] for r in sub], "s-", color=f"C{i}", label=label)
+    ax1.set_xlabel("sigma (paper's axis)")
+    ax1.set_ylabel(f"{metric} (median, p10-p90)" if metric else "no metric")
+    ax1.set_yscale("log")
+    ax2.set_xlabel("sigma (paper's axis)")
+    ax2.set_ylabel("diverged runs [%]")
+    for ax in (ax1, ax2):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Robustness sweep")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
