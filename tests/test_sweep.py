@@ -1,0 +1,142 @@
+"""Sweeps: streaming rows, kill-and-resume, executors, summaries."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexctl.sweep import SweepGrid, read_rows, summarize, sweep
+
+sys.path.insert(0, str(Path(__file__).parent))
+from sweep_toy import failing_runner, toy_runner  # noqa: E402
+
+TESTS = Path(__file__).parent
+
+
+def _strip(rows):
+    return [{k: v for k, v in r.items() if k != "elapsed_s"} for r in rows]
+
+
+def test_rows_stream_one_per_point(tmp_path):
+    grid = SweepGrid(controllers=("sta", "nfsmc"), sigma=(0, 20, 120), seeds=(0, 1))
+    res = sweep(grid, executor=ThreadPoolExecutor(2), out=tmp_path / "s.jsonl", runner=toy_runner,
+                progress=False)
+    assert len(res.rows) == 12 and res.ran == 12 and res.skipped == 0
+    assert [r["key"] for r in res.rows] == [p["key"] for p in grid.points()]
+    on_disk = read_rows(tmp_path / "s.jsonl")
+    assert sorted(r["key"] for r in on_disk) == sorted(r["key"] for r in res.rows)
+    again = sweep(grid, executor=ThreadPoolExecutor(2), out=tmp_path / "s.jsonl", runner=toy_runner,
+                  progress=False)
+    assert again.ran == 0 and again.skipped == 12
+    assert _strip(again.rows) == _strip(res.rows)
+
+
+def test_killed_sweep_resumes_with_exactly_one_row_per_point(tmp_path):
+    out = tmp_path / "killed.jsonl"
+    script = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(TESTS)!r})
+        from sweep_toy import toy_runner
+        from flexctl.sweep import SweepGrid, sweep
+        grid = SweepGrid(controllers=("sta",), sigma=(0, 6, 20, 120), seeds=tuple(range(6)),
+                         options={{"sleep": 0.15}})
+        sweep(grid, out={str(out)!r}, runner=toy_runner, max_workers=2, progress=False)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(read_rows(out)) < 6:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = read_rows(out)
+    assert 6 <= len(before) < 24, "the sweep was not killed half-way"
+    with open(out, "a") as fh:                 # an interrupted write: half a row
+        fh.write('{"key": "sta|sig')
+    grid = SweepGrid(controllers=("sta",), sigma=(0, 6, 20, 120), seeds=tuple(range(6)), options={"sleep": 0.15})
+    res = sweep(grid, out=out, runner=toy_runner, max_workers=2, progress=False)
+    assert res.skipped == len(before) and res.ran == 24 - len(before)
+    rows = read_rows(out)
+    keys = [r["key"] for r in rows]
+    assert len(rows) == 24 and len(set(keys)) == 24
+    assert set(keys) == {p["key"] for p in grid.points()}
+    kept = {r["key"]: r for r in rows}
+    for r in before:                           # rows of the killed run are kept, not rerun
+        assert kept[r["key"]]["elapsed_s"] == r["elapsed_s"]
+
+
+def test_dask_executor_gives_the_same_rows(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    grid = SweepGrid(controllers=("sta", "nfsmc"), sigma=(0, 6), seeds=(0, 1, 2))
+    local = sweep(grid, out=tmp_path / "local.jsonl", runner=toy_runner, max_workers=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        remote = sweep(grid, executor=client.get_executor(), out=tmp_path / "dask.jsonl", runner=toy_runner,
+                       progress=False)
+    assert _strip(remote.rows) == _strip(local.rows)
+
+
+def test_runner_exception_becomes_error_row(tmp_path):
+    grid = SweepGrid(controllers=("sta",), sigma=(0,), seeds=(0, 1, 2))
+    res = sweep(grid, executor=ThreadPoolExecutor(1), out=tmp_path / "e.jsonl", runner=failing_runner,
+                progress=False)
+    status = [r["status"] for r in res.rows]
+    assert status == ["ok", "error", "ok"]
+    assert "RuntimeError: boom" in res.rows[1]["message"]
+
+
+def test_summary_and_plots(tmp_path):
+    grid = SweepGrid(controllers=("sta", "nfsmc"), sigma=(0, 20, 120), seeds=(0, 1, 2, 3))
+    res = sweep(grid, executor=ThreadPoolExecutor(2), out=tmp_path / "s.jsonl", runner=toy_runner,
+                progress=False)
+    table = res.summary()
+    assert len(table) == 6
+    row = next(r for r in table if r["controller"] == "sta" and r["sigma"] == 20)
+    vals = [1e-3 * 21 * (1 + 0.1 * s) for s in range(4)]
+    assert row["rms_position_error_median"] == pytest.approx(np.median(vals))
+    assert row["rms_position_error_p10"] == pytest.approx(np.percentile(vals, 10))
+    assert row["diverged_rate"] == 0.0 and row["runs"] == 4
+    assert next(r for r in table if r["sigma"] == 120)["diverged_rate"] == 1.0
+    paths = res.write_summary(tmp_path / "summary")
+    assert paths["png"].stat().st_size > 5000
+    assert "| controller | sigma |" in paths["md"].read_text()
+    assert paths["csv"].read_text().startswith("controller,sigma,mp,ei_scale,runs,diverged_rate")
+    assert summarize([]) == []
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(sigma=(-1.0,)), r"SweepGrid\.sigma must hold finite values >= 0"),
+    (dict(sigma=(float("nan"),)), r"SweepGrid\.sigma"),
+    (dict(seeds=(0.5,)), r"SweepGrid\.seeds must hold integers"),
+    (dict(ei_scale=(0.0,)), r"SweepGrid\.ei_scale must hold finite values > 0"),
+    (dict(controllers="sta"), r"SweepGrid\.controllers must be a sequence"),
+    (dict(mp=()), r"SweepGrid\.mp must not be empty"),
+    (dict(t_end=0), r"SweepGrid\.t_end must be a finite number > 0"),
+])
+def test_bad_grid(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        SweepGrid(**kwargs)
+
+
+def test_bad_sweep_arguments(tmp_path):
+    with pytest.raises(ValueError, match="grid must be a SweepGrid"):
+        sweep({"sigma": 1}, out=tmp_path / "x.jsonl")
+    with pytest.raises(ValueError, match="executor must be a concurrent.futures.Executor"):
+        sweep(SweepGrid(), executor=object(), out=tmp_path / "x.jsonl")
+    with pytest.raises(ValueError, match="max_workers must be an int >= 1"):
+        sweep(SweepGrid(), max_workers=0, out=tmp_path / "x.jsonl")
+
+
+def test_rows_are_json_lines(tmp_path):
+    grid = SweepGrid(controllers=("sta",), sigma=(0,), seeds=(0,))
+    sweep(grid, executor=ThreadPoolExecutor(1), out=tmp_path / "j.jsonl", runner=toy_runner, progress=False)
+    line = (tmp_path / "j.jsonl").read_text().splitlines()[0]
+    row = json.loads(line)
+    assert row["controller"] == "sta" and row["status"] == "ok" and "elapsed_s" in row
