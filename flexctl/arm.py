@@ -94,7 +94,7 @@ class FlexibleArm:
         self.D = self._damping()
         # Flattened copies for the hot path.
         self._G_flat = self.G.reshape(self.n_delta, -1)
-        self._G_rows = self.G.reshape(self.n_delta * self.n_q, self.n_q)
+        self._AG_rows = np.vstack([self.A1, self.G.reshape(self.n_delta * self.n_q, self.n_q)])
         self._Kd, self._Dd = np.diag(self.K).copy(), np.diag(self.D).copy()
         self._viscous = np.array([params.viscous1, params.viscous2])
         self._coulomb = np.array([params.coulomb1, params.coulomb2])
@@ -196,12 +196,19 @@ class FlexibleArm:
         return self._bias(q, dq)
 
     def _bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        # Rows of P: A1 q', G_1 q', ..., G_nd q'. With them
+        #   B' q'            = -s2 th2' A1 q' + sum_k (c2 th2' delta_k + s2 delta_k') G_k q'
+        #   d(q'^T B q')/dth2 = q'^T (-s2 A1 + c2 sum_k delta_k G_k) q'
+        #   d(q'^T B q')/ddk  = s2 q'^T G_k q'
         c2, s2 = math.cos(q[1]), math.sin(q[1])
-        Gq = (self._G_rows @ dq).reshape(self.n_delta, self.n_q)   # row k: G_k q'
-        dB2 = -s2 * (self.A1 @ dq) + c2 * (q[2:] @ Gq)              # (dB/dtheta2) q'
-        h = dq[1] * dB2 + s2 * (dq[2:] @ Gq)                         # B' q'
-        h[1] -= 0.5 * (dq @ dB2)
-        h[2:] -= 0.5 * s2 * (Gq @ dq)
+        P = (self._AG_rows @ dq).reshape(self.n_delta + 1, self.n_q)
+        w = np.empty(self.n_delta + 1)
+        w[0] = -s2 * dq[1]
+        w[1:] = (c2 * dq[1]) * q[2:] + s2 * dq[2:]
+        h = w @ P
+        Pd = P @ dq
+        h[1] -= 0.5 * (c2 * (q[2:] @ Pd[1:]) - s2 * Pd[0])
+        h[2:] -= (0.5 * s2) * Pd[1:]
         return h
 
     def friction(self, dq: np.ndarray) -> np.ndarray:
