@@ -629,6 +629,7 @@ _PROBE_C = r"""
 #include <string.h>
 #include <time.h>
 #include "arm_model.h"
+#include "arm_solver.h"
 
 static void model_from(ArmModel *m, const double p[ARM_NP])
 {
@@ -663,6 +664,27 @@ double probe_time_rhs(const double *p, const double *x, const double *u, long n)
     clock_gettime(CLOCK_MONOTONIC, &t1);
     if (sink == 1.2345e300) return -1.0;  /* keeps the loop from being optimized away */
     return ((double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec)) / (double)n;
+}
+/* n communication steps of H from x (inputs u held), as fmiXDoStep integrates them, with
+ * tolerance rtol; x is advanced; returns the wall time [s], or -1 - result code on failure. */
+double probe_time_steps(const double *p, double *x, const double *u, double H, long n, double rtol,
+                        double *n_rhs)
+{
+    ArmModel m;
+    ArmSolver s;
+    struct timespec t0, t1;
+    long i;
+    model_from(&m, p);
+    arm_solver_init(&s);
+    s.rtol = rtol;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (i = 0; i < n; i++) {
+        ArmResult r = arm_solver_advance(&s, &m, u, x, H, NULL);
+        if (r != ARM_OK) return -1.0 - (double)r;
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    *n_rhs = s.n_rhs;
+    return (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
 }
 """
 
@@ -706,7 +728,7 @@ class ModelProbe:
         lib = work / "probe.so"
         cmd = [_compiler(), "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Werror", "-O2",
                "-fPIC", "-shared", f"-I{src}", "-o", str(lib), str(work / "probe.c"), str(src / "arm_model.c"),
-               "-lm"]
+               str(src / "arm_solver.c"), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise BuildError(f"flexctl.fmu: compiling the model probe failed:\n{proc.stderr.strip()}")
@@ -715,6 +737,9 @@ class ModelProbe:
         self.n_p = self._lib.probe_np()
         self._lib.probe_time_rhs.restype = ctypes.c_double
         self._lib.probe_time_rhs.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_long]
+        self._lib.probe_time_steps.restype = ctypes.c_double
+        self._lib.probe_time_steps.argtypes = ([ctypes.c_void_p] * 3 + [ctypes.c_double, ctypes.c_long,
+                                               ctypes.c_double, ctypes.c_void_p])
 
     @staticmethod
     def _ptr(a: np.ndarray) -> ctypes.c_void_p:
@@ -764,6 +789,21 @@ class ModelProbe:
         p = self._vec(self.params_vector(params), self.n_p)
         return float(self._lib.probe_time_rhs(self._ptr(p), self._ptr(self._vec(x, 2 * self.n_q)),
                                               self._ptr(self._vec(u, 4)), int(n)))
+
+    def time_steps(self, params: ArmParameters, x: Any, u: Any, H: float, n: int,
+                   rtol: float) -> tuple[float, np.ndarray, int]:
+        """Integrate `n` communication steps of `H` in C, as ``fmiXDoStep`` does (``arm_solver_advance``).
+
+        Returns the wall time [s], the final state and the number of rhs calls.
+        """
+        p = self._vec(self.params_vector(params), self.n_p)
+        xx = self._vec(x, 2 * self.n_q).copy()
+        n_rhs = np.zeros(1)
+        wall = float(self._lib.probe_time_steps(self._ptr(p), self._ptr(xx), self._ptr(self._vec(u, 4)),
+                                                float(H), int(n), float(rtol), self._ptr(n_rhs)))
+        if wall < 0:
+            raise RuntimeError(f"ModelProbe.time_steps: integration failed (result code {int(-1 - wall)})")
+        return wall, xx, int(n_rhs[0])
 
 
 # ---------------------------------------------------------------- command line
