@@ -72,37 +72,41 @@ void arm_mass_matrix(const double q[NQ], double B[NQ * NQ])
 
 void arm_bias_forces(const double q[NQ], const double dq[NQ], double h[NQ])
 {
+    /* FlexibleArm._bias. Rows of P: A1 dq, G_1 dq, ..., G_nd dq. With them
+     *   B' dq              = -s2 th2' A1 dq + sum_k (c2 th2' delta_k + s2 delta_k') G_k dq
+     *   d(dq^T B dq)/dth2  = dq^T (-s2 A1 + c2 sum_k delta_k G_k) dq
+     *   d(dq^T B dq)/dd_k  = s2 dq^T G_k dq */
     double c2 = cos(q[1]), s2 = sin(q[1]);
-    double Gq[ND][NQ];  /* row k: G_k dq */
-    double dB2[NQ];     /* (dB/dtheta2) dq */
-    double a, b, dqdB2 = 0.0;
+    double P[ND + 1][NQ], w[ND + 1], Pd[ND + 1], s;
     int i, j, k;
+    for (j = 0; j < NQ; j++) {
+        s = 0.0;
+        for (i = 0; i < NQ; i++) s += arm_A1[j * NQ + i] * dq[i];
+        P[0][j] = s;
+    }
     for (k = 0; k < ND; k++)
         for (j = 0; j < NQ; j++) {
             const double *row = arm_G + (k * NQ + j) * NQ;
-            double s = 0.0;
+            s = 0.0;
             for (i = 0; i < NQ; i++) s += row[i] * dq[i];
-            Gq[k][j] = s;
+            P[k + 1][j] = s;
         }
-    for (j = 0; j < NQ; j++) {
-        a = 0.0;
-        for (i = 0; i < NQ; i++) a += arm_A1[j * NQ + i] * dq[i];
-        b = 0.0;
-        for (k = 0; k < ND; k++) b += q[2 + k] * Gq[k][j];
-        dB2[j] = -s2 * a + c2 * b;
+    w[0] = -s2 * dq[1];
+    for (k = 0; k < ND; k++) w[k + 1] = (c2 * dq[1]) * q[2 + k] + s2 * dq[2 + k];
+    for (j = 0; j < NQ; j++) {            /* h = w P */
+        s = 0.0;
+        for (k = 0; k < ND + 1; k++) s += w[k] * P[k][j];
+        h[j] = s;
     }
-    for (j = 0; j < NQ; j++) {
-        b = 0.0;
-        for (k = 0; k < ND; k++) b += dq[2 + k] * Gq[k][j];
-        h[j] = dq[1] * dB2[j] + s2 * b;  /* B' dq */
-        dqdB2 += dq[j] * dB2[j];
+    for (k = 0; k < ND + 1; k++) {        /* Pd = P dq */
+        s = 0.0;
+        for (i = 0; i < NQ; i++) s += P[k][i] * dq[i];
+        Pd[k] = s;
     }
-    h[1] -= 0.5 * dqdB2;
-    for (k = 0; k < ND; k++) {
-        b = 0.0;
-        for (i = 0; i < NQ; i++) b += Gq[k][i] * dq[i];
-        h[2 + k] -= 0.5 * s2 * b;
-    }
+    s = 0.0;
+    for (k = 0; k < ND; k++) s += q[2 + k] * Pd[k + 1];
+    h[1] -= 0.5 * (c2 * s - s2 * Pd[0]);
+    for (k = 0; k < ND; k++) h[2 + k] -= (0.5 * s2) * Pd[k + 1];
 }
 
 void arm_friction(const ArmModel *m, const double dq[NQ], double f[2])
