@@ -425,6 +425,23 @@ def _default_experiment() -> ET.Element:
                       tolerance=_num(DEFAULT_TOLERANCE), stepSize=_num(DEFAULT_STEP_SIZE))
 
 
+def _variable_attrs(v: Variable) -> dict[str, str]:
+    attrs = dict(name=v.name, valueReference=str(v.vr), description=v.description,
+                 causality=v.causality, variability=v.variability)
+    if v.initial:
+        attrs["initial"] = v.initial
+    return attrs
+
+
+def _value_attrs(v: Variable) -> dict[str, str]:
+    attrs: dict[str, str] = {}
+    if v.start is not None:
+        attrs["start"] = _num(v.start)
+    if v.unit:
+        attrs["unit"] = v.unit
+    return attrs
+
+
 def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: int, sources: list[str]) -> bytes:
     desc = (f"Two-link flexible arm (De Luca & Siciliano 1991), {p.n_modes} clamped-mass modes per link, "
             "built by flexctl; inputs held constant over a communication step, Dormand-Prince 5(4) "
@@ -458,16 +475,8 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
         root.append(_default_experiment())
         mv = ET.SubElement(root, "ModelVariables")
         for v in lay.variables:
-            attrs = dict(name=v.name, valueReference=str(v.vr), description=v.description,
-                         causality=v.causality, variability=v.variability)
-            if v.initial:
-                attrs["initial"] = v.initial
-            sv = ET.SubElement(mv, "ScalarVariable", attrs)
-            real: dict[str, str] = {}
-            if v.start is not None:
-                real["start"] = _num(v.start)
-            if v.unit:
-                real["unit"] = v.unit
+            sv = ET.SubElement(mv, "ScalarVariable", _variable_attrs(v))
+            real = _value_attrs(v)
             if v.derivative:
                 real["derivative"] = str(index[v.derivative])
             ET.SubElement(sv, "Real", real)
@@ -501,15 +510,7 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
         root.append(_default_experiment())
         mv = ET.SubElement(root, "ModelVariables")
         for v in lay.variables:
-            attrs = dict(name=v.name, valueReference=str(v.vr), description=v.description,
-                         causality=v.causality, variability=v.variability)
-            if v.initial:
-                attrs["initial"] = v.initial
-            if v.start is not None:
-                attrs["start"] = _num(v.start)
-            if v.unit:
-                attrs["unit"] = v.unit
-            ET.SubElement(mv, "Float64", attrs)
+            ET.SubElement(mv, "Float64", {**_variable_attrs(v), **_value_attrs(v)})
         ms = ET.SubElement(root, "ModelStructure")
         vrs = lambda names: " ".join(str(by_name[n].vr) for n in names)  # noqa: E731
         for v in outputs:

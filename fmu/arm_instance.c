@@ -91,6 +91,36 @@ ArmStatus arm_set_debug_logging(ArmInstance *a, int on, size_t n, const char *co
     return ARM_STATUS_OK;
 }
 
+int arm_call_allowed(const ArmInstance *a, const char *function, int allowed)
+{
+    const char *name = "?";
+    int k;
+    if (a->s.phase & allowed) {
+        arm_log(a, ARM_STATUS_OK, ARM_CAT_logCalls, "%s", function);
+        return 1;
+    }
+    for (k = 0; a->phase_names && a->phase_names[k]; k++)  /* NULL-terminated, one per phase bit */
+        if ((a->s.phase >> k) & 1) {
+            name = a->phase_names[k];
+            break;
+        }
+    arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "%s: not allowed in state \"%s\"", function, name);
+    return 0;
+}
+
+ArmStatus arm_unsupported(const ArmInstance *a, const char *function, const char *why)
+{
+    arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "%s is not supported: %s", function, why);
+    return ARM_STATUS_ERROR;
+}
+
+ArmStatus arm_no_variables(const ArmInstance *a, const char *function, size_t n)
+{
+    if (n == 0) return ARM_STATUS_OK;
+    arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "%s: this FMU has no variables of this type", function);
+    return ARM_STATUS_ERROR;
+}
+
 /* ---------------------------------------------------------------- variables */
 
 static int in_block(unsigned vr, unsigned first, unsigned count)
@@ -351,34 +381,78 @@ ArmStatus arm_set_tolerance(ArmInstance *a, double tolerance)
 
 #define STATE_MAGIC "flexctl-arm-state-v1"
 #define GUID_BYTES 40
+#define SERIALIZED_SIZE (sizeof STATE_MAGIC + GUID_BYTES + sizeof(ArmState))
 
-size_t arm_serialized_size(void)
+static void state_header(unsigned char header[sizeof STATE_MAGIC + GUID_BYTES])
 {
-    return sizeof STATE_MAGIC + GUID_BYTES + sizeof(ArmState);
+    memset(header, 0, sizeof STATE_MAGIC + GUID_BYTES);
+    memcpy(header, STATE_MAGIC, sizeof STATE_MAGIC);
+    copy_name((char *)header + sizeof STATE_MAGIC, GUID_BYTES, ARM_GUID);
 }
 
-void arm_serialize(const ArmState *state, unsigned char *bytes)
+static ArmStatus store_state(ArmInstance *a, const ArmState *state, void **slot, const char *function)
 {
-    char guid[GUID_BYTES];
-    memset(guid, 0, sizeof guid);
-    copy_name(guid, sizeof guid, ARM_GUID);
-    memcpy(bytes, STATE_MAGIC, sizeof STATE_MAGIC);
-    memcpy(bytes + sizeof STATE_MAGIC, guid, GUID_BYTES);
-    memcpy(bytes + sizeof STATE_MAGIC + GUID_BYTES, state, sizeof *state);
-}
-
-ArmStatus arm_deserialize(const ArmInstance *a, const unsigned char *bytes, size_t size, ArmState *state)
-{
-    char guid[GUID_BYTES];
-    memset(guid, 0, sizeof guid);
-    copy_name(guid, sizeof guid, ARM_GUID);
-    if (!bytes || size != arm_serialized_size() || memcmp(bytes, STATE_MAGIC, sizeof STATE_MAGIC) != 0
-        || memcmp(bytes + sizeof STATE_MAGIC, guid, GUID_BYTES) != 0) {
-        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
-                "DeSerializeFMUstate: %u bytes are not a state of this FMU (expected %u bytes, same GUID)",
-                (unsigned)size, (unsigned)arm_serialized_size());
+    if (!slot) return arm_unsupported(a, function, "the FMU state pointer is NULL");
+    if (!*slot) *slot = a->alloc(a, sizeof(ArmState));
+    if (!*slot) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "%s: out of memory", function);
         return ARM_STATUS_ERROR;
     }
-    memcpy(state, bytes + sizeof STATE_MAGIC + GUID_BYTES, sizeof *state);
+    memcpy(*slot, state, sizeof *state);
     return ARM_STATUS_OK;
+}
+
+ArmStatus arm_get_fmu_state(ArmInstance *a, void **slot)
+{
+    return store_state(a, &a->s, slot, "GetFMUstate");
+}
+
+ArmStatus arm_set_fmu_state(ArmInstance *a, const void *state)
+{
+    if (!state) return arm_unsupported(a, "SetFMUstate", "the FMU state is NULL");
+    memcpy(&a->s, state, sizeof a->s);
+    return ARM_STATUS_OK;
+}
+
+void arm_free_fmu_state(ArmInstance *a, void **slot)
+{
+    if (slot && *slot) {
+        a->release(a, *slot);
+        *slot = NULL;
+    }
+}
+
+ArmStatus arm_serialized_state_size(ArmInstance *a, size_t *size)
+{
+    if (!size) return arm_unsupported(a, "SerializedFMUstateSize", "size is NULL");
+    *size = SERIALIZED_SIZE;
+    return ARM_STATUS_OK;
+}
+
+ArmStatus arm_serialize_fmu_state(ArmInstance *a, const void *state, unsigned char *bytes, size_t size)
+{
+    if (!state || !bytes || size < SERIALIZED_SIZE) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                "SerializeFMUstate: need a state and a buffer of %u bytes, got %u", (unsigned)SERIALIZED_SIZE,
+                (unsigned)size);
+        return ARM_STATUS_ERROR;
+    }
+    state_header(bytes);
+    memcpy(bytes + sizeof STATE_MAGIC + GUID_BYTES, state, sizeof(ArmState));
+    return ARM_STATUS_OK;
+}
+
+ArmStatus arm_deserialize_fmu_state(ArmInstance *a, const unsigned char *bytes, size_t size, void **slot)
+{
+    unsigned char header[sizeof STATE_MAGIC + GUID_BYTES];
+    ArmState state;
+    state_header(header);
+    if (!bytes || size != SERIALIZED_SIZE || memcmp(bytes, header, sizeof header) != 0) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                "DeSerializeFMUstate: %u bytes are not a state of this FMU (expected %u bytes, same GUID)",
+                (unsigned)size, (unsigned)SERIALIZED_SIZE);
+        return ARM_STATUS_ERROR;
+    }
+    memcpy(&state, bytes + sizeof header, sizeof state);
+    return store_state(a, &state, slot, "DeSerializeFMUstate");
 }

@@ -47,6 +47,9 @@ typedef struct ArmInstance ArmInstance;
 /* Deliver one finished log message to the importer's callback. */
 typedef void ArmEmitFunction(const ArmInstance *a, ArmStatus status, const char *category,
                              const char *message);
+/* Memory for FMU state copies (the importer's allocator in FMI 2, malloc in FMI 3). */
+typedef void *ArmAllocFunction(const ArmInstance *a, size_t size);
+typedef void ArmFreeFunction(const ArmInstance *a, void *memory);
 
 struct ArmInstance {
     ArmState s;
@@ -54,11 +57,22 @@ struct ArmInstance {
     int logging_on;          /* debug logging switched on by the importer */
     unsigned categories;     /* enabled log categories, bit ARM_CAT_* */
     ArmEmitFunction *emit;   /* set by the glue */
+    ArmAllocFunction *alloc; /* set by the glue */
+    ArmFreeFunction *release;/* set by the glue */
+    const char *const *phase_names;  /* name of phase bit k, NULL-terminated (set by the glue) */
     int model_failed;        /* the last arm_do_step failed in the model, not on its arguments */
 };
 
-/* Fresh instance with the build-time start values. */
+/* Fresh instance with the build-time start values; the glue then sets alloc, release,
+ * phase_names and s.phase. */
 void arm_instance_init(ArmInstance *a, const char *name, int logging_on, ArmEmitFunction *emit);
+/* Call-order check of an FMI function: non-zero if the current phase bit is in `allowed`;
+ * otherwise logs "<function>: not allowed in state ..." and returns 0. */
+int arm_call_allowed(const ArmInstance *a, const char *function, int allowed);
+/* Log why `function` is not supported; returns ARM_STATUS_ERROR. */
+ArmStatus arm_unsupported(const ArmInstance *a, const char *function, const char *why);
+/* Getters/setters of a type the FMU has no variables of: OK for n == 0, else an error. */
+ArmStatus arm_no_variables(const ArmInstance *a, const char *function, size_t n);
 /* Back to the start values, keeping name, logging and callback (fmiXReset). */
 void arm_instance_reset(ArmInstance *a);
 /* printf-style message in one category; see arm_instance.c for the filter. */
@@ -90,9 +104,13 @@ ArmStatus arm_do_step(ArmInstance *a, double t, double H);
 /* Experiment tolerance (fmi2SetupExperiment / fmi3EnterInitializationMode). */
 ArmStatus arm_set_tolerance(ArmInstance *a, double tolerance);
 
-/* FMU state serialization: a header (magic, size, GUID) and the ArmState. */
-size_t arm_serialized_size(void);
-void arm_serialize(const ArmState *state, unsigned char *bytes);
-ArmStatus arm_deserialize(const ArmInstance *a, const unsigned char *bytes, size_t size, ArmState *state);
+/* FMU state copies (fmiXGet/Set/FreeFMUstate), reusing *slot if it is not NULL. */
+ArmStatus arm_get_fmu_state(ArmInstance *a, void **slot);
+ArmStatus arm_set_fmu_state(ArmInstance *a, const void *state);
+void arm_free_fmu_state(ArmInstance *a, void **slot);
+/* Serialization: a header (magic string, GUID) and the ArmState. */
+ArmStatus arm_serialized_state_size(ArmInstance *a, size_t *size);
+ArmStatus arm_serialize_fmu_state(ArmInstance *a, const void *state, unsigned char *bytes, size_t size);
+ArmStatus arm_deserialize_fmu_state(ArmInstance *a, const unsigned char *bytes, size_t size, void **slot);
 
 #endif /* ARM_INSTANCE_H */

@@ -191,26 +191,26 @@ ArmResult arm_check_validity(const double q[NQ])
     return ARM_OK;
 }
 
-void arm_tip_deflections(const double q[NQ], double w[2])
+/* sum_j c_1j delta_1j and sum_j c_2j delta_2j, for c = tip values or tip slopes. */
+static void link_sums(const double c[ND], const double q[NQ], double out[2])
 {
     int k;
-    w[0] = 0.0;
-    w[1] = 0.0;
+    out[0] = 0.0;
+    out[1] = 0.0;
     for (k = 0; k < NM; k++) {
-        w[0] += arm_phi_e[k] * q[2 + k];
-        w[1] += arm_phi_e[NM + k] * q[2 + NM + k];
+        out[0] += c[k] * q[2 + k];
+        out[1] += c[NM + k] * q[2 + NM + k];
     }
+}
+
+void arm_tip_deflections(const double q[NQ], double w[2])
+{
+    link_sums(arm_phi_e, q, w);
 }
 
 void arm_tip_slopes(const double q[NQ], double wp[2])
 {
-    int k;
-    wp[0] = 0.0;
-    wp[1] = 0.0;
-    for (k = 0; k < NM; k++) {
-        wp[0] += arm_dphi_e[k] * q[2 + k];
-        wp[1] += arm_dphi_e[NM + k] * q[2 + NM + k];
-    }
+    link_sums(arm_dphi_e, q, wp);
 }
 
 void arm_tip_angles(const double q[NQ], double angles[2])

@@ -35,19 +35,8 @@ typedef struct {
     fmi2Type type;
 } Component;
 
-static const char *state_name(int s)
-{
-    switch (s) {
-    case S_INSTANTIATED: return "instantiated";
-    case S_INIT: return "initialization mode";
-    case S_STEP: return "step complete";
-    case S_EVENT: return "event mode";
-    case S_CONTINUOUS: return "continuous-time mode";
-    case S_TERMINATED: return "terminated";
-    case S_ERROR: return "error";
-    }
-    return "unknown";
-}
+static const char *const phase_names[] = {"instantiated", "initialization mode", "step complete",
+                                          "event mode", "continuous-time mode", "terminated", "error", NULL};
 
 static void emit2(const ArmInstance *a, ArmStatus status, const char *category, const char *message)
 {
@@ -56,24 +45,29 @@ static void emit2(const ArmInstance *a, ArmStatus status, const char *category, 
         c->cb.logger(c->cb.componentEnvironment, a->name, (fmi2Status)status, category, "%s", message);
 }
 
+static void *alloc2(const ArmInstance *a, size_t size)
+{
+    const Component *c = (const Component *)a;
+    return c->cb.allocateMemory ? c->cb.allocateMemory(1, size) : calloc(1, size);
+}
+
+static void free2(const ArmInstance *a, void *memory)
+{
+    const Component *c = (const Component *)a;
+    if (c->cb.freeMemory) c->cb.freeMemory(memory);
+    else free(memory);
+}
+
 /* Entry check of every function taking a component. */
 static Component *enter(fmi2Component component, const char *function, int allowed)
 {
     Component *c = (Component *)component;
-    if (!c) return NULL;
-    if (!(c->a.s.phase & allowed)) {
-        arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
-                "%s: not allowed in state \"%s\"", function, state_name(c->a.s.phase));
-        return NULL;
-    }
-    arm_log(&c->a, ARM_STATUS_OK, ARM_CAT_logCalls, "%s", function);
-    return c;
+    return c && arm_call_allowed(&c->a, function, allowed) ? c : NULL;
 }
 
 static fmi2Status unsupported(fmi2Component component, const char *function, const char *why)
 {
-    Component *c = (Component *)component;
-    if (c) arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "%s is not supported: %s", function, why);
+    if (component) arm_unsupported(&((Component *)component)->a, function, why);
     return fmi2Error;
 }
 
@@ -126,14 +120,16 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                           "fmi2Instantiate: unknown fmuType %d", (int)fmuType);
         return NULL;
     }
-    c = functions->allocateMemory ? (Component *)functions->allocateMemory(1, sizeof *c)
-                                  : (Component *)calloc(1, sizeof *c);
+    c = (Component *)(functions->allocateMemory ? functions->allocateMemory(1, sizeof *c) : calloc(1, sizeof *c));
     if (!c) {
         functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal, "logStatusFatal",
                           "fmi2Instantiate: out of memory");
         return NULL;
     }
     arm_instance_init(&c->a, instanceName, loggingOn, emit2);
+    c->a.alloc = alloc2;
+    c->a.release = free2;
+    c->a.phase_names = phase_names;
     memcpy((void *)&c->cb, functions, sizeof c->cb);
     c->type = fmuType;
     c->a.s.phase = S_INSTANTIATED;
@@ -147,8 +143,7 @@ void fmi2FreeInstance(fmi2Component component)
     Component *c = (Component *)component;
     if (!c) return;
     arm_log(&c->a, ARM_STATUS_OK, ARM_CAT_logCalls, "fmi2FreeInstance");
-    if (c->cb.freeMemory) c->cb.freeMemory(c);
-    else free(c);
+    free2(&c->a, c);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined, fmi2Real tolerance,
@@ -218,11 +213,7 @@ fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], s
 static fmi2Status no_variables(fmi2Component component, const char *function, size_t nvr, int allowed)
 {
     Component *c = enter(component, function, allowed);
-    if (!c) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
-            "%s: this FMU has no variables of this type", function);
-    return fmi2Error;
+    return c ? (fmi2Status)arm_no_variables(&c->a, function, nvr) : fmi2Error;
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
@@ -268,40 +259,20 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate)
 {
     Component *c = enter(component, "fmi2GetFMUstate", S_ANY);
-    ArmState *copy;
-    if (!c) return fmi2Error;
-    if (!FMUstate) return unsupported(component, "fmi2GetFMUstate", "FMUstate is NULL");
-    copy = (ArmState *)*FMUstate;
-    if (!copy) {
-        copy = (ArmState *)(c->cb.allocateMemory ? c->cb.allocateMemory(1, sizeof *copy) : calloc(1, sizeof *copy));
-        if (!copy) {
-            arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "fmi2GetFMUstate: out of memory");
-            return fmi2Error;
-        }
-    }
-    memcpy(copy, &c->a.s, sizeof *copy);
-    *FMUstate = copy;
-    return fmi2OK;
+    return c ? (fmi2Status)arm_get_fmu_state(&c->a, FMUstate) : fmi2Error;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate)
 {
     Component *c = enter(component, "fmi2SetFMUstate", S_ANY);
-    if (!c) return fmi2Error;
-    if (!FMUstate) return unsupported(component, "fmi2SetFMUstate", "FMUstate is NULL");
-    memcpy(&c->a.s, FMUstate, sizeof c->a.s);
-    return fmi2OK;
+    return c ? (fmi2Status)arm_set_fmu_state(&c->a, FMUstate) : fmi2Error;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *FMUstate)
 {
     Component *c = enter(component, "fmi2FreeFMUstate", S_ANY);
     if (!c) return fmi2Error;
-    if (FMUstate && *FMUstate) {
-        if (c->cb.freeMemory) c->cb.freeMemory(*FMUstate);
-        else free(*FMUstate);
-        *FMUstate = NULL;
-    }
+    arm_free_fmu_state(&c->a, FMUstate);
     return fmi2OK;
 }
 
@@ -309,45 +280,24 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component component, fmi2FMUstate FMUs
 {
     Component *c = enter(component, "fmi2SerializedFMUstateSize", S_ANY);
     (void)FMUstate;
-    if (!c) return fmi2Error;
-    if (!size) return unsupported(component, "fmi2SerializedFMUstateSize", "size is NULL");
-    *size = arm_serialized_size();
-    return fmi2OK;
+    return c ? (fmi2Status)arm_serialized_state_size(&c->a, size) : fmi2Error;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size)
 {
     Component *c = enter(component, "fmi2SerializeFMUstate", S_ANY);
-    if (!c) return fmi2Error;
-    if (!FMUstate || !serializedState || size < arm_serialized_size()) {
-        arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
-                "fmi2SerializeFMUstate: need a state and a buffer of %u bytes, got %u",
-                (unsigned)arm_serialized_size(), (unsigned)size);
-        return fmi2Error;
-    }
-    arm_serialize((const ArmState *)FMUstate, (unsigned char *)serializedState);
-    return fmi2OK;
+    return c ? (fmi2Status)arm_serialize_fmu_state(&c->a, FMUstate, (unsigned char *)serializedState, size)
+             : fmi2Error;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
     Component *c = enter(component, "fmi2DeSerializeFMUstate", S_ANY);
-    ArmState tmp;
-    if (!c) return fmi2Error;
-    if (!FMUstate) return unsupported(component, "fmi2DeSerializeFMUstate", "FMUstate is NULL");
-    if (arm_deserialize(&c->a, (const unsigned char *)serializedState, size, &tmp) != ARM_STATUS_OK)
-        return fmi2Error;
-    if (!*FMUstate) {
-        *FMUstate = c->cb.allocateMemory ? c->cb.allocateMemory(1, sizeof tmp) : calloc(1, sizeof tmp);
-        if (!*FMUstate) {
-            arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "fmi2DeSerializeFMUstate: out of memory");
-            return fmi2Error;
-        }
-    }
-    memcpy(*FMUstate, &tmp, sizeof tmp);
-    return fmi2OK;
+    return c ? (fmi2Status)arm_deserialize_fmu_state(&c->a, (const unsigned char *)serializedState, size,
+                                                     FMUstate)
+             : fmi2Error;
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,

@@ -32,17 +32,8 @@ typedef struct {
     fmi3LogMessageCallback logger;
 } Instance;
 
-static const char *state_name(int s)
-{
-    switch (s) {
-    case S_INSTANTIATED: return "instantiated";
-    case S_INIT: return "initialization mode";
-    case S_STEP: return "step mode";
-    case S_TERMINATED: return "terminated";
-    case S_ERROR: return "error";
-    }
-    return "unknown";
-}
+static const char *const phase_names[] = {"instantiated", "initialization mode", "step mode", "terminated",
+                                          "error", NULL};
 
 static void emit3(const ArmInstance *a, ArmStatus status, const char *category, const char *message)
 {
@@ -50,23 +41,27 @@ static void emit3(const ArmInstance *a, ArmStatus status, const char *category, 
     if (c->logger) c->logger(c->env, (fmi3Status)status, category, message);
 }
 
+static void *alloc3(const ArmInstance *a, size_t size)
+{
+    (void)a;
+    return malloc(size);
+}
+
+static void free3(const ArmInstance *a, void *memory)
+{
+    (void)a;
+    free(memory);
+}
+
 static Instance *enter(fmi3Instance instance, const char *function, int allowed)
 {
     Instance *c = (Instance *)instance;
-    if (!c) return NULL;
-    if (!(c->a.s.phase & allowed)) {
-        arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
-                "%s: not allowed in state \"%s\"", function, state_name(c->a.s.phase));
-        return NULL;
-    }
-    arm_log(&c->a, ARM_STATUS_OK, ARM_CAT_logCalls, "%s", function);
-    return c;
+    return c && arm_call_allowed(&c->a, function, allowed) ? c : NULL;
 }
 
 static fmi3Status unsupported(fmi3Instance instance, const char *function, const char *why)
 {
-    Instance *c = (Instance *)instance;
-    if (c) arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "%s is not supported: %s", function, why);
+    if (instance) arm_unsupported(&((Instance *)instance)->a, function, why);
     return fmi3Error;
 }
 
@@ -144,6 +139,9 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     c->env = instanceEnvironment;
     c->logger = logMessage;
     arm_instance_init(&c->a, instanceName, loggingOn, emit3);
+    c->a.alloc = alloc3;
+    c->a.release = free3;
+    c->a.phase_names = phase_names;
     c->a.s.phase = S_INSTANTIATED;
     arm_log(&c->a, ARM_STATUS_OK, ARM_CAT_logCalls, "fmi3InstantiateCoSimulation(%s)", instanceName);
     return c;
@@ -240,11 +238,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 static fmi3Status no_variables(fmi3Instance instance, const char *function, size_t nvr, int allowed)
 {
     Instance *c = enter(instance, function, allowed);
-    if (!c) return fmi3Error;
-    if (nvr == 0) return fmi3OK;
-    arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "%s: this FMU has no variables of this type",
-            function);
-    return fmi3Error;
+    return c ? (fmi3Status)arm_no_variables(&c->a, function, nvr) : fmi3Error;
 }
 
 #define S_SETTABLE (S_INSTANTIATED | S_INIT | S_STEP)
@@ -337,37 +331,20 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     Instance *c = enter(instance, "fmi3GetFMUState", S_ANY);
-    ArmState *copy;
-    if (!c) return fmi3Error;
-    if (!FMUState) return unsupported(instance, "fmi3GetFMUState", "FMUState is NULL");
-    copy = (ArmState *)*FMUState;
-    if (!copy) copy = (ArmState *)malloc(sizeof *copy);
-    if (!copy) {
-        arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "fmi3GetFMUState: out of memory");
-        return fmi3Error;
-    }
-    memcpy(copy, &c->a.s, sizeof *copy);
-    *FMUState = copy;
-    return fmi3OK;
+    return c ? (fmi3Status)arm_get_fmu_state(&c->a, FMUState) : fmi3Error;
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
     Instance *c = enter(instance, "fmi3SetFMUState", S_ANY);
-    if (!c) return fmi3Error;
-    if (!FMUState) return unsupported(instance, "fmi3SetFMUState", "FMUState is NULL");
-    memcpy(&c->a.s, FMUState, sizeof c->a.s);
-    return fmi3OK;
+    return c ? (fmi3Status)arm_set_fmu_state(&c->a, FMUState) : fmi3Error;
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     Instance *c = enter(instance, "fmi3FreeFMUState", S_ANY);
     if (!c) return fmi3Error;
-    if (FMUState) {
-        free(*FMUState);
-        *FMUState = NULL;
-    }
+    arm_free_fmu_state(&c->a, FMUState);
     return fmi3OK;
 }
 
@@ -375,42 +352,21 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUSta
 {
     Instance *c = enter(instance, "fmi3SerializedFMUStateSize", S_ANY);
     (void)FMUState;
-    if (!c) return fmi3Error;
-    if (!size) return unsupported(instance, "fmi3SerializedFMUStateSize", "size is NULL");
-    *size = arm_serialized_size();
-    return fmi3OK;
+    return c ? (fmi3Status)arm_serialized_state_size(&c->a, size) : fmi3Error;
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
                                  size_t size)
 {
     Instance *c = enter(instance, "fmi3SerializeFMUState", S_ANY);
-    if (!c) return fmi3Error;
-    if (!FMUState || !serializedState || size < arm_serialized_size()) {
-        arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
-                "fmi3SerializeFMUState: need a state and a buffer of %u bytes, got %u",
-                (unsigned)arm_serialized_size(), (unsigned)size);
-        return fmi3Error;
-    }
-    arm_serialize((const ArmState *)FMUState, serializedState);
-    return fmi3OK;
+    return c ? (fmi3Status)arm_serialize_fmu_state(&c->a, FMUState, serializedState, size) : fmi3Error;
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState)
 {
     Instance *c = enter(instance, "fmi3DeserializeFMUState", S_ANY);
-    ArmState tmp;
-    if (!c) return fmi3Error;
-    if (!FMUState) return unsupported(instance, "fmi3DeserializeFMUState", "FMUState is NULL");
-    if (arm_deserialize(&c->a, serializedState, size, &tmp) != ARM_STATUS_OK) return fmi3Error;
-    if (!*FMUState) *FMUState = malloc(sizeof tmp);
-    if (!*FMUState) {
-        arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "fmi3DeserializeFMUState: out of memory");
-        return fmi3Error;
-    }
-    memcpy(*FMUState, &tmp, sizeof tmp);
-    return fmi3OK;
+    return c ? (fmi3Status)arm_deserialize_fmu_state(&c->a, serializedState, size, FMUState) : fmi3Error;
 }
 
 /* ------------------------------------------------------------ derivatives */
