@@ -1,0 +1,19 @@
+"""Sliding-mode controllers for the flexible arm as python-control blocks.
+
+- `smc`: classic SMC (eq. 20, corrected);
+- `super_twisting`: STA, simplified (eqs. 14-15) or saturated (eqs. 7-11);
+- `nf_smc`: neuro-fuzzy SMC (eqs. 28-40, corrected);
+
+plus the gain helpers `levant_gains`, `moreno_osorio_k2`, `sta_bound_gains`,
+`smc_gain`, and the shared pieces (sliding surface, equivalent control,
+neuro-fuzzy network, fuzzy gain) in their own modules.
+"""
+
+from .equivalent_control import EquivalentControl
+from .gains import levant_gains, moreno_osorio_k2, smc_gain, sta_bound_gains
+from .nf_smc import nf_smc
+from .smc import smc
+from .super_twisting import super_twisting
+
+__all__ = ["smc", "super_twisting", "nf_smc", "levant_gains", "moreno_osorio_k2",
+           "sta_bound_gains", "smc_gain", "EquivalentControl"]

@@ -1,0 +1,95 @@
+"""The arm's equations of motion evaluated for a batch of states at once.
+
+`BatchedArm` runs the very equations of `flexctl.arm.FlexibleArm` (same
+constant matrices ``A0, A1, G, K, D``, same Christoffel bias forces) on
+arrays with a leading batch axis, so that one numpy call serves many runs.
+Controllers use it with a batch of one inside their python-control blocks;
+the fast closed-loop path (`flexctl.loops.simulate_batch`) uses it for whole
+Monte Carlo grids. `tests/test_controllers.py` holds it to `FlexibleArm`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..arm import MAX_TIP_DEFLECTION_RATIO, FlexibleArm
+from ..params import ArmParameters
+
+__all__ = ["BatchedArm"]
+
+
+class BatchedArm:
+    """Batched inertia, bias forces and accelerations of a `FlexibleArm`.
+
+    Parameters
+    ----------
+    arm : FlexibleArm or ArmParameters or None
+        The model; the default arm if None.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl import FlexibleArm
+    >>> from flexctl.controllers.batched_arm import BatchedArm
+    >>> arm = FlexibleArm(); b = BatchedArm(arm)
+    >>> q = np.zeros((3, arm.n_q)); q[:, 1] = [0.0, 0.3, 0.6]
+    >>> bool(np.allclose(b.mass(q)[1], arm.mass_matrix(q[1])))
+    True
+    """
+
+    def __init__(self, arm: FlexibleArm | ArmParameters | None = None) -> None:
+        if not isinstance(arm, FlexibleArm):
+            arm = FlexibleArm(arm)
+        self.arm = arm
+        self.n_q, self.n_delta = arm.n_q, arm.n_delta
+        self._A0, self._A1, self._G = arm.A0, arm.A1, arm.G
+        self._G_flat = arm.G.reshape(arm.n_delta, -1)
+        self._Kd, self._Dd = np.diag(arm.K).copy(), np.diag(arm.D).copy()
+        p = arm.params
+        self._viscous = np.array([p.viscous1, p.viscous2])
+        self._coulomb = np.array([p.coulomb1, p.coulomb2])
+        self._cv = p.coulomb_velocity
+        self._has_friction = bool(np.any(self._viscous) or np.any(self._coulomb))
+        self.tip_phi = arm._tip_phi.copy()
+        self.lengths = np.array([p.l1, p.l2])
+        self.w_max = MAX_TIP_DEFLECTION_RATIO * self.lengths
+
+    def mass(self, q: np.ndarray) -> np.ndarray:
+        """Inertia matrices ``B(q)``, shape (nb, n_q, n_q)."""
+        if q.shape[0] == 1:         # same equations, unbatched (faster for one run)
+            return self.arm._mass(q[0])[None]
+        c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+        N = self.n_q
+        return (self._A0 + c2[:, None, None] * self._A1
+                + s2[:, None, None] * (q[:, 2:] @ self._G_flat).reshape(-1, N, N))
+
+    def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """Coriolis and centrifugal forces ``h(q, q')``, shape (nb, n_q)."""
+        if q.shape[0] == 1:
+            return self.arm._bias(q[0], dq[0])[None]
+        c2, s2 = np.cos(q[:, 1])[:, None], np.sin(q[:, 1])[:, None]
+        Gq = np.einsum("kij,bj->bki", self._G, dq)                  # row k: G_k q'
+        dB2 = -s2 * (dq @ self._A1.T) + c2 * np.einsum("bk,bki->bi", q[:, 2:], Gq)
+        h = dq[:, 1:2] * dB2 + s2 * np.einsum("bk,bki->bi", dq[:, 2:], Gq)
+        h[:, 1] -= 0.5 * np.einsum("bi,bi->b", dq, dB2)
+        h[:, 2:] -= 0.5 * s2 * np.einsum("bki,bi->bk", Gq, dq)
+        return h
+
+    def nonlinear_forces(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``n = h + D q' + K q + [f(theta'); 0]``, so that ``B q'' + n = Q u``."""
+        n = self.bias(q, dq) + self._Dd * dq + self._Kd * q
+        if self._has_friction:
+            w = dq[:, :2]
+            n[:, :2] += self._viscous * w + self._coulomb * np.tanh(w / self._cv)
+        return n
+
+    def accel(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Accelerations ``q''`` for joint torques ``u = tau + d``, shape (nb, n_q)."""
+        rhs = -self.nonlinear_forces(q, dq)
+        rhs[:, :2] += u
+        return np.linalg.solve(self.mass(q), rhs[..., None])[..., 0]
+
+    def invalid(self, q: np.ndarray) -> np.ndarray:
+        """Boolean mask of states outside the model's validity range (or non-finite)."""
+        w = np.abs(q @ self.tip_phi.T)
+        return ~np.isfinite(w).all(axis=1) | (w > self.w_max).any(axis=1)

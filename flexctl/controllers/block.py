@@ -1,0 +1,218 @@
+"""Shared machinery that turns a batched control law into a python-control block.
+
+A control law (`ControlLaw`) works on arrays with a leading batch axis and
+returns, for controller states ``z`` and measured signals, the torque, the
+sliding variable and ``dz/dt``. `controller_block` wraps one law as a
+`control.NonlinearIOSystem`:
+
+- inputs (wired by name to `flexctl.arm_plant` and `flexctl.reference`):
+  ``theta[0..1], dtheta[0..1], delta[*], ddelta[*], theta_d[0..1],
+  dtheta_d[0..1], ddtheta_d[0..1]``;
+- outputs ``tau[0..1]`` and ``s[0..1]`` (the sliding variables);
+- params ``f"{name}_{gain}"`` (per-joint gains are arrays of shape (2,));
+- ``dt = 0``: the law's states are ODE states (``z' = rate``);
+  ``dt = Ts > 0``: a sampled-data controller, ``z_{k+1} = z_k + Ts rate_k``
+  (explicit Euler, as real SMC implementations update their integrators),
+  output held by the discrete plant over the period (zero-order hold).
+
+Mid-sample prediction. Under a zero-order hold the torque computed at t_k
+is applied until t_k + Ts while the elastic state moves on. The reduced
+joint-2 inertia is ~2e-4 kg m^2, so the stale cancellation of the elastic
+forces ``h_r(q_k)`` acts on joint 2 with a gain ~4e3 and, being a delay,
+removes damping: with linear reaching gains (K = 10 1/s) the 0.44 Hz mode of
+link 1 becomes unstable at Ts = 1 ms (growth +0.04 1/s against structural
+decay -0.028 1/s). Evaluating the equivalent control at ``q + (Ts/2) q'``
+(the mid-sample configuration, velocity held) cancels the first-order hold
+error and restores the structural damping (-0.025 1/s), at no extra cost.
+Sampled-data blocks do this by default (``midpoint=True``).
+
+``outfcn`` is a pure function of ``(x, u, params)``; repeated calls with the
+same arguments (python-control evaluates outputs several times per step) are
+served from a one-entry cache keyed by those arguments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+import control as ct
+
+from .batched_arm import BatchedArm
+from .equivalent_control import EquivalentControl
+from .sliding_surface import SurfaceState, sliding_surface
+
+# python-control evaluates each block's output 2-3 times per step with
+# different trial inputs (zero first); a few entries cover one step.
+_CACHE_SIZE = 4
+
+__all__ = ["Signals", "ControlLaw", "controller_block", "controller_inputs", "check_dt"]
+
+
+def controller_inputs(n_modes: int = 2) -> list[str]:
+    """Input names of every controller block, in order."""
+    nd = 2 * n_modes
+    vec = lambda b, n: [f"{b}[{i}]" for i in range(n)]  # noqa: E731
+    return (vec("theta", 2) + vec("dtheta", 2) + vec("delta", nd) + vec("ddelta", nd)
+            + vec("theta_d", 2) + vec("dtheta_d", 2) + vec("ddtheta_d", 2))
+
+
+def check_dt(dt: float) -> float:
+    """Validate a controller timebase: 0 (continuous) or Ts > 0 [s]."""
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not np.isfinite(dt) or dt < 0:
+        raise ValueError(f"dt must be 0 (continuous) or a sample time Ts > 0, got {dt!r}")
+    return float(dt)
+
+
+@dataclass(frozen=True)
+class Signals:
+    """Measured signals for a batch (each array has a leading batch axis)."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    theta_d: np.ndarray
+    dtheta_d: np.ndarray
+    ddtheta_d: np.ndarray
+
+    @classmethod
+    def from_inputs(cls, u: np.ndarray, n_delta: int) -> "Signals":
+        """Split the block input vector(s) ``u`` (nb, n_in) into signals."""
+        u = np.atleast_2d(u)
+        nd = n_delta
+        q = np.concatenate((u[:, 0:2], u[:, 4:4 + nd]), axis=1)
+        dq = np.concatenate((u[:, 2:4], u[:, 4 + nd:4 + 2 * nd]), axis=1)
+        r = 4 + 2 * nd
+        return cls(q, dq, u[:, r:r + 2], u[:, r + 2:r + 4], u[:, r + 4:r + 6])
+
+
+class ControlLaw:
+    """Base class of the batched control laws.
+
+    Subclasses set `gain_names`, `state_names` and implement `law`. Common
+    gains: ``lam`` (surface slope, 1/s), ``kappa`` (elastic surface weight,
+    dimensionless, 0 = joint surface).
+    """
+
+    gain_names: tuple[str, ...] = ()
+    state_names: tuple[str, ...] = ()
+    #: Look-ahead [s] of the equivalent control: evaluated at ``q + prediction q'``.
+    #: `controller_block` sets Ts/2 for a sampled-data block (mid-sample
+    #: prediction, see the module docstring), 0 in continuous time.
+    prediction: float = 0.0
+
+    def __init__(self, nominal: Any = None, decoupling: str = "reduced", **gains: Any) -> None:
+        self.ec = EquivalentControl(nominal, decoupling)
+        self.model: BatchedArm = self.ec.model
+        self.decoupling = decoupling
+        unknown = set(gains) - set(self.gain_names)
+        if unknown:
+            raise ValueError(f"{type(self).__name__}: unknown gain(s) {sorted(unknown)}; "
+                             f"known: {list(self.gain_names)}")
+        self.defaults = self.validate(gains)
+
+    # -- to be provided by subclasses ------------------------------------
+    def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
+        """Return validated gains (defaults filled in); raise ValueError naming the gain."""
+        raise NotImplementedError
+
+    def law(self, z: np.ndarray, st: SurfaceState, sig: Signals, g: dict[str, Any]
+            ) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(v, dz/dt)``: the commanded acceleration correction and state rate."""
+        raise NotImplementedError
+
+    def initial_state(self) -> np.ndarray:
+        """Initial controller state (zeros)."""
+        return np.zeros(len(self.state_names))
+
+    # -- shared ---------------------------------------------------------
+    def surface(self, sig: Signals, g: dict[str, Any]) -> SurfaceState:
+        """Sliding surface of this law for the batch `sig`."""
+        th, dth = sig.q[:, :2], sig.dq[:, :2]
+        if not np.any(g["kappa"]):
+            return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"])
+        phi = self.model.tip_phi
+        return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"],
+                               g["kappa"], sig.q @ phi.T, sig.dq @ phi.T, self.model.lengths)
+
+    def evaluate(self, z: np.ndarray, sig: Signals, g: dict[str, Any]
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Torque (nb, 2), sliding variable (nb, 2) and state rate (nb, nz)."""
+        st = self.surface(sig, g)
+        v, rate = self.law(z, st, sig, g)
+        q = sig.q if self.prediction == 0 else sig.q + self.prediction * sig.dq
+        return self.ec.torque(q, sig.dq, st.a_r + v), st.s, rate
+
+
+class _Evaluator:
+    """Resolves block params into gains and caches the last evaluation."""
+
+    def __init__(self, law: ControlLaw, name: str) -> None:
+        self.law, self.block = law, name
+        self.keys = tuple(f"{name}_{g}" for g in law.gain_names)
+        self.names = law.gain_names
+        self._vals: tuple = tuple(law.defaults[g] for g in law.gain_names)
+        self._gains = law.defaults
+        self._cache: dict[tuple, tuple] = {}
+        self._params: dict | None = None
+
+    def gains(self, params: dict[str, Any]) -> dict[str, Any]:
+        if params is self._params:      # python-control passes one dict per simulation
+            return self._gains
+        vals = tuple(params.get(k, self.law.defaults[n]) for k, n in zip(self.keys, self.names))
+        if any(a is not b for a, b in zip(vals, self._vals)):
+            try:
+                self._gains = self.law.validate(dict(zip(self.names, vals)))
+            except ValueError as exc:
+                raise ValueError(f"block {self.block!r} params: {exc}") from None
+            self._vals = vals
+            self._cache.clear()
+        self._params = params
+        return self._gains
+
+    def __call__(self, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> tuple:
+        g = self.gains(params)
+        key = (x.tobytes(), u.tobytes())
+        hit = self._cache.get(key)
+        if hit is None:
+            sig = Signals.from_inputs(u, self.law.model.n_delta)
+            tau, s, rate = self.law.evaluate(np.atleast_2d(x), sig, g)
+            hit = (np.concatenate((tau[0], s[0])), rate[0])
+            if len(self._cache) >= _CACHE_SIZE:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[key] = hit
+        return hit
+
+
+def controller_block(law: ControlLaw, name: str, dt: float = 0.0,
+                     midpoint: bool = True) -> ct.NonlinearIOSystem:
+    """Wrap a `ControlLaw` as a continuous (dt = 0) or sampled-data (dt = Ts) block.
+
+    With ``dt > 0`` and `midpoint`, the equivalent control is evaluated at
+    the mid-sample predicted configuration ``q + (Ts/2) q'`` (see module
+    docstring).
+    """
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ValueError(f"name must be an identifier string, got {name!r}")
+    dt = check_dt(dt)
+    law.prediction = dt / 2 if (dt > 0 and midpoint) else 0.0
+    ev = _Evaluator(law, name)
+
+    def outfcn(t, x, u, params):
+        return ev(np.asarray(x, dtype=float), np.asarray(u, dtype=float), params)[0]
+
+    if dt == 0:
+        updfcn: Callable | None = lambda t, x, u, params: ev(  # noqa: E731
+            np.asarray(x, dtype=float), np.asarray(u, dtype=float), params)[1]
+    else:
+        def updfcn(t, x, u, params):
+            x = np.asarray(x, dtype=float)
+            return x + dt * ev(x, np.asarray(u, dtype=float), params)[1]
+    params = {f"{name}_{g}": v for g, v in law.defaults.items()}
+    n_modes = law.model.n_delta // 2
+    extra = {"states": list(law.state_names)} if law.state_names else {}
+    block = ct.nlsys(updfcn if law.state_names else None, outfcn, name=name, **extra,
+                    inputs=controller_inputs(n_modes), outputs=["tau[0]", "tau[1]", "s[0]", "s[1]"],
+                    params=params, dt=dt)
+    block.law = law     # the batched law behind the block, for flexctl.loops.simulate_batch
+    return block

@@ -1,0 +1,99 @@
+"""Equivalent control: the torque that imposes a joint acceleration on the arm.
+
+The arm is underactuated: ``B q'' + n(q, q') = [tau; 0]`` with ``q = [theta;
+delta]``. Eliminating ``delta''`` from the elastic rows gives the exact joint
+subsystem (``"reduced"``)::
+
+    M_r theta'' + h_r = tau,
+    M_r = B_tt - B_td B_dd^-1 B_dt          (Schur complement, SPD)
+    h_r = n_t  - B_td B_dd^-1 n_d
+
+so ``tau = M_r a + h_r`` imposes ``theta'' = a`` exactly (collocated partial
+feedback linearization). It needs the modal state. The ``"rigid"`` variant
+uses the rigid-arm model instead, ``tau = B_tt(theta, 0) a + n_t(theta, 0;
+theta', 0)``: no deflection measurement, but the joint-2 inertia it assumes
+(~0.13 kg m^2) is ~600 times the instantaneous one (~2e-4 kg m^2), so at
+frequencies above the flexible modes it multiplies the joint-2 loop gain
+accordingly. Both use a *nominal* model, so mismatch can be studied.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import lapack
+
+from ..params import ArmParameters
+from .batched_arm import BatchedArm
+
+__all__ = ["EquivalentControl", "VARIANTS"]
+
+VARIANTS = ("reduced", "rigid")
+
+
+class EquivalentControl:
+    """Torque ``tau = M(q) a + h(q, q')`` of the nominal arm, batched.
+
+    Parameters
+    ----------
+    nominal : ArmParameters, optional
+        The controller's model of the arm (default arm if None).
+    variant : {"reduced", "rigid"}
+        Reduced joint inertia (Schur complement) or rigid joint block.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.controllers.equivalent_control import EquivalentControl
+    >>> q = np.zeros((1, 6)); dq = np.zeros((1, 6))
+    >>> Mr = EquivalentControl(variant="reduced").inertia(q, dq)[0]
+    >>> Mb = EquivalentControl(variant="rigid").inertia(q, dq)[0]
+    >>> round(float(Mr[1, 1]), 6), round(float(Mb[1, 1]), 4)
+    (0.000233, 0.1338)
+    """
+
+    def __init__(self, nominal: ArmParameters | None = None, variant: str = "reduced") -> None:
+        if variant not in VARIANTS:
+            raise ValueError(f"decoupling must be one of {VARIANTS}, got {variant!r}")
+        if nominal is not None and not isinstance(nominal, ArmParameters):
+            raise ValueError(f"nominal must be ArmParameters or None, got {type(nominal).__name__}")
+        self.variant = variant
+        self.model = BatchedArm(nominal)
+        self.nominal = self.model.arm.params
+        self._rest: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _terms(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rest = q.shape[0] == 1 and not q.any() and not dq.any()
+        if rest and self._rest is not None:
+            return self._rest       # memo of this pure function at q = q' = 0
+        M, h = self._compute(q, dq)
+        if rest:
+            self._rest = (M, h)
+        return M, h
+
+    def _compute(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.variant == "rigid":
+            q, dq = q.copy(), dq.copy()
+            q[:, 2:] = 0.0
+            dq[:, 2:] = 0.0
+        B = self.model.mass(q)
+        n = self.model.nonlinear_forces(q, dq)
+        if self.variant == "rigid":
+            return B[:, :2, :2], n[:, :2]
+        Btd = B[:, :2, 2:]
+        rhs = np.concatenate((B[:, 2:, :2], n[:, 2:, None]), axis=2)
+        if B.shape[0] == 1:                                # Cholesky, as FlexibleArm does
+            X = lapack.dposv(B[0, 2:, 2:], rhs[0])[1][None]
+        else:
+            X = np.linalg.solve(B[:, 2:, 2:], rhs)        # B_dd^-1 [B_dt, n_d]
+        M = B[:, :2, :2] - Btd @ X[:, :, :2]
+        h = n[:, :2] - (Btd @ X[:, :, 2:])[..., 0]
+        return M, h
+
+    def inertia(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """Joint inertia ``M`` used by the variant, shape (nb, 2, 2)."""
+        return self._terms(q, dq)[0]
+
+    def torque(self, q: np.ndarray, dq: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Joint torques imposing joint accelerations `a` (nb, 2) on the nominal arm."""
+        M, h = self._terms(q, dq)
+        return np.einsum("bij,bj->bi", M, a) + h

@@ -1,0 +1,49 @@
+"""Five-rule fuzzy switching gain (NB, N, Z, P, PB) that replaces ``k_c sign(s)``.
+
+Per joint, ``s / phi`` is fuzzified by five triangular sets centred at
+``-1, -1/2, 0, 1/2, 1`` (outer sets are shoulders), each rule "IF s is X THEN
+k is X" fires a singleton output ``k_max * c_X`` and the output is the
+weighted mean (centre of gravity of singletons). The result is odd and
+monotone and saturates at ``+-k_max`` outside ``|s| >= phi``. It enters the
+control as ``-k_f(s)`` (the paper's ``+k_cfuzzy`` of eq. 40 has the wrong
+sign for its own rule base). With the default, uniformly spaced singletons
+``c = (-1, -1/2, 0, 1/2, 1)`` the map is exactly ``k_max sat(s / phi)``:
+a boundary layer. Other singletons (e.g. ``(-1, -0.8, 0, 0.8, 1)``) give a
+steeper gain near ``s = 0``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["fuzzy_gain", "DEFAULT_SINGLETONS"]
+
+CENTRES = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
+DEFAULT_SINGLETONS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+
+
+def fuzzy_gain(s: np.ndarray, k_max: np.ndarray, phi: np.ndarray,
+               singletons: np.ndarray = np.asarray(DEFAULT_SINGLETONS)) -> np.ndarray:
+    """Fuzzy switching term ``k_f(s)``, same shape as `s`.
+
+    Parameters
+    ----------
+    s : ndarray, shape (nb, 2)
+        Sliding variables.
+    k_max : ndarray, shape (2,)
+        Output of the PB rule (the gain), >= 0.
+    phi : ndarray, shape (2,)
+        Width of the fuzzy universe (PB is reached at ``s = phi``), > 0.
+    singletons : ndarray, shape (5,)
+        Rule outputs of NB, N, Z, P, PB in units of `k_max`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.controllers.fuzzy_gain import fuzzy_gain
+    >>> fuzzy_gain(np.array([[0.25, -3.0]]), np.array([2.0, 2.0]), np.array([1.0, 1.0])).tolist()
+    [[0.5, -2.0]]
+    """
+    r = np.clip(s / phi, -1.0, 1.0)[..., None]
+    mu = np.maximum(1.0 - np.abs(r - CENTRES) / 0.5, 0.0)      # triangles, width 1/2
+    return k_max * (mu @ singletons) / mu.sum(axis=-1)

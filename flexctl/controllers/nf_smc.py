@@ -1,0 +1,132 @@
+"""Neuro-fuzzy sliding-mode controller (NF-SMC), eqs. 28-40, corrected.
+
+At acceleration level through the nominal equivalent control::
+
+    tau = M (theta_d'' - lambda e' - K s + T Z(x) - k_f(s)) + h
+    T'  = -gamma (s Z^T + nu T)
+
+- ``Z(x)`` is the five-layer network of eqs. 28-35
+  (`flexctl.controllers.neuro_fuzzy`); its inputs ``x`` default to the sliding
+  variables (``inputs="s"``), or ``"e"`` / ``"de"``.
+- ``T`` (2x9) is held as 18 controller states ``T[0] .. T[17]`` (row-major:
+  ``T[9 k + j] = T_kj``). ``nu >= 0`` is an optional sigma-modification
+  leak (0 = the paper's eq. 37).
+- ``k_f`` is the five-rule fuzzy gain (`flexctl.controllers.fuzzy_gain`),
+  entering with a minus sign.
+- Corrections to eq. 40: ``+B`` (here: ``+h`` and the ``M theta_d''``
+  feedforward), ``+T Z`` instead of ``(1 + gamma) T Z``, ``-K s`` in place
+  of ``-s``; ``M`` is the reduced inertia or the rigid block.
+
+With ``f = -rho = T* Z + eps``: ``s' = -K s + (T - T*) Z - k_f(s) - eps`` and
+``V = s^T s / 2 + tr(T~ T~^T)/(2 gamma)`` gives ``V' = -s^T K s - s^T (k_f + eps)``.
+Units: s [rad/s], T Z and k_f [rad/s^2], gamma [1/s^2], K [1/s].
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import control as ct
+
+from ..params import ArmParameters
+from .block import ControlLaw, controller_block
+from .fuzzy_gain import DEFAULT_SINGLETONS, fuzzy_gain
+from .gains import check_gain
+from .neuro_fuzzy import N_RULES, NETWORK_INPUTS, rule_features
+from .sliding_surface import SurfaceState
+
+__all__ = ["nf_smc", "NFSMCLaw"]
+
+
+class NFSMCLaw(ControlLaw):
+    """Batched NF-SMC law. Gains: lam, K, gamma, nu, spread, kf, phi_f, kappa. States T[0..17]."""
+
+    gain_names = ("lam", "K", "gamma", "nu", "spread", "kf", "phi_f", "kappa")
+    state_names = tuple(f"T[{i}]" for i in range(2 * N_RULES))
+
+    def __init__(self, nominal: Any = None, decoupling: str = "reduced", inputs: str = "s",
+                 singletons: Any = DEFAULT_SINGLETONS, **gains: Any) -> None:
+        if inputs not in NETWORK_INPUTS:
+            raise ValueError(f"inputs must be one of {NETWORK_INPUTS}, got {inputs!r}")
+        c = np.asarray(singletons, dtype=float)
+        if c.shape != (5,) or not np.all(np.diff(c) >= 0) or not np.allclose(c, -c[::-1]):
+            raise ValueError(f"singletons must be 5 odd, non-decreasing values, got {singletons!r}")
+        self.inputs, self.singletons = inputs, c
+        super().__init__(nominal, decoupling, **gains)
+
+    def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
+        g = {"lam": 5.0, "K": 10.0, "gamma": 50.0, "nu": 0.0, "spread": 0.5, "kf": 2.0,
+             "phi_f": 0.05, "kappa": 0.0, **gains}
+        out = {k: check_gain(k, g[k], positive=k in ("lam", "spread", "phi_f"))
+               for k in self.gain_names if k != "gamma"}
+        gamma = np.asarray(g["gamma"], dtype=float)
+        if gamma.ndim != 0 or not np.isfinite(gamma) or gamma < 0:
+            raise ValueError(f"gamma must be a finite scalar >= 0, got {g['gamma']!r}")
+        out["gamma"] = float(gamma)
+        return out
+
+    def network_inputs(self, st: SurfaceState) -> np.ndarray:
+        """The network inputs x (nb, 2) selected by `inputs`."""
+        return {"s": st.s, "e": st.e, "de": st.de}[self.inputs]
+
+    def law(self, z, st: SurfaceState, sig, g):
+        Z = rule_features(self.network_inputs(st), g["spread"])
+        T = z.reshape(-1, 2, N_RULES)
+        v = -g["K"] * st.s + np.einsum("bkj,bj->bk", T, Z) - fuzzy_gain(st.s, g["kf"], g["phi_f"],
+                                                                      self.singletons)
+        dT = -g["gamma"] * (st.s[:, :, None] * Z[:, None, :] + g["nu"][None, :, None] * T)
+        return v, dT.reshape(z.shape)
+
+
+def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decoupling: str = "reduced",
+           singletons: Any = DEFAULT_SINGLETONS, dt: float = 0.0, midpoint: bool = True, name: str = "nfsmc",
+           **gains: Any) -> ct.NonlinearIOSystem:
+    """Neuro-fuzzy SMC as a python-control block.
+
+    Parameters
+    ----------
+    nominal : ArmParameters, optional
+        The controller's model of the arm (its equivalent control).
+    inputs : {"s", "e", "de"}
+        Network inputs x: sliding variables (default), joint errors, or joint
+        velocity errors.
+    decoupling : {"reduced", "rigid"}
+        Equivalent control used for decoupling.
+    singletons : sequence of 5 floats
+        Fuzzy-gain rule outputs NB..PB in units of ``kf``.
+    dt : float
+        0 (continuous) or the sample time Ts [s].
+    midpoint : bool
+        Sampled-data only: evaluate the equivalent control at the mid-sample
+        configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
+    name : str
+        Block name and param prefix (``nfsmc_gamma``, ...).
+    **gains
+        lam [1/s] (5), K [1/s] (10), gamma [1/s^2] (50, scalar), nu [-] (0,
+        leak), spread (0.5, in the unit of x: centre of the P set), kf
+        [rad/s^2] (2), phi_f [rad/s] (0.05, fuzzy universe), kappa (0).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States ``T[0..17]``; outputs ``tau[0..1]``, ``s[0..1]``.
+
+    Raises
+    ------
+    ValueError
+        For a bad gain (named), inputs or singletons, or dt < 0.
+
+    Examples
+    --------
+    >>> from flexctl.controllers import nf_smc
+    >>> c = nf_smc(gamma=20.0, dt=1e-3)
+    >>> c.nstates, c.params["nfsmc_gamma"]
+    (18, 20.0)
+    >>> nf_smc(gamma=-1.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: gamma must be a finite scalar >= 0, got -1.0
+    """
+    law = NFSMCLaw(nominal, decoupling, inputs=inputs, singletons=singletons, **gains)
+    return controller_block(law, name, dt, midpoint)

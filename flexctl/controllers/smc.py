@@ -1,0 +1,98 @@
+"""Classic sliding-mode controller (eq. 20, corrected).
+
+The paper's eq. 20, ``u = -mu - k_c sign(s)``, drops the feedforward ``B``
+and cannot make ``V' < 0`` (see docs/errata-controllers.md). The corrected
+law, written at acceleration level through the nominal equivalent control::
+
+    tau = M (theta_d'' - lambda e' - K s - k_c sw(s)) + h
+
+with ``sw = sign`` (``phi = 0``) or the boundary layer ``sat(s/phi)``, gives
+``s' = -K s - k_c sw(s) + rho`` and reaches ``s = 0`` for ``k_c > |rho|``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import control as ct
+
+from ..params import ArmParameters
+from .block import ControlLaw, controller_block
+from .gains import check_gain
+from .sliding_surface import SurfaceState, switch
+
+__all__ = ["smc", "SMCLaw"]
+
+
+class SMCLaw(ControlLaw):
+    """Batched classic SMC law. Gains: lam [1/s], K [1/s], kc [rad/s^2], phi [rad/s], kappa [-]."""
+
+    gain_names = ("lam", "K", "kc", "phi", "kappa")
+
+    def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
+        g = {"lam": 5.0, "K": 0.0, "kc": 5.0, "phi": 0.0, "kappa": 0.0, **gains}
+        return {"lam": check_gain("lam", g["lam"], positive=True), "K": check_gain("K", g["K"]),
+                "kc": check_gain("kc", g["kc"]), "phi": check_gain("phi", g["phi"]),
+                "kappa": check_gain("kappa", g["kappa"])}
+
+    def law(self, z, st: SurfaceState, sig, g):
+        v = -g["K"] * st.s - g["kc"] * switch(st.s, g["phi"])
+        return v, np.zeros((st.s.shape[0], 0))
+
+
+def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, kc: Any = 5.0,
+        phi: Any = 0.0, kappa: Any = 0.0, decoupling: str = "reduced", dt: float = 0.0, midpoint: bool = True,
+        name: str = "smc") -> ct.NonlinearIOSystem:
+    """Classic SMC (eq. 20, corrected) as a python-control block.
+
+    Parameters
+    ----------
+    nominal : ArmParameters, optional
+        The controller's model of the arm (its equivalent control).
+    lam : float or array_like, shape (2,)
+        Surface slope lambda [1/s], > 0.
+    K : float or array_like, shape (2,)
+        Linear reaching gain [1/s], >= 0.
+    kc : float or array_like, shape (2,)
+        Switching gain [rad/s^2], >= 0; must exceed the perturbation |rho|.
+    phi : float or array_like, shape (2,)
+        Boundary layer [rad/s]; 0 = hard sign.
+    kappa : float or array_like, shape (2,)
+        Elastic surface weight [-] (0 = the paper's joint surface).
+    decoupling : {"reduced", "rigid"}
+        Equivalent control (see `flexctl.controllers.equivalent_control`).
+    dt : float
+        0 (continuous) or the sample time Ts [s].
+    midpoint : bool
+        Sampled-data only: evaluate the equivalent control at the mid-sample
+        configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
+    name : str
+        Block name and param prefix (``smc_lam``, ``smc_kc``, ...).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Static block; outputs ``tau[0..1]`` [N m] and ``s[0..1]`` [rad/s].
+
+    Raises
+    ------
+    ValueError
+        For a negative gain, a bad shape or NaN (naming the gain), or dt < 0.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.controllers import smc
+    >>> c = smc(kc=2.0, phi=0.05, dt=1e-3)
+    >>> c.output_labels, c.isdtime(strict=True)
+    (['tau[0]', 'tau[1]', 's[0]', 's[1]'], True)
+    >>> sorted(c.params)[:3]
+    ['smc_K', 'smc_kappa', 'smc_kc']
+    >>> smc(kc=-1.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: kc must be >= 0, got [-1. -1.]
+    """
+    law = SMCLaw(nominal, decoupling, lam=lam, K=K, kc=kc, phi=phi, kappa=kappa)
+    return controller_block(law, name, dt, midpoint)

@@ -1,0 +1,408 @@
+"""Closed loops: interconnects wired by name, a zero-order-hold plant, a fast path.
+
+Three ways to run the same closed loop:
+
+`closed_loop` + `simulate`
+    ``ct.interconnect([reference, controller, plant])`` wired by signal
+    name, simulated with `control.input_output_response`. A sampled-data
+    controller (``dt = Ts``) gets the plant discretized by `zoh_plant`, so the
+    whole loop is discrete and python-control steps it at Ts.
+`zoh_plant`
+    The discrete-time twin of a continuous plant block: over each period
+    ``[t_k, t_k + Ts)`` the input is held (zero-order hold) and the plant ODE
+    is integrated by ``substeps`` fixed classical Runge-Kutta (RK4) steps.
+    With Ts = 1 ms and one substep, ``h omega`` is 0.1 for the stiffest mode
+    of the default arm (16 Hz clamped, 29 Hz free): the RK4 local error,
+    O((h omega)^5 / 120), is below 1e-7 of the state per step.
+`simulate_batch`
+    The fast path: the same equations (the controller's batched law, the
+    arm's equations through `BatchedArm`, the same RK4 and hold, the same
+    Euler update of the controller states) for many runs at once in numpy.
+    `tests/test_loops.py` holds it to the interconnect within 1e-6 rad.
+
+A run that leaves the model's validity range (`flexctl.ModelValidityError`)
+or goes non-finite is returned flagged ``diverged``, never raised.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import control as ct
+
+from .arm import FlexibleArm, ModelValidityError
+from .controllers.batched_arm import BatchedArm
+from .controllers.block import ControlLaw, Signals, check_dt
+from .params import ArmParameters
+from .plant import arm_plant, plant_signals
+from .reference import reference as reference_block
+from .reference import trajectory
+
+__all__ = ["zoh_plant", "closed_loop", "simulate", "LoopResult", "simulate_batch", "BatchResult",
+           "loop_outputs"]
+
+
+def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, substeps: int = 1,
+              strictly_proper: bool | None = None) -> ct.NonlinearIOSystem:
+    """Discretize a continuous plant block under a zero-order hold.
+
+    Parameters
+    ----------
+    plant : control.NonlinearIOSystem, optional
+        Continuous block (default `flexctl.arm_plant()`); its names and params
+        are kept.
+    Ts : float
+        Sample time [s], > 0.
+    substeps : int
+        Fixed RK4 steps per sample, >= 1.
+    strictly_proper : bool, optional
+        Whether the outputs depend on the state only, which lets repeated
+        output evaluations within a step be served from a cache keyed by the
+        state. None: True for a plant with the `flexctl.arm_plant` signal
+        interface (documented strictly proper), else False.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Discrete block, ``dt = Ts``.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct
+    >>> from flexctl.loops import zoh_plant
+    >>> dp = zoh_plant(Ts=1e-3)
+    >>> dp.dt, dp.input_labels[:2]
+    (0.001, ['tau[0]', 'tau[1]'])
+    >>> T = np.arange(0, 0.5, 1e-3)
+    >>> U = np.zeros((4, T.size)); U[0] = 0.1
+    >>> r = ct.input_output_response(dp, T, U)
+    >>> bool(r.outputs["theta[0]"][-1] > 0)
+    True
+    """
+    plant = arm_plant() if plant is None else plant
+    if not isinstance(plant, ct.NonlinearIOSystem) or not plant.isctime(strict=True):
+        raise ValueError(f"plant must be a continuous-time NonlinearIOSystem, got {plant!r}")
+    Ts = check_dt(Ts)
+    if Ts == 0:
+        raise ValueError(f"Ts must be > 0, got {Ts!r}")
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
+    f, h = plant.updfcn, Ts / substeps
+
+    def updfcn(t, x, u, params):
+        x = np.asarray(x, dtype=float)
+        for i in range(substeps):
+            ti = t + i * h
+            k1 = f(ti, x, u, params)
+            k2 = f(ti + h / 2, x + h / 2 * k1, u, params)
+            k3 = f(ti + h / 2, x + h / 2 * k2, u, params)
+            k4 = f(ti + h, x + h * k3, u, params)
+            x = x + h / 6 * (k1 + 2 * (k2 + k3) + k4)
+        return x
+
+    if strictly_proper is None:
+        strictly_proper = _has_arm_interface(plant)
+    g, cache = plant.outfcn, {}
+
+    def outfcn(t, x, u, params):
+        # Pure: memoizes the last few (t, x, [u,] params) evaluations, which
+        # python-control repeats several times per step.
+        ukey = b"" if strictly_proper else np.asarray(u, dtype=float).tobytes()
+        key = (t, np.asarray(x, dtype=float).tobytes(), ukey, id(params))
+        hit = cache.get(key)
+        if hit is None or hit[0] is not params:
+            if len(cache) >= 6:
+                cache.pop(next(iter(cache)))
+            hit = cache[key] = (params, g(t, x, u, params))
+        return hit[1]
+
+    return ct.nlsys(updfcn, outfcn, name=plant.name, inputs=plant.input_labels,
+                    outputs=plant.output_labels, states=plant.state_labels,
+                    params=dict(plant.params), dt=Ts)
+
+
+def _has_arm_interface(plant: ct.NonlinearIOSystem) -> bool:
+    nd = (plant.nstates - 4) // 2
+    if nd < 2 or nd % 2:
+        return False
+    sig = plant_signals(nd // 2)
+    return (plant.output_labels == sig.names("outputs") and plant.input_labels == sig.names("inputs")
+            and plant.state_labels == sig.names("states"))
+
+
+def loop_outputs(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem,
+                 reference: ct.NonlinearIOSystem) -> list[str]:
+    """Outputs of `closed_loop`: every plant, reference and controller output."""
+    names = list(plant.output_labels) + list(reference.output_labels)
+    return names + [n for n in controller.output_labels if n not in names]
+
+
+def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | None = None,
+                reference: ct.NonlinearIOSystem | None = None, substeps: int = 1,
+                name: str = "loop") -> ct.InterconnectedSystem:
+    """Reference, controller and plant, wired by signal name with `ct.interconnect`.
+
+    Parameters
+    ----------
+    controller : control.NonlinearIOSystem
+        A flexctl controller block (continuous or sampled-data).
+    plant : control.NonlinearIOSystem, optional
+        Default `flexctl.arm_plant()`. A continuous plant under a discrete
+        controller is wrapped by `zoh_plant` at the controller's Ts.
+    reference : control.NonlinearIOSystem, optional
+        Default `flexctl.reference.reference()` (0 -> 0.5 rad in 3 s).
+    substeps : int
+        RK4 substeps of the ZOH plant.
+    name : str
+        Name of the interconnect.
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        Inputs ``d[0..1]``; outputs from `loop_outputs` (plant outputs,
+        ``theta_d``, ``dtheta_d``, ``ddtheta_d``, ``tau``, ``s``).
+
+    Examples
+    --------
+    >>> from flexctl.controllers import smc
+    >>> from flexctl.loops import closed_loop
+    >>> loop = closed_loop(smc(dt=1e-3))
+    >>> loop.input_labels, loop.dt
+    (['d[0]', 'd[1]'], 0.001)
+    """
+    plant = arm_plant() if plant is None else plant
+    reference = reference_block() if reference is None else reference
+    if controller.isdtime(strict=True) and plant.isctime(strict=True):
+        plant = zoh_plant(plant, controller.dt, substeps)
+    return ct.interconnect([reference, controller, plant], inputs=["d[0]", "d[1]"],
+                           outputs=loop_outputs(controller, plant, reference), name=name)
+
+
+@dataclass
+class LoopResult:
+    """Outcome of one closed-loop run.
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` or ``"diverged"``.
+    response : control.TimeResponseData or None
+        The response (None when diverged inside python-control).
+    message : str
+        Why the run diverged.
+    """
+
+    status: str
+    response: Any = None
+    message: str = ""
+
+    @property
+    def diverged(self) -> bool:
+        """Whether the run was flagged diverged."""
+        return self.status == "diverged"
+
+    def signal(self, name: str) -> np.ndarray:
+        """One output signal by name."""
+        return np.asarray(self.response.outputs[name])
+
+
+def simulate(loop: ct.InterconnectedSystem, T: np.ndarray, d: np.ndarray | None = None,
+             X0: Any = 0.0, params: dict[str, Any] | None = None,
+             **kwargs: Any) -> LoopResult:
+    """Run `control.input_output_response`, flagging divergence instead of raising.
+
+    Parameters
+    ----------
+    loop : control.InterconnectedSystem
+        From `closed_loop` (inputs ``d[0..1]``).
+    T : array_like
+        Time points; for a discrete loop, spaced by its dt.
+    d : array_like, shape (2, len(T)), optional
+        Disturbance torques (e.g. `flexctl.reference.disturbance`); zero if None.
+    X0, params, **kwargs
+        Passed to `control.input_output_response` (e.g. ``solve_ivp_kwargs``).
+
+    Returns
+    -------
+    LoopResult
+        ``status == "diverged"`` if the plant left its validity range, a
+        state went non-finite, or the continuous solver failed.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.controllers import smc
+    >>> from flexctl.loops import closed_loop, simulate
+    >>> res = simulate(closed_loop(smc(dt=1e-3)), np.arange(0, 0.2, 1e-3))
+    >>> res.status
+    'ok'
+    """
+    T = np.asarray(T, dtype=float)
+    U = np.zeros((2, T.size)) if d is None else np.asarray(d, dtype=float)
+    if U.shape != (2, T.size):
+        raise ValueError(f"d must have shape (2, {T.size}), got {U.shape}")
+    try:
+        with np.errstate(over="raise", invalid="raise"):
+            resp = ct.input_output_response(loop, T, U, X0=X0, params=params, **kwargs)
+    except (ModelValidityError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        return LoopResult("diverged", None, f"{type(exc).__name__}: {exc}")
+    except ValueError as exc:
+        if "non-finite" in str(exc):
+            return LoopResult("diverged", None, f"{type(exc).__name__}: {exc}")
+        raise
+    if not np.all(np.isfinite(resp.states)):
+        return LoopResult("diverged", resp, "non-finite state")
+    if loop.isctime(strict=True) and not resp.success:
+        return LoopResult("diverged", resp, f"solver failed: {resp.message}")
+    return LoopResult("ok", resp)
+
+
+@dataclass
+class BatchResult:
+    """Trajectories of a batch of runs from `simulate_batch`.
+
+    Arrays have shape (nb, nt, ...): ``theta``, ``dtheta``, ``delta``,
+    ``ddelta`` (modal coordinates), ``tip_deflection``, ``tau``, ``s``, and
+    the reference ``theta_d``, ``dtheta_d`` (shape (nt, 2)). ``diverged`` is
+    a boolean mask (nb,); a diverged run's samples after the divergence are NaN.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    delta: np.ndarray
+    ddelta: np.ndarray
+    tip_deflection: np.ndarray
+    tau: np.ndarray
+    s: np.ndarray
+    theta_d: np.ndarray
+    dtheta_d: np.ndarray
+    diverged: np.ndarray
+    controller_states: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def status(self) -> list[str]:
+        """``"ok"`` / ``"diverged"`` per run."""
+        return ["diverged" if d else "ok" for d in self.diverged]
+
+
+def _law_gains(controller: ct.NonlinearIOSystem, params: dict[str, Any] | None) -> tuple:
+    law = getattr(controller, "law", None)
+    if not isinstance(law, ControlLaw):
+        raise ValueError("controller must be a flexctl controller block (it has no batched law)")
+    params = params or {}
+    raw = {g: params.get(f"{controller.name}_{g}", v) for g, v in law.defaults.items()}
+    return law, law.validate(raw)
+
+
+def _rk4(arm: BatchedArm, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float, n: int
+         ) -> tuple[np.ndarray, np.ndarray]:
+    for _ in range(n):
+        a1 = arm.accel(q, dq, u)
+        q2, v2 = q + h / 2 * dq, dq + h / 2 * a1
+        a2 = arm.accel(q2, v2, u)
+        q3, v3 = q + h / 2 * v2, dq + h / 2 * a2
+        a3 = arm.accel(q3, v3, u)
+        q4, v4 = q + h * v3, dq + h * a3
+        a4 = arm.accel(q4, v4, u)
+        q = q + h / 6 * (dq + 2 * (v2 + v3) + v4)
+        dq = dq + h / 6 * (a1 + 2 * (a2 + a3) + a4)
+    return q, dq
+
+
+def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarray,
+                   arm: FlexibleArm | ArmParameters | None = None,
+                   theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,
+                   params: dict[str, Any] | None = None, substeps: int = 1,
+                   x0: np.ndarray | None = None) -> BatchResult:
+    """Fast path: many sampled-data closed-loop runs in one batched numpy loop.
+
+    Runs the equations of ``closed_loop(controller, arm_plant(arm),
+    reference(theta0, thetaF, tf))`` with the controller sampled at
+    ``Ts = T[1] - T[0]`` (whatever the block's own dt), plant under ZOH with
+    `substeps` RK4 steps, and controller states updated by explicit Euler.
+
+    Parameters
+    ----------
+    controller : control.NonlinearIOSystem
+        A flexctl controller block (its batched law and its params are used).
+    T : array_like, shape (nt,)
+        Uniform time grid starting at 0.
+    d : array_like, shape (nb, 2, nt) or (2, nt)
+        Disturbance torques per run.
+    arm : FlexibleArm or ArmParameters, optional
+        The true plant.
+    theta0, thetaF, tf : float or array_like
+        Reference (eq. 41); the plant starts at rest at theta0.
+    params : dict, optional
+        Controller param overrides (``"<name>_<gain>"``), as for the interconnect.
+    substeps : int
+        RK4 substeps per sample.
+    x0 : array_like, shape (2 n_q,) or (nb, 2 n_q), optional
+        Initial plant state ``[q, q']``; default at rest at `theta0`.
+
+    Returns
+    -------
+    BatchResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.controllers import smc
+    >>> from flexctl.loops import simulate_batch
+    >>> T = np.arange(0, 0.1, 1e-3)
+    >>> r = simulate_batch(smc(), T, np.zeros((3, 2, T.size)))
+    >>> r.theta.shape, r.diverged.tolist()
+    ((3, 100, 2), [False, False, False])
+    """
+    T = np.asarray(T, dtype=float)
+    if T.ndim != 1 or T.size < 2 or T[0] != 0:
+        raise ValueError("T must be a 1-D grid starting at 0 with at least 2 points")
+    Ts = float(T[1] - T[0])
+    if not Ts > 0 or not np.allclose(np.diff(T), Ts):
+        raise ValueError(f"T must be uniformly spaced with Ts > 0, got first step {Ts!r}")
+    D = np.asarray(d, dtype=float)
+    D = D[None] if D.ndim == 2 else D
+    if D.ndim != 3 or D.shape[1:] != (2, T.size):
+        raise ValueError(f"d must have shape (nb, 2, {T.size}) or (2, {T.size}), got {np.shape(d)}")
+    law, g = _law_gains(controller, params)
+    if controller.isdtime(strict=True) and not np.isclose(controller.dt, Ts):
+        raise ValueError(f"T spacing {Ts!r} must equal the controller's dt {controller.dt!r}")
+    plant = BatchedArm(arm)
+    if plant.n_q != law.model.n_q:
+        raise ValueError(f"controller model has {law.model.n_q} coordinates, plant has {plant.n_q}")
+    nb, nt, nq, nd = D.shape[0], T.size, plant.n_q, plant.n_delta
+    pos, vel, acc = trajectory(T, theta0, thetaF, tf)
+    if x0 is None:
+        q, dq = np.zeros((nb, nq)), np.zeros((nb, nq))
+        q[:, :2] = pos[:, 0]
+    else:
+        X0 = np.broadcast_to(np.asarray(x0, dtype=float), (nb, 2 * nq))
+        if not np.all(np.isfinite(X0)):
+            raise ValueError("x0 must be finite")
+        q, dq = X0[:, :nq].copy(), X0[:, nq:].copy()
+    z = np.tile(law.initial_state(), (nb, 1))
+    out = {k: np.full((nb, nt, n), np.nan) for k, n in
+           (("theta", 2), ("dtheta", 2), ("delta", nd), ("ddelta", nd), ("tip", 2), ("tau", 2), ("s", 2))}
+    alive = np.ones(nb, dtype=bool)
+    h = Ts / substeps
+    with np.errstate(all="ignore"):
+        for k in range(nt):
+            idx = np.flatnonzero(alive)
+            if idx.size == 0:
+                break
+            qa, dqa, za = q[idx], dq[idx], z[idx]
+            ref = [np.broadcast_to(x[:, k], (idx.size, 2)) for x in (pos, vel, acc)]
+            tau, s, rate = law.evaluate(za, Signals(qa, dqa, *ref), g)
+            for key, val in (("theta", qa[:, :2]), ("dtheta", dqa[:, :2]), ("delta", qa[:, 2:]),
+                             ("ddelta", dqa[:, 2:]), ("tip", qa @ plant.tip_phi.T), ("tau", tau),
+                             ("s", s)):
+                out[key][idx, k] = val
+            qn, dqn = _rk4(plant, qa, dqa, tau + D[idx, :, k], h, substeps)
+            q[idx], dq[idx], z[idx] = qn, dqn, za + Ts * rate
+            bad = plant.invalid(qn) | ~np.isfinite(dqn).all(axis=1) | ~np.isfinite(tau).all(axis=1)
+            alive[idx[bad]] = False
+    return BatchResult(T, out["theta"], out["dtheta"], out["delta"], out["ddelta"], out["tip"],
+                       out["tau"], out["s"], pos.T, vel.T, ~alive, z)

@@ -1,0 +1,255 @@
+"""Performance metrics of a closed-loop run, and the divergence flag.
+
+Definitions (per joint; the worst joint is reported where one number is
+needed):
+
+rise time [s]
+    10 % to 90 % of the move ``theta0 -> thetaF`` (first crossings). For
+    the eq. 41 reference with t_f = 3 s the reference itself takes 1.45 s;
+    `reference_rise_time` gives that number for comparison.
+overshoot [%]
+    ``max(theta - thetaF) / (thetaF - theta0) * 100``, 0 if never exceeded.
+settling time [s]
+    Last time ``|theta - thetaF| > 2 %`` of the move.
+precision [rad]
+    The paper's "precision" is never defined. Here it is the steady-state
+    accuracy ``max |e|`` over ``t >= t_f + 1 s`` (after the move and its
+    transient), so the paper's ``1e-7 ... 0.6`` scale reads as a final
+    positioning error.
+RMS position / velocity error
+    Over the whole run [rad], [rad/s].
+peak tip deflection [m]
+    ``max |w_i(l_i)|``.
+vibration settling time [s]
+    Last time ``|w_i|`` exceeds 10 % of its peak; ``inf`` if it still does
+    in the last 10 % of the run (not settled within the run).
+peak torque [N m]
+    ``max |tau_i|``.
+chattering index [N m]
+    Total variation of the torque, ``sum_k |tau_{k+1} - tau_k|``.
+
+A run is ``"diverged"`` if the simulation was flagged so (model validity
+left, non-finite state) or its trajectory is not finite; its metrics are NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from .reference import trajectory
+
+__all__ = ["Trajectory", "Metrics", "compute_metrics", "rise_time", "overshoot", "settling_time",
+           "precision", "total_variation", "vibration_settling_time", "reference_rise_time"]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Signals of one run, arrays of shape (nt, 2) (``t``: (nt,)).
+
+    ``status`` is ``"ok"`` or ``"diverged"``.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    theta_d: np.ndarray
+    dtheta_d: np.ndarray
+    tip_deflection: np.ndarray
+    tau: np.ndarray
+    status: str = "ok"
+
+    @classmethod
+    def from_response(cls, result: Any, T: np.ndarray | None = None) -> "Trajectory":
+        """From a `flexctl.loops.LoopResult` (interconnect path)."""
+        if result.diverged and result.response is None:
+            t = np.asarray(T if T is not None else [0.0], dtype=float)
+            nan = np.full((t.size, 2), np.nan)
+            return cls(t, nan, nan, nan, nan, nan, nan, "diverged")
+        r = result.response
+        pick = lambda b: np.column_stack([np.asarray(r.outputs[f"{b}[{i}]"]) for i in range(2)])  # noqa: E731
+        return cls(np.asarray(r.time), pick("theta"), pick("dtheta"), pick("theta_d"), pick("dtheta_d"),
+                   pick("tip_deflection"), pick("tau"), result.status)
+
+    @classmethod
+    def from_batch(cls, batch: Any, i: int) -> "Trajectory":
+        """Run `i` of a `flexctl.loops.BatchResult` (fast path)."""
+        return cls(batch.t, batch.theta[i], batch.dtheta[i], batch.theta_d, batch.dtheta_d,
+                   batch.tip_deflection[i], batch.tau[i], batch.status[i])
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Metrics of one run (see the module docstring); per-joint values are (2,) tuples."""
+
+    status: str
+    rise_time: tuple
+    overshoot: tuple
+    settling_time: tuple
+    precision: float
+    rms_position_error: float
+    rms_velocity_error: float
+    peak_tip_deflection: tuple
+    vibration_settling_time: tuple
+    peak_torque: tuple
+    chattering_index: tuple
+
+    @property
+    def diverged(self) -> bool:
+        """Whether the run diverged."""
+        return self.status == "diverged"
+
+    def as_dict(self) -> dict[str, Any]:
+        """Flat dict (per-joint values as ``name_0``, ``name_1``)."""
+        out: dict[str, Any] = {}
+        for k, v in asdict(self).items():
+            if isinstance(v, tuple):
+                out.update({f"{k}_{i}": x for i, x in enumerate(v)})
+            else:
+                out[k] = v
+        return out
+
+
+def _check(name: str, x: np.ndarray, nt: int) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.shape != (nt, 2):
+        raise ValueError(f"{name} must have shape ({nt}, 2), got {x.shape}")
+    return x
+
+
+def rise_time(t: np.ndarray, y: np.ndarray, y0: float, yF: float) -> float:
+    """10-90 % rise time of `y` (nt,) from `y0` to `yF` [s]; NaN if never reached.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import rise_time
+    >>> t = np.linspace(0, 1, 101)
+    >>> round(rise_time(t, t, 0.0, 1.0), 6)
+    0.8
+    """
+    if yF == y0:
+        raise ValueError("rise_time: y0 and yF must differ")
+    r = (np.asarray(y) - y0) / (yF - y0)
+    i10, i90 = np.argmax(r >= 0.1), np.argmax(r >= 0.9)
+    if r[i10] < 0.1 or r[i90] < 0.9:
+        return math.nan
+    return float(t[i90] - t[i10])
+
+
+def overshoot(y: np.ndarray, y0: float, yF: float) -> float:
+    """Overshoot beyond `yF` in percent of the move (>= 0)."""
+    return float(max(0.0, np.max((np.asarray(y) - yF) / (yF - y0))) * 100)
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, yF: float, band: float) -> float:
+    """Last time ``|y - yF| > band`` [s] (0 if always inside)."""
+    out = np.flatnonzero(np.abs(np.asarray(y) - yF) > band)
+    return float(t[out[-1]]) if out.size else 0.0
+
+
+def precision(t: np.ndarray, e: np.ndarray, t_from: float) -> float:
+    """``max |e|`` over ``t >= t_from`` (all columns) [rad]."""
+    m = np.asarray(t) >= t_from
+    if not m.any():
+        raise ValueError(f"precision: no samples at t >= {t_from}")
+    return float(np.max(np.abs(np.asarray(e)[m])))
+
+
+def total_variation(x: np.ndarray) -> np.ndarray:
+    """Total variation ``sum |x_{k+1} - x_k|`` along axis 0.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import total_variation
+    >>> total_variation(np.array([0.0, 1.0, -1.0, -1.0])).item()
+    3.0
+    """
+    return np.sum(np.abs(np.diff(np.asarray(x, dtype=float), axis=0)), axis=0)
+
+
+def vibration_settling_time(t: np.ndarray, w: np.ndarray, fraction: float = 0.1) -> float:
+    """Last time ``|w|`` exceeds `fraction` of its peak; inf if still so in the last 10 % of the run."""
+    a = np.abs(np.asarray(w))
+    peak = a.max()
+    if peak == 0:
+        return 0.0
+    above = np.flatnonzero(a > fraction * peak)
+    last = float(t[above[-1]])
+    return math.inf if last >= t[0] + 0.9 * (t[-1] - t[0]) else last
+
+
+def reference_rise_time(tf: float) -> float:
+    """10-90 % rise time of the eq. 41 reference itself [s]."""
+    t = np.linspace(0, tf, 20001)
+    return rise_time(t, trajectory(t, 0.0, 1.0, tf)[0][0], 0.0, 1.0)
+
+
+def compute_metrics(traj: Trajectory, theta0: Any = 0.0, thetaF: Any = 0.5, tf: float = 3.0) -> Metrics:
+    """All metrics of one run.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The run.
+    theta0, thetaF : float or array_like, shape (2,)
+        The move [rad].
+    tf : float
+        Move duration [s]; precision is taken over ``t >= tf + 1``.
+
+    Returns
+    -------
+    Metrics
+        NaN-filled with ``status="diverged"`` for a diverged or non-finite run.
+
+    Raises
+    ------
+    ValueError
+        For wrong shapes, ``tf <= 0`` or ``theta0 == thetaF``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import Trajectory, compute_metrics
+    >>> from flexctl.reference import trajectory
+    >>> t = np.arange(0, 5, 1e-3)
+    >>> pos, vel, _ = trajectory(t)
+    >>> z = np.zeros((t.size, 2))
+    >>> m = compute_metrics(Trajectory(t, pos.T, vel.T, pos.T, vel.T, z, z))
+    >>> m.status, m.precision, round(m.rise_time[0], 2)
+    ('ok', 0.0, 1.45)
+    """
+    nt = np.asarray(traj.t).size
+    if not (np.isfinite(tf) and tf > 0):
+        raise ValueError(f"tf must be > 0, got {tf!r}")
+    th0 = np.broadcast_to(np.asarray(theta0, dtype=float), (2,))
+    thF = np.broadcast_to(np.asarray(thetaF, dtype=float), (2,))
+    if np.any(th0 == thF):
+        raise ValueError(f"theta0 and thetaF must differ per joint, got {th0} and {thF}")
+    arrays = {k: _check(k, getattr(traj, k), nt)
+              for k in ("theta", "dtheta", "theta_d", "dtheta_d", "tip_deflection", "tau")}
+    finite = all(np.all(np.isfinite(a)) for a in arrays.values())
+    if traj.status == "diverged" or not finite:
+        nan2 = (math.nan, math.nan)
+        return Metrics("diverged", nan2, nan2, nan2, math.nan, math.nan, math.nan, nan2, nan2, nan2, nan2)
+    t = np.asarray(traj.t, dtype=float)
+    th, w, tau = arrays["theta"], arrays["tip_deflection"], arrays["tau"]
+    e, de = th - arrays["theta_d"], arrays["dtheta"] - arrays["dtheta_d"]
+    per = lambda f: tuple(float(f(i)) for i in range(2))  # noqa: E731
+    return Metrics(
+        status="ok",
+        rise_time=per(lambda i: rise_time(t, th[:, i], th0[i], thF[i])),
+        overshoot=per(lambda i: overshoot(th[:, i], th0[i], thF[i])),
+        settling_time=per(lambda i: settling_time(t, th[:, i], thF[i], 0.02 * abs(thF[i] - th0[i]))),
+        precision=precision(t, e, tf + 1.0),
+        rms_position_error=float(np.sqrt(np.mean(e**2))),
+        rms_velocity_error=float(np.sqrt(np.mean(de**2))),
+        peak_tip_deflection=per(lambda i: np.max(np.abs(w[:, i]))),
+        vibration_settling_time=per(lambda i: vibration_settling_time(t, w[:, i])),
+        peak_torque=per(lambda i: np.max(np.abs(tau[:, i]))),
+        chattering_index=tuple(float(v) for v in total_variation(tau)),
+    )

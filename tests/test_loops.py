@@ -1,0 +1,160 @@
+"""Tests of the closed loops: ZOH plant, interconnect, fast path, divergence flag."""
+
+import time
+
+import numpy as np
+import pytest
+import control as ct
+
+import flexctl
+from flexctl.controllers import nf_smc, smc, super_twisting
+from flexctl.loops import closed_loop, simulate, simulate_batch, zoh_plant
+from flexctl.reference import disturbance, reference
+
+TS = 1e-3
+CONTROLLERS = {
+    "smc": lambda **k: smc(**k),
+    "sta": lambda **k: super_twisting(**k),
+    "nfsmc": lambda **k: nf_smc(**k),
+}
+
+
+def _theta(res):
+    return np.column_stack([res.signal("theta[0]"), res.signal("theta[1]")])
+
+
+def test_zoh_plant_matches_the_continuous_plant_under_a_held_input():
+    # RK4 with h = 1 ms on modes up to 29 Hz (h omega = 0.18): the relative error
+    # of the fastest (29 Hz) component is O((h omega)^4) ~ 1e-3, and that component
+    # is < 1e-4 rad here, so the ZOH plant agrees with a tight RK45 solution
+    # (the input is constant, so the hold is exact) to < 1e-7 (measured 2.3e-8).
+    plant = flexctl.arm_plant()
+    T = np.arange(0, 1.0, TS)
+    U = np.zeros((4, T.size))
+    U[0], U[1] = 0.05, -0.01
+    cont = ct.input_output_response(plant, T, U, solve_ivp_kwargs=dict(rtol=1e-11, atol=1e-13))
+    disc = ct.input_output_response(zoh_plant(plant, TS), T, U)
+    for name in ("theta[0]", "theta[1]", "tip_deflection[0]"):
+        np.testing.assert_allclose(disc.outputs[name], cont.outputs[name], atol=1e-7, rtol=0)
+
+
+def test_zoh_plant_rejects_bad_input():
+    with pytest.raises(ValueError, match="Ts"):
+        zoh_plant(Ts=0.0)
+    with pytest.raises(ValueError, match="substeps"):
+        zoh_plant(substeps=0)
+    with pytest.raises(ValueError, match="plant"):
+        zoh_plant(zoh_plant())
+
+
+def test_closed_loop_is_wired_by_name():
+    loop = closed_loop(nf_smc(dt=TS))
+    assert loop.input_labels == ["d[0]", "d[1]"]
+    assert loop.dt == TS
+    for name in ("theta[0]", "delta[3]", "tip_deflection[1]", "theta_d[1]", "dtheta_d[0]", "tau[1]", "s[0]"):
+        assert name in loop.output_labels
+    assert "nfsmc_gamma" in loop.params and "arm_mp" in loop.params and "ref_tf" in loop.params
+
+
+def test_manual_three_line_wiring_equals_closed_loop():
+    ctrl = super_twisting(dt=TS)
+    plant, ref = zoh_plant(flexctl.arm_plant(), TS), reference()
+    manual = ct.interconnect([ref, ctrl, plant], inputs=["d[0]", "d[1]"],
+                             outputs=["theta[0]", "theta[1]", "tau[0]"], check_unused=False)
+    T = np.arange(0, 0.5, TS)
+    d = disturbance(T, 6.0, seed=2, scaling="acceleration")
+    a = ct.input_output_response(manual, T, d)
+    b = simulate(closed_loop(ctrl), T, d).response
+    for name in ("theta[0]", "theta[1]", "tau[0]"):
+        np.testing.assert_array_equal(a.outputs[name], b.outputs[name])
+
+
+@pytest.mark.parametrize("kind", CONTROLLERS)
+def test_fast_path_agrees_with_interconnect(kind):
+    # Same equations; only the linear solver differs (LAPACK dposv vs numpy solve),
+    # so the trajectories agree to round-off amplified by the loop: << 1e-6 rad.
+    ctrl = CONTROLLERS[kind](dt=TS)
+    T = np.arange(0, 1.5, TS)
+    d = disturbance(T, 6.0, seed=5, scaling="acceleration")
+    ref = simulate(closed_loop(ctrl), T, d)
+    fast = simulate_batch(ctrl, T, d)
+    np.testing.assert_allclose(fast.theta[0], _theta(ref), atol=1e-6, rtol=0)
+    np.testing.assert_allclose(fast.tau[0, :, 0], ref.signal("tau[0]"), atol=1e-6 * 100, rtol=0)
+
+
+@pytest.mark.parametrize("kind", CONTROLLERS)
+def test_tracks_at_sigma_zero_and_deflection_decays_at_the_structural_rate(kind):
+    T = np.arange(0, 10, TS)
+    b = simulate_batch(CONTROLLERS[kind](dt=TS), T, np.zeros((2, T.size)))
+    e = b.theta[0] - b.theta_d
+    assert np.max(np.abs(e[T >= 4.0])) <= 1e-3               # tf + 1 s = 4 s
+    # Joint tracking leaves link 1's first clamped mode (0.44 Hz, zeta = 0.01)
+    # with structural damping only: its envelope decays by exp(-zeta w dt).
+    w = np.abs(b.tip_deflection[0, :, 0])
+    ratio = w[T >= 8].max() / w[(T >= 4) & (T < 6)].max()
+    structural = np.exp(-0.01 * 2 * np.pi * 0.438 * 4.0)      # 0.896
+    assert ratio < 0.95 and ratio == pytest.approx(structural, abs=0.04)
+
+
+@pytest.mark.parametrize("kind, kw", [("smc", dict(kc=5.0, phi=0.05)), ("sta", dict(phi=0.05)),
+                                      ("nfsmc", {})])
+def test_sampled_data_agrees_with_continuous(kind, kw):
+    # Continuous exact decoupling keeps theta = theta_d to ~1e-11 rad. The 1 kHz
+    # sampled-data loop differs by the ZOH effect, O(Ts) through the ~2e-4 kg m^2
+    # reduced inertia of joint 2: measured <= 2.5e-4 rad over 4 s; tolerance 5e-4
+    # rad (1e-3 of the 0.5 rad move) on joint 2 and 1e-5 rad on joint 1.
+    T = np.arange(0, 1.5, TS)
+    cont = simulate(closed_loop(CONTROLLERS[kind](**kw)), T,
+                    solve_ivp_kwargs=dict(max_step=TS, rtol=1e-8, atol=1e-10))
+    disc = simulate_batch(CONTROLLERS[kind](dt=TS, **kw), T, np.zeros((2, T.size)))
+    assert cont.status == "ok"
+    diff = np.abs(_theta(cont) - disc.theta[0]).max(axis=0)
+    assert diff[0] <= 1e-5 and diff[1] <= 5e-4
+
+
+def test_nf_smc_rejects_a_disturbance_it_can_reject():
+    # sigma = 2 rad/s^2 at acceleration level (d = M_r(q0) w sin 2 pi t), Tw = 1 ms.
+    # Per-step kicks of sigma Ts into s' = -K s + ... give a stationary rms of about
+    # sigma sqrt(Ts / (2 K)) / sqrt(2) = 0.01 rad/s (K = 10 1/s, sin^2 averages 1/2;
+    # measured 0.007). The band is 20x that: the peaks, during the move, are ~12x.
+    # Starting joint 2 0.1 rad off (s(0) = 0.5 rad/s; a joint-1 error that large
+    # bends link 1 past the model's range), s must enter the band within 1 s
+    # and stay in it for the rest of the 10 s; the weights T stay bounded.
+    T = np.arange(0, 10, TS)
+    seeds = range(3)
+    d = np.array([disturbance(T, 2.0, seed=s, Tw=1e-3, scaling="acceleration") for s in seeds])
+    x0 = np.zeros(12)
+    x0[1] = 0.1
+    b = simulate_batch(nf_smc(dt=TS), T, d, x0=x0)
+    assert not b.diverged.any()
+    band = 0.2
+    assert np.all(np.abs(b.s[:, 0, 1]) >= 0.49)                       # started outside
+    assert np.all(np.abs(b.s[:, T >= 1.0, :]) <= band)
+    assert np.sqrt(np.mean(b.s[:, T >= 1.0, :] ** 2)) < 0.02
+    assert np.all(np.abs(b.controller_states) < 1.0)                 # T bounded [rad/s^2]
+
+
+def test_a_diverging_run_is_flagged_not_raised_and_does_not_hang():
+    T = np.arange(0, 3.0, TS)
+    d = disturbance(T, 1.0, seed=0)                 # 1 N m on joint 2: ~4e3 rad/s^2
+    t0 = time.perf_counter()
+    res = simulate(closed_loop(super_twisting(dt=TS)), T, d)
+    assert res.status == "diverged" and "ModelValidityError" in res.message
+    fast = simulate_batch(super_twisting(dt=TS), T, np.array([d, np.zeros_like(d)]))
+    assert fast.diverged.tolist() == [True, False]
+    assert np.isnan(fast.theta[0, -1]).all() and np.isfinite(fast.theta[1]).all()
+    assert time.perf_counter() - t0 < 30
+
+
+def test_simulate_batch_rejects_bad_input():
+    T = np.arange(0, 0.1, TS)
+    with pytest.raises(ValueError, match="d must"):
+        simulate_batch(smc(), T, np.zeros((3, T.size)))
+    with pytest.raises(ValueError, match="dt"):
+        simulate_batch(smc(dt=2e-3), T, np.zeros((2, T.size)))
+    with pytest.raises(ValueError, match="T must"):
+        simulate_batch(smc(), T + 1.0, np.zeros((2, T.size)))
+    with pytest.raises(ValueError, match="flexctl controller"):
+        simulate_batch(flexctl.arm_plant(), T, np.zeros((2, T.size)))
+    with pytest.raises(ValueError, match="d must"):
+        simulate(closed_loop(smc(dt=TS)), T, np.zeros((3, T.size)))
