@@ -328,15 +328,15 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
         f"#define ARM_VR_STATE {b['STATE'][0]}", f"#define ARM_VR_INPUT {b['INPUT'][0]}",
         f"#define ARM_VR_OUTPUT {b['OUTPUT'][0]}",
     ]
-    # The derivative block is addressable in both versions (declared in FMI 2 only).
+    # FMI 2 declares the derivatives, FMI 3 the time (blocks of size 0 otherwise).
     der0 = b["DERIVATIVE"][0]
-    lines += [f"#define ARM_VR_DERIVATIVE {der0 if b['DERIVATIVE'][1] else 1000000}",
+    lines += [f"#define ARM_VR_DERIVATIVE {der0}", f"#define ARM_N_DER {b['DERIVATIVE'][1]}",
               f"#define ARM_VR_PARAM {b['PARAM'][0]}", f"#define ARM_NP {b['PARAM'][1]}"]
     lines += [f"#define ARM_P_{f} {k}" for k, f in enumerate(TUNABLE)]
     s0 = b["SOLVER"][0]
     lines += [f"#define ARM_VR_{name.upper()} {s0 + k}" for k, name in enumerate(SOLVER_SETTINGS)]
     lines += [f"#define ARM_VR_CONST {b['CONST'][0]}", f"#define ARM_NC {b['CONST'][1]}",
-              f"#define ARM_VR_TIME {b['TIME'][0] if b['TIME'][1] else 1000001}", ""]
+              f"#define ARM_VR_TIME {b['TIME'][0]}", f"#define ARM_HAS_TIME {b['TIME'][1]}", ""]
     lines += [f"#define ARM_DEFAULT_RTOL {DEFAULT_TOLERANCE!r}",
               f"#define ARM_DEFAULT_ATOL {SOLVER_SETTINGS['solver_atol'][0]!r}",
               f"#define ARM_DEFAULT_H_MAX {SOLVER_SETTINGS['solver_h_max'][0]!r}",
@@ -462,7 +462,7 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
     if fmi_version == 2:
         root = ET.Element("fmiModelDescription", fmiVersion="2.0", guid=guid, **common, numberOfEventIndicators="0")
         flags = dict(modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUstate="true", canSerializeFMUstate="true",
-                     providesDirectionalDerivative="false")
+                     providesDirectionalDerivative="true")
         me = ET.SubElement(root, "ModelExchange", **flags, completedIntegratorStepNotNeeded="true")
         cs = ET.SubElement(root, "CoSimulation", **flags, canHandleVariableCommunicationStepSize="true",
                            canInterpolateInputs="false", maxOutputDerivativeOrder="0")
@@ -502,7 +502,7 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
     else:
         root = ET.Element("fmiModelDescription", fmiVersion="3.0", instantiationToken=guid, **common)
         ET.SubElement(root, "CoSimulation", modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUState="true",
-                      canSerializeFMUState="true", providesDirectionalDerivatives="false",
+                      canSerializeFMUState="true", providesDirectionalDerivatives="true",
                       canHandleVariableCommunicationStepSize="true", hasEventMode="false",
                       maxOutputDerivativeOrder="0")
         root.append(_units(lay))

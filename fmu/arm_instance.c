@@ -139,7 +139,7 @@ static ArmStatus value_of(ArmInstance *a, unsigned vr, double *v)
         double y[ARM_NY];
         arm_outputs(a->s.x, y);
         *v = y[extra_index[vr - ARM_VR_OUTPUT]];
-    } else if (in_block(vr, ARM_VR_DERIVATIVE, ARM_NX)) {
+    } else if (in_block(vr, ARM_VR_DERIVATIVE, ARM_N_DER)) {
         double dx[ARM_NX];
         ArmResult r = arm_rhs(&a->s.model, a->s.x, a->s.u, dx);
         if (r != ARM_OK) {
@@ -156,7 +156,7 @@ static ArmStatus value_of(ArmInstance *a, unsigned vr, double *v)
         *v = a->s.solver.h_max;
     } else if (in_block(vr, ARM_VR_CONST, ARM_NC)) {
         *v = arm_constant((int)(vr - ARM_VR_CONST));
-    } else if (vr == ARM_VR_TIME) {
+    } else if (ARM_HAS_TIME && vr == ARM_VR_TIME) {
         *v = a->s.time;
     } else {
         arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "GetReal: unknown value reference %u", vr);
@@ -321,6 +321,62 @@ ArmStatus arm_get_nominals(ArmInstance *a, double nominals[], size_t n)
     if (check_count(a, "GetNominalsOfContinuousStates", nominals, n, ARM_NX) != ARM_STATUS_OK)
         return ARM_STATUS_ERROR;
     for (i = 0; i < n; i++) nominals[i] = 1.0;
+    return ARM_STATUS_OK;
+}
+
+ArmStatus arm_directional_derivative(ArmInstance *a, const unsigned unknowns[], size_t n_unknowns,
+                                     const unsigned knowns[], size_t n_knowns, const double seed[],
+                                     double sensitivity[])
+{
+    static const int extra_index[ARM_NYE] = ARM_OUTPUT_EXTRA_INDEX;
+    double tx[ARM_NX], tu[ARM_NU], dx[ARM_NX], tdx[ARM_NX], ty[ARM_NY];
+    size_t i;
+    ArmResult r;
+    if ((n_unknowns > 0 && (!unknowns || !sensitivity)) || (n_knowns > 0 && (!knowns || !seed))) {
+        arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "GetDirectionalDerivative: NULL array argument");
+        return ARM_STATUS_ERROR;
+    }
+    memset(tx, 0, sizeof tx);
+    memset(tu, 0, sizeof tu);
+    for (i = 0; i < n_knowns; i++) {
+        unsigned vr = knowns[i];
+        if (!isfinite(seed[i])) {
+            arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                    "GetDirectionalDerivative: seed %u is %g, not finite", (unsigned)i, seed[i]);
+            return ARM_STATUS_ERROR;
+        }
+        if (in_block(vr, ARM_VR_STATE, ARM_NX)) {
+            tx[vr - ARM_VR_STATE] += seed[i];
+        } else if (in_block(vr, ARM_VR_INPUT, ARM_NU)) {
+            tu[vr - ARM_VR_INPUT] += seed[i];
+        } else {
+            arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                    "GetDirectionalDerivative: known %u must be a state or an input", vr);
+            return ARM_STATUS_ERROR;
+        }
+    }
+    for (i = 0; i < n_unknowns; i++) {
+        unsigned vr = unknowns[i];
+        if (!in_block(vr, ARM_VR_DERIVATIVE, ARM_N_DER) && !in_block(vr, ARM_VR_STATE, ARM_NX)
+            && !in_block(vr, ARM_VR_OUTPUT, ARM_NYE)) {
+            arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
+                    "GetDirectionalDerivative: unknown %u must be an output or a state derivative", vr);
+            return ARM_STATUS_ERROR;
+        }
+    }
+    r = arm_rhs(&a->s.model, a->s.x, a->s.u, dx);
+    if (r == ARM_OK) r = arm_rhs_tangent(&a->s.model, a->s.x, a->s.u, dx, tx, tu, tdx);
+    if (r != ARM_OK) {
+        log_model_error(a, "GetDirectionalDerivative", r, a->s.x);
+        return ARM_STATUS_ERROR;
+    }
+    arm_outputs_tangent(a->s.x, tx, ty);
+    for (i = 0; i < n_unknowns; i++) {
+        unsigned vr = unknowns[i];
+        if (in_block(vr, ARM_VR_DERIVATIVE, ARM_N_DER)) sensitivity[i] = tdx[vr - ARM_VR_DERIVATIVE];
+        else if (in_block(vr, ARM_VR_STATE, ARM_NX)) sensitivity[i] = tx[vr - ARM_VR_STATE];
+        else sensitivity[i] = ty[extra_index[vr - ARM_VR_OUTPUT]];
+    }
     return ARM_STATUS_OK;
 }
 

@@ -96,6 +96,11 @@ ArmStatus arm_set_states(ArmInstance *a, const double x[], size_t n);
 ArmStatus arm_get_states(ArmInstance *a, double x[], size_t n);
 ArmStatus arm_get_derivatives(ArmInstance *a, double dx[], size_t n);
 ArmStatus arm_get_nominals(ArmInstance *a, double nominals[], size_t n);
+/* Directional derivative of derivatives / outputs (unknowns) along a seed on states /
+ * inputs (knowns): sensitivity = J seed, exact up to rounding. */
+ArmStatus arm_directional_derivative(ArmInstance *a, const unsigned unknowns[], size_t n_unknowns,
+                                     const unsigned knowns[], size_t n_knowns, const double seed[],
+                                     double sensitivity[]);
 /* Check the state at the end of initialization (model validity). */
 ArmStatus arm_check_state(ArmInstance *a);
 

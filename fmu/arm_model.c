@@ -275,6 +275,149 @@ void arm_outputs(const double x[ARM_NX], double y[ARM_NY])
     y[n++] = w[1];
 }
 
+/* ------------------------------------------------------------- tangents */
+
+void arm_mass_matrix_tangent(const double q[NQ], const double tq[NQ], double tB[NQ * NQ])
+{
+    /* d/dq of A0 + c2 A1 + s2 sum_k delta_k G_k along tq */
+    double c2 = cos(q[1]), s2 = sin(q[1]);
+    int i, k;
+    for (i = 0; i < NQ * NQ; i++) {
+        double g = 0.0, tg = 0.0;
+        for (k = 0; k < ND; k++) {
+            g += q[2 + k] * arm_G[k * NQ * NQ + i];
+            tg += tq[2 + k] * arm_G[k * NQ * NQ + i];
+        }
+        tB[i] = tq[1] * (-s2 * arm_A1[i] + c2 * g) + s2 * tg;
+    }
+}
+
+void arm_bias_forces_tangent(const double q[NQ], const double dq[NQ], const double tq[NQ],
+                             const double tdq[NQ], double th[NQ])
+{
+    /* Differentiates arm_bias_forces term by term (P, w, Pd and their tangents tP, tw, tPd). */
+    double c2 = cos(q[1]), s2 = sin(q[1]), tc2 = -s2 * tq[1], ts2 = c2 * tq[1];
+    double P[ND + 1][NQ], tP[ND + 1][NQ], w[ND + 1], tw[ND + 1], Pd[ND + 1], tPd[ND + 1], a, ta, b, tb;
+    int i, j, k;
+    for (k = 0; k < ND + 1; k++)
+        for (j = 0; j < NQ; j++) {
+            const double *row = k == 0 ? arm_A1 + j * NQ : arm_G + ((k - 1) * NQ + j) * NQ;
+            a = 0.0;
+            ta = 0.0;
+            for (i = 0; i < NQ; i++) {
+                a += row[i] * dq[i];
+                ta += row[i] * tdq[i];
+            }
+            P[k][j] = a;
+            tP[k][j] = ta;
+        }
+    w[0] = -s2 * dq[1];
+    tw[0] = -ts2 * dq[1] - s2 * tdq[1];
+    for (k = 0; k < ND; k++) {
+        w[k + 1] = (c2 * dq[1]) * q[2 + k] + s2 * dq[2 + k];
+        tw[k + 1] = (tc2 * dq[1] + c2 * tdq[1]) * q[2 + k] + (c2 * dq[1]) * tq[2 + k]
+                  + ts2 * dq[2 + k] + s2 * tdq[2 + k];
+    }
+    for (j = 0; j < NQ; j++) {
+        a = 0.0;
+        for (k = 0; k < ND + 1; k++) a += tw[k] * P[k][j] + w[k] * tP[k][j];
+        th[j] = a;
+    }
+    for (k = 0; k < ND + 1; k++) {
+        a = 0.0;
+        ta = 0.0;
+        for (i = 0; i < NQ; i++) {
+            a += P[k][i] * dq[i];
+            ta += tP[k][i] * dq[i] + P[k][i] * tdq[i];
+        }
+        Pd[k] = a;
+        tPd[k] = ta;
+    }
+    b = 0.0;
+    tb = 0.0;
+    for (k = 0; k < ND; k++) {
+        b += q[2 + k] * Pd[k + 1];
+        tb += tq[2 + k] * Pd[k + 1] + q[2 + k] * tPd[k + 1];
+    }
+    th[1] -= 0.5 * (tc2 * b + c2 * tb - ts2 * Pd[0] - s2 * tPd[0]);
+    for (k = 0; k < ND; k++) th[2 + k] -= 0.5 * (ts2 * Pd[k + 1] + s2 * tPd[k + 1]);
+}
+
+void arm_friction_tangent(const ArmModel *m, const double dq[NQ], const double tdq[NQ], double tf[2])
+{
+    int i;
+    for (i = 0; i < 2; i++) {
+        double cv = m->p[ARM_P_coulomb_velocity], th = tanh(dq[i] / cv);
+        double visc = m->p[i == 0 ? ARM_P_viscous1 : ARM_P_viscous2];
+        double coul = m->p[i == 0 ? ARM_P_coulomb1 : ARM_P_coulomb2];
+        tf[i] = visc * tdq[i] + coul * (1.0 - th * th) * tdq[i] / cv;
+    }
+}
+
+ArmResult arm_rhs_tangent(const ArmModel *m, const double x[ARM_NX], const double u[ARM_NU],
+                          const double dx[ARM_NX], const double tx[ARM_NX], const double tu[ARM_NU],
+                          double tdx[ARM_NX])
+{
+    /* dx = [dq, a] with B a = r:  B ta = tr - tB a. */
+    const double *q = x, *dq = x + NQ, *tq = tx, *tdq = tx + NQ, *acc = dx + NQ;
+    double B[NQ * NQ], tB[NQ * NQ], th[NQ], tf[2], t[NQ];
+    int i, j;
+    (void)u;
+    arm_mass_matrix(q, B);
+    arm_mass_matrix_tangent(q, tq, tB);
+    arm_bias_forces_tangent(q, dq, tq, tdq, th);
+    for (i = 0; i < NQ; i++) {
+        double s = -th[i] - m->Dd[i] * tdq[i] - arm_Kd[i] * tq[i];
+        for (j = 0; j < NQ; j++) s -= tB[i * NQ + j] * acc[j];
+        t[i] = s;
+    }
+    t[0] += tu[0] + tu[2];
+    t[1] += tu[1] + tu[3];
+    if (m->has_friction) {
+        arm_friction_tangent(m, dq, tdq, tf);
+        t[0] -= tf[0];
+        t[1] -= tf[1];
+    }
+    if (!cholesky_solve(B, t)) return ARM_NOT_POSITIVE_DEFINITE;
+    for (i = 0; i < NQ; i++) {
+        tdx[i] = tdq[i];
+        tdx[NQ + i] = t[i];
+    }
+    return ARM_OK;
+}
+
+void arm_outputs_tangent(const double x[ARM_NX], const double tx[ARM_NX], double ty[ARM_NY])
+{
+    /* Everything but the end-effector position is linear in x. For the tip,
+     * p = E1 (a + b E2 c) with E_i = exp(j theta_i), a = l1 + j w1e, b = 1 + j w1e', c = l2 + j w2e:
+     * dp = j dth1 p + E1 (da + db E2 c + b j dth2 E2 c + b E2 dc). */
+    double w[2], wp[2], tw[2], twp[2];
+    double e1r = cos(x[0]), e1i = sin(x[0]), e2r = cos(x[1]), e2i = sin(x[1]);
+    double ar, ai, br, bi, cr, ci, pr, pi, sr, si, ur, ui, vr, vi, zr, zi;
+    arm_outputs(tx, ty);  /* the linear part, and the state outputs */
+    arm_tip_deflections(x, w);
+    arm_tip_slopes(x, wp);
+    arm_tip_deflections(tx, tw);
+    arm_tip_slopes(tx, twp);
+    ar = arm_length[0]; ai = w[0];
+    br = 1.0; bi = wp[0];
+    cr = arm_length[1]; ci = w[1];
+    cmul(br, bi, e2r, e2i, &ur, &ui);              /* b E2 */
+    cmul(ur, ui, cr, ci, &sr, &si);                /* b E2 c */
+    cmul(e1r, e1i, ar + sr, ai + si, &pr, &pi);    /* p */
+    /* z = da + db E2 c + j dth2 (b E2 c) + (b E2) dc, with da = j tw1, db = j twp1, dc = j tw2 */
+    cmul(e2r, e2i, cr, ci, &vr, &vi);              /* E2 c */
+    zr = -twp[0] * vi - tx[1] * si - ui * tw[1];
+    zi = tw[0] + twp[0] * vr + tx[1] * sr + ur * tw[1];
+    cmul(e1r, e1i, zr, zi, &vr, &vi);
+    ty[2 * ARM_NQ] = -tx[0] * pi + vr;
+    ty[2 * ARM_NQ + 1] = tx[0] * pr + vi;
+    ty[2 * ARM_NQ + 2] = tx[0] + tw[0] / arm_length[0];
+    ty[2 * ARM_NQ + 3] = tx[1] + tw[1] / arm_length[1];
+    ty[2 * ARM_NQ + 4] = tw[0];
+    ty[2 * ARM_NQ + 5] = tw[1];
+}
+
 const char *arm_result_text(ArmResult r)
 {
     switch (r) {

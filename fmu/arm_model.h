@@ -27,6 +27,10 @@
  *   FlexibleArm.link_tips           arm_link_tips
  *   FlexibleArm._damping            arm_model_update
  *   plant.py updfcn / outfcn        arm_rhs / arm_outputs
+ *
+ * Directional derivatives (forward mode, exact up to rounding) of the
+ * model functions: the *_tangent functions take a point and a direction
+ * (tq, tdq, tu) and return the derivative along it.
  */
 #ifndef ARM_MODEL_H
 #define ARM_MODEL_H
@@ -87,6 +91,18 @@ void arm_link_tips(const double q[ARM_NQ], double tips[4]);
 ArmResult arm_rhs(const ArmModel *m, const double x[ARM_NX], const double u[ARM_NU], double dx[ARM_NX]);
 /* The plant outputs y in plant_signals() order (plant.py outfcn). */
 void arm_outputs(const double x[ARM_NX], double y[ARM_NY]);
+/* Tangents: derivative of the function along the direction marked t*. */
+void arm_mass_matrix_tangent(const double q[ARM_NQ], const double tq[ARM_NQ], double tB[ARM_NQ * ARM_NQ]);
+void arm_bias_forces_tangent(const double q[ARM_NQ], const double dq[ARM_NQ], const double tq[ARM_NQ],
+                             const double tdq[ARM_NQ], double th[ARM_NQ]);
+void arm_friction_tangent(const ArmModel *m, const double dq[ARM_NQ], const double tdq[ARM_NQ], double tf[2]);
+/* Tangent of arm_rhs at (x, u) along (tx, tu); dx must hold arm_rhs(m, x, u). */
+ArmResult arm_rhs_tangent(const ArmModel *m, const double x[ARM_NX], const double u[ARM_NU],
+                          const double dx[ARM_NX], const double tx[ARM_NX], const double tu[ARM_NU],
+                          double tdx[ARM_NX]);
+/* Tangent of arm_outputs at x along tx. */
+void arm_outputs_tangent(const double x[ARM_NX], const double tx[ARM_NX], double ty[ARM_NY]);
+
 /* Human-readable text of a result code. */
 const char *arm_result_text(ArmResult r);
 

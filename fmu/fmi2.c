@@ -4,7 +4,7 @@
  * the physics is in arm_model.c, the integrator in arm_solver.c.
  *
  * Every function declared by fmi2Functions.h is exported, without prefix.
- * Unsupported functions log why and return fmi2Error. A rejected call
+ * Directional derivatives are exact (forward mode, arm_model.c). Unsupported functions log why and return fmi2Error. A rejected call
  * (wrong call order, bad argument, non-finite value) returns fmi2Error and
  * changes nothing; a failing model evaluation inside fmi2DoStep puts the
  * instance into its error state, left by fmi2SetFMUstate or fmi2Reset.
@@ -300,12 +300,14 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte seria
              : fmi2Error;
 }
 
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
-                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    return unsupported(c, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative is false");
+    Component *c = enter(component, "fmi2GetDirectionalDerivative", S_INIT | S_RUNNING | S_TERMINATED | S_ERROR);
+    return c ? (fmi2Status)arm_directional_derivative(&c->a, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown,
+                                                      dvUnknown)
+             : fmi2Error;
 }
 
 /* ---------------------------------------------------------- model exchange */

@@ -376,9 +376,11 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
                                         const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
                                         size_t nSensitivity)
 {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
-    (void)nSensitivity;
-    return unsupported(instance, "fmi3GetDirectionalDerivative", "providesDirectionalDerivatives is false");
+    Instance *c = enter(instance, "fmi3GetDirectionalDerivative", S_INIT | S_STEP | S_TERMINATED | S_ERROR);
+    if (!c || check_sizes(c, "fmi3GetDirectionalDerivative", nKnowns, nSeed) != fmi3OK
+        || check_sizes(c, "fmi3GetDirectionalDerivative", nUnknowns, nSensitivity) != fmi3OK)
+        return fmi3Error;
+    return (fmi3Status)arm_directional_derivative(&c->a, unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity);
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,

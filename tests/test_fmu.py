@@ -324,6 +324,41 @@ def test_one_long_step_equals_many_short_steps(fmus):
     np.testing.assert_allclose(a.get(OUT), b.get(OUT), rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("version", [2, 3])
+def test_directional_derivatives_match_finite_differences_of_the_python_plant(fmus, version):
+    """fmiXGetDirectionalDerivative (exact, forward mode in C) against central differences of arm_plant()."""
+    friction = {"viscous1": 0.1, "coulomb2": 0.02, "coulomb_velocity": 0.05}
+    plant = arm_plant(ArmParameters().replace(**friction))
+    sig = plant_signals(2)
+    x = np.array([0.3, -0.7, 0.01, -0.002, 0.004, 0.001, 0.5, -0.2, 0.1, 0.3, -0.05, 0.2])
+    u = np.array([0.05, -0.02, 0.01, 0.0])
+    s = Slave(fmus[version][1])
+    s.init(**dict(zip(sig.names("states"), x)), **dict(zip(sig.names("inputs"), u)), **friction)
+    knowns = sig.names("states") + sig.names("inputs")
+    unknowns = ([f"der({n})" for n in sig.names("states")] if version == 2 else []) + sig.names("outputs")
+
+    def g(z):
+        xx, uu = z[:12], z[12:]
+        dx = plant.updfcn(0.0, xx, uu, plant.params)
+        y = plant.outfcn(0.0, xx, uu, plant.params)
+        return np.concatenate([dx, y]) if version == 2 else y
+
+    z0 = np.concatenate([x, u])
+    J_fd = np.empty((len(unknowns), len(knowns)))
+    for j in range(len(knowns)):
+        e = np.zeros_like(z0)
+        e[j] = 1e-6 * (1 + abs(z0[j]))
+        J_fd[:, j] = (g(z0 + e) - g(z0 - e)) / (2 * e[j])
+    uvr, kvr = [s.vr[n] for n in unknowns], [s.vr[n] for n in knowns]
+    J = np.column_stack([s.fmu.getDirectionalDerivative(uvr, kvr, list(np.eye(len(knowns))[j]))
+                         for j in range(len(knowns))])
+    scale = np.abs(J_fd).max(axis=1, keepdims=True) + 1e-12
+    assert np.abs(J - J_fd).max() > 0 and np.all(np.abs(J - J_fd) <= 1e-6 * scale)
+    assert np.abs(J).max() > (10 if version == 2 else 1)   # not a trivially small Jacobian
+    with pytest.raises(FMICallException):           # a parameter is not a known
+        s.fmu.getDirectionalDerivative(uvr[:1], [s.vr["zeta1"]], [1.0])
+
+
 # --------------------------------------------------- state, instances
 @pytest.mark.parametrize("version", [2, 3])
 def test_restored_state_reproduces_trajectory_bit_for_bit(fmus, version):
