@@ -51,6 +51,7 @@ __all__ = [
     "MODEL_IDENTIFIER",
     "TUNABLE",
     "SOLVER_SETTINGS",
+    "DEFAULT_TOLERANCE",
     "Variable",
     "model_variables",
     "source_dir",
@@ -413,7 +414,7 @@ def _units(lay: _Layout) -> ET.Element:
     return ud
 
 
-def _log_categories(fmi_version: int) -> ET.Element:
+def _log_categories() -> ET.Element:
     lc = ET.Element("LogCategories")
     for name, doc in LOG_CATEGORIES.items():
         ET.SubElement(lc, "Category", name=name, description=doc)
@@ -471,7 +472,7 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
             for s in sources:
                 ET.SubElement(sf, "File", name=s)
         root.append(_units(lay))
-        root.append(_log_categories(2))
+        root.append(_log_categories())
         root.append(_default_experiment())
         mv = ET.SubElement(root, "ModelVariables")
         for v in lay.variables:
@@ -506,7 +507,7 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
                       canHandleVariableCommunicationStepSize="true", hasEventMode="false",
                       maxOutputDerivativeOrder="0")
         root.append(_units(lay))
-        root.append(_log_categories(3))
+        root.append(_log_categories())
         root.append(_default_experiment())
         mv = ET.SubElement(root, "ModelVariables")
         for v in lay.variables:
