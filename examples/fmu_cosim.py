@@ -31,9 +31,8 @@ from fmpy import extract, instantiate_fmu, read_model_description  # noqa: E402
 import flexctl  # noqa: E402
 from flexctl.fmu import build  # noqa: E402
 
-OUT = Path("flexctl-out") / "fmu"
 DT = 1e-3          # controller period = communication step [s]
-STOP = 3.0         # [s]
+STOP = 3.0         # default length of the run [s]
 THETA_GOAL = np.array([0.5, -0.3])   # [rad]
 KP = np.array([6.0, 1.5])            # [N m / rad]
 KD = np.array([2.5, 0.3])           # [N m s / rad]
@@ -50,9 +49,9 @@ def pd_controller(t: float, theta: np.ndarray, dtheta: np.ndarray) -> np.ndarray
     return KP * (reference(t) - theta) - KD * dtheta
 
 
-def run_fmu(fmu_path: Path) -> dict[str, np.ndarray]:
+def run_fmu(fmu_path: Path, out: Path, stop: float) -> dict[str, np.ndarray]:
     """The 1 kHz loop with the FMU as the plant, through fmpy's low-level API."""
-    unz = extract(fmu_path, unzipdir=(OUT / "arm_fmu").resolve())
+    unz = extract(fmu_path, unzipdir=(out / "arm_fmu").resolve())
     md = read_model_description(unz)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     read = [vr[n] for n in ("theta[0]", "theta[1]", "dtheta[0]", "dtheta[1]",
@@ -62,7 +61,7 @@ def run_fmu(fmu_path: Path) -> dict[str, np.ndarray]:
     fmu.setupExperiment(tolerance=1e-10, startTime=0.0)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
-    n = int(round(STOP / DT))
+    n = int(round(stop / DT))
     rows = np.zeros((n + 1, 6))
     rows[0] = fmu.getReal(read)
     for k in range(n):
@@ -76,14 +75,14 @@ def run_fmu(fmu_path: Path) -> dict[str, np.ndarray]:
     return {"theta": rows[:, 0:2], "tip_deflection": rows[:, 4:6]}
 
 
-def run_python() -> dict[str, np.ndarray]:
+def run_python(stop: float) -> dict[str, np.ndarray]:
     """The same loop with the python-control plant, one input_output_response per sample."""
     plant = flexctl.arm_plant()
     sig = flexctl.plant_signals(2)
     i_theta = [sig.names("outputs").index(f"theta[{i}]") for i in range(2)]
     i_w = [sig.names("outputs").index(f"tip_deflection[{i}]") for i in range(2)]
     x = np.zeros(plant.nstates)
-    n = int(round(STOP / DT))
+    n = int(round(stop / DT))
     theta, w = np.zeros((n + 1, 2)), np.zeros((n + 1, 2))
     T = np.array([0.0, DT])
     U = np.zeros((plant.ninputs, 2))
@@ -98,10 +97,12 @@ def run_python() -> dict[str, np.ndarray]:
     return {"theta": theta, "tip_deflection": w}
 
 
-def main() -> None:
-    OUT.mkdir(parents=True, exist_ok=True)
-    fmu_path = build(OUT / "arm.fmu", fmi_version=2)
-    fmu, py = run_fmu(fmu_path), run_python()
+def main(out: str | Path = "flexctl-out/fmu", stop: float = STOP) -> Path:
+    """Run both loops for `stop` seconds, write the plot into `out`, print the differences."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    fmu_path = build(out / "arm.fmu", fmi_version=2)
+    fmu, py = run_fmu(fmu_path, out, stop), run_python(stop)
     t = np.arange(fmu["theta"].shape[0]) * DT
     d_theta = np.abs(fmu["theta"] - py["theta"]).max()
     d_w = np.abs(fmu["tip_deflection"] - py["tip_deflection"]).max()
@@ -126,11 +127,12 @@ def main() -> None:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    png = OUT / "fmu_cosim.png"
+    png = out / "fmu_cosim.png"
     fig.savefig(png, dpi=120)
     print(f"wrote {png}")
     print(f"max |theta_FMU - theta_python|           = {d_theta:.3e} rad")
     print(f"max |tip_defl_FMU - tip_defl_python|     = {d_w:.3e} m")
+    return png
 
 
 if __name__ == "__main__":

@@ -575,3 +575,15 @@ def test_command_line_builds_and_reports_user_errors(tmp_path, capsys):
     proc = subprocess.run([sys.executable, "-m", "flexctl.fmu", "build", "--params", str(tmp_path / "none.json"),
                            "-o", str(tmp_path / "e.fmu")], capture_output=True, text=True)
     assert proc.returncode == 1 and "none.json" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_cosimulation_example_runs_and_agrees(tmp_path, capsys):
+    import runpy
+
+    example = runpy.run_path(str(Path(__file__).resolve().parents[1] / "examples" / "fmu_cosim.py"))
+    png = example["main"](tmp_path, stop=0.5)
+    assert png.stat().st_size > 10_000
+    out = capsys.readouterr().out
+    d_theta = float(re.search(r"theta_python\|\s*=\s*(\S+) rad", out).group(1))
+    d_w = float(re.search(r"tip_defl_python\|\s*=\s*(\S+) m", out).group(1))
+    assert d_theta < 1e-9 and d_w < 1e-10

@@ -26,7 +26,7 @@ def run(repeats: int) -> list[Row]:
     """Time the FMU's C model, fmpy.simulate_fmu and raw doStep loops."""
     from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu
 
-    from ..fmu import DEFAULT_TOLERANCE, ModelProbe, build
+    from ..fmu import DEFAULT_TOLERANCE, BuildError, ModelProbe, build
     from ..plant import plant_signals
 
     p = ArmParameters()
@@ -34,7 +34,10 @@ def run(repeats: int) -> list[Row]:
     x0 = np.array([_START.get(n, 0.0) for n in names])
     u0 = np.zeros(4)
     with tempfile.TemporaryDirectory(prefix="flexctl-bench-fmu-") as tmp:
-        fmu = build(Path(tmp) / "arm.fmu", p)
+        try:
+            fmu = build(Path(tmp) / "arm.fmu", p)
+        except BuildError as exc:   # e.g. no C compiler: say so in the table, measure nothing
+            return [Row("FMU benchmarks", float("nan"), "-", note=f"skipped: {str(exc).splitlines()[0]}")]
         probe = ModelProbe(fmu, Path(tmp) / "probe")
         rhs = statistics.median(probe.time_rhs(p, x0, u0, 200_000) for _ in range(max(1, repeats)))
 
