@@ -158,3 +158,12 @@ def test_simulate_batch_rejects_bad_input():
         simulate_batch(flexctl.arm_plant(), T, np.zeros((2, T.size)))
     with pytest.raises(ValueError, match="d must"):
         simulate(closed_loop(smc(dt=TS)), T, np.zeros((3, T.size)))
+
+
+def test_wire_your_own_example_runs(capsys):
+    import runpy
+    from pathlib import Path
+    runpy.run_path(str(Path(__file__).resolve().parents[1] / "examples" / "wire_your_own.py"))
+    out = capsys.readouterr().out
+    err = float(out.split(":")[-1].split()[0])
+    assert err < 1e-3

@@ -1,0 +1,425 @@
+"""The paper's experiment: Figures 2-11 and Table 1, regenerated with our numbers.
+
+`reproduce(out_dir)` runs the move 0 -> 0.5 rad (both joints, eq. 41 with
+t_f = 3 s) with the super-twisting controller and the NF-SMC, sampled at
+1 kHz, under the eq. 42 disturbance for sigma in {0, 6, 20, 120, 180} and 10
+seeds each, through the fast path (`flexctl.loops.simulate_batch`, the same
+equations as the interconnect). It writes into `out_dir`:
+
+- ``fig02_link1_modes.png`` ... ``fig11_position_error_sigma180.png``
+  (the paper's Figures 2-11), ``fig_vibration_surfaces.png`` (tip
+  deflection with the joint and the elastic sliding surface);
+- ``table1.md`` / ``table1.csv``: Table 1 with our numbers beside the paper's;
+- ``breaking_sigma.md`` / ``.csv``: the sigma at which each controller breaks,
+  on the paper's axis (acceleration scaling) and in N m (torque scaling);
+- ``decoupling.md``: reduced-inertia versus rigid-block equivalent control.
+
+Choices (documented in docs/controllers.md): t_f = 3 s (t_f = 2 s puts the
+reference's acceleration on link 1's 0.44 Hz mode); Tw = Ts = 1 ms;
+sigma on the paper's axis is an acceleration (``scaling="acceleration"``,
+``d = M_r(q0) w sin 2 pi t``); gains below (`PaperSetup`).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .controllers import nf_smc, smc, super_twisting
+from .loops import BatchResult, simulate_batch
+from .metrics import Metrics, Trajectory, compute_metrics, reference_rise_time
+from .reference import disturbance, disturbance_gain
+
+__all__ = ["PaperSetup", "PAPER_TABLE1", "make_controller", "run_grid", "table1_rows",
+           "breaking_sigma", "robustness_label", "reproduce"]
+
+#: Table 1 of the paper: (controller, sigma) -> (rise time, precision, robustness).
+PAPER_TABLE1 = {
+    ("STA", 6): ("0.1", "0.015", "Good"), ("STA", 20): ("0.5", "0.02", "Good"),
+    ("STA", 120): ("Bad", "0.6", "Bad"), ("STA", 180): ("Bad", "Bad", "Very bad"),
+    ("NF-SMC", 6): ("0.1", "1e-7", "Very good"), ("NF-SMC", 20): ("0.2", "1e-5", "Very good"),
+    ("NF-SMC", 120): ("0.5", "0.1", "Good"), ("NF-SMC", 180): ("0.6", "0.2", "Good"),
+}
+
+STA_GAINS = {"lam": 5.0, "k1": 15.0, "k2": 110.0}           # Levant's rule with L = 100 rad/s^3
+NF_GAINS = {"lam": 5.0, "K": 10.0, "gamma": 50.0, "spread": 0.5, "kf": 2.0, "phi_f": 0.05}
+SMC_GAINS = {"lam": 5.0, "kc": 5.0}
+
+
+@dataclass(frozen=True)
+class PaperSetup:
+    """Everything that defines the reproduction.
+
+    Attributes
+    ----------
+    theta0, thetaF, tf : float
+        The move (both joints) [rad], [rad], [s].
+    Ts, horizon : float
+        Control period and run length [s].
+    Tw : float
+        Hold time of the noise w [s].
+    scaling : str
+        Meaning of sigma (`flexctl.reference.disturbance_gain`).
+    sigmas : tuple of float
+        Table 1 / figure sigma values.
+    seeds : int
+        Seeds per sigma (0 .. seeds-1).
+    gains : dict
+        Controller name -> gains ("STA", "NF-SMC", "SMC").
+    """
+
+    theta0: float = 0.0
+    thetaF: float = 0.5
+    tf: float = 3.0
+    Ts: float = 1e-3
+    horizon: float = 10.0
+    Tw: float = 1e-3
+    scaling: str = "acceleration"
+    sigmas: tuple = (0.0, 6.0, 20.0, 120.0, 180.0)
+    seeds: int = 10
+    gains: dict = field(default_factory=lambda: {"STA": STA_GAINS, "NF-SMC": NF_GAINS, "SMC": SMC_GAINS})
+
+    def __post_init__(self) -> None:
+        for name in ("tf", "Ts", "horizon", "Tw"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"PaperSetup.{name} must be > 0, got {v!r}")
+        if self.horizon <= self.tf + 1:
+            raise ValueError(f"PaperSetup.horizon must exceed tf + 1 s, got {self.horizon!r}")
+        if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
+            raise ValueError(f"PaperSetup.seeds must be an int >= 1, got {self.seeds!r}")
+        if any(not (math.isfinite(s) and s >= 0) for s in self.sigmas):
+            raise ValueError(f"PaperSetup.sigmas must be finite and >= 0, got {self.sigmas!r}")
+
+    @property
+    def T(self) -> np.ndarray:
+        """The time grid [s]."""
+        return np.arange(0.0, self.horizon, self.Ts)
+
+
+def make_controller(name: str, setup: PaperSetup, **overrides: Any):
+    """The sampled-data controller block ``"STA"``, ``"NF-SMC"`` or ``"SMC"`` of `setup`."""
+    factory = {"STA": super_twisting, "NF-SMC": nf_smc, "SMC": smc}
+    if name not in factory:
+        raise ValueError(f"controller must be one of {sorted(factory)}, got {name!r}")
+    kw = {**setup.gains.get(name, {}), **overrides}
+    return factory[name](dt=setup.Ts, **kw)
+
+
+def _disturbances(setup: PaperSetup, sigmas: Sequence[float], seeds: int, scaling: str) -> np.ndarray:
+    T = setup.T
+    return np.array([disturbance(T, s, seed=k, Tw=setup.Tw, scaling=scaling)
+                     for s in sigmas for k in range(seeds)])
+
+
+def _run_batch(args: tuple) -> tuple[list[Metrics], dict[str, np.ndarray]]:
+    """Worker: one controller over sigmas x seeds; metrics for all, traces for seed 0."""
+    name, setup, sigmas, seeds, scaling, overrides = args
+    ctrl = make_controller(name, setup, **overrides)
+    b = simulate_batch(ctrl, setup.T, _disturbances(setup, sigmas, seeds, scaling),
+                       theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf)
+    metrics = [compute_metrics(Trajectory.from_batch(b, i), setup.theta0, setup.thetaF, setup.tf)
+               for i in range(len(sigmas) * seeds)]
+    first = [j * seeds for j in range(len(sigmas))]
+    traces = {k: getattr(b, k)[first] for k in ("theta", "dtheta", "delta", "tip_deflection", "tau", "s")}
+    traces.update(theta_d=b.theta_d, dtheta_d=b.dtheta_d, t=b.t, diverged=b.diverged[first])
+    return metrics, traces
+
+
+def run_grid(setup: PaperSetup, controllers: Sequence[str] = ("STA", "NF-SMC"),
+             sigmas: Sequence[float] | None = None, seeds: int | None = None,
+             scaling: str | None = None, processes: int = 2,
+             overrides: dict[str, dict] | None = None) -> dict[str, tuple]:
+    """Run controllers x sigmas x seeds through the fast path, one process per controller.
+
+    Returns
+    -------
+    dict
+        Controller name -> (metrics list ordered sigma-major, seed-minor;
+        traces of seed 0 per sigma).
+    """
+    sigmas = tuple(setup.sigmas if sigmas is None else sigmas)
+    seeds = setup.seeds if seeds is None else seeds
+    scaling = setup.scaling if scaling is None else scaling
+    overrides = overrides or {}
+    jobs = [(c, setup, sigmas, seeds, scaling, overrides.get(c, {})) for c in controllers]
+    if processes > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(max_workers=min(processes, len(jobs))) as ex:
+            results = list(ex.map(_run_batch, jobs))
+    else:
+        results = [_run_batch(j) for j in jobs]
+    return dict(zip(controllers, results))
+
+
+def robustness_label(metrics: Sequence[Metrics]) -> str:
+    """Qualitative robustness of one (controller, sigma) cell, as in Table 1.
+
+    ``Very bad``: every seed diverged; ``Bad``: some seed diverged or the median
+    precision is >= 0.05 rad; ``Good``: median precision < 0.05 rad;
+    ``Very good``: median precision < 1e-3 rad.
+    """
+    div = sum(m.diverged for m in metrics)
+    if div == len(metrics):
+        return "Very bad"
+    prec = float(np.median([m.precision for m in metrics if not m.diverged]))
+    if div or prec >= 0.05:
+        return "Bad"
+    return "Very good" if prec < 1e-3 else "Good"
+
+
+def _median(values: Sequence[float]) -> float:
+    vals = [v for v in values if math.isfinite(v)]
+    return float(np.median(vals)) if vals else math.nan
+
+
+def table1_rows(grid: dict[str, tuple], setup: PaperSetup, sigmas: Sequence[float] | None = None,
+                seeds: int | None = None) -> list[dict[str, Any]]:
+    """Table 1 rows: our medians over seeds beside the paper's values."""
+    sigmas = tuple(setup.sigmas if sigmas is None else sigmas)
+    seeds = setup.seeds if seeds is None else seeds
+    G = disturbance_gain(setup.scaling)
+    rows = []
+    for name, (metrics, _) in grid.items():
+        for j, sigma in enumerate(sigmas):
+            cell = metrics[j * seeds:(j + 1) * seeds]
+            ok = [m for m in cell if not m.diverged]
+            paper = PAPER_TABLE1.get((name, int(sigma)), ("-", "-", "-"))
+            rows.append({
+                "controller": name, "sigma": sigma,
+                "sigma_Nm_joint1": sigma * float(np.linalg.norm(G[0])),
+                "sigma_Nm_joint2": sigma * float(np.linalg.norm(G[1])),
+                "diverged": f"{len(cell) - len(ok)}/{len(cell)}",
+                "rise_time_s": _median([max(m.rise_time) for m in ok]),
+                "precision_rad": _median([m.precision for m in ok]),
+                "rms_error_rad": _median([m.rms_position_error for m in ok]),
+                "peak_tip_m": _median([max(m.peak_tip_deflection) for m in ok]),
+                "peak_torque_Nm": _median([max(m.peak_torque) for m in ok]),
+                "chattering_Nm": _median([sum(m.chattering_index) for m in ok]),
+                "robustness": robustness_label(cell),
+                "paper_rise_time": paper[0], "paper_precision": paper[1], "paper_robustness": paper[2],
+            })
+    return rows
+
+
+def breaking_sigma(grid: dict[str, tuple], sigmas: Sequence[float], seeds: int) -> dict[str, float]:
+    """Smallest sigma at which at least half of the seeds diverge (inf if none)."""
+    out = {}
+    for name, (metrics, _) in grid.items():
+        out[name] = math.inf
+        for j, sigma in enumerate(sigmas):
+            if sum(m.diverged for m in metrics[j * seeds:(j + 1) * seeds]) * 2 >= seeds:
+                out[name] = float(sigma)
+                break
+    return out
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "-"
+        return f"{v:.3g}"
+    return str(v)
+
+
+def _write_table(rows: list[dict[str, Any]], path_md: Path, title: str, note: str = "") -> None:
+    keys = list(rows[0])
+    with open(path_md.with_suffix(".csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    lines = [f"# {title}", "", note, "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(_fmt(r[k]) for k in keys) + " |" for r in rows]
+    path_md.write_text("\n".join(lines) + "\n")
+
+
+def _figures(out: Path, grid: dict[str, tuple], setup: PaperSetup, sigmas: Sequence[float],
+             vib: dict[str, tuple]) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths: list[Path] = []
+
+    def save(fig, name):
+        p = out / name
+        fig.tight_layout()
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+
+    names = list(grid)
+    tr = {n: grid[n][1] for n in names}
+    t = tr[names[0]]["t"]
+    i0 = list(sigmas).index(0.0)
+    for fig_no, link in ((2, 0), (3, 1)):
+        fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+        for m, ax in enumerate(axes):
+            for n in names:
+                ax.plot(t, tr[n]["delta"][i0, :, 2 * link + m] * 1e3, label=n)
+            ax.set_ylabel(f"delta_{link + 1}{m + 1} [mm]")
+            ax.legend()
+        axes[-1].set_xlabel("t [s]")
+        axes[0].set_title(f"Fig. {fig_no}: mode deflections of link {link + 1} (sigma = 0)")
+        save(fig, f"fig0{fig_no}_link{link + 1}_modes.png")
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    for j, ax in enumerate(axes):
+        for n in names:
+            ax.plot(t, tr[n]["tau"][i0, :, j], label=n)
+        ax.set_ylabel(f"tau_{j + 1} [N m]")
+        ax.legend()
+    axes[0].set_title("Fig. 4: control torques (sigma = 0)")
+    axes[-1].set_xlabel("t [s]")
+    save(fig, "fig04_torques.png")
+
+    def error_figure(sigma, fig_name, title, velocity=False, only=None):
+        j = list(sigmas).index(sigma)
+        fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+        for i, ax in enumerate(axes):
+            for n in (only or names):
+                x, xd = ("dtheta", "dtheta_d") if velocity else ("theta", "theta_d")
+                e = tr[n][x][j, :, i] - tr[n][xd][:, i]
+                lab = n + (" (diverged)" if tr[n]["diverged"][j] else "")
+                ax.plot(t, e, label=lab)
+            ax.set_ylabel(f"{'velocity' if velocity else 'position'} error {i + 1} "
+                          f"[{'rad/s' if velocity else 'rad'}]")
+            ax.legend()
+        axes[0].set_title(title)
+        axes[-1].set_xlabel("t [s]")
+        save(fig, fig_name)
+
+    error_figure(0.0, "fig05_position_error_sigma0.png", "Fig. 5: position error, sigma = 0")
+    error_figure(0.0, "fig06_velocity_error_sta.png", "Fig. 6: velocity error, STA", True, ["STA"])
+    error_figure(0.0, "fig07_velocity_error_nfsmc.png", "Fig. 7: velocity error, NF-SMC", True, ["NF-SMC"])
+    for fig_no, sigma in zip((8, 9, 10, 11), (6.0, 20.0, 120.0, 180.0)):
+        if sigma in sigmas:
+            error_figure(sigma, f"fig{fig_no:02d}_position_error_sigma{int(sigma)}.png",
+                         f"Fig. {fig_no}: position error, sigma = {sigma:g} rad/s^2 (seed 0)")
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    for i, ax in enumerate(axes):
+        for label, (_, traces) in vib.items():
+            ax.plot(t, traces["tip_deflection"][0, :, i] * 1e3, label=label)
+        ax.set_ylabel(f"tip deflection {i + 1} [mm]")
+        ax.legend(fontsize=7)
+    axes[0].set_title("Tip deflection: joint surface vs elastic surface (sigma = 0)")
+    axes[-1].set_xlabel("t [s]")
+    save(fig, "fig_vibration_surfaces.png")
+    return paths
+
+
+@dataclass
+class Reproduction:
+    """What `reproduce` wrote and measured."""
+
+    out_dir: Path
+    table1: list[dict[str, Any]]
+    breaking: list[dict[str, Any]]
+    vibration: list[dict[str, Any]]
+    decoupling: list[dict[str, Any]]
+    files: list[Path]
+
+
+def _vibration_rows(setup: PaperSetup, kappa: float, processes: int) -> tuple[list[dict], dict]:
+    out, traces = [], {}
+    for k in (0.0, kappa):
+        over = {c: {"kappa": k} for c in ("STA", "NF-SMC")}
+        grid = run_grid(setup, sigmas=(0.0,), seeds=1, processes=processes, overrides=over)
+        for name, (metrics, tr) in grid.items():
+            m = metrics[0]
+            surface = "joint" if k == 0 else f"elastic kappa={k:g}"
+            traces[f"{name}, {surface}"] = (m, tr)
+            out.append({"controller": name, "surface": surface, "status": m.status,
+                        "peak_tip_1_m": m.peak_tip_deflection[0], "peak_tip_2_m": m.peak_tip_deflection[1],
+                        "tip_1_at_end_m": float(np.abs(tr["tip_deflection"][0, -2000:, 0]).max()),
+                        "vibration_settling_1_s": m.vibration_settling_time[0],
+                        "precision_rad": m.precision, "peak_torque_Nm": max(m.peak_torque)})
+    return out, traces
+
+
+def _decoupling_rows(setup: PaperSetup) -> list[dict[str, Any]]:
+    T = np.arange(0.0, 2.0, setup.Ts)
+    rows = []
+    for name in ("STA", "NF-SMC"):
+        for variant, lam in (("reduced", 5.0), ("rigid", 5.0), ("rigid", 1.0)):
+            ctrl = make_controller(name, setup, decoupling=variant, lam=lam)
+            b = simulate_batch(ctrl, T, np.zeros((2, T.size)), theta0=setup.theta0, thetaF=setup.thetaF,
+                               tf=setup.tf)
+            alive = np.isfinite(b.theta[0, :, 0])
+            rows.append({"controller": name, "decoupling": variant, "lam": lam,
+                         "status": b.status[0],
+                         "time_to_divergence_s": float(T[alive.sum() - 1]) if b.diverged[0] else math.nan,
+                         "max_error_rad_2s": float(np.nanmax(np.abs(b.theta[0] - b.theta_d)))})
+    return rows
+
+
+def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | None = None,
+              processes: int = 2, break_sigmas: Sequence[float] = (6.0, 20.0, 40.0, 60.0, 80.0, 100.0,
+                                                                  120.0, 150.0, 180.0),
+              break_sigmas_torque: Sequence[float] = (0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0),
+              break_seeds: int = 5, kappa: float = 2.0, figures: bool = True) -> Reproduction:
+    """Regenerate Figures 2-11 and Table 1 (and the breaking-sigma study) into `out_dir`.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder (created).
+    setup : PaperSetup, optional
+        The experiment (defaults documented in `PaperSetup`).
+    processes : int
+        Worker processes (one per controller).
+    break_sigmas, break_sigmas_torque : sequence of float
+        Sigma axes of the breaking study, acceleration [rad/s^2] and torque [N m].
+    break_seeds : int
+        Seeds per sigma of the breaking study.
+    kappa : float
+        Elastic-surface weight compared with the joint surface.
+    figures : bool
+        Write the PNG figures.
+
+    Returns
+    -------
+    Reproduction
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from flexctl.paper import PaperSetup, reproduce
+    >>> setup = PaperSetup(horizon=4.5, sigmas=(0.0, 6.0), seeds=1)
+    >>> rep = reproduce(tempfile.mkdtemp(), setup, processes=1, break_sigmas=(6.0,),
+    ...                 break_sigmas_torque=(0.001,), break_seeds=1, figures=False)
+    >>> [r["robustness"] for r in rep.table1 if r["sigma"] == 0.0]
+    ['Very good', 'Very good']
+    """
+    setup = PaperSetup() if setup is None else setup
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    grid = run_grid(setup, processes=processes)
+    t1 = table1_rows(grid, setup)
+    note = (f"Move {setup.theta0} -> {setup.thetaF} rad in tf = {setup.tf} s, Ts = {setup.Ts} s, "
+            f"Tw = {setup.Tw} s, sigma scaling '{setup.scaling}' (rad/s^2; N m columns give the "
+            f"joint torque std), {setup.seeds} seeds; medians over non-diverged seeds. Reference "
+            f"rise time (10-90 %) {reference_rise_time(setup.tf):.3g} s.")
+    _write_table(t1, out / "table1.md", "Table 1: STA vs NF-SMC (ours beside the paper's)", note)
+    breaking = []
+    for scaling, axis in (("acceleration", break_sigmas), ("torque", break_sigmas_torque)):
+        g = run_grid(setup, ("STA", "NF-SMC", "SMC"), axis, break_seeds, scaling, processes)
+        for name, s in breaking_sigma(g, axis, break_seeds).items():
+            breaking.append({"controller": name, "scaling": scaling, "breaking_sigma": s,
+                             "axis": " ".join(f"{a:g}" for a in axis), "seeds": break_seeds})
+    _write_table(breaking, out / "breaking_sigma.md", "Sigma at which each controller breaks",
+                 "Smallest sigma on the axis at which at least half the seeds diverge "
+                 "(model validity left); inf = none did.")
+    vib_rows, vib_traces = _vibration_rows(setup, kappa, processes)
+    _write_table(vib_rows, out / "vibration.md", "Tip deflection: joint vs elastic sliding surface")
+    dec = _decoupling_rows(setup)
+    _write_table(dec, out / "decoupling.md", "Reduced-inertia vs rigid-block equivalent control",
+                 "sigma = 0, 2 s, 1 kHz sampled data.")
+    files = sorted(out.glob("*.md")) + sorted(out.glob("*.csv"))
+    if figures:
+        files += _figures(out, grid, setup, setup.sigmas, vib_traces)
+    return Reproduction(out, t1, breaking, vib_rows, dec, files)

@@ -1,0 +1,94 @@
+"""Tests of the closed-loop metrics on signals whose answers are known."""
+
+import math
+
+import numpy as np
+import pytest
+
+from flexctl.loops import LoopResult
+from flexctl.metrics import (Trajectory, compute_metrics, overshoot, precision, reference_rise_time,
+                             rise_time, settling_time, total_variation, vibration_settling_time)
+from flexctl.reference import trajectory
+
+T = np.arange(0, 10, 1e-3)
+
+
+def _traj(theta=None, tip=None, tau=None, status="ok"):
+    pos, vel, _ = trajectory(T)
+    z = np.zeros((T.size, 2))
+    return Trajectory(T, pos.T if theta is None else theta, vel.T, pos.T, vel.T,
+                      z if tip is None else tip, z if tau is None else tau, status)
+
+
+def test_second_order_step_response_metrics():
+    # unit step of a second-order system, zeta = 0.5: overshoot exp(-pi zeta/sqrt(1-zeta^2)) = 16.3 %
+    zeta, wn = 0.5, 4.0
+    wd = wn * math.sqrt(1 - zeta**2)
+    y = 1 - np.exp(-zeta * wn * T) * (np.cos(wd * T) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * T))
+    assert overshoot(y, 0.0, 1.0) == pytest.approx(100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), rel=1e-4)
+    # 2 % settling: the error envelope exp(-zeta wn t)/sqrt(1 - zeta^2) reaches 0.02
+    # at t = -ln(0.02 sqrt(1 - zeta^2))/(zeta wn) = 2.03 s; the error itself earlier
+    envelope = -math.log(0.02 * math.sqrt(1 - zeta**2)) / (zeta * wn)
+    assert envelope - 0.5 < settling_time(T, y, 1.0, 0.02) <= envelope
+    assert 0.2 < rise_time(T, y, 0.0, 1.0) < 0.5          # 10-90 % ~ 1.6/wn for zeta = 0.5
+
+
+def test_reference_rise_time_and_perfect_tracking():
+    assert reference_rise_time(3.0) == pytest.approx(1.45, abs=0.01)
+    m = compute_metrics(_traj())
+    assert m.status == "ok" and m.precision == 0.0 and m.rms_position_error == 0.0
+    assert m.rise_time[0] == pytest.approx(reference_rise_time(3.0), abs=2e-3)
+    assert m.overshoot == (0.0, 0.0)
+
+
+def test_precision_is_max_error_after_tf_plus_one():
+    pos = trajectory(T)[0].T.copy()
+    pos[T < 3.9, 0] += 0.1                    # errors before tf + 1 s do not count
+    pos[T > 7.0, 1] += 2e-4
+    m = compute_metrics(_traj(theta=pos), tf=3.0)
+    assert m.precision == pytest.approx(2e-4, rel=1e-9)
+    assert precision(T, np.ones((T.size, 2)), 9.0) == 1.0
+
+
+def test_tip_vibration_and_torque_metrics():
+    tip = np.zeros((T.size, 2))
+    tip[:, 0] = 0.05 * np.exp(-0.5 * T) * np.sin(2 * np.pi * T)   # decays below 10 % after ln(10)/0.5
+    tip[:, 1] = 0.01 * np.sin(2 * np.pi * T)                        # never decays
+    tau = np.zeros((T.size, 2))
+    tau[::2, 1] = 1.0                                               # chattering +-1 N m
+    m = compute_metrics(_traj(tip=tip, tau=tau))
+    assert m.peak_tip_deflection[0] == pytest.approx(0.05 * np.max(np.exp(-0.5 * T) * np.sin(2 * np.pi * T)))
+    assert m.vibration_settling_time[0] == pytest.approx(math.log(10) / 0.5, abs=0.3)
+    assert m.vibration_settling_time[1] == math.inf
+    assert m.peak_torque == (0.0, 1.0)
+    assert m.chattering_index == (0.0, float(T.size - 1))
+    assert vibration_settling_time(T, np.zeros(T.size)) == 0.0
+    assert total_variation(np.array([[0.0], [2.0], [1.0]])).tolist() == [3.0]
+
+
+def test_diverged_runs_are_flagged_with_nan_metrics():
+    m = compute_metrics(_traj(status="diverged"))
+    assert m.diverged and math.isnan(m.precision) and math.isnan(m.peak_torque[0])
+    bad = trajectory(T)[0].T.copy()
+    bad[-1, 0] = np.nan
+    assert compute_metrics(_traj(theta=bad)).status == "diverged"
+    tr = Trajectory.from_response(LoopResult("diverged", None, "ModelValidityError"), T)
+    assert compute_metrics(tr).status == "diverged"
+    assert "precision" in compute_metrics(_traj()).as_dict()
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(tf=0.0), "tf"), (dict(tf=np.nan), "tf"), (dict(thetaF=0.0), "theta0"),
+])
+def test_bad_input_names_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        compute_metrics(_traj(), **kwargs)
+
+
+def test_wrong_shape_names_the_signal():
+    tr = _traj()
+    bad = Trajectory(tr.t, tr.theta[:, :1], tr.dtheta, tr.theta_d, tr.dtheta_d, tr.tip_deflection, tr.tau)
+    with pytest.raises(ValueError, match="theta"):
+        compute_metrics(bad)
+    with pytest.raises(ValueError, match="y0"):
+        rise_time(T, T, 1.0, 1.0)

@@ -1,0 +1,74 @@
+"""Tests of the paper reproduction (small setup: short horizon, one seed)."""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from flexctl.metrics import Metrics
+from flexctl.paper import (PAPER_TABLE1, PaperSetup, breaking_sigma, make_controller, reproduce,
+                           robustness_label)
+
+
+def _metrics(status="ok", precision=1e-4):
+    two = (0.0, 0.0)
+    return Metrics(status, two, two, two, precision if status == "ok" else math.nan, 0.0, 0.0,
+                   two, two, two, two)
+
+
+def test_reproduce_writes_figures_and_tables(tmp_path):
+    setup = PaperSetup(horizon=4.5, sigmas=(0.0, 6.0, 120.0), seeds=1)
+    rep = reproduce(tmp_path, setup, processes=2, break_sigmas=(6.0, 200.0),
+                    break_sigmas_torque=(0.001, 1.0), break_seeds=1)
+    names = {p.name for p in rep.files}
+    for n in ("fig02_link1_modes.png", "fig03_link2_modes.png", "fig04_torques.png",
+              "fig05_position_error_sigma0.png", "fig06_velocity_error_sta.png",
+              "fig07_velocity_error_nfsmc.png", "fig08_position_error_sigma6.png",
+              "fig10_position_error_sigma120.png", "fig_vibration_surfaces.png",
+              "table1.md", "table1.csv", "breaking_sigma.md", "decoupling.md", "vibration.md"):
+        assert n in names and (tmp_path / n).stat().st_size > 0
+    rows = list(csv.DictReader(open(tmp_path / "table1.csv")))
+    assert len(rows) == 2 * 3
+    sta6 = next(r for r in rows if r["controller"] == "STA" and float(r["sigma"]) == 6.0)
+    assert sta6["paper_precision"] == PAPER_TABLE1[("STA", 6)][1]
+    # at sigma = 0 both controllers track (precision < 1e-3 rad, not diverged)
+    for r in rep.table1:
+        if r["sigma"] == 0.0:
+            assert r["diverged"] == "0/1" and r["precision_rad"] < 1e-3
+    # a 1 N m torque disturbance breaks every controller; 1e-3 N m breaks none
+    torque = {r["controller"]: r["breaking_sigma"] for r in rep.breaking if r["scaling"] == "torque"}
+    assert torque == {"STA": 1.0, "NF-SMC": 1.0, "SMC": 1.0}
+    # the rigid-block equivalent control with the paper's gains diverges at 1 kHz
+    rigid = [r for r in rep.decoupling if r["decoupling"] == "rigid" and r["lam"] == 5.0]
+    assert rigid and all(r["status"] == "diverged" for r in rigid)
+    assert all(r["status"] == "ok" for r in rep.decoupling if r["decoupling"] == "reduced")
+    # the elastic surface reduces the residual vibration of link 1
+    vib = {(r["controller"], r["surface"].split()[0]): r["tip_1_at_end_m"] for r in rep.vibration}
+    assert vib[("STA", "elastic")] < vib[("STA", "joint")]
+
+
+def test_robustness_label_and_breaking_sigma():
+    assert robustness_label([_metrics(precision=1e-5)] * 3) == "Very good"
+    assert robustness_label([_metrics(precision=1e-2)] * 3) == "Good"
+    assert robustness_label([_metrics(), _metrics("diverged")]) == "Bad"
+    assert robustness_label([_metrics("diverged")] * 2) == "Very bad"
+    grid = {"A": ([_metrics(), _metrics(), _metrics(), _metrics("diverged"), _metrics("diverged"),
+                   _metrics("diverged")], None)}
+    assert breaking_sigma(grid, (1.0, 2.0, 3.0), 2) == {"A": 2.0}
+    assert breaking_sigma({"B": ([_metrics()] * 4, None)}, (1.0, 2.0), 2) == {"B": math.inf}
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(tf=0.0), "tf"), (dict(Ts=-1e-3), "Ts"), (dict(horizon=3.5), "horizon"),
+    (dict(seeds=0), "seeds"), (dict(sigmas=(0.0, -6.0)), "sigmas"), (dict(Tw=np.nan), "Tw"),
+])
+def test_setup_rejects_bad_input(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        PaperSetup(**kwargs)
+
+
+def test_make_controller_names():
+    assert make_controller("STA", PaperSetup()).dt == 1e-3
+    with pytest.raises(ValueError, match="controller"):
+        make_controller("PID", PaperSetup())
