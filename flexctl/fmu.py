@@ -141,18 +141,24 @@ class _Layout:
 
 
 def source_dir() -> Path:
-    """Directory of the C sources (``fmu/`` beside the package).
+    """Directory of the C sources.
+
+    An installed flexctl carries them as ``flexctl/fmu_src``; a source
+    checkout has them in ``fmu/`` beside the package.
 
     Raises
     ------
     BuildError
-        If the sources are not there (e.g. a wheel built without them).
+        If the sources are not there.
     """
-    d = Path(__file__).resolve().parent.parent / "fmu"
-    missing = [f for f in _STATIC_SOURCES + ("fmi2.c", "fmi3.c") if not (d / f).is_file()]
-    if missing:
-        raise BuildError(f"flexctl.fmu: C sources not found in {d} (missing {', '.join(missing)})")
-    return d
+    here = Path(__file__).resolve().parent
+    needed = _STATIC_SOURCES + ("fmi2.c", "fmi3.c")
+    candidates = (here / "fmu_src", here.parent / "fmu")
+    for d in candidates:
+        if all((d / f).is_file() for f in needed):
+            return d
+    raise BuildError(f"flexctl.fmu: C sources not found in {' or '.join(map(str, candidates))} "
+                     f"(need {', '.join(needed)})")
 
 
 def fmi_headers_dir() -> Path:
