@@ -29,6 +29,7 @@ Disturbance scale
 
 from __future__ import annotations
 
+import math
 from typing import Any, Sequence
 
 import numpy as np
@@ -108,6 +109,23 @@ def _profile(t: float | np.ndarray, th0: np.ndarray, thF: np.ndarray, tf: np.nda
     return pos, vel, acc
 
 
+def _profile_at(t: float, th0: np.ndarray, thF: np.ndarray, tf: np.ndarray) -> np.ndarray:
+    """`_profile` at one scalar time, as the block's output vector (fast path of the block)."""
+    y = np.zeros(6)
+    for i in range(2):
+        T, amp = tf[i], thF[i] - th0[i]
+        if t <= 0.0:
+            y[i] = th0[i]
+        elif t >= T:
+            y[i] = thF[i]
+        else:
+            ph = 2 * math.pi * t / T
+            y[i] = th0[i] + amp / (2 * math.pi) * (ph - math.sin(ph))
+            y[2 + i] = amp / T * (1 - math.cos(ph))
+            y[4 + i] = amp * 2 * math.pi / T**2 * math.sin(ph)
+    return y
+
+
 def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[float] = 0.5,
               tf: float | Sequence[float] = 3.0, name: str = "ref",
               dt: float | None = None) -> ct.NonlinearIOSystem:
@@ -143,15 +161,17 @@ def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[fl
     defaults = {f"{name}_theta0": _pair("theta0", theta0), f"{name}_thetaF": _pair("thetaF", thetaF),
                 f"{name}_tf": _pair("tf", tf, positive=True)}
     keys = tuple(defaults)
-    last: dict[str, Any] = {"vals": None, "t": None}
+    last: dict[str, Any] = {"params": None, "vals": None, "t": None}
 
     def outfcn(t, x, u, params):
-        vals = tuple(params.get(k, defaults[k]) for k in keys)
-        if last["vals"] is None or any(a is not b for a, b in zip(vals, last["vals"])):
-            last.update(vals=vals, args=(_pair("theta0", vals[0]), _pair("thetaF", vals[1]),
-                                         _pair("tf", vals[2], positive=True)), t=None)
+        if params is not last["params"]:    # python-control passes one dict per simulation
+            vals = tuple(params.get(k, defaults[k]) for k in keys)
+            if last["vals"] is None or any(a is not b for a, b in zip(vals, last["vals"])):
+                last.update(vals=vals, args=(_pair("theta0", vals[0]), _pair("thetaF", vals[1]),
+                                             _pair("tf", vals[2], positive=True)), t=None)
+            last["params"] = params
         if t != last["t"]:          # outputs depend on (t, params) only: memoize the last t
-            last["t"], last["y"] = t, np.concatenate(_profile(t, *last["args"]))
+            last["t"], last["y"] = t, _profile_at(float(t), *last["args"])
         return last["y"]
 
     outputs = [f"{b}[{i}]" for b in ("theta_d", "dtheta_d", "ddtheta_d") for i in range(2)]

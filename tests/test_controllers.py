@@ -134,6 +134,22 @@ def test_block_contract(kind, dt):
 
 
 @pytest.mark.parametrize("kind", FACTORIES)
+def test_zero_trial_inputs_give_the_general_result(kind):
+    # python-control's first pass uses all-zero inputs; the block shortcuts the constant
+    # signals for that case, which must agree with the general evaluation.
+    from flexctl.controllers.block import Signals
+    blk = FACTORIES[kind](dt=1e-3)
+    x = RNG.normal(0, 0.1, blk.nstates)
+    y = blk.outfcn(0.0, x, np.zeros(blk.ninputs), blk.params)
+    sig = Signals.from_inputs(np.zeros((1, blk.ninputs)), 4)
+    tau, s, rate = blk.law.evaluate(x[None], sig, blk.law.defaults)
+    np.testing.assert_allclose(y, np.concatenate((tau[0], s[0])), rtol=1e-14, atol=1e-15)
+    if blk.nstates:
+        np.testing.assert_allclose(blk.updfcn(0.0, x, np.zeros(blk.ninputs), blk.params),
+                                   x + 1e-3 * rate[0], rtol=1e-14, atol=1e-15)
+
+
+@pytest.mark.parametrize("kind", FACTORIES)
 def test_smooth_block_linearizes_with_names(kind):
     blk = FACTORIES[kind]()
     x0 = np.zeros(blk.nstates)

@@ -44,9 +44,12 @@ def test_reference_block_contract_and_values():
     y2 = ref.outfcn(1.2, np.zeros(0), np.zeros(0), ref.params)
     np.testing.assert_array_equal(y1, y2)
     np.testing.assert_allclose(y1, np.concatenate(trajectory(1.2)), rtol=1e-15)
-    T = np.linspace(0, 4, 41)
+    T = np.linspace(-0.5, 4, 46)
     r = ct.input_output_response(ref, T, params={"r_thetaF": np.array([1.0, 0.5])})
-    np.testing.assert_allclose(r.outputs["theta_d[0]"], trajectory(T, 0.0, [1.0, 0.5])[0][0])
+    for j, name in enumerate(("theta_d", "dtheta_d", "ddtheta_d")):
+        want = trajectory(T, 0.0, [1.0, 0.5])[j]
+        for i in range(2):
+            np.testing.assert_allclose(r.outputs[f"{name}[{i}]"], want[i], rtol=1e-13, atol=1e-15)
 
 
 def test_disturbance_reproducible_by_seed_and_zero_at_sigma_zero():

@@ -34,6 +34,7 @@ served from a one-entry cache keyed by those arguments.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, Callable
 
 import numpy as np
@@ -79,11 +80,17 @@ class Signals:
     def from_inputs(cls, u: np.ndarray, n_delta: int) -> "Signals":
         """Split the block input vector(s) ``u`` (nb, n_in) into signals."""
         u = np.atleast_2d(u)
-        nd = n_delta
-        q = np.concatenate((u[:, 0:2], u[:, 4:4 + nd]), axis=1)
-        dq = np.concatenate((u[:, 2:4], u[:, 4 + nd:4 + 2 * nd]), axis=1)
-        r = 4 + 2 * nd
-        return cls(q, dq, u[:, r:r + 2], u[:, r + 2:r + 4], u[:, r + 4:r + 6])
+        iq, idq, r = _input_index(n_delta)
+        return cls(u[:, iq], u[:, idq], u[:, r:r + 2], u[:, r + 2:r + 4], u[:, r + 4:r + 6])
+
+
+@lru_cache(maxsize=8)
+def _input_index(n_delta: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Positions of q and q' in the controller input vector, and of the reference."""
+    nd = n_delta
+    iq = np.r_[0:2, 4:4 + nd]
+    idq = np.r_[2:4, 4 + nd:4 + 2 * nd]
+    return iq, idq, 4 + 2 * nd
 
 
 class ControlLaw:
@@ -135,10 +142,13 @@ class ControlLaw:
         return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"],
                                g["kappa"], sig.q @ phi.T, sig.dq @ phi.T, self.model.lengths)
 
-    def evaluate(self, z: np.ndarray, sig: Signals, g: dict[str, Any]
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Torque (nb, 2), sliding variable (nb, 2) and state rate (nb, nz)."""
-        st = self.surface(sig, g)
+    def evaluate(self, z: np.ndarray, sig: Signals, g: dict[str, Any],
+                 st: SurfaceState | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Torque (nb, 2), sliding variable (nb, 2) and state rate (nb, nz).
+
+        `st` may pass the precomputed surface of `sig` (it depends on `sig` and `g` only).
+        """
+        st = self.surface(sig, g) if st is None else st
         v, rate = self.law(z, st, sig, g)
         q = sig.q if self.prediction == 0 else sig.q + self.prediction * sig.dq
         return self.ec.torque(q, sig.dq, st.a_r + v), st.s, rate
@@ -155,6 +165,8 @@ class _Evaluator:
         self._gains = law.defaults
         self._cache: dict[tuple, tuple] = {}
         self._params: dict | None = None
+        self._rest_for: dict | None = None
+        self._rest_signals: tuple = ()
 
     def gains(self, params: dict[str, Any]) -> dict[str, Any]:
         if params is self._params:      # python-control passes one dict per simulation
@@ -170,13 +182,22 @@ class _Evaluator:
         self._params = params
         return self._gains
 
+    def _rest(self, u: np.ndarray, g: dict[str, Any]) -> tuple[Signals, SurfaceState]:
+        if self._rest_for is not g:
+            sig = Signals.from_inputs(np.zeros_like(u), self.law.model.n_delta)
+            self._rest_signals, self._rest_for = (sig, self.law.surface(sig, g)), g
+        return self._rest_signals
+
     def __call__(self, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> tuple:
-        g = self.gains(params)
+        g = self._gains if params is self._params else self.gains(params)
         key = (x.tobytes(), u.tobytes())
         hit = self._cache.get(key)
         if hit is None:
-            sig = Signals.from_inputs(u, self.law.model.n_delta)
-            tau, s, rate = self.law.evaluate(np.atleast_2d(x), sig, g)
+            if u.any():
+                sig, st = Signals.from_inputs(u, self.law.model.n_delta), None
+            else:               # all-zero trial inputs (every step's first pass): constant signals
+                sig, st = self._rest(u, g)
+            tau, s, rate = self.law.evaluate(x[None], sig, g, st)
             hit = (np.concatenate((tau[0], s[0])), rate[0])
             if len(self._cache) >= _CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))
@@ -199,7 +220,8 @@ def controller_block(law: ControlLaw, name: str, dt: float = 0.0,
     ev = _Evaluator(law, name)
 
     def outfcn(t, x, u, params):
-        return ev(np.asarray(x, dtype=float), np.asarray(u, dtype=float), params)[0]
+        return ev(x if type(x) is np.ndarray else np.asarray(x, dtype=float),
+                  u if type(u) is np.ndarray else np.asarray(u, dtype=float), params)[0]
 
     if dt == 0:
         updfcn: Callable | None = lambda t, x, u, params: ev(  # noqa: E731

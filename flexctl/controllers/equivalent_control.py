@@ -71,6 +71,9 @@ class EquivalentControl:
         return M, h
 
     def _compute(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if q.shape[0] == 1 and self.variant == "reduced":
+            M, h = self._reduced_single(q[0], dq[0])
+            return M[None], h[None]
         if self.variant == "rigid":
             q, dq = q.copy(), dq.copy()
             q[:, 2:] = 0.0
@@ -81,13 +84,21 @@ class EquivalentControl:
             return B[:, :2, :2], n[:, :2]
         Btd = B[:, :2, 2:]
         rhs = np.concatenate((B[:, 2:, :2], n[:, 2:, None]), axis=2)
-        if B.shape[0] == 1:                                # Cholesky, as FlexibleArm does
-            X = lapack.dposv(B[0, 2:, 2:], rhs[0])[1][None]
-        else:
-            X = np.linalg.solve(B[:, 2:, 2:], rhs)        # B_dd^-1 [B_dt, n_d]
+        X = np.linalg.solve(B[:, 2:, 2:], rhs)            # B_dd^-1 [B_dt, n_d]
         M = B[:, :2, :2] - Btd @ X[:, :, :2]
         h = n[:, :2] - (Btd @ X[:, :, 2:])[..., 0]
         return M, h
+
+    def _reduced_single(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The reduced terms for one state (same equations, without the batch axis)."""
+        B = self.model.arm._mass(q)
+        n = self.model.nonlinear_forces(q[None], dq[None])[0]
+        Btd = B[:2, 2:]
+        rhs = np.empty((self.model.n_delta, 3))
+        rhs[:, :2], rhs[:, 2] = B[2:, :2], n[2:]
+        X = lapack.dposv(B[2:, 2:], rhs)[1]              # B_dd^-1 [B_dt, n_d] (Cholesky)
+        Y = Btd @ X
+        return B[:2, :2] - Y[:, :2], n[:2] - Y[:, 2]
 
     def inertia(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Joint inertia ``M`` used by the variant, shape (nb, 2, 2)."""
@@ -96,4 +107,4 @@ class EquivalentControl:
     def torque(self, q: np.ndarray, dq: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Joint torques imposing joint accelerations `a` (nb, 2) on the nominal arm."""
         M, h = self._terms(q, dq)
-        return np.einsum("bij,bj->bi", M, a) + h
+        return (M @ a[:, :, None])[:, :, 0] + h

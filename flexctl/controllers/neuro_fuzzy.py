@@ -38,8 +38,11 @@ def memberships(x: np.ndarray, spread: np.ndarray) -> np.ndarray:
     [[[0.0, 0.5, 0.5], [1.0, 0.0, 0.0]]]
     """
     r = np.clip(x / spread, -1.0, 1.0)
-    zero = 1.0 - np.abs(r)
-    return np.stack((np.maximum(-r, 0.0), zero, np.maximum(r, 0.0)), axis=-1)
+    mu = np.empty(r.shape + (3,))
+    np.maximum(-r, 0.0, out=mu[..., 0])
+    np.subtract(1.0, np.abs(r), out=mu[..., 1])
+    np.maximum(r, 0.0, out=mu[..., 2])
+    return mu
 
 
 def rule_features(x: np.ndarray, spread: np.ndarray) -> np.ndarray:
@@ -63,4 +66,4 @@ def rule_features(x: np.ndarray, spread: np.ndarray) -> np.ndarray:
     mu = memberships(x, spread)
     W = (mu[:, 0, :, None] * mu[:, 1, None, :]).reshape(-1, N_RULES)      # layer 2
     V = W / W.sum(axis=1, keepdims=True)                                  # layer 3
-    return (1.0 - np.exp(-V)) / (1.0 + np.exp(-V))                        # layer 4
+    return np.tanh(0.5 * V)             # layer 4: (1 - e^-V)/(1 + e^-V) = tanh(V/2)

@@ -53,6 +53,7 @@ class NFSMCLaw(ControlLaw):
         if c.shape != (5,) or not np.all(np.diff(c) >= 0) or not np.allclose(c, -c[::-1]):
             raise ValueError(f"singletons must be 5 odd, non-decreasing values, got {singletons!r}")
         self.inputs, self.singletons = inputs, c
+        self._rest_cache: dict[tuple, np.ndarray] = {}
         super().__init__(nominal, decoupling, **gains)
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
@@ -66,17 +67,27 @@ class NFSMCLaw(ControlLaw):
         out["gamma"] = float(gamma)
         return out
 
+    def _rest_features(self, x: np.ndarray, spread: np.ndarray) -> np.ndarray:
+        """``Z(0)``, memoized per spread (python-control probes with zero inputs every step)."""
+        key = (x.shape, spread.tobytes())
+        if key not in self._rest_cache:
+            self._rest_cache[key] = rule_features(x, spread)
+        return self._rest_cache[key]
+
     def network_inputs(self, st: SurfaceState) -> np.ndarray:
         """The network inputs x (nb, 2) selected by `inputs`."""
         return {"s": st.s, "e": st.e, "de": st.de}[self.inputs]
 
     def law(self, z, st: SurfaceState, sig, g):
-        Z = rule_features(self.network_inputs(st), g["spread"])
+        x = self.network_inputs(st)
+        Z = rule_features(x, g["spread"]) if x.any() else self._rest_features(x, g["spread"])
         T = z.reshape(-1, 2, N_RULES)
-        v = -g["K"] * st.s + np.einsum("bkj,bj->bk", T, Z) - fuzzy_gain(st.s, g["kf"], g["phi_f"],
+        v = (T @ Z[:, :, None])[:, :, 0] - g["K"] * st.s - fuzzy_gain(st.s, g["kf"], g["phi_f"],
                                                                       self.singletons)
-        dT = -g["gamma"] * (st.s[:, :, None] * Z[:, None, :] + g["nu"][None, :, None] * T)
-        return v, dT.reshape(z.shape)
+        dT = st.s[:, :, None] * Z[:, None, :]
+        if g["nu"].any():
+            dT += g["nu"][None, :, None] * T
+        return v, (-g["gamma"] * dT).reshape(z.shape)
 
 
 def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decoupling: str = "reduced",

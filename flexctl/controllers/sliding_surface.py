@@ -87,6 +87,10 @@ def switch(s: np.ndarray, phi: np.ndarray) -> np.ndarray:
     >>> switch(np.array([[0.3, -0.05]]), np.array([0.0, 0.1])).tolist()
     [[1.0, -0.5]]
     """
+    if not phi.any():
+        return np.sign(s)
+    if phi.all():
+        return np.clip(s / phi, -1.0, 1.0)
     hard = phi <= 0
     soft = np.clip(s / np.where(hard, 1.0, phi), -1.0, 1.0)
     return np.where(hard, np.sign(s), soft)
