@@ -32,7 +32,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .controllers import nf_smc, smc, super_twisting
-from .loops import BatchResult, simulate_batch
+from .loops import simulate_batch
 from .metrics import Metrics, Trajectory, compute_metrics, reference_rise_time
 from .reference import disturbance, disturbance_gain
 

@@ -38,21 +38,41 @@ import control as ct
 from .arm import FlexibleArm
 from .params import ArmParameters
 
-__all__ = ["trajectory", "reference", "disturbance", "disturbance_gain", "SCALINGS"]
+__all__ = ["trajectory", "reference", "disturbance", "disturbance_gain", "per_joint", "SCALINGS"]
 
 SCALINGS = ("torque", "acceleration")
 
 
-def _pair(name: str, value: float | Sequence[float], positive: bool = False) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (2,)).copy() if np.ndim(value) == 0 \
-        else np.asarray(value, dtype=float)
+def per_joint(name: str, value: float | Sequence[float], positive: bool = False,
+              nonnegative: bool = False) -> np.ndarray:
+    """Validate a per-joint value: a scalar (used for both joints) or shape (2,), finite.
+
+    Raises
+    ------
+    ValueError
+        Naming `name` and the value, for a wrong shape, NaN/inf, or a value
+        that is not > 0 (`positive`) or not >= 0 (`nonnegative`).
+
+    Examples
+    --------
+    >>> from flexctl.reference import per_joint
+    >>> per_joint("tf", 3.0, positive=True).tolist()
+    [3.0, 3.0]
+    """
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(2, float(arr))
     if arr.shape != (2,):
         raise ValueError(f"{name} must be a scalar or have shape (2,), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr}")
     if positive and not np.all(arr > 0):
         raise ValueError(f"{name} must be > 0, got {arr}")
+    if nonnegative and not np.all(arr >= 0):
+        raise ValueError(f"{name} must be >= 0, got {arr}")
     return arr
+
+
 
 
 def trajectory(t: float | np.ndarray, theta0: float | Sequence[float] = 0.0,
@@ -89,8 +109,8 @@ def trajectory(t: float | np.ndarray, theta0: float | Sequence[float] = 0.0,
     >>> [round(float(v), 4) for v in (pos[0], vel[0], acc[0])]
     [0.25, 0.3333, 0.0]
     """
-    th0, thF = _pair("theta0", theta0), _pair("thetaF", thetaF)
-    return _profile(t, th0, thF, _pair("tf", tf, positive=True))
+    th0, thF = per_joint("theta0", theta0), per_joint("thetaF", thetaF)
+    return _profile(t, th0, thF, per_joint("tf", tf, positive=True))
 
 
 def _profile(t: float | np.ndarray, th0: np.ndarray, thF: np.ndarray, tf: np.ndarray
@@ -158,8 +178,8 @@ def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[fl
     >>> np.round(r.outputs["theta_d[0]"], 3)
     array([0.   , 0.098, 0.402, 0.5  , 0.5  ])
     """
-    defaults = {f"{name}_theta0": _pair("theta0", theta0), f"{name}_thetaF": _pair("thetaF", thetaF),
-                f"{name}_tf": _pair("tf", tf, positive=True)}
+    defaults = {f"{name}_theta0": per_joint("theta0", theta0), f"{name}_thetaF": per_joint("thetaF", thetaF),
+                f"{name}_tf": per_joint("tf", tf, positive=True)}
     keys = tuple(defaults)
     last: dict[str, Any] = {"params": None, "vals": None, "t": None}
 
@@ -167,8 +187,8 @@ def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[fl
         if params is not last["params"]:    # python-control passes one dict per simulation
             vals = tuple(params.get(k, defaults[k]) for k in keys)
             if last["vals"] is None or any(a is not b for a, b in zip(vals, last["vals"])):
-                last.update(vals=vals, args=(_pair("theta0", vals[0]), _pair("thetaF", vals[1]),
-                                             _pair("tf", vals[2], positive=True)), t=None)
+                last.update(vals=vals, args=(per_joint("theta0", vals[0]), per_joint("thetaF", vals[1]),
+                                             per_joint("tf", vals[2], positive=True)), t=None)
             last["params"] = params
         if t != last["t"]:          # outputs depend on (t, params) only: memoize the last t
             last["t"], last["y"] = t, _profile_at(float(t), *last["args"])
@@ -209,7 +229,7 @@ def disturbance_gain(scaling: str = "torque", nominal: ArmParameters | None = No
         return np.eye(2)
     arm = FlexibleArm(nominal)
     q = np.zeros(arm.n_q)
-    q[:2] = _pair("theta0", theta0)
+    q[:2] = per_joint("theta0", theta0)
     B = arm.mass_matrix(q)
     return B[:2, :2] - B[:2, 2:] @ np.linalg.solve(B[2:, 2:], B[2:, :2])
 

@@ -106,7 +106,8 @@ def test_gain_helpers():
 
 @pytest.mark.parametrize("call, field", [
     (lambda: levant_gains(-1.0), "L"), (lambda: sta_bound_gains(-1.0, 1.0, 1.0), "Phi"),
-    (lambda: sta_bound_gains(1.0, 2.0, 1.0), "Gamma_m"), (lambda: sta_bound_gains(1.0, 1.0, 1.0, 1.0), "margin"),
+    (lambda: sta_bound_gains(1.0, 2.0, 1.0), "Gamma_m"),
+    (lambda: sta_bound_gains(1.0, 1.0, 1.0, 1.0), "margin"),
     (lambda: smc_gain(-1.0), "bound"),
 ])
 def test_gain_helpers_reject_bad_input(call, field):

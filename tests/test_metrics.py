@@ -25,7 +25,8 @@ def test_second_order_step_response_metrics():
     zeta, wn = 0.5, 4.0
     wd = wn * math.sqrt(1 - zeta**2)
     y = 1 - np.exp(-zeta * wn * T) * (np.cos(wd * T) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * T))
-    assert overshoot(y, 0.0, 1.0) == pytest.approx(100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), rel=1e-4)
+    expected = 100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
+    assert overshoot(y, 0.0, 1.0) == pytest.approx(expected, rel=1e-4)
     # 2 % settling: the error envelope exp(-zeta wn t)/sqrt(1 - zeta^2) reaches 0.02
     # at t = -ln(0.02 sqrt(1 - zeta^2))/(zeta wn) = 2.03 s; the error itself earlier
     envelope = -math.log(0.02 * math.sqrt(1 - zeta**2)) / (zeta * wn)

@@ -29,8 +29,9 @@ def run(repeats: int) -> list[Row]:
     ref = simulate(closed_loop(ctrl), T, d).response
     fast = simulate_batch(ctrl, T, d)
     theta = np.column_stack([ref.outputs["theta[0]"], ref.outputs["theta[1]"]])
-    rows.append(Row("fast path vs interconnect, max |theta diff| over 10 s", float(np.max(np.abs(fast.theta[0] - theta))),
-                    "rad", 1e-6, note="NF-SMC, sigma = 6 rad/s^2"))
+    diff = float(np.max(np.abs(fast.theta[0] - theta)))
+    rows.append(Row("fast path vs interconnect, max |theta diff| over 10 s", diff, "rad", 1e-6,
+                    note="NF-SMC, sigma = 6 rad/s^2"))
     t0 = time.perf_counter()
     grid = run_grid(setup, processes=2)
     wall = time.perf_counter() - t0

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from ..reference import per_joint
+
 __all__ = ["levant_gains", "moreno_osorio_k2", "sta_bound_gains", "smc_gain", "check_gain"]
 
 
@@ -32,18 +34,7 @@ def check_gain(name: str, value: float | np.ndarray, positive: bool = False) -> 
     ...
     ValueError: k1 must be >= 0, got [-1. -1.]
     """
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(2, float(arr))
-    if arr.shape != (2,):
-        raise ValueError(f"{name} must be a scalar or have shape (2,), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr}")
-    if positive and not np.all(arr > 0):
-        raise ValueError(f"{name} must be > 0, got {arr}")
-    if not np.all(arr >= 0):
-        raise ValueError(f"{name} must be >= 0, got {arr}")
-    return arr
+    return per_joint(name, value, positive=positive, nonnegative=True)
 
 
 def levant_gains(L: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
