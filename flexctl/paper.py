@@ -36,7 +36,7 @@ from .loops import simulate_batch
 from .metrics import Metrics, Trajectory, compute_metrics, reference_rise_time
 from .reference import disturbance, disturbance_gain
 
-__all__ = ["PaperSetup", "PAPER_TABLE1", "make_controller", "run_grid", "table1_rows",
+__all__ = ["PaperSetup", "PAPER_TABLE1", "SURFACES", "make_controller", "run_grid", "table1_rows",
            "breaking_sigma", "robustness_label", "reproduce"]
 
 #: Table 1 of the paper: (controller, sigma) -> (rise time, precision, robustness).
@@ -324,33 +324,44 @@ class Reproduction:
     files: list[Path]
 
 
-def _vibration_rows(setup: PaperSetup, kappa: float, processes: int) -> tuple[list[dict], dict]:
+#: Sliding surfaces compared for vibration: label -> gain overrides (both controllers).
+SURFACES = {
+    "joint, lam=5": {},
+    "elastic kappa=2, lam=5": {"kappa": 2.0},
+    "elastic kappa=2, lam=1": {"kappa": 2.0, "lam": 1.0},
+}
+
+
+def _vibration_rows(setup: PaperSetup, surfaces: dict[str, dict], processes: int
+                    ) -> tuple[list[dict], dict]:
     out, traces = [], {}
-    for k in (0.0, kappa):
-        over = {c: {"kappa": k} for c in ("STA", "NF-SMC")}
+    for surface, gains in surfaces.items():
+        over = {c: gains for c in ("STA", "NF-SMC")}
         grid = run_grid(setup, sigmas=(0.0,), seeds=1, processes=processes, overrides=over)
         for name, (metrics, tr) in grid.items():
             m = metrics[0]
-            surface = "joint" if k == 0 else f"elastic kappa={k:g}"
             traces[f"{name}, {surface}"] = (m, tr)
+            tail = tr["t"] >= tr["t"][-1] - 2.0
             out.append({"controller": name, "surface": surface, "status": m.status,
                         "peak_tip_1_m": m.peak_tip_deflection[0], "peak_tip_2_m": m.peak_tip_deflection[1],
-                        "tip_1_at_end_m": float(np.abs(tr["tip_deflection"][0, -2000:, 0]).max()),
+                        "tip_1_last_2s_m": float(np.abs(tr["tip_deflection"][0, tail, 0]).max()),
                         "vibration_settling_1_s": m.vibration_settling_time[0],
                         "precision_rad": m.precision, "peak_torque_Nm": max(m.peak_torque)})
     return out, traces
 
 
-def _decoupling_rows(setup: PaperSetup) -> list[dict[str, Any]]:
-    T = np.arange(0.0, 2.0, setup.Ts)
+def _decoupling_rows(setup: PaperSetup, sample_times: Sequence[float]) -> list[dict[str, Any]]:
     rows = []
+    cases = [("reduced", setup.Ts)] + [("rigid", Ts) for Ts in sample_times]
     for name in ("STA", "NF-SMC"):
-        for variant, lam in (("reduced", 5.0), ("rigid", 5.0), ("rigid", 1.0)):
-            ctrl = make_controller(name, setup, decoupling=variant, lam=lam)
-            b = simulate_batch(ctrl, T, np.zeros((2, T.size)), theta0=setup.theta0, thetaF=setup.thetaF,
-                               tf=setup.tf)
+        for variant, Ts in cases:
+            sub = PaperSetup(theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf, Ts=Ts,
+                             gains=setup.gains)
+            T = np.arange(0.0, 2.0, Ts)
+            b = simulate_batch(make_controller(name, sub, decoupling=variant), T, np.zeros((2, T.size)),
+                               theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf)
             alive = np.isfinite(b.theta[0, :, 0])
-            rows.append({"controller": name, "decoupling": variant, "lam": lam,
+            rows.append({"controller": name, "decoupling": variant, "Ts_s": Ts,
                          "status": b.status[0],
                          "time_to_divergence_s": float(T[alive.sum() - 1]) if b.diverged[0] else math.nan,
                          "max_error_rad_2s": float(np.nanmax(np.abs(b.theta[0] - b.theta_d)))})
@@ -361,7 +372,9 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
               processes: int = 2, break_sigmas: Sequence[float] = (6.0, 20.0, 40.0, 60.0, 80.0, 100.0,
                                                                   120.0, 150.0, 180.0),
               break_sigmas_torque: Sequence[float] = (0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0),
-              break_seeds: int = 5, kappa: float = 2.0, figures: bool = True) -> Reproduction:
+              break_seeds: int = 5, surfaces: dict[str, dict] | None = None,
+              rigid_sample_times: Sequence[float] = (1e-3, 2e-4, 1e-4),
+              figures: bool = True) -> Reproduction:
     """Regenerate Figures 2-11 and Table 1 (and the breaking-sigma study) into `out_dir`.
 
     Parameters
@@ -376,8 +389,10 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
         Sigma axes of the breaking study, acceleration [rad/s^2] and torque [N m].
     break_seeds : int
         Seeds per sigma of the breaking study.
-    kappa : float
-        Elastic-surface weight compared with the joint surface.
+    surfaces : dict, optional
+        Sliding surfaces compared for vibration (default `SURFACES`).
+    rigid_sample_times : sequence of float
+        Sample times at which the rigid-block equivalent control is tried.
     figures : bool
         Write the PNG figures.
 
@@ -391,7 +406,8 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
     >>> from flexctl.paper import PaperSetup, reproduce
     >>> setup = PaperSetup(horizon=4.5, sigmas=(0.0, 6.0), seeds=1)
     >>> rep = reproduce(tempfile.mkdtemp(), setup, processes=1, break_sigmas=(6.0,),
-    ...                 break_sigmas_torque=(0.001,), break_seeds=1, figures=False)
+    ...                 break_sigmas_torque=(0.001,), break_seeds=1, surfaces={"joint": {}},
+    ...                 rigid_sample_times=(1e-3,), figures=False)
     >>> [r["robustness"] for r in rep.table1 if r["sigma"] == 0.0]
     ['Very good', 'Very good']
     """
@@ -414,11 +430,11 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
     _write_table(breaking, out / "breaking_sigma.md", "Sigma at which each controller breaks",
                  "Smallest sigma on the axis at which at least half the seeds diverge "
                  "(model validity left); inf = none did.")
-    vib_rows, vib_traces = _vibration_rows(setup, kappa, processes)
+    vib_rows, vib_traces = _vibration_rows(setup, SURFACES if surfaces is None else surfaces, processes)
     _write_table(vib_rows, out / "vibration.md", "Tip deflection: joint vs elastic sliding surface")
-    dec = _decoupling_rows(setup)
+    dec = _decoupling_rows(setup, rigid_sample_times)
     _write_table(dec, out / "decoupling.md", "Reduced-inertia vs rigid-block equivalent control",
-                 "sigma = 0, 2 s, 1 kHz sampled data.")
+                 "sigma = 0, 2 s, sampled data at Ts, default gains.")
     files = sorted(out.glob("*.md")) + sorted(out.glob("*.csv"))
     if figures:
         files += _figures(out, grid, setup, setup.sigmas, vib_traces)

@@ -20,7 +20,7 @@ def _metrics(status="ok", precision=1e-4):
 def test_reproduce_writes_figures_and_tables(tmp_path):
     setup = PaperSetup(horizon=4.5, sigmas=(0.0, 6.0, 120.0), seeds=1)
     rep = reproduce(tmp_path, setup, processes=2, break_sigmas=(6.0, 200.0),
-                    break_sigmas_torque=(0.001, 1.0), break_seeds=1)
+                    break_sigmas_torque=(0.001, 1.0), break_seeds=1, rigid_sample_times=(1e-3,))
     names = {p.name for p in rep.files}
     for n in ("fig02_link1_modes.png", "fig03_link2_modes.png", "fig04_torques.png",
               "fig05_position_error_sigma0.png", "fig06_velocity_error_sta.png",
@@ -40,12 +40,15 @@ def test_reproduce_writes_figures_and_tables(tmp_path):
     torque = {r["controller"]: r["breaking_sigma"] for r in rep.breaking if r["scaling"] == "torque"}
     assert torque == {"STA": 1.0, "NF-SMC": 1.0, "SMC": 1.0}
     # the rigid-block equivalent control with the paper's gains diverges at 1 kHz
-    rigid = [r for r in rep.decoupling if r["decoupling"] == "rigid" and r["lam"] == 5.0]
+    rigid = [r for r in rep.decoupling if r["decoupling"] == "rigid"]
     assert rigid and all(r["status"] == "diverged" for r in rigid)
     assert all(r["status"] == "ok" for r in rep.decoupling if r["decoupling"] == "reduced")
-    # the elastic surface reduces the residual vibration of link 1
-    vib = {(r["controller"], r["surface"].split()[0]): r["tip_1_at_end_m"] for r in rep.vibration}
-    assert vib[("STA", "elastic")] < vib[("STA", "joint")]
+    # the elastic surface with lam below the mode's 2.75 rad/s damps link 1 already during
+    # the move: peak deflection 4.7 cm against 7.5 cm with the joint surface (10 s runs:
+    # 1.4 mm against 62 mm over the last 2 s, see docs/controllers.md)
+    vib = {(r["controller"], r["surface"]): r["peak_tip_1_m"] for r in rep.vibration}
+    for c in ("STA", "NF-SMC"):
+        assert vib[(c, "elastic kappa=2, lam=1")] < 0.7 * vib[(c, "joint, lam=5")]
 
 
 def test_robustness_label_and_breaking_sigma():
