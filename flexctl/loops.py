@@ -134,7 +134,18 @@ def _has_arm_interface(plant: ct.NonlinearIOSystem) -> bool:
 
 def loop_outputs(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem,
                  reference: ct.NonlinearIOSystem) -> list[str]:
-    """Outputs of `closed_loop`: every plant, reference and controller output."""
+    """Outputs of `closed_loop`: every plant, reference and controller output.
+
+    Examples
+    --------
+    >>> import flexctl
+    >>> from flexctl.controllers import smc
+    >>> from flexctl.loops import loop_outputs
+    >>> from flexctl.reference import reference
+    >>> names = loop_outputs(smc(), flexctl.arm_plant(), reference())
+    >>> names[0], names[-1], len(names)
+    ('theta[0]', 's[1]', 28)
+    """
     names = list(plant.output_labels) + list(reference.output_labels)
     return names + [n for n in controller.output_labels if n not in names]
 

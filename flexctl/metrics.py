@@ -5,7 +5,7 @@ needed):
 
 rise time [s]
     10 % to 90 % of the move ``theta0 -> thetaF`` (first crossings). For
-    the eq. 41 reference with t_f = 3 s the reference itself takes 1.45 s;
+    the eq. 41 reference with t_f = 3 s the reference itself takes 1.446 s;
     `reference_rise_time` gives that number for comparison.
 overshoot [%]
     ``max(theta - thetaF) / (thetaF - theta0) * 100``, 0 if never exceeded.
@@ -141,18 +141,42 @@ def rise_time(t: np.ndarray, y: np.ndarray, y0: float, yF: float) -> float:
 
 
 def overshoot(y: np.ndarray, y0: float, yF: float) -> float:
-    """Overshoot beyond `yF` in percent of the move (>= 0)."""
+    """Overshoot beyond `yF` in percent of the move (>= 0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import overshoot
+    >>> round(overshoot(np.array([0.0, 0.6, 0.5]), 0.0, 0.5), 9)
+    20.0
+    """
     return float(max(0.0, np.max((np.asarray(y) - yF) / (yF - y0))) * 100)
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, yF: float, band: float) -> float:
-    """Last time ``|y - yF| > band`` [s] (0 if always inside)."""
+    """Last time ``|y - yF| > band`` [s] (0 if always inside).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import settling_time
+    >>> settling_time(np.arange(4.0), np.array([0.0, 0.9, 1.05, 1.0]), 1.0, 0.02)
+    2.0
+    """
     out = np.flatnonzero(np.abs(np.asarray(y) - yF) > band)
     return float(t[out[-1]]) if out.size else 0.0
 
 
 def precision(t: np.ndarray, e: np.ndarray, t_from: float) -> float:
-    """``max |e|`` over ``t >= t_from`` (all columns) [rad]."""
+    """``max |e|`` over ``t >= t_from`` (all columns) [rad].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import precision
+    >>> precision(np.arange(3.0), np.array([[1.0, 0.0], [0.1, -0.2], [0.0, 0.01]]), 1.0)
+    0.2
+    """
     m = np.asarray(t) >= t_from
     if not m.any():
         raise ValueError(f"precision: no samples at t >= {t_from}")
@@ -173,7 +197,16 @@ def total_variation(x: np.ndarray) -> np.ndarray:
 
 
 def vibration_settling_time(t: np.ndarray, w: np.ndarray, fraction: float = 0.1) -> float:
-    """Last time ``|w|`` exceeds `fraction` of its peak; inf if still so in the last 10 % of the run."""
+    """Last time ``|w|`` exceeds `fraction` of its peak; inf if still so in the last 10 % of the run.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import vibration_settling_time
+    >>> t = np.linspace(0, 10, 10001)
+    >>> round(vibration_settling_time(t, np.exp(-t)), 2)     # exp(-t) = 0.1 at t = ln 10
+    2.3
+    """
     a = np.abs(np.asarray(w))
     peak = a.max()
     if peak == 0:
@@ -184,7 +217,14 @@ def vibration_settling_time(t: np.ndarray, w: np.ndarray, fraction: float = 0.1)
 
 
 def reference_rise_time(tf: float) -> float:
-    """10-90 % rise time of the eq. 41 reference itself [s]."""
+    """10-90 % rise time of the eq. 41 reference itself [s].
+
+    Examples
+    --------
+    >>> from flexctl.metrics import reference_rise_time
+    >>> round(reference_rise_time(3.0), 3)
+    1.446
+    """
     t = np.linspace(0, tf, 20001)
     return rise_time(t, trajectory(t, 0.0, 1.0, tf)[0][0], 0.0, 1.0)
 

@@ -104,7 +104,15 @@ class PaperSetup:
 
 
 def make_controller(name: str, setup: PaperSetup, **overrides: Any):
-    """The sampled-data controller block ``"STA"``, ``"NF-SMC"`` or ``"SMC"`` of `setup`."""
+    """The sampled-data controller block ``"STA"``, ``"NF-SMC"`` or ``"SMC"`` of `setup`.
+
+    Examples
+    --------
+    >>> from flexctl.paper import PaperSetup, make_controller
+    >>> c = make_controller("NF-SMC", PaperSetup(), kappa=2.0)
+    >>> c.dt, c.params["nfsmc_kappa"].tolist()
+    (0.001, [2.0, 2.0])
+    """
     factory = {"STA": super_twisting, "NF-SMC": nf_smc, "SMC": smc}
     if name not in factory:
         raise ValueError(f"controller must be one of {sorted(factory)}, got {name!r}")
@@ -163,6 +171,15 @@ def robustness_label(metrics: Sequence[Metrics]) -> str:
     ``Very bad``: every seed diverged; ``Bad``: some seed diverged or the median
     precision is >= 0.05 rad; ``Good``: median precision < 0.05 rad;
     ``Very good``: median precision < 1e-3 rad.
+
+    Examples
+    --------
+    >>> import math
+    >>> from flexctl.metrics import Metrics
+    >>> from flexctl.paper import robustness_label
+    >>> ok = Metrics("ok", (0, 0), (0, 0), (0, 0), 1e-4, 0, 0, (0, 0), (0, 0), (0, 0), (0, 0))
+    >>> robustness_label([ok, ok])
+    'Very good'
     """
     div = sum(m.diverged for m in metrics)
     if div == len(metrics):
@@ -180,7 +197,11 @@ def _median(values: Sequence[float]) -> float:
 
 def table1_rows(grid: dict[str, tuple], setup: PaperSetup, sigmas: Sequence[float] | None = None,
                 seeds: int | None = None) -> list[dict[str, Any]]:
-    """Table 1 rows: our medians over seeds beside the paper's values."""
+    """Table 1 rows: our medians over seeds beside the paper's values.
+
+    `grid` is the output of `run_grid` (sigma-major, seed-minor); see
+    `reproduce` for a complete run.
+    """
     sigmas = tuple(setup.sigmas if sigmas is None else sigmas)
     seeds = setup.seeds if seeds is None else seeds
     G = disturbance_gain(setup.scaling)
@@ -208,7 +229,19 @@ def table1_rows(grid: dict[str, tuple], setup: PaperSetup, sigmas: Sequence[floa
 
 
 def breaking_sigma(grid: dict[str, tuple], sigmas: Sequence[float], seeds: int) -> dict[str, float]:
-    """Smallest sigma at which at least half of the seeds diverge (inf if none)."""
+    """Smallest sigma at which at least half of the seeds diverge (inf if none).
+
+    `grid` is the output of `run_grid` over `sigmas` x `seeds`.
+
+    Examples
+    --------
+    >>> from flexctl.metrics import Metrics
+    >>> from flexctl.paper import breaking_sigma
+    >>> z = (0, 0)
+    >>> ok, bad = (Metrics(s, z, z, z, 0.0, 0, 0, z, z, z, z) for s in ("ok", "diverged"))
+    >>> breaking_sigma({"A": ([ok, ok, ok, bad], None)}, (6.0, 20.0), seeds=2)
+    {'A': 20.0}
+    """
     out = {}
     for name, (metrics, _) in grid.items():
         out[name] = math.inf

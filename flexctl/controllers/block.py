@@ -52,7 +52,15 @@ __all__ = ["Signals", "ControlLaw", "controller_block", "controller_inputs", "ch
 
 
 def controller_inputs(n_modes: int = 2) -> list[str]:
-    """Input names of every controller block, in order."""
+    """Input names of every controller block, in order.
+
+    Examples
+    --------
+    >>> from flexctl.controllers.block import controller_inputs
+    >>> names = controller_inputs(2)
+    >>> names[:2], names[-1], len(names)
+    (['theta[0]', 'theta[1]'], 'ddtheta_d[1]', 18)
+    """
     nd = 2 * n_modes
     vec = lambda b, n: [f"{b}[{i}]" for i in range(n)]  # noqa: E731
     return (vec("theta", 2) + vec("dtheta", 2) + vec("delta", nd) + vec("ddelta", nd)
@@ -60,7 +68,18 @@ def controller_inputs(n_modes: int = 2) -> list[str]:
 
 
 def check_dt(dt: float) -> float:
-    """Validate a controller timebase: 0 (continuous) or Ts > 0 [s]."""
+    """Validate a controller timebase: 0 (continuous) or Ts > 0 [s].
+
+    Examples
+    --------
+    >>> from flexctl.controllers.block import check_dt
+    >>> check_dt(1e-3)
+    0.001
+    >>> check_dt(-1.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: dt must be 0 (continuous) or a sample time Ts > 0, got -1.0
+    """
     if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not np.isfinite(dt) or dt < 0:
         raise ValueError(f"dt must be 0 (continuous) or a sample time Ts > 0, got {dt!r}")
     return float(dt)
@@ -212,6 +231,14 @@ def controller_block(law: ControlLaw, name: str, dt: float = 0.0,
     With ``dt > 0`` and `midpoint`, the equivalent control is evaluated at
     the mid-sample predicted configuration ``q + (Ts/2) q'`` (see module
     docstring).
+
+    Examples
+    --------
+    >>> from flexctl.controllers.block import controller_block
+    >>> from flexctl.controllers.smc import SMCLaw
+    >>> blk = controller_block(SMCLaw(kc=2.0), "mysmc", dt=1e-3)
+    >>> blk.name, blk.params["mysmc_kc"].tolist(), blk.law.prediction
+    ('mysmc', [2.0, 2.0], 0.0005)
     """
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"name must be an identifier string, got {name!r}")
