@@ -390,9 +390,11 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         q, dq = np.zeros((nb, nq)), np.zeros((nb, nq))
         q[:, :2] = pos[:, 0]
     else:
-        X0 = np.broadcast_to(np.asarray(x0, dtype=float), (nb, 2 * nq))
-        if not np.all(np.isfinite(X0)):
-            raise ValueError("x0 must be finite")
+        X0 = np.asarray(x0, dtype=float)
+        if X0.shape not in ((2 * nq,), (nb, 2 * nq)) or not np.all(np.isfinite(X0)):
+            raise ValueError(f"x0 must be finite with shape ({2 * nq},) or ({nb}, {2 * nq}), "
+                             f"got shape {X0.shape}")
+        X0 = np.broadcast_to(X0, (nb, 2 * nq))
         q, dq = X0[:, :nq].copy(), X0[:, nq:].copy()
     z = np.tile(law.initial_state(), (nb, 1))
     out = {k: np.full((nb, nt, n), np.nan) for k, n in

@@ -82,10 +82,11 @@ def test_fast_path_agrees_with_interconnect(kind):
     np.testing.assert_allclose(fast.tau[0, :, 0], ref.signal("tau[0]"), atol=1e-6 * 100, rtol=0)
 
 
-@pytest.mark.parametrize("kind", CONTROLLERS)
+@pytest.mark.parametrize("kind", list(CONTROLLERS) + ["sta_saturated"])
 def test_tracks_at_sigma_zero_and_deflection_decays_at_the_structural_rate(kind):
     T = np.arange(0, 10, TS)
-    b = simulate_batch(CONTROLLERS[kind](dt=TS), T, np.zeros((2, T.size)))
+    make = CONTROLLERS.get(kind, lambda **k: super_twisting(form="saturated", **k))
+    b = simulate_batch(make(dt=TS), T, np.zeros((2, T.size)))
     e = b.theta[0] - b.theta_d
     assert np.max(np.abs(e[T >= 4.0])) <= 1e-3               # tf + 1 s = 4 s
     # Joint tracking leaves link 1's first clamped mode (0.44 Hz, zeta = 0.01)
@@ -154,6 +155,8 @@ def test_simulate_batch_rejects_bad_input():
         simulate_batch(smc(dt=2e-3), T, np.zeros((2, T.size)))
     with pytest.raises(ValueError, match="T must"):
         simulate_batch(smc(), T + 1.0, np.zeros((2, T.size)))
+    with pytest.raises(ValueError, match="x0"):
+        simulate_batch(smc(), T, np.zeros((2, T.size)), x0=np.zeros(5))
     with pytest.raises(ValueError, match="flexctl controller"):
         simulate_batch(flexctl.arm_plant(), T, np.zeros((2, T.size)))
     with pytest.raises(ValueError, match="d must"):
