@@ -202,7 +202,7 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
         JSON-lines result file. Points already in it are not rerun.
     runner : callable, optional
         ``runner(point) -> dict`` of metrics for one point; must be picklable
-        for process pools. Default: `flexctl.sweep_runner.run_point`, the
+        for process pools. Default: `flexctl.runner.run_point`, the
         paper's closed loop through the fast path.
     max_workers : int, optional
         Size of the default process pool.
@@ -221,7 +221,7 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
     if max_workers is not None and (not isinstance(max_workers, int) or max_workers < 1):
         raise ValueError(f"max_workers must be an int >= 1, got {max_workers!r}")
     if runner is None:
-        from .sweep_runner import run_point as runner
+        from .runner import run_point as runner
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     _truncate_partial_line(path)

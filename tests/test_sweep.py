@@ -140,3 +140,18 @@ def test_rows_are_json_lines(tmp_path):
     line = (tmp_path / "j.jsonl").read_text().splitlines()[0]
     row = json.loads(line)
     assert row["controller"] == "sta" and row["status"] == "ok" and "elapsed_s" in row
+
+
+def test_real_runner_dask_equals_local_pool(tmp_path):
+    """The paper's closed loop (fast path) gives identical rows on dask and on the process pool."""
+    distributed = pytest.importorskip("distributed")
+    grid = SweepGrid(controllers=("sta", "nfsmc"), sigma=(6.0,), seeds=(0,), mp=(0.1, 0.11), t_end=4.5)
+    local = sweep(grid, out=tmp_path / "local.jsonl", max_workers=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        remote = sweep(grid, executor=client.get_executor(), out=tmp_path / "dask.jsonl", progress=False)
+    assert _strip(remote.rows) == _strip(local.rows)
+    sta = {r["mp"]: r for r in local.rows if r["controller"] == "sta"}
+    assert sta[0.1]["status"] == sta[0.11]["status"] == "ok"
+    # model mismatch is real: a 10 % heavier payload changes the response
+    assert sta[0.11]["rms_position_error"] > 1.05 * sta[0.1]["rms_position_error"]
