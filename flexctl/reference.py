@@ -16,9 +16,9 @@ Why t_f = 3 s (the default)
 
 Disturbance scale
     ``scaling="torque"`` applies ``d = w sin(2 pi t)`` as a joint torque
-    (sigma in N m). Held per Tw = 1 ms this breaks every controller once
-    sigma is of order 1 N m, because joint 2's instantaneous (reduced) inertia
-    is only ~2e-4 kg m^2. ``scaling="acceleration"`` makes sigma an
+    (sigma in N m). Held per Tw = 1 ms this breaks every controller here
+    once sigma reaches ~0.03 N m, because joint 2's instantaneous (reduced)
+    inertia is only ~2e-4 kg m^2. ``scaling="acceleration"`` makes sigma an
     acceleration [rad/s^2]: ``d = M_r(q0) w sin(2 pi t)`` with ``M_r`` the
     reduced joint inertia (Schur complement) of the nominal arm at rest at the
     initial configuration. This is the level at which the sliding variable

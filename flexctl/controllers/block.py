@@ -33,6 +33,7 @@ served from a one-entry cache keyed by those arguments.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Callable
@@ -155,7 +156,8 @@ class ControlLaw:
     def surface(self, sig: Signals, g: dict[str, Any]) -> SurfaceState:
         """Sliding surface of this law for the batch `sig`."""
         th, dth = sig.q[:, :2], sig.dq[:, :2]
-        if not np.any(g["kappa"]):
+        kappa = g["kappa"]
+        if kappa[0] == 0 and kappa[1] == 0:
             return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"])
         phi = self.model.tip_phi
         return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"],
@@ -170,7 +172,7 @@ class ControlLaw:
         st = self.surface(sig, g) if st is None else st
         v, rate = self.law(z, st, sig, g)
         q = sig.q if self.prediction == 0 else sig.q + self.prediction * sig.dq
-        return self.ec.torque(q, sig.dq, st.a_r + v), st.s, rate
+        return self.ec.torque(q, sig.dq, st.a_r + v, rest=st.rest), st.s, rate
 
 
 class _Evaluator:
@@ -185,6 +187,7 @@ class _Evaluator:
         self._cache: dict[tuple, tuple] = {}
         self._params: dict | None = None
         self._rest_for: dict | None = None
+        self._zero_key = np.zeros(len(controller_inputs(law.model.n_delta // 2))).tobytes()
         self._rest_signals: tuple = ()
 
     def gains(self, params: dict[str, Any]) -> dict[str, Any]:
@@ -204,7 +207,8 @@ class _Evaluator:
     def _rest(self, u: np.ndarray, g: dict[str, Any]) -> tuple[Signals, SurfaceState]:
         if self._rest_for is not g:
             sig = Signals.from_inputs(np.zeros_like(u), self.law.model.n_delta)
-            self._rest_signals, self._rest_for = (sig, self.law.surface(sig, g)), g
+            st = dataclasses.replace(self.law.surface(sig, g), rest=True)
+            self._rest_signals, self._rest_for = (sig, st), g
         return self._rest_signals
 
     def __call__(self, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> tuple:
@@ -212,7 +216,7 @@ class _Evaluator:
         key = (x.tobytes(), u.tobytes())
         hit = self._cache.get(key)
         if hit is None:
-            if u.any():
+            if key[1] != self._zero_key and u.any():       # (-0.0 entries are zero too)
                 sig, st = Signals.from_inputs(u, self.law.model.n_delta), None
             else:               # all-zero trial inputs (every step's first pass): constant signals
                 sig, st = self._rest(u, g)

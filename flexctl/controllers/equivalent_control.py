@@ -61,8 +61,9 @@ class EquivalentControl:
         self.nominal = self.model.arm.params
         self._rest: tuple[np.ndarray, np.ndarray] | None = None
 
-    def _terms(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        rest = q.shape[0] == 1 and not q.any() and not dq.any()
+    def _terms(self, q: np.ndarray, dq: np.ndarray, rest: bool = False
+               ) -> tuple[np.ndarray, np.ndarray]:
+        rest = rest and q.shape[0] == 1
         if rest and self._rest is not None:
             return self._rest       # memo of this pure function at q = q' = 0
         M, h = self._compute(q, dq)
@@ -104,7 +105,10 @@ class EquivalentControl:
         """Joint inertia ``M`` used by the variant, shape (nb, 2, 2)."""
         return self._terms(q, dq)[0]
 
-    def torque(self, q: np.ndarray, dq: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """Joint torques imposing joint accelerations `a` (nb, 2) on the nominal arm."""
-        M, h = self._terms(q, dq)
+    def torque(self, q: np.ndarray, dq: np.ndarray, a: np.ndarray, rest: bool = False) -> np.ndarray:
+        """Joint torques imposing joint accelerations `a` (nb, 2) on the nominal arm.
+
+        ``rest=True`` asserts ``q = q' = 0`` (one state), whose terms are memoized.
+        """
+        M, h = self._terms(q, dq, rest)
         return (M @ a[:, :, None])[:, :, 0] + h

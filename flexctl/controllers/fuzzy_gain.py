@@ -44,8 +44,6 @@ def fuzzy_gain(s: np.ndarray, k_max: np.ndarray, phi: np.ndarray,
     >>> fuzzy_gain(np.array([[0.25, -3.0]]), np.array([2.0, 2.0]), np.array([1.0, 1.0])).tolist()
     [[0.5, -2.0]]
     """
-    if not s.any():
-        return np.zeros_like(s)                                  # odd rule base: k_f(0) = 0
     r = np.clip(s / phi, -1.0, 1.0)[..., None]
     mu = np.maximum(1.0 - np.abs(r - CENTRES) / 0.5, 0.0)      # triangles, width 1/2
     return k_max * (mu @ singletons) / mu.sum(axis=-1)

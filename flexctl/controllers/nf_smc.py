@@ -80,13 +80,15 @@ class NFSMCLaw(ControlLaw):
 
     def law(self, z, st: SurfaceState, sig, g):
         x = self.network_inputs(st)
-        Z = rule_features(x, g["spread"]) if x.any() else self._rest_features(x, g["spread"])
+        Z = self._rest_features(x, g["spread"]) if st.rest else rule_features(x, g["spread"])
         T = z.reshape(-1, 2, N_RULES)
-        v = (T @ Z[:, :, None])[:, :, 0] - g["K"] * st.s - fuzzy_gain(st.s, g["kf"], g["phi_f"],
-                                                                      self.singletons)
+        v = (T @ Z[:, :, None])[:, :, 0] - g["K"] * st.s
+        if not st.rest:                                   # k_f(0) = 0: the rule base is odd
+            v -= fuzzy_gain(st.s, g["kf"], g["phi_f"], self.singletons)
         dT = st.s[:, :, None] * Z[:, None, :]
-        if g["nu"].any():
-            dT += g["nu"][None, :, None] * T
+        nu = g["nu"]
+        if nu[0] != 0 or nu[1] != 0:
+            dT += nu[None, :, None] * T
         return v, (-g["gamma"] * dT).reshape(z.shape)
 
 

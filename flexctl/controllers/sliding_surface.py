@@ -36,6 +36,9 @@ class SurfaceState:
     de: np.ndarray
     s: np.ndarray
     a_r: np.ndarray
+    #: True for the all-zero signals (q = q' = 0, zero reference) that python-control
+    #: probes every step; laws may use precomputed values for that case.
+    rest: bool = False
 
 
 def sliding_surface(theta: np.ndarray, dtheta: np.ndarray, theta_d: np.ndarray,
@@ -87,10 +90,12 @@ def switch(s: np.ndarray, phi: np.ndarray) -> np.ndarray:
     >>> switch(np.array([[0.3, -0.05]]), np.array([0.0, 0.1])).tolist()
     [[1.0, -0.5]]
     """
-    if not phi.any():
-        return np.sign(s)
-    if phi.all():
-        return np.clip(s / phi, -1.0, 1.0)
+    if phi.shape == (2,):             # the usual per-joint case, without array reductions
+        h0, h1 = phi[0] <= 0, phi[1] <= 0
+        if h0 and h1:
+            return np.sign(s)
+        if not (h0 or h1):
+            return np.clip(s / phi, -1.0, 1.0)
     hard = phi <= 0
     soft = np.clip(s / np.where(hard, 1.0, phi), -1.0, 1.0)
     return np.where(hard, np.sign(s), soft)
