@@ -71,6 +71,25 @@ def test_nominal_parameters_change_the_equivalent_control():
     assert heavy[0, 0] > light[0, 0]
 
 
+def _rule_by_rule(s, k_max, phi, singletons):
+    # Mamdani-style inference written out: fuzzify s/phi with five triangles of half-width
+    # 1/2 (shoulders at the ends), fire "IF s is X THEN k is X", centre of gravity.
+    r = np.clip(s / phi, -1.0, 1.0)
+    out = np.empty_like(s)
+    for idx in np.ndindex(s.shape):
+        mu = [max(0.0, 1.0 - abs(r[idx] - c) / 0.5) for c in (-1.0, -0.5, 0.0, 0.5, 1.0)]
+        out[idx] = k_max[idx[-1]] * sum(m * y for m, y in zip(mu, singletons)) / sum(mu)
+    return out
+
+
+@pytest.mark.parametrize("singletons", [(-1, -0.5, 0, 0.5, 1), (-1, -0.8, 0, 0.8, 1), (-1, -0.2, 0, 0.2, 1)])
+def test_fuzzy_gain_is_the_five_rule_inference(singletons):
+    s = np.linspace(-0.08, 0.08, 161)[:, None].repeat(2, axis=1)
+    k, phi = np.array([2.0, 3.0]), np.array([0.05, 0.03])
+    np.testing.assert_allclose(fuzzy_gain(s, k, phi, np.array(singletons, float)),
+                               _rule_by_rule(s, k, phi, singletons), rtol=1e-12, atol=1e-14)
+
+
 def test_fuzzy_gain_is_odd_monotone_and_saturates():
     s = np.linspace(-0.2, 0.2, 401)[:, None].repeat(2, axis=1)
     k = fuzzy_gain(s, np.array([2.0, 3.0]), np.array([0.05, 0.05]))

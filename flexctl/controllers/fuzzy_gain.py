@@ -6,7 +6,13 @@ k is X" fires a singleton output ``k_max * c_X`` and the output is the
 weighted mean (centre of gravity of singletons). The result is odd and
 monotone and saturates at ``+-k_max`` outside ``|s| >= phi``. It enters the
 control as ``-k_f(s)`` (the paper's ``+k_cfuzzy`` of eq. 40 has the wrong
-sign for its own rule base). With the default, uniformly spaced singletons
+sign for its own rule base).
+
+Neighbouring sets overlap by half a width and the memberships of every
+``s/phi`` sum to one (at most two rules fire), so the centre of gravity of
+the singletons is their linear interpolation between the set centres; that
+is how it is evaluated (one `numpy.interp` call). `tests/test_controllers.py`
+holds it to a rule-by-rule inference. With the default, uniformly spaced singletons
 ``c = (-1, -1/2, 0, 1/2, 1)`` the map is exactly ``k_max sat(s / phi)``:
 a boundary layer. Other singletons (e.g. ``(-1, -0.8, 0, 0.8, 1)``) give a
 steeper gain near ``s = 0``.
@@ -23,7 +29,7 @@ DEFAULT_SINGLETONS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 
 
 def fuzzy_gain(s: np.ndarray, k_max: np.ndarray, phi: np.ndarray,
-               singletons: np.ndarray = np.asarray(DEFAULT_SINGLETONS)) -> np.ndarray:
+               singletons: np.ndarray | None = None) -> np.ndarray:
     """Fuzzy switching term ``k_f(s)``, same shape as `s`.
 
     Parameters
@@ -34,8 +40,9 @@ def fuzzy_gain(s: np.ndarray, k_max: np.ndarray, phi: np.ndarray,
         Output of the PB rule (the gain), >= 0.
     phi : ndarray, shape (2,)
         Width of the fuzzy universe (PB is reached at ``s = phi``), > 0.
-    singletons : ndarray, shape (5,)
-        Rule outputs of NB, N, Z, P, PB in units of `k_max`.
+    singletons : ndarray, shape (5,), optional
+        Rule outputs of NB, N, Z, P, PB in units of `k_max` (default
+        `DEFAULT_SINGLETONS`).
 
     Examples
     --------
@@ -44,6 +51,7 @@ def fuzzy_gain(s: np.ndarray, k_max: np.ndarray, phi: np.ndarray,
     >>> fuzzy_gain(np.array([[0.25, -3.0]]), np.array([2.0, 2.0]), np.array([1.0, 1.0])).tolist()
     [[0.5, -2.0]]
     """
-    r = np.clip(s / phi, -1.0, 1.0)[..., None]
-    mu = np.maximum(1.0 - np.abs(r - CENTRES) / 0.5, 0.0)      # triangles, width 1/2
-    return k_max * (mu @ singletons) / mu.sum(axis=-1)
+    c = np.asarray(DEFAULT_SINGLETONS if singletons is None else singletons, dtype=float)
+    # centre of gravity of the fired singletons = interpolation between the set centres;
+    # np.interp holds the end values beyond +-1 (the shoulders NB and PB)
+    return k_max * np.interp(s / phi, CENTRES, c)
