@@ -1,19 +1,21 @@
-"""Co-simulate the plant FMU with a 1 kHz controller through fmpy, and compare with python-control.
+"""Co-simulate the plant FMU with the 1 kHz super-twisting controller through fmpy.
 
 The plant is the native FMU built by `flexctl.fmu.build` (FMI 2.0
-co-simulation). A digital controller samples the joint angles and
-velocities every 1 ms and holds its torque for the next millisecond, as a
-co-simulation master does. The same sampled-data loop is then run on the
-python-control plant (`flexctl.arm_plant`, ``ct.input_output_response`` over
-each sample period at rtol 1e-10), and the two are compared.
+co-simulation). The controller is flexctl's sampled-data super-twisting
+block (`flexctl.super_twisting(dt=1e-3)`): every 1 ms the master reads the
+FMU's state outputs, evaluates the reference (eq. 41) and the controller
+block (``output`` for the torque, ``dynamics`` for its next state), and
+holds the torque for the next communication step.
 
-Controller: a **simple joint PD controller**, written here as a stand-in
-for the STA / NF-SMC controllers of `flexctl.controllers` (not yet part of
-the public API when this example was written). Swap `pd_controller` for
-one of them to drive the FMU with a sliding-mode law.
+The same loop is then run entirely in python-control:
+``flexctl.closed_loop(sta, plant=zoh_plant(arm_plant(), Ts, substeps=8))``
+simulated by ``ct.input_output_response``. The two plants integrate the same
+equations with different schemes (the FMU: Dormand-Prince with error
+control at tolerance 1e-10; python-control: 8 RK4 substeps per sample), so
+the difference printed is the integration error, not a model difference.
 
 Writes ``./flexctl-out/fmu/fmu_cosim.png`` and prints the largest
-differences between the FMU and the Python closed loops.
+differences between the two closed loops.
 """
 
 from __future__ import annotations
@@ -30,71 +32,59 @@ from fmpy import extract, instantiate_fmu, read_model_description  # noqa: E402
 
 import flexctl  # noqa: E402
 from flexctl.fmu import build  # noqa: E402
+from flexctl.reference import reference  # noqa: E402
 
 DT = 1e-3          # controller period = communication step [s]
-STOP = 3.0         # default length of the run [s]
-THETA_GOAL = np.array([0.5, -0.3])   # [rad]
-KP = np.array([6.0, 1.5])            # [N m / rad]
-KD = np.array([2.5, 0.3])           # [N m s / rad]
-
-
-def reference(t: float) -> np.ndarray:
-    """Quintic rest-to-rest move from 0 to THETA_GOAL in 1.5 s [rad]."""
-    s = min(max(t / 1.5, 0.0), 1.0)
-    return THETA_GOAL * (10 * s**3 - 15 * s**4 + 6 * s**5)
-
-
-def pd_controller(t: float, theta: np.ndarray, dtheta: np.ndarray) -> np.ndarray:
-    """Simple joint PD law (stand-in for the STA / NF-SMC controllers) [N m]."""
-    return KP * (reference(t) - theta) - KD * dtheta
+STOP = 5.0         # default length of the run [s]
+THETA_F, TF = 0.5, 3.0   # the paper's move 0 -> 0.5 rad (both joints), eq. 41 with t_f = 3 s
+PLANT_STATES = flexctl.plant_signals(2).names("states")
 
 
 def run_fmu(fmu_path: Path, out: Path, stop: float) -> dict[str, np.ndarray]:
-    """The 1 kHz loop with the FMU as the plant, through fmpy's low-level API."""
+    """The 1 kHz STA loop with the FMU as the plant, through fmpy's low-level API."""
     unz = extract(fmu_path, unzipdir=(out / "arm_fmu").resolve())
     md = read_model_description(unz)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    read = [vr[n] for n in ("theta[0]", "theta[1]", "dtheta[0]", "dtheta[1]",
-                            "tip_deflection[0]", "tip_deflection[1]")]
+    read = [vr[n] for n in PLANT_STATES] + [vr["tip_deflection[0]"], vr["tip_deflection[1]"]]
     tau_vr = [vr["tau[0]"], vr["tau[1]"]]
+    sta, ref = flexctl.super_twisting(dt=DT), reference(thetaF=THETA_F, tf=TF)
+    index = {name: i for i, name in enumerate(PLANT_STATES)}
     fmu = instantiate_fmu(unz, md, fmi_type="CoSimulation")
     fmu.setupExperiment(tolerance=1e-10, startTime=0.0)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
     n = int(round(stop / DT))
-    rows = np.zeros((n + 1, 6))
+    rows = np.zeros((n + 1, len(read)))
+    taus = np.zeros((n + 1, 2))
+    z = np.zeros(sta.nstates)
     rows[0] = fmu.getReal(read)
-    for k in range(n):
+    for k in range(n + 1):
         t = k * DT
-        y = rows[k]
-        fmu.setReal(tau_vr, list(pd_controller(t, y[0:2], y[2:4])))
+        y = dict(zip(ref.output_labels, ref.output(t, [], [])))
+        y.update({name: rows[k][i] for name, i in index.items()})
+        u = np.array([y[name] for name in sta.input_labels])
+        taus[k] = sta.output(t, z, u)[:2]
+        if k == n:
+            break
+        z = sta.dynamics(t, z, u)
+        fmu.setReal(tau_vr, list(taus[k]))
         fmu.doStep(t, DT)
         rows[k + 1] = fmu.getReal(read)
     fmu.terminate()
     fmu.freeInstance()
-    return {"theta": rows[:, 0:2], "tip_deflection": rows[:, 4:6]}
+    return {"theta": rows[:, 0:2], "tip_deflection": rows[:, -2:], "tau": taus}
 
 
 def run_python(stop: float) -> dict[str, np.ndarray]:
-    """The same loop with the python-control plant, one input_output_response per sample."""
-    plant = flexctl.arm_plant()
-    sig = flexctl.plant_signals(2)
-    i_theta = [sig.names("outputs").index(f"theta[{i}]") for i in range(2)]
-    i_w = [sig.names("outputs").index(f"tip_deflection[{i}]") for i in range(2)]
-    x = np.zeros(plant.nstates)
-    n = int(round(stop / DT))
-    theta, w = np.zeros((n + 1, 2)), np.zeros((n + 1, 2))
-    T = np.array([0.0, DT])
-    U = np.zeros((plant.ninputs, 2))
-    for k in range(n):
-        U[:2] = pd_controller(k * DT, x[0:2], x[6:8])[:, None]
-        r = ct.input_output_response(plant, T, U, X0=x, solve_ivp_method="RK45",
-                                     solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12))
-        if k == 0:
-            theta[0], w[0] = r.outputs[i_theta, 0], r.outputs[i_w, 0]
-        x = r.states[:, -1]
-        theta[k + 1], w[k + 1] = r.outputs[i_theta, -1], r.outputs[i_w, -1]
-    return {"theta": theta, "tip_deflection": w}
+    """The same loop in python-control: interconnect of reference, STA and the ZOH plant."""
+    sta = flexctl.super_twisting(dt=DT)
+    loop = flexctl.closed_loop(sta, plant=flexctl.zoh_plant(flexctl.arm_plant(), DT, substeps=8),
+                               reference=reference(thetaF=THETA_F, tf=TF))
+    T = np.arange(int(round(stop / DT)) + 1) * DT
+    r = ct.input_output_response(loop, T, np.zeros((2, T.size)))
+    pick = lambda base: np.column_stack([r.outputs[f"{base}[{i}]"] for i in range(2)])  # noqa: E731
+    return {"theta": pick("theta"), "tip_deflection": pick("tip_deflection"), "tau": pick("tau"),
+            "theta_d": pick("theta_d")}
 
 
 def main(out: str | Path = "flexctl-out/fmu", stop: float = STOP) -> Path:
@@ -106,6 +96,7 @@ def main(out: str | Path = "flexctl-out/fmu", stop: float = STOP) -> Path:
     t = np.arange(fmu["theta"].shape[0]) * DT
     d_theta = np.abs(fmu["theta"] - py["theta"]).max()
     d_w = np.abs(fmu["tip_deflection"] - py["tip_deflection"]).max()
+    d_tau = np.abs(fmu["tau"] - py["tau"]).max()
 
     fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
     for i, c in enumerate(("C0", "C1")):
@@ -116,13 +107,12 @@ def main(out: str | Path = "flexctl-out/fmu", stop: float = STOP) -> Path:
         ax[2].semilogy(t, np.abs(fmu["theta"][:, i] - py["theta"][:, i]) + 1e-17, c, label=f"|d theta[{i}]| [rad]")
         ax[2].semilogy(t, np.abs(fmu["tip_deflection"][:, i] - py["tip_deflection"][:, i]) + 1e-17, c + ":",
                        label=f"|d w{i + 1}e| [m]")
-    ax[0].plot(t, [reference(s)[0] for s in t], "k:", lw=1, label="reference")
-    ax[0].plot(t, [reference(s)[1] for s in t], "k:", lw=1)
+    ax[0].plot(t, py["theta_d"][:, 0], "k:", lw=1, label="reference (eq. 41)")
     ax[0].set_ylabel("joint angle [rad]")
     ax[1].set_ylabel("tip deflection [mm]")
     ax[2].set_ylabel("FMU - python-control")
     ax[2].set_xlabel("time [s]")
-    ax[0].set_title("1 kHz joint PD loop: plant FMU through fmpy vs python-control")
+    ax[0].set_title("1 kHz super-twisting loop: plant FMU through fmpy vs python-control")
     for a in ax:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7, ncol=2)
@@ -132,6 +122,7 @@ def main(out: str | Path = "flexctl-out/fmu", stop: float = STOP) -> Path:
     print(f"wrote {png}")
     print(f"max |theta_FMU - theta_python|           = {d_theta:.3e} rad")
     print(f"max |tip_defl_FMU - tip_defl_python|     = {d_w:.3e} m")
+    print(f"max |tau_FMU - tau_python|               = {d_tau:.3e} N m")
     return png
 
 

@@ -2,7 +2,13 @@
 
 The plant is the planar two-link flexible arm of De Luca & Siciliano (1991)
 with clamped-mass assumed modes; `arm_plant` wraps it as a
-`control.NonlinearIOSystem`.
+`control.NonlinearIOSystem`. The controllers (`smc`, `super_twisting`,
+`nf_smc`) are blocks too; `closed_loop` wires them to the plant by signal
+name, `simulate_batch` runs the same sampled-data loop for many runs at
+once, `sweep` runs Monte Carlo robustness studies, and `flexctl.fmu`
+builds the plant as a native co-simulation FMU.
+
+The reference block of eq. 41 is `flexctl.reference.reference`.
 """
 
 from .params import ArmParameters
@@ -10,6 +16,11 @@ from .modes import LinkModes, arm_modes, clamped_mass_modes, frequency_roots
 from .arm import Energy, FlexibleArm, ModelValidityError
 from .plant import arm_plant, plant_signals
 from .modal import ModalResult, frequency_map, linearize_arm, modal_analysis
+from .controllers import levant_gains, nf_smc, smc, sta_bound_gains, super_twisting
+from .loops import closed_loop, simulate, simulate_batch, zoh_plant
+from .reference import disturbance
+from .sweep import SweepGrid, sweep
+from . import fmu
 
 __all__ = [
     "ArmParameters",
@@ -17,6 +28,9 @@ __all__ = [
     "Energy", "FlexibleArm", "ModelValidityError",
     "arm_plant", "plant_signals",
     "ModalResult", "frequency_map", "linearize_arm", "modal_analysis",
+    "smc", "super_twisting", "nf_smc", "levant_gains", "sta_bound_gains",
+    "closed_loop", "simulate", "simulate_batch", "zoh_plant", "disturbance",
+    "SweepGrid", "sweep", "fmu",
 ]
 
 __version__ = "0.1.0"
