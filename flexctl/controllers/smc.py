@@ -55,7 +55,7 @@ def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, k
     K : float or array_like, shape (2,)
         Linear reaching gain [1/s], >= 0.
     kc : float or array_like, shape (2,)
-        Switching gain [rad/s^2], >= 0; must exceed the perturbation |rho|.
+        Switching gain [rad/s^2], >= 0; must exceed the perturbation ``|rho|``.
     phi : float or array_like, shape (2,)
         Boundary layer [rad/s]; 0 = hard sign.
     kappa : float or array_like, shape (2,)
