@@ -15,6 +15,7 @@ delta_22.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from functools import lru_cache
 from typing import Any
@@ -128,6 +129,24 @@ def _cached_arm(p: ArmParameters) -> FlexibleArm:
     return FlexibleArm(p)
 
 
+def _outputs(a: FlexibleArm, x: np.ndarray, n: int) -> np.ndarray:
+    """Plant outputs from the state: the hot-path twin of `FlexibleArm.link_tips` et al.
+
+    ``p_E = e^{i th1} ((l1 + i w1e) + (1 + i w1e') e^{i th2} (l2 + i w2e))``
+    written out in real arithmetic (tested against `FlexibleArm.tip_position`).
+    """
+    q = x[:n]
+    w1, w2 = (a._tip_phi @ q).tolist()
+    wp1 = float(a.dphi1 @ x[a.i1])
+    l1, l2 = a.params.l1, a.params.l2
+    th1, th2 = float(x[0]), float(x[1])
+    c1, s1, c12, s12 = math.cos(th1), math.sin(th1), math.cos(th1 + th2), math.sin(th1 + th2)
+    br, bi = l2 - wp1 * w2, w2 + wp1 * l2
+    tail = (l1 * c1 - w1 * s1 + br * c12 - bi * s12, l1 * s1 + w1 * c1 + br * s12 + bi * c12,
+            th1 + w1 / l1, th2 + w2 / l2, w1, w2)
+    return np.concatenate((x[:2], x[n:n + 2], x[2:n], x[n + 2:], tail))
+
+
 def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm") -> ct.NonlinearIOSystem:
     """Two-link flexible arm as a continuous-time `control.NonlinearIOSystem`.
 
@@ -183,11 +202,7 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm")
 
     def outfcn(t, x, u, params):
         a = resolve(params)
-        q = x[:n]
-        tips = a.link_tips(q)
-        w = a._tip_phi @ q
-        angles = q[:2] + w / np.array([a.params.l1, a.params.l2])
-        return np.concatenate((x[:2], x[n:n + 2], x[2:n], x[n + 2:], tips[1], angles, w))
+        return _outputs(a, x, n)
 
     sig = plant_signals(arm.n_modes)
     params = {k: getattr(arm.params, f) for k, f in param_names(name).items()}
