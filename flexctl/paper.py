@@ -27,7 +27,7 @@ import math
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -36,8 +36,12 @@ from .loops import simulate_batch
 from .metrics import Metrics, Trajectory, compute_metrics, reference_rise_time
 from .reference import disturbance, disturbance_gain
 
-__all__ = ["PaperSetup", "PAPER_TABLE1", "SURFACES", "make_controller", "run_grid", "table1_rows",
+__all__ = ["PaperSetup", "PAPER_TABLE1", "REPRODUCE_STAGES", "SURFACES", "make_controller", "run_grid", "table1_rows",
            "breaking_sigma", "robustness_label", "reproduce"]
+
+#: Stages of `reproduce`, in order, as reported to its ``progress`` callback.
+REPRODUCE_STAGES = ("Table 1 grid", "breaking sigma (acceleration)", "breaking sigma (torque)",
+                    "vibration surfaces", "decoupling variants", "figures")
 
 #: Table 1 of the paper: (controller, sigma) -> (rise time, precision, robustness).
 PAPER_TABLE1 = {
@@ -407,7 +411,7 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
               break_sigmas_torque: Sequence[float] = (0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0),
               break_seeds: int = 5, surfaces: dict[str, dict] | None = None,
               rigid_sample_times: Sequence[float] = (1e-3, 2e-4, 1e-4),
-              figures: bool = True) -> Reproduction:
+              figures: bool = True, progress: Callable[[str], None] | None = None) -> Reproduction:
     """Regenerate Figures 2-11 and Table 1 (and the breaking-sigma study) into `out_dir`.
 
     Parameters
@@ -428,6 +432,9 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
         Sample times at which the rigid-block equivalent control is tried.
     figures : bool
         Write the PNG figures.
+    progress : callable, optional
+        Called with the name of each stage when it is done (`REPRODUCE_STAGES`
+        lists them); each stage's files are written before the call.
 
     Returns
     -------
@@ -445,6 +452,7 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
     ['Very good', 'Very good']
     """
     setup = PaperSetup() if setup is None else setup
+    done = progress or (lambda stage: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     grid = run_grid(setup, processes=processes)
@@ -454,21 +462,26 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
             f"joint torque std), {setup.seeds} seeds; medians over non-diverged seeds. Reference "
             f"rise time (10-90 %) {reference_rise_time(setup.tf):.3g} s.")
     _write_table(t1, out / "table1.md", "Table 1: STA vs NF-SMC (ours beside the paper's)", note)
+    done(REPRODUCE_STAGES[0])
     breaking = []
     for scaling, axis in (("acceleration", break_sigmas), ("torque", break_sigmas_torque)):
         g = run_grid(setup, ("STA", "NF-SMC", "SMC"), axis, break_seeds, scaling, processes)
         for name, s in breaking_sigma(g, axis, break_seeds).items():
             breaking.append({"controller": name, "scaling": scaling, "breaking_sigma": s,
                              "axis": " ".join(f"{a:g}" for a in axis), "seeds": break_seeds})
+        done(REPRODUCE_STAGES[1] if scaling == "acceleration" else REPRODUCE_STAGES[2])
     _write_table(breaking, out / "breaking_sigma.md", "Sigma at which each controller breaks",
                  "Smallest sigma on the axis at which at least half the seeds diverge "
                  "(model validity left); inf = none did.")
     vib_rows, vib_traces = _vibration_rows(setup, SURFACES if surfaces is None else surfaces, processes)
     _write_table(vib_rows, out / "vibration.md", "Tip deflection: joint vs elastic sliding surface")
+    done(REPRODUCE_STAGES[3])
     dec = _decoupling_rows(setup, rigid_sample_times)
     _write_table(dec, out / "decoupling.md", "Reduced-inertia vs rigid-block equivalent control",
                  "sigma = 0, 2 s, sampled data at Ts, default gains.")
+    done(REPRODUCE_STAGES[4])
     files = sorted(out.glob("*.md")) + sorted(out.glob("*.csv"))
     if figures:
         files += _figures(out, grid, setup, setup.sigmas, vib_traces)
+    done(REPRODUCE_STAGES[5])
     return Reproduction(out, t1, breaking, vib_rows, dec, files)

@@ -163,28 +163,26 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
     horizon, a short breaking study) for smoke tests.
     """
     from . import fmu
-    from .paper import PaperSetup, reproduce
+    from .paper import REPRODUCE_STAGES, PaperSetup, reproduce
     from .progress import Progress
 
     outdir = Path(out)
     outdir.mkdir(parents=True, exist_ok=True)
-    stages = ["paper comparison (Figures 2-11, Table 1)", "modal analysis", "plant FMU"]
-    with Progress(len(stages), "demo", enabled=progress) as bar:
+    with Progress(len(REPRODUCE_STAGES) + 2, "demo", enabled=progress) as bar:
+        step = lambda stage: bar.advance(note=stage)  # noqa: E731
         if quick:
             setup = PaperSetup(horizon=4.5, seeds=2)
-            rep = reproduce(outdir / "paper", setup, processes=2, break_sigmas=(20.0, 120.0),
-                            break_sigmas_torque=(0.01, 1.0), break_seeds=1, rigid_sample_times=(1e-3,))
+            reproduce(outdir / "paper", setup, processes=2, break_sigmas=(20.0, 120.0),
+                      break_sigmas_torque=(0.01, 1.0), break_seeds=1, rigid_sample_times=(1e-3,), progress=step)
         else:
-            rep = reproduce(outdir / "paper", processes=2)
-        bar.advance(note=stages[0])
+            reproduce(outdir / "paper", processes=2, progress=step)
         _modal_outputs(outdir / "modal")
-        bar.advance(note=stages[1])
+        step("modal analysis")
         fmu.build(outdir / "arm.fmu")
-        bar.advance(note=stages[2])
+        step("plant FMU")
     table = outdir / "paper" / "table1.md"
     if table.exists():
         print(table.read_text())
-    _ = rep
     return outdir
 
 
