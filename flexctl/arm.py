@@ -220,9 +220,7 @@ class FlexibleArm:
                            d: np.ndarray | None = None) -> np.ndarray:
         """Right-hand side ``Q (tau + d) - h - D q' - K q - f``."""
         q, dq = self._vector(q, "q"), self._vector(dq, "dq")
-        u = self._vector(tau, "tau", 2)
-        if d is not None:
-            u = u + self._vector(d, "d", 2)
+        u = self._joint_input(tau, d)
         return self._forces(q, dq, u)
 
     def _forces(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -255,9 +253,7 @@ class FlexibleArm:
             For wrong shapes or non-finite values.
         """
         q, dq = self._vector(q, "q"), self._vector(dq, "dq")
-        u = self._vector(tau, "tau", 2)
-        if d is not None:
-            u = u + self._vector(d, "d", 2)
+        u = self._joint_input(tau, d)
         return self._accel(q, dq, u)
 
     def _accel(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -385,6 +381,11 @@ class FlexibleArm:
         return np.array([acc.real, acc.imag])
 
     # ---------------------------------------------------------------- helpers
+    def _joint_input(self, tau: np.ndarray, d: np.ndarray | None) -> np.ndarray:
+        """Checked ``tau + d`` (d optional), shape (2,)."""
+        u = self._vector(tau, "tau", 2)
+        return u if d is None else u + self._vector(d, "d", 2)
+
     def _vector(self, x: np.ndarray, name: str, size: int | None = None) -> np.ndarray:
         size = self.n_q if size is None else size
         x = np.asarray(x, dtype=float)

@@ -103,7 +103,6 @@ class _ArmResolver:
         self.fields = tuple(param_names(name).values())
         self._last_vals: tuple = tuple(getattr(arm.params, f) for f in self.fields)
         self._last_arm = arm
-        self._n_modes = arm.n_modes
 
     def __call__(self, params: dict[str, Any]) -> FlexibleArm:
         vals = tuple(map(params.get, self.keys))

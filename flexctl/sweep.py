@@ -16,6 +16,7 @@ import itertools
 import json
 import math
 import os
+import time
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -250,8 +251,6 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
 
 def _run_one(runner: Callable[[dict[str, Any]], dict[str, Any]], point: dict[str, Any]) -> dict[str, Any]:
     """Run one point; an exception becomes a row with status "error", never a dead sweep."""
-    import time
-
     t0 = time.perf_counter()
     try:
         metrics = dict(runner(point))
