@@ -48,20 +48,20 @@ def _as_arm(arm: FlexibleArm | ArmParameters | None) -> FlexibleArm:
     raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
 
 
-def _check_theta2(theta2: float) -> float:
+def _check_angle(value: float, name: str = "theta2") -> float:
     try:
-        value = float(theta2)
+        angle = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"theta2 must be a real number, got {theta2!r}") from None
-    if not np.isfinite(value):
-        raise ValueError(f"theta2 must be finite, got {theta2!r}")
-    return value
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not np.isfinite(angle):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return angle
 
 
 def rest_state(arm: FlexibleArm, theta2: float = 0.0, theta1: float = 0.0) -> np.ndarray:
     """Plant state vector of the undeformed arm at rest at ``(theta1, theta2)``."""
     x = np.zeros(2 * arm.n_q)
-    x[0], x[1] = theta1, _check_theta2(theta2)
+    x[0], x[1] = _check_angle(theta1, "theta1"), _check_angle(theta2)
     return x
 
 
@@ -78,7 +78,7 @@ def linear_matrices(arm: FlexibleArm, theta2: float = 0.0) -> tuple[np.ndarray, 
     """
     p = arm.params
     q0 = np.zeros(arm.n_q)
-    q0[1] = _check_theta2(theta2)
+    q0[1] = _check_angle(theta2)
     C = arm.D.copy()
     slope = np.array([p.viscous1 + p.coulomb1 / p.coulomb_velocity,
                       p.viscous2 + p.coulomb2 / p.coulomb_velocity])
@@ -240,7 +240,7 @@ def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float
     signs = np.sign((shapes @ arm._tip_phi.T)[np.arange(len(omega)), big])
     shapes *= signs[:, None]
     zeta = _damping_ratios(Ms, Cs, Ks, omega)
-    return ModalResult(_check_theta2(theta2), joints, omega / (2 * np.pi), zeta, shapes, arm)
+    return ModalResult(_check_angle(theta2), joints, omega / (2 * np.pi), zeta, shapes, arm)
 
 
 def _damping_ratios(M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: np.ndarray) -> np.ndarray:
@@ -308,7 +308,7 @@ def linearize_arm(plant: ct.NonlinearIOSystem, theta2: float = 0.0, theta1: floa
     Q[:2, :2] = np.eye(2)
     Bu = np.vstack([np.zeros((n, 4)), np.linalg.solve(M, np.hstack([Q, Q]))])
     q0 = np.zeros(n)
-    q0[0], q0[1] = _check_theta2(theta1), _check_theta2(theta2)
+    q0[0], q0[1] = _check_angle(theta1, "theta1"), _check_angle(theta2)
     Cy = _output_matrix(arm, q0)
     return ct.ss(A, Bu, Cy, np.zeros((Cy.shape[0], 4)), name=name or f"{plant.name}$linearized",
                  states=plant.state_labels, inputs=plant.input_labels, outputs=plant.output_labels)

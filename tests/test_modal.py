@@ -141,6 +141,8 @@ def test_bad_arguments():
         modal_analysis(theta2=np.nan)
     with pytest.raises(ValueError, match="theta2 must be a real number"):
         modal_analysis(theta2="zero")
+    with pytest.raises(ValueError, match="theta1 must be finite"):
+        linearize_arm(arm_plant(), theta1=np.inf)
     with pytest.raises(ValueError, match="arm_plant block"):
         linearize_arm(ct.nlsys(lambda t, x, u, p: -x, states=2, inputs=1, outputs=2))
     with pytest.raises(ValueError, match="no channel"):
