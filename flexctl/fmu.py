@@ -57,6 +57,7 @@ __all__ = [
     "source_dir",
     "fmi_headers_dir",
     "build",
+    "arm_data_parts",
     "require_compiler",
     "ModelProbe",
     "main",

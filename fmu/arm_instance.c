@@ -137,7 +137,7 @@ static ArmStatus value_of(ArmInstance *a, unsigned vr, double *v)
         *v = a->s.u[vr - ARM_VR_INPUT];
     } else if (in_block(vr, ARM_VR_OUTPUT, ARM_NYE)) {
         double y[ARM_NY];
-        arm_outputs(a->s.x, y);
+        arm_outputs(&a->s.model, a->s.x, y);
         *v = y[extra_index[vr - ARM_VR_OUTPUT]];
     } else if (in_block(vr, ARM_VR_DERIVATIVE, ARM_N_DER)) {
         double dx[ARM_NX];
@@ -295,7 +295,7 @@ ArmStatus arm_get_states(ArmInstance *a, double x[], size_t n)
 static void log_model_error(const ArmInstance *a, const char *where, ArmResult r, const double x[ARM_NX])
 {
     double w[2];
-    arm_tip_deflections(x, w);
+    arm_tip_deflections(&a->s.model, x, w);
     arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
             "%s at t = %.17g: %s: tip deflections w1e = %.4g m (%.1f%% of l1), w2e = %.4g m (%.1f%% of l2); "
             "the first-order model is valid for |w_e| <= %.0f%% of the link length; theta = [%.4g, %.4g]",
@@ -370,7 +370,7 @@ ArmStatus arm_directional_derivative(ArmInstance *a, const unsigned unknowns[], 
         log_model_error(a, "GetDirectionalDerivative", r, a->s.x);
         return ARM_STATUS_ERROR;
     }
-    arm_outputs_tangent(a->s.x, tx, ty);
+    arm_outputs_tangent(&a->s.model, a->s.x, tx, ty);
     for (i = 0; i < n_unknowns; i++) {
         unsigned vr = unknowns[i];
         if (in_block(vr, ARM_VR_DERIVATIVE, ARM_N_DER)) sensitivity[i] = tdx[vr - ARM_VR_DERIVATIVE];
@@ -382,7 +382,7 @@ ArmStatus arm_directional_derivative(ArmInstance *a, const unsigned unknowns[], 
 
 ArmStatus arm_check_state(ArmInstance *a)
 {
-    ArmResult r = arm_check_validity(a->s.x);
+    ArmResult r = arm_check_validity(&a->s.model, a->s.x);
     if (r != ARM_OK) {
         log_model_error(a, "ExitInitializationMode", r, a->s.x);
         return ARM_STATUS_ERROR;
@@ -510,5 +510,6 @@ ArmStatus arm_deserialize_fmu_state(ArmInstance *a, const unsigned char *bytes, 
         return ARM_STATUS_ERROR;
     }
     memcpy(&state, bytes + sizeof header, sizeof state);
+    state.model.d = arm_model_default_data();   /* a pointer is not portable across processes */
     return store_state(a, &state, slot, "DeSerializeFMUstate");
 }

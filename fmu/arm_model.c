@@ -16,8 +16,19 @@
 
 void arm_model_init(ArmModel *m)
 {
+    arm_model_init_data(m, &arm_default_data, arm_param_start);
+}
+
+const ArmData *arm_model_default_data(void)
+{
+    return &arm_default_data;
+}
+
+void arm_model_init_data(ArmModel *m, const ArmData *d, const double p[ARM_NP])
+{
     int k;
-    for (k = 0; k < ARM_NP; k++) m->p[k] = arm_param_start[k];
+    m->d = d;
+    for (k = 0; k < ARM_NP; k++) m->p[k] = p[k];
     arm_model_update(m);
 }
 
@@ -28,8 +39,8 @@ void arm_model_update(ArmModel *m)
     m->Dd[0] = 0.0;
     m->Dd[1] = 0.0;
     for (k = 0; k < NM; k++) {
-        m->Dd[2 + k] = 2 * m->p[ARM_P_zeta1] * arm_link_mass[0] * arm_omega[k];
-        m->Dd[2 + NM + k] = 2 * m->p[ARM_P_zeta2] * arm_link_mass[1] * arm_omega[NM + k];
+        m->Dd[2 + k] = 2 * m->p[ARM_P_zeta1] * m->d->link_mass[0] * m->d->omega[k];
+        m->Dd[2 + NM + k] = 2 * m->p[ARM_P_zeta2] * m->d->link_mass[1] * m->d->omega[NM + k];
     }
     m->has_friction = m->p[ARM_P_viscous1] != 0.0 || m->p[ARM_P_viscous2] != 0.0
                    || m->p[ARM_P_coulomb1] != 0.0 || m->p[ARM_P_coulomb2] != 0.0;
@@ -58,19 +69,19 @@ double arm_param_default(int k)
     return (k >= 0 && k < ARM_NP) ? arm_param_start[k] : NAN;
 }
 
-void arm_mass_matrix(const double q[NQ], double B[NQ * NQ])
+void arm_mass_matrix(const ArmModel *m, const double q[NQ], double B[NQ * NQ])
 {
     /* A0 + cos(theta2) A1 + sin(theta2) (sum_k delta_k G_k) */
     double c2 = cos(q[1]), s2 = sin(q[1]);
     int i, k;
     for (i = 0; i < NQ * NQ; i++) {
         double g = 0.0;
-        for (k = 0; k < ND; k++) g += q[2 + k] * arm_G[k * NQ * NQ + i];
-        B[i] = arm_A0[i] + c2 * arm_A1[i] + s2 * g;
+        for (k = 0; k < ND; k++) g += q[2 + k] * m->d->G[k * NQ * NQ + i];
+        B[i] = m->d->A0[i] + c2 * m->d->A1[i] + s2 * g;
     }
 }
 
-void arm_bias_forces(const double q[NQ], const double dq[NQ], double h[NQ])
+void arm_bias_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], double h[NQ])
 {
     /* FlexibleArm._bias. Rows of P: A1 dq, G_1 dq, ..., G_nd dq. With them
      *   B' dq              = -s2 th2' A1 dq + sum_k (c2 th2' delta_k + s2 delta_k') G_k dq
@@ -81,12 +92,12 @@ void arm_bias_forces(const double q[NQ], const double dq[NQ], double h[NQ])
     int i, j, k;
     for (j = 0; j < NQ; j++) {
         s = 0.0;
-        for (i = 0; i < NQ; i++) s += arm_A1[j * NQ + i] * dq[i];
+        for (i = 0; i < NQ; i++) s += m->d->A1[j * NQ + i] * dq[i];
         P[0][j] = s;
     }
     for (k = 0; k < ND; k++)
         for (j = 0; j < NQ; j++) {
-            const double *row = arm_G + (k * NQ + j) * NQ;
+            const double *row = m->d->G + (k * NQ + j) * NQ;
             s = 0.0;
             for (i = 0; i < NQ; i++) s += row[i] * dq[i];
             P[k + 1][j] = s;
@@ -119,8 +130,8 @@ void arm_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], cons
 {
     double h[NQ], f[2];
     int i;
-    arm_bias_forces(q, dq, h);
-    for (i = 0; i < NQ; i++) rhs[i] = -h[i] - m->Dd[i] * dq[i] - arm_Kd[i] * q[i];
+    arm_bias_forces(m, q, dq, h);
+    for (i = 0; i < NQ; i++) rhs[i] = -h[i] - m->Dd[i] * dq[i] - m->d->Kd[i] * q[i];
     rhs[0] += u[0];
     rhs[1] += u[1];
     if (m->has_friction) {
@@ -166,9 +177,9 @@ ArmResult arm_forward_dynamics(const ArmModel *m, const double q[NQ], const doub
 {
     double B[NQ * NQ], x[NQ];
     int i;
-    ArmResult r = arm_check_validity(q);
+    ArmResult r = arm_check_validity(m, q);
     if (r != ARM_OK) return r;
-    arm_mass_matrix(q, B);
+    arm_mass_matrix(m, q, B);
     arm_forces(m, q, dq, u, x);
     if (!cholesky_solve(B, x)) {
         for (i = 0; i < NQ; i++)
@@ -182,12 +193,12 @@ ArmResult arm_forward_dynamics(const ArmModel *m, const double q[NQ], const doub
     return ARM_OK;
 }
 
-ArmResult arm_check_validity(const double q[NQ])
+ArmResult arm_check_validity(const ArmModel *m, const double q[NQ])
 {
     double w[2];
-    arm_tip_deflections(q, w);
+    arm_tip_deflections(m, q, w);
     if (!isfinite(w[0]) || !isfinite(w[1])) return ARM_NOT_FINITE;
-    if (fabs(w[0]) > arm_w_max[0] || fabs(w[1]) > arm_w_max[1]) return ARM_DEFLECTION_OUT_OF_RANGE;
+    if (fabs(w[0]) > m->d->w_max[0] || fabs(w[1]) > m->d->w_max[1]) return ARM_DEFLECTION_OUT_OF_RANGE;
     return ARM_OK;
 }
 
@@ -203,22 +214,22 @@ static void link_sums(const double c[ND], const double q[NQ], double out[2])
     }
 }
 
-void arm_tip_deflections(const double q[NQ], double w[2])
+void arm_tip_deflections(const ArmModel *m, const double q[NQ], double w[2])
 {
-    link_sums(arm_phi_e, q, w);
+    link_sums(m->d->phi_e, q, w);
 }
 
-void arm_tip_slopes(const double q[NQ], double wp[2])
+void arm_tip_slopes(const ArmModel *m, const double q[NQ], double wp[2])
 {
-    link_sums(arm_dphi_e, q, wp);
+    link_sums(m->d->dphi_e, q, wp);
 }
 
-void arm_tip_angles(const double q[NQ], double angles[2])
+void arm_tip_angles(const ArmModel *m, const double q[NQ], double angles[2])
 {
     double w[2];
-    arm_tip_deflections(q, w);
-    angles[0] = q[0] + w[0] / arm_length[0];
-    angles[1] = q[1] + w[1] / arm_length[1];
+    arm_tip_deflections(m, q, w);
+    angles[0] = q[0] + w[0] / m->d->length[0];
+    angles[1] = q[1] + w[1] / m->d->length[1];
 }
 
 /* (re, im) complex product, as numpy computes it. */
@@ -228,18 +239,18 @@ static void cmul(double ar, double ai, double br, double bi, double *re, double 
     *im = ar * bi + ai * br;
 }
 
-void arm_link_tips(const double q[NQ], double tips[4])
+void arm_link_tips(const ArmModel *m, const double q[NQ], double tips[4])
 {
     /* FlexibleArm._complex_parts / link_tips:
      * tip1 = E1 a, tip2 = E1 (a + b E2 c), E_i = exp(j theta_i),
      * a = l1 + j w1e, b = 1 + j w1e', c = l2 + j w2e. */
     double w[2], wp[2], e1r = cos(q[0]), e1i = sin(q[0]), e2r = cos(q[1]), e2i = sin(q[1]);
     double ar, ai, br, bi, cr, ci, tr, ti, sr, si;
-    arm_tip_deflections(q, w);
-    arm_tip_slopes(q, wp);
-    ar = arm_length[0]; ai = w[0];
+    arm_tip_deflections(m, q, w);
+    arm_tip_slopes(m, q, wp);
+    ar = m->d->length[0]; ai = w[0];
     br = 1.0; bi = wp[0];
-    cr = arm_length[1]; ci = w[1];
+    cr = m->d->length[1]; ci = w[1];
     cmul(e1r, e1i, ar, ai, &tips[0], &tips[1]);
     cmul(br, bi, e2r, e2i, &tr, &ti);   /* b E2 */
     cmul(tr, ti, cr, ci, &sr, &si);     /* (b E2) c */
@@ -256,7 +267,7 @@ ArmResult arm_rhs(const ArmModel *m, const double x[ARM_NX], const double u[ARM_
     return arm_forward_dynamics(m, x, x + NQ, ut, dx + NQ);
 }
 
-void arm_outputs(const double x[ARM_NX], double y[ARM_NY])
+void arm_outputs(const ArmModel *m, const double x[ARM_NX], double y[ARM_NY])
 {
     /* theta, dtheta, delta, ddelta, tip (end effector), tip_angle, tip_deflection */
     double tips[4], w[2];
@@ -265,19 +276,19 @@ void arm_outputs(const double x[ARM_NX], double y[ARM_NY])
     for (i = 0; i < 2; i++) y[n++] = x[NQ + i];
     for (i = 0; i < ND; i++) y[n++] = x[2 + i];
     for (i = 0; i < ND; i++) y[n++] = x[NQ + 2 + i];
-    arm_link_tips(x, tips);
+    arm_link_tips(m, x, tips);
     y[n++] = tips[2];
     y[n++] = tips[3];
-    arm_tip_deflections(x, w);
-    y[n++] = x[0] + w[0] / arm_length[0];
-    y[n++] = x[1] + w[1] / arm_length[1];
+    arm_tip_deflections(m, x, w);
+    y[n++] = x[0] + w[0] / m->d->length[0];
+    y[n++] = x[1] + w[1] / m->d->length[1];
     y[n++] = w[0];
     y[n++] = w[1];
 }
 
 /* ------------------------------------------------------------- tangents */
 
-void arm_mass_matrix_tangent(const double q[NQ], const double tq[NQ], double tB[NQ * NQ])
+void arm_mass_matrix_tangent(const ArmModel *m, const double q[NQ], const double tq[NQ], double tB[NQ * NQ])
 {
     /* d/dq of A0 + c2 A1 + s2 sum_k delta_k G_k along tq */
     double c2 = cos(q[1]), s2 = sin(q[1]);
@@ -285,14 +296,14 @@ void arm_mass_matrix_tangent(const double q[NQ], const double tq[NQ], double tB[
     for (i = 0; i < NQ * NQ; i++) {
         double g = 0.0, tg = 0.0;
         for (k = 0; k < ND; k++) {
-            g += q[2 + k] * arm_G[k * NQ * NQ + i];
-            tg += tq[2 + k] * arm_G[k * NQ * NQ + i];
+            g += q[2 + k] * m->d->G[k * NQ * NQ + i];
+            tg += tq[2 + k] * m->d->G[k * NQ * NQ + i];
         }
-        tB[i] = tq[1] * (-s2 * arm_A1[i] + c2 * g) + s2 * tg;
+        tB[i] = tq[1] * (-s2 * m->d->A1[i] + c2 * g) + s2 * tg;
     }
 }
 
-void arm_bias_forces_tangent(const double q[NQ], const double dq[NQ], const double tq[NQ],
+void arm_bias_forces_tangent(const ArmModel *m, const double q[NQ], const double dq[NQ], const double tq[NQ],
                              const double tdq[NQ], double th[NQ])
 {
     /* Differentiates arm_bias_forces term by term (P, w, Pd and their tangents tP, tw, tPd). */
@@ -301,7 +312,7 @@ void arm_bias_forces_tangent(const double q[NQ], const double dq[NQ], const doub
     int i, j, k;
     for (k = 0; k < ND + 1; k++)
         for (j = 0; j < NQ; j++) {
-            const double *row = k == 0 ? arm_A1 + j * NQ : arm_G + ((k - 1) * NQ + j) * NQ;
+            const double *row = k == 0 ? m->d->A1 + j * NQ : m->d->G + ((k - 1) * NQ + j) * NQ;
             a = 0.0;
             ta = 0.0;
             for (i = 0; i < NQ; i++) {
@@ -363,11 +374,11 @@ ArmResult arm_rhs_tangent(const ArmModel *m, const double x[ARM_NX], const doubl
     double B[NQ * NQ], tB[NQ * NQ], th[NQ], tf[2], t[NQ];
     int i, j;
     (void)u;
-    arm_mass_matrix(q, B);
-    arm_mass_matrix_tangent(q, tq, tB);
-    arm_bias_forces_tangent(q, dq, tq, tdq, th);
+    arm_mass_matrix(m, q, B);
+    arm_mass_matrix_tangent(m, q, tq, tB);
+    arm_bias_forces_tangent(m, q, dq, tq, tdq, th);
     for (i = 0; i < NQ; i++) {
-        double s = -th[i] - m->Dd[i] * tdq[i] - arm_Kd[i] * tq[i];
+        double s = -th[i] - m->Dd[i] * tdq[i] - m->d->Kd[i] * tq[i];
         for (j = 0; j < NQ; j++) s -= tB[i * NQ + j] * acc[j];
         t[i] = s;
     }
@@ -386,7 +397,7 @@ ArmResult arm_rhs_tangent(const ArmModel *m, const double x[ARM_NX], const doubl
     return ARM_OK;
 }
 
-void arm_outputs_tangent(const double x[ARM_NX], const double tx[ARM_NX], double ty[ARM_NY])
+void arm_outputs_tangent(const ArmModel *m, const double x[ARM_NX], const double tx[ARM_NX], double ty[ARM_NY])
 {
     /* Everything but the end-effector position is linear in x. For the tip,
      * p = E1 (a + b E2 c) with E_i = exp(j theta_i), a = l1 + j w1e, b = 1 + j w1e', c = l2 + j w2e:
@@ -394,14 +405,14 @@ void arm_outputs_tangent(const double x[ARM_NX], const double tx[ARM_NX], double
     double w[2], wp[2], tw[2], twp[2];
     double e1r = cos(x[0]), e1i = sin(x[0]), e2r = cos(x[1]), e2i = sin(x[1]);
     double ar, ai, br, bi, cr, ci, pr, pi, sr, si, ur, ui, vr, vi, zr, zi;
-    arm_outputs(tx, ty);  /* the linear part, and the state outputs */
-    arm_tip_deflections(x, w);
-    arm_tip_slopes(x, wp);
-    arm_tip_deflections(tx, tw);
-    arm_tip_slopes(tx, twp);
-    ar = arm_length[0]; ai = w[0];
+    arm_outputs(m, tx, ty);  /* the linear part, and the state outputs */
+    arm_tip_deflections(m, x, w);
+    arm_tip_slopes(m, x, wp);
+    arm_tip_deflections(m, tx, tw);
+    arm_tip_slopes(m, tx, twp);
+    ar = m->d->length[0]; ai = w[0];
     br = 1.0; bi = wp[0];
-    cr = arm_length[1]; ci = w[1];
+    cr = m->d->length[1]; ci = w[1];
     cmul(br, bi, e2r, e2i, &ur, &ui);              /* b E2 */
     cmul(ur, ui, cr, ci, &sr, &si);                /* b E2 c */
     cmul(e1r, e1i, ar + sr, ai + si, &pr, &pi);    /* p */
@@ -412,8 +423,8 @@ void arm_outputs_tangent(const double x[ARM_NX], const double tx[ARM_NX], double
     cmul(e1r, e1i, zr, zi, &vr, &vi);
     ty[2 * ARM_NQ] = -tx[0] * pi + vr;
     ty[2 * ARM_NQ + 1] = tx[0] * pr + vi;
-    ty[2 * ARM_NQ + 2] = tx[0] + tw[0] / arm_length[0];
-    ty[2 * ARM_NQ + 3] = tx[1] + tw[1] / arm_length[1];
+    ty[2 * ARM_NQ + 2] = tx[0] + tw[0] / m->d->length[0];
+    ty[2 * ARM_NQ + 3] = tx[1] + tw[1] / m->d->length[1];
     ty[2 * ARM_NQ + 4] = tw[0];
     ty[2 * ARM_NQ + 5] = tw[1];
 }

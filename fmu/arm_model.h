@@ -8,11 +8,14 @@
  *     B(q) q'' + h(q, q') + D q' + K q + f(theta') = Q (tau + d),
  *     B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k.
  *
- * A0, A1, G, K, the modal data and the build-time parameters are computed by
- * flexctl (Python) when the FMU is built and baked into the generated header
- * arm_data.h; arm_config.h (also generated) holds the sizes and value
- * references. The tunable parameters (damping ratios, joint friction) live in
- * ArmModel, so that every instance has its own. There are no globals.
+ * A0, A1, G, K and the modal data of one parameter set form an ArmData. The
+ * FMU bakes its ArmData (computed by flexctl when the FMU is built) into the
+ * generated header arm_data.h as arm_default_data; the closed-loop engine
+ * (arm_engine.h) fills ArmData at run time, one per true plant and one per
+ * controller model. arm_config.h (generated) holds the sizes and value
+ * references. An ArmModel points at its ArmData and holds the tunable
+ * parameters (damping ratios, joint friction), so that every instance has
+ * its own. There are no globals (arm_default_data is a constant).
  *
  *   arm.py                          here
  *   FlexibleArm._mass               arm_mass_matrix
@@ -46,15 +49,37 @@ typedef enum {
     ARM_STEP_SIZE_UNDERFLOW = 4      /* arm_solver: error control cannot meet the tolerance */
 } ArmResult;
 
-/* One instance's model data: the tunable parameters and what depends on them. */
+/* The numbers of one parameter set (FlexibleArm.A0, .A1, .G, diag K, ...), row-major.
+ * All members are doubles, so an ArmData has the memory layout of one flat double
+ * array of ARM_DATA_SIZE entries in member order (flexctl.engine packs it so). */
 typedef struct {
+    double A0[ARM_NQ * ARM_NQ];       /* B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k */
+    double A1[ARM_NQ * ARM_NQ];
+    double G[ARM_ND * ARM_NQ * ARM_NQ];
+    double Kd[ARM_NQ];                /* diagonal of K */
+    double link_mass[2];              /* m1, m2 (for D = 2 zeta m omega) */
+    double omega[ARM_ND];             /* clamped-mass frequencies, link 1 then link 2 */
+    double phi_e[ARM_ND];             /* tip values of the mode shapes */
+    double dphi_e[ARM_ND];            /* tip slopes of the mode shapes */
+    double length[2];                 /* l1, l2 */
+    double w_max[2];                  /* MAX_TIP_DEFLECTION_RATIO * l_i */
+} ArmData;
+#define ARM_DATA_SIZE (2 * ARM_NQ * ARM_NQ + ARM_ND * ARM_NQ * ARM_NQ + ARM_NQ + 3 * ARM_ND + 6)
+
+/* One instance's model: its data, the tunable parameters and what depends on them. */
+typedef struct {
+    const ArmData *d;   /* the parameter set (arm_default_data, or an engine's) */
     double p[ARM_NP];   /* tunable parameters, indexed by ARM_P_* (arm_config.h) */
     double Dd[ARM_NQ];  /* diagonal of the modal damping matrix D */
     int has_friction;   /* any viscous or Coulomb coefficient non-zero */
 } ArmModel;
 
-/* Set the tunable parameters to their build-time values and update. */
+/* Point at the build-time data, set the tunable parameters to their build-time values, update. */
 void arm_model_init(ArmModel *m);
+/* The build-time data (arm_data.h) that arm_model_init points at. */
+const ArmData *arm_model_default_data(void);
+/* Point at data d, set the tunable parameters to p[ARM_NP] (unchecked), update. */
+void arm_model_init_data(ArmModel *m, const ArmData *d, const double p[ARM_NP]);
 /* Recompute D and the friction flag after a change of m->p (FlexibleArm._damping). */
 void arm_model_update(ArmModel *m);
 /* Non-zero if `value` is admissible for tunable parameter k (the ArmParameters rule). */
@@ -67,9 +92,9 @@ double arm_constant(int k);
 double arm_param_default(int k);
 
 /* B(q), row-major ARM_NQ x ARM_NQ. */
-void arm_mass_matrix(const double q[ARM_NQ], double B[ARM_NQ * ARM_NQ]);
+void arm_mass_matrix(const ArmModel *m, const double q[ARM_NQ], double B[ARM_NQ * ARM_NQ]);
 /* h(q, dq) = B' dq - 1/2 d(dq^T B dq)/dq. */
-void arm_bias_forces(const double q[ARM_NQ], const double dq[ARM_NQ], double h[ARM_NQ]);
+void arm_bias_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ], double h[ARM_NQ]);
 /* Joint friction: viscous * w + coulomb * tanh(w / coulomb_velocity), w = dq[0..1]. */
 void arm_friction(const ArmModel *m, const double dq[ARM_NQ], double f[2]);
 /* rhs = Q u - h - D dq - K q - f, with u = tau + d (2 entries). */
@@ -79,21 +104,21 @@ void arm_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_N
 ArmResult arm_forward_dynamics(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ],
                                const double u[2], double ddq[ARM_NQ]);
 /* ARM_DEFLECTION_OUT_OF_RANGE if a tip deflection leaves the model's range. */
-ArmResult arm_check_validity(const double q[ARM_NQ]);
+ArmResult arm_check_validity(const ArmModel *m, const double q[ARM_NQ]);
 
-void arm_tip_deflections(const double q[ARM_NQ], double w[2]);
-void arm_tip_slopes(const double q[ARM_NQ], double wp[2]);
-void arm_tip_angles(const double q[ARM_NQ], double angles[2]);
+void arm_tip_deflections(const ArmModel *m, const double q[ARM_NQ], double w[2]);
+void arm_tip_slopes(const ArmModel *m, const double q[ARM_NQ], double wp[2]);
+void arm_tip_angles(const ArmModel *m, const double q[ARM_NQ], double angles[2]);
 /* Tips of link 1 and link 2: tips = [x1, y1, x2, y2]. */
-void arm_link_tips(const double q[ARM_NQ], double tips[4]);
+void arm_link_tips(const ArmModel *m, const double q[ARM_NQ], double tips[4]);
 
 /* The plant block: dx = [dq, ddq] for u = [tau, d] (plant.py updfcn). */
 ArmResult arm_rhs(const ArmModel *m, const double x[ARM_NX], const double u[ARM_NU], double dx[ARM_NX]);
 /* The plant outputs y in plant_signals() order (plant.py outfcn). */
-void arm_outputs(const double x[ARM_NX], double y[ARM_NY]);
+void arm_outputs(const ArmModel *m, const double x[ARM_NX], double y[ARM_NY]);
 /* Tangents: derivative of the function along the direction marked t*. */
-void arm_mass_matrix_tangent(const double q[ARM_NQ], const double tq[ARM_NQ], double tB[ARM_NQ * ARM_NQ]);
-void arm_bias_forces_tangent(const double q[ARM_NQ], const double dq[ARM_NQ], const double tq[ARM_NQ],
+void arm_mass_matrix_tangent(const ArmModel *m, const double q[ARM_NQ], const double tq[ARM_NQ], double tB[ARM_NQ * ARM_NQ]);
+void arm_bias_forces_tangent(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ], const double tq[ARM_NQ],
                              const double tdq[ARM_NQ], double th[ARM_NQ]);
 void arm_friction_tangent(const ArmModel *m, const double dq[ARM_NQ], const double tdq[ARM_NQ], double tf[2]);
 /* Tangent of arm_rhs at (x, u) along (tx, tu); dx must hold arm_rhs(m, x, u). */
@@ -101,7 +126,7 @@ ArmResult arm_rhs_tangent(const ArmModel *m, const double x[ARM_NX], const doubl
                           const double dx[ARM_NX], const double tx[ARM_NX], const double tu[ARM_NU],
                           double tdx[ARM_NX]);
 /* Tangent of arm_outputs at x along tx. */
-void arm_outputs_tangent(const double x[ARM_NX], const double tx[ARM_NX], double ty[ARM_NY]);
+void arm_outputs_tangent(const ArmModel *m, const double x[ARM_NX], const double tx[ARM_NX], double ty[ARM_NY]);
 
 /* Human-readable text of a result code. */
 const char *arm_result_text(ArmResult r);
