@@ -58,6 +58,7 @@ __all__ = [
     "fmi_headers_dir",
     "build",
     "arm_data_parts",
+    "model_headers",
     "require_compiler",
     "ModelProbe",
     "main",
@@ -378,6 +379,23 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
              np.concatenate([arm.phi1, arm.phi2]), np.concatenate([arm.dphi1, arm.dphi2]),
              [p.l1, p.l2], arm._w_max]
     return [np.ravel(np.asarray(x, dtype=float)) for x in parts]
+
+
+def model_headers(params: ArmParameters | None = None) -> dict[str, bytes]:
+    """The generated headers ``arm_config.h`` and ``arm_data.h`` of `params` (FMI 2 layout).
+
+    The closed-loop engine (`flexctl.engine`) compiles ``fmu/arm_model.c``
+    with these, so that the FMU and the engine share one C model.
+
+    Examples
+    --------
+    >>> from flexctl.fmu import model_headers
+    >>> sorted(model_headers())
+    ['arm_config.h', 'arm_data.h']
+    """
+    p = _params(params)
+    return {"arm_config.h": _config_header(p, _layout(p, 2), "{engine}").encode(),
+            "arm_data.h": _data_header(FlexibleArm(p)).encode()}
 
 
 def _data_header(arm: FlexibleArm) -> str:

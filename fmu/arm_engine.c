@@ -1,0 +1,191 @@
+/*
+ * arm_engine.c -- the closed-loop engine; see arm_engine.h.
+ *
+ * The zero-order-hold step mirrors flexctl.loops.zoh_plant (classical RK4 on
+ * x = [q, dq], operand order kept), the sample loop mirrors the numpy
+ * fallback of flexctl.loops.simulate_batch.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "arm_engine.h"
+
+#define NQ ARM_NQ
+#define NX ARM_NX
+
+/* Evaluate the plant rhs at y; on failure keep y in x_bad (if given). */
+#define STAGE(y, k) do { if ((r = arm_rhs(m, y, u, k)) != ARM_OK) goto fail_at_##k; } while (0)
+
+ArmResult arm_engine_zoh_step(const ArmModel *m, double x[NX], const double u[ARM_NU], double Ts, int substeps,
+                              double *x_bad)
+{
+    double h = Ts / substeps, xs[NX], k1[NX], k2[NX], k3[NX], k4[NX], y[NX];
+    ArmResult r;
+    int n, i;
+    memcpy(xs, x, sizeof xs);
+    for (n = 0; n < substeps; n++) {
+        STAGE(xs, k1);
+        for (i = 0; i < NX; i++) y[i] = xs[i] + h / 2 * k1[i];
+        STAGE(y, k2);
+        for (i = 0; i < NX; i++) y[i] = xs[i] + h / 2 * k2[i];
+        STAGE(y, k3);
+        for (i = 0; i < NX; i++) y[i] = xs[i] + h * k3[i];
+        STAGE(y, k4);
+        for (i = 0; i < NX; i++) xs[i] = xs[i] + h / 6 * (k1[i] + 2 * (k2[i] + k3[i]) + k4[i]);
+    }
+    r = ARM_OK;
+    for (i = 0; i < NX; i++)
+        if (!isfinite(xs[i])) r = ARM_NOT_FINITE;
+    if (r == ARM_OK) r = arm_check_validity(m, xs);   /* the end state, as simulate_batch checks it */
+    if (r != ARM_OK) {
+        if (x_bad) memcpy(x_bad, xs, sizeof xs);
+        return r;
+    }
+    memcpy(x, xs, sizeof xs);
+    return ARM_OK;
+fail_at_k1:
+    if (x_bad) memcpy(x_bad, xs, sizeof xs);
+    return r;
+fail_at_k2:
+fail_at_k3:
+fail_at_k4:
+    if (x_bad) memcpy(x_bad, y, sizeof y);
+    return r;
+}
+#undef STAGE
+
+static void controller_init(ArmController *c, const EngineLaw *law, const ArmData *model_data,
+                            const double *model_p, const double *gains)
+{
+    int i, ng = ctrl_n_gains(law->kind);
+    memset(c, 0, sizeof *c);
+    c->kind = (CtrlKind)law->kind;
+    c->decoupling = (CtrlDecoupling)law->decoupling;
+    c->inputs = (CtrlNetworkInput)law->inputs;
+    c->prediction = law->prediction;
+    c->tau_max[0] = law->tau_max[0];
+    c->tau_max[1] = law->tau_max[1];
+    for (i = 0; i < 5; i++) c->singletons[i] = law->singletons[i];
+    for (i = 0; i < ng; i++) c->g[i] = gains[i];
+    arm_model_init_data(&c->model, model_data, model_p);
+}
+
+static void fill_nan(double *a, long n)
+{
+    long i;
+    if (a)
+        for (i = 0; i < n; i++) a[i] = NAN;
+}
+
+int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
+                   const double *plant_data, const double *plant_p, const double *model_data,
+                   const double *model_p, const double *gains, const double *ref, const double *x0,
+                   const double *z0, const double *d, double *q_out, double *dq_out, double *tau_out,
+                   double *s_out, double *z_out, int *status, int *k_fail, double *x_fail)
+{
+    int b, k, i, ng = ctrl_n_gains(law->kind), nz = ctrl_n_states(law->kind), failed = 0;
+    ArmData model;
+    memcpy(&model, model_data, sizeof model);
+    fill_nan(q_out, (long)nb * nt * NQ);
+    fill_nan(dq_out, (long)nb * nt * NQ);
+    fill_nan(tau_out, (long)nb * nt * 2);
+    fill_nan(s_out, (long)nb * nt * 2);
+    for (b = 0; b < nb; b++) {
+        ArmData data;
+        ArmModel plant;
+        ArmController c;
+        double x[NX], z[CTRL_MAX_STATES], u[ARM_NU], r[6], tau[2], s[2];
+        const double *db = d + (long)b * 2 * nt;
+        memcpy(&data, plant_data + (long)b * ARM_DATA_SIZE, sizeof data);
+        arm_model_init_data(&plant, &data, plant_p + (long)b * ARM_NP);
+        controller_init(&c, law, &model, model_p, gains + (long)b * ng);
+        memcpy(x, x0 + (long)b * NX, sizeof x);
+        for (i = 0; i < nz; i++) z[i] = z0[(long)b * nz + i];
+        status[b] = ARM_OK;
+        k_fail[b] = -1;
+        fill_nan(x_fail + (long)b * NX, NX);
+        for (k = 0; k < nt; k++) {
+            long rec = (long)b * nt + k;
+            ArmResult res;
+            ctrl_reference(t[k], ref, ref + 2, ref + 4, r);
+            res = ctrl_step(&c, z, x, x + NQ, r, Ts, tau, s);
+            if (q_out) memcpy(q_out + rec * NQ, x, NQ * sizeof(double));
+            if (dq_out) memcpy(dq_out + rec * NQ, x + NQ, NQ * sizeof(double));
+            if (res != ARM_OK) {
+                status[b] = ENGINE_CONTROLLER_FAILED + (int)res;
+                k_fail[b] = k;
+                memcpy(x_fail + (long)b * NX, x, sizeof x);
+                break;
+            }
+            if (tau_out) memcpy(tau_out + rec * 2, tau, sizeof tau);
+            if (s_out) memcpy(s_out + rec * 2, s, sizeof s);
+            u[0] = tau[0];
+            u[1] = tau[1];
+            u[2] = db[k];
+            u[3] = db[nt + k];
+            res = arm_engine_zoh_step(&plant, x, u, Ts, substeps, x_fail + (long)b * NX);
+            if (res != ARM_OK) {
+                status[b] = (int)res;
+                k_fail[b] = k;
+                break;
+            }
+        }
+        if (z_out)
+            for (i = 0; i < nz; i++) z_out[(long)b * nz + i] = z[i];
+        if (status[b] != ARM_OK) failed++;
+    }
+    return failed;
+}
+
+/* ------------------------------------------------------------ binding helpers */
+int engine_data_size(void) { return ARM_DATA_SIZE; }
+int engine_n_params(void) { return ARM_NP; }
+int engine_nq(void) { return NQ; }
+int engine_ny(void) { return ARM_NY; }
+int engine_n_gains(int kind) { return ctrl_n_gains(kind); }
+int engine_n_states(int kind) { return ctrl_n_states(kind); }
+
+/* The flat arrays of the binding are copied into typed structs (no aliasing through casts). */
+int engine_plant_rhs(const double *data, const double *p, const double *x, const double *u, double *dx)
+{
+    ArmData d;
+    ArmModel m;
+    memcpy(&d, data, sizeof d);
+    arm_model_init_data(&m, &d, p);
+    return (int)arm_rhs(&m, x, u, dx);
+}
+
+void engine_plant_outputs(const double *data, const double *x, double *y)
+{
+    ArmData d;
+    ArmModel m;
+    memcpy(&d, data, sizeof d);
+    m.d = &d;
+    arm_outputs(&m, x, y);
+}
+
+int engine_plant_zoh(const double *data, const double *p, double *x, const double *u, double Ts, int substeps)
+{
+    ArmData d;
+    ArmModel m;
+    memcpy(&d, data, sizeof d);
+    arm_model_init_data(&m, &d, p);
+    return (int)arm_engine_zoh_step(&m, x, u, Ts, substeps, NULL);
+}
+
+int engine_controller_eval(const EngineLaw *law, const double *model_data, const double *model_p,
+                           const double *gains, const double *z, const double *q, const double *dq,
+                           const double *r, double *tau, double *s, double *rate)
+{
+    ArmData d;
+    ArmController c;
+    memcpy(&d, model_data, sizeof d);
+    controller_init(&c, law, &d, model_p, gains);
+    return (int)ctrl_evaluate(&c, z, q, dq, r, tau, s, rate);
+}
+
+const char *engine_result_text(int code)
+{
+    if (code >= ENGINE_CONTROLLER_FAILED) return arm_result_text((ArmResult)(code - ENGINE_CONTROLLER_FAILED));
+    return arm_result_text((ArmResult)code);
+}
