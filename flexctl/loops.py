@@ -331,6 +331,10 @@ class BatchResult:
     dtheta_d: np.ndarray
     diverged: np.ndarray
     controller_states: np.ndarray = field(repr=False, default=None)
+    #: Why each run stopped ("" for a run that did not diverge), worded as `ModelValidityError`.
+    message: list = field(repr=False, default=None)
+    #: Time [s] of the sample whose step left the model's range (NaN for a run that did not).
+    t_diverged: np.ndarray = field(repr=False, default=None)
 
     @property
     def status(self) -> list[str]:
@@ -382,8 +386,13 @@ def _law_gains(controller: ct.NonlinearIOSystem, params: dict[str, Any] | None) 
     if not isinstance(law, ControlLaw):
         raise ValueError("controller must be a flexctl controller block (it has no batched law)")
     params = params or {}
+    if not isinstance(params, dict):
+        raise ValueError(f"params must be a dict, got {type(params).__name__}")
     raw = {g: params.get(f"{controller.name}_{g}", v) for g, v in law.defaults.items()}
-    return law, law.validate(raw)
+    try:
+        return law, law.validate(raw)
+    except ValueError as exc:
+        raise ValueError(f"controller {controller.name!r} params: {exc}") from None
 
 
 def _rk4(arm: BatchedArm, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float, n: int
@@ -401,12 +410,24 @@ def _rk4(arm: BatchedArm, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float
     return q, dq
 
 
+BACKENDS = ("c", "numpy")
+
+
+def _per_run(name: str, value: Any, nb: int, single: type | tuple) -> list:
+    """`value` for each of nb runs: one value for all, or a sequence of nb values."""
+    if value is None or isinstance(value, single):
+        return [value] * nb
+    values = list(value)
+    if len(values) != nb:
+        raise ValueError(f"{name} must be one value or a sequence of {nb} (one per run), got {len(values)}")
+    return values
+
+
 def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarray,
-                   arm: FlexibleArm | ArmParameters | None = None,
-                   theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,
-                   params: dict[str, Any] | None = None, substeps: int = 1,
-                   x0: np.ndarray | None = None) -> BatchResult:
-    """Fast path: many sampled-data closed-loop runs in one batched numpy loop.
+                   arm: Any = None, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,
+                   params: Any = None, substeps: int = 1, x0: np.ndarray | None = None,
+                   backend: str = "c") -> BatchResult:
+    """Fast path: many sampled-data closed-loop runs at once, on the compiled engine.
 
     Runs the equations of ``closed_loop(controller, arm_plant(arm),
     reference(theta0, thetaF, tf))`` with the controller sampled at
@@ -416,25 +437,39 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     Parameters
     ----------
     controller : control.NonlinearIOSystem
-        A flexctl controller block (its batched law and its params are used).
+        A flexctl controller block (its law, options and params are used).
     T : array_like, shape (nt,)
         Uniform time grid starting at 0.
     d : array_like, shape (nb, 2, nt) or (2, nt)
-        Disturbance torques per run.
-    arm : FlexibleArm or ArmParameters, optional
-        The true plant.
-    theta0, thetaF, tf : float or array_like
+        Disturbance torques per run [N m].
+    arm : FlexibleArm or ArmParameters or sequence of nb of them, optional
+        The true plant, one for all runs or one per run (model mismatch);
+        the controller keeps its own nominal model.
+    theta0, thetaF, tf : float or array_like, shape (2,)
         Reference (eq. 41); the plant starts at rest at theta0.
-    params : dict, optional
-        Controller param overrides (``"<name>_<gain>"``), as for the interconnect.
+    params : dict or sequence of nb dicts, optional
+        Controller param overrides (``"<name>_<gain>"``), as for the
+        interconnect; one dict per run gives per-run gains.
     substeps : int
         RK4 substeps per sample.
     x0 : array_like, shape (2 n_q,) or (nb, 2 n_q), optional
         Initial plant state ``[q, q']``; default at rest at `theta0`.
+    backend : {"c", "numpy"}
+        ``"c"``: the compiled engine (`flexctl.engine`, needs a C compiler
+        on first use). ``"numpy"``: the documented fallback, the controller's
+        batched Python law on `BatchedArm` (about 100x slower).
 
     Returns
     -------
     BatchResult
+        ``message`` and ``t_diverged`` say why and when each diverged run stopped.
+
+    Raises
+    ------
+    ValueError
+        For a bad grid, shape, params or backend (the message names it).
+    flexctl.engine.EngineUnavailable
+        With ``backend="c"`` and no C compiler.
 
     Examples
     --------
@@ -446,6 +481,8 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     >>> r.theta.shape, r.diverged.tolist()
     ((3, 100, 2), [False, False, False])
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     T = np.asarray(T, dtype=float)
     if T.ndim != 1 or T.size < 2 or T[0] != 0:
         raise ValueError("T must be a 1-D grid starting at 0 with at least 2 points")
@@ -456,28 +493,110 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     D = D[None] if D.ndim == 2 else D
     if D.ndim != 3 or D.shape[1:] != (2, T.size):
         raise ValueError(f"d must have shape (nb, 2, {T.size}) or (2, {T.size}), got {np.shape(d)}")
-    law, g = _law_gains(controller, params)
+    if not np.all(np.isfinite(D)):
+        raise ValueError("d must be finite (it has NaN or inf entries)")
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
     if controller.isdtime(strict=True) and not np.isclose(controller.dt, Ts):
         raise ValueError(f"T spacing {Ts!r} must equal the controller's dt {controller.dt!r}")
-    plant = BatchedArm(arm)
-    if plant.n_q != law.model.n_q:
-        raise ValueError(f"controller model has {law.model.n_q} coordinates, plant has {plant.n_q}")
-    nb, nt, nq, nd = D.shape[0], T.size, plant.n_q, plant.n_delta
-    pos, vel, acc = trajectory(T, theta0, thetaF, tf)
+    nb, nt = D.shape[0], T.size
+    plants = [_true_arm(a) for a in _per_run("arm", arm, nb, (FlexibleArm, ArmParameters))]
+    gains = [_law_gains(controller, p) for p in _per_run("params", params, nb, dict)]
+    law = gains[0][0]
+    for p in plants:
+        if p.n_q != law.model.n_q:
+            raise ValueError(f"controller model has {law.model.n_q} coordinates, plant has {p.n_q}")
+    nq = law.model.n_q
+    ref = trajectory(T, theta0, thetaF, tf)
+    pos0 = ref[0][:, 0]
     if x0 is None:
-        q, dq = np.zeros((nb, nq)), np.zeros((nb, nq))
-        q[:, :2] = pos[:, 0]
+        X0 = np.zeros((nb, 2 * nq))
+        X0[:, :2] = pos0
     else:
         X0 = np.asarray(x0, dtype=float)
         if X0.shape not in ((2 * nq,), (nb, 2 * nq)) or not np.all(np.isfinite(X0)):
             raise ValueError(f"x0 must be finite with shape ({2 * nq},) or ({nb}, {2 * nq}), "
                              f"got shape {X0.shape}")
-        X0 = np.broadcast_to(X0, (nb, 2 * nq))
-        q, dq = X0[:, :nq].copy(), X0[:, nq:].copy()
+        X0 = np.broadcast_to(X0, (nb, 2 * nq)).copy()
+    if backend == "c":
+        return _batch_engine(law, [g for _, g in gains], T, D, plants, X0, (theta0, thetaF, tf), ref, substeps)
+    return _batch_numpy(law, [g for _, g in gains], T, D, plants, X0, ref, substeps)
+
+
+def _true_arm(arm: Any) -> FlexibleArm:
+    from .plant import _cached_arm
+
+    if isinstance(arm, FlexibleArm):
+        return arm
+    if arm is None or isinstance(arm, ArmParameters):
+        return _cached_arm(arm if arm is not None else ArmParameters())
+    raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
+
+
+def _tips(plants: list[FlexibleArm], q: np.ndarray) -> np.ndarray:
+    """Tip deflections (nb, nt, 2) of each run's true plant."""
+    if all(p is plants[0] for p in plants):
+        return q @ plants[0]._tip_phi.T
+    return np.stack([qb @ p._tip_phi.T for p, qb in zip(plants, q)])
+
+
+def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarray, plants: list[FlexibleArm],
+                  X0: np.ndarray, move: tuple, ref: tuple, substeps: int) -> BatchResult:
+    from . import engine
+    from .reference import per_joint
+
+    spec = engine.law_spec(law)
+    G = np.stack([engine.pack_gains(spec, g) for g in gains])
+    th0, thF = per_joint("theta0", move[0]), per_joint("thetaF", move[1])
+    r6 = np.concatenate((th0, thF, per_joint("tf", move[2], positive=True)))
+    z0 = np.tile(law.initial_state(), (D.shape[0], 1))
+    out = engine.run(spec, T, G, D, X0, z0, [p.params for p in plants], r6, substeps)
+    diverged = out.status != 0
+    t_div = np.where(diverged, T[np.clip(out.k_fail, 0, T.size - 1)], np.nan)
+    msgs = [engine.failure_message(int(c), xf, p) if c else "" for c, xf, p in zip(out.status, out.x_fail, plants)]
+    return BatchResult(T, out.q[..., :2], out.dq[..., :2], out.q[..., 2:], out.dq[..., 2:], _tips(plants, out.q),
+                       out.tau, out.s, ref[0].T, ref[1].T, diverged, out.z, msgs, t_div)
+
+
+def _batch_numpy(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarray, plants: list[FlexibleArm],
+                 X0: np.ndarray, ref: tuple, substeps: int) -> BatchResult:
+    """The documented fallback: the batched Python law; one numpy batch per (plant, gains) group."""
+    groups: dict[tuple, list[int]] = {}
+    for b, (p, g) in enumerate(zip(plants, gains)):
+        groups.setdefault((id(p), id(g)), []).append(b)
+    parts = {}
+    for idx in groups.values():
+        parts[tuple(idx)] = _numpy_group(law, gains[idx[0]], T, D[idx], plants[idx[0]], X0[idx], ref, substeps)
+    nb = D.shape[0]
+    first = next(iter(parts.values()))
+    res = {k: np.empty((nb,) + v.shape[1:]) for k, v in first.items() if k != "msg"}
+    msgs = [""] * nb
+    for idx, part in parts.items():
+        for k, v in part.items():
+            if k == "msg":
+                for i, m in zip(idx, v):
+                    msgs[i] = m
+            else:
+                res[k][list(idx)] = v
+    diverged = ~np.isnan(res["t_div"])
+    return BatchResult(T, res["theta"], res["dtheta"], res["delta"], res["ddelta"], res["tip"], res["tau"],
+                       res["s"], ref[0].T, ref[1].T, diverged, res["z"], msgs, res["t_div"])
+
+
+def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: FlexibleArm, X0: np.ndarray,
+                 ref: tuple, substeps: int) -> dict[str, Any]:
+    from .engine import failure_message
+
+    plant = BatchedArm(arm)
+    pos, vel, acc = ref
+    nb, nt, nq, nd = D.shape[0], T.size, plant.n_q, plant.n_delta
+    Ts = float(T[1] - T[0])
+    q, dq = X0[:, :nq].copy(), X0[:, nq:].copy()
     z = np.tile(law.initial_state(), (nb, 1))
     out = {k: np.full((nb, nt, n), np.nan) for k, n in
            (("theta", 2), ("dtheta", 2), ("delta", nd), ("ddelta", nd), ("tip", 2), ("tau", 2), ("s", 2))}
     alive = np.ones(nb, dtype=bool)
+    t_div, msgs = np.full(nb, np.nan), [""] * nb
     h = Ts / substeps
     with np.errstate(all="ignore"):
         for k in range(nt):
@@ -485,15 +604,19 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
             if idx.size == 0:
                 break
             qa, dqa, za = q[idx], dq[idx], z[idx]
-            ref = [np.broadcast_to(x[:, k], (idx.size, 2)) for x in (pos, vel, acc)]
-            tau, s, rate = law.evaluate(za, Signals(qa, dqa, *ref), g)
+            sig = Signals(qa, dqa, *[np.broadcast_to(x[:, k], (idx.size, 2)) for x in (pos, vel, acc)])
+            tau, s, rate = law.evaluate(za, sig, g)
             for key, val in (("theta", qa[:, :2]), ("dtheta", dqa[:, :2]), ("delta", qa[:, 2:]),
                              ("ddelta", dqa[:, 2:]), ("tip", qa @ plant.tip_phi.T), ("tau", tau),
                              ("s", s)):
                 out[key][idx, k] = val
             qn, dqn = _rk4(plant, qa, dqa, tau + D[idx, :, k], h, substeps)
             q[idx], dq[idx], z[idx] = qn, dqn, za + Ts * rate
-            bad = plant.invalid(qn) | ~np.isfinite(dqn).all(axis=1) | ~np.isfinite(tau).all(axis=1)
+            nonfinite = ~np.isfinite(dqn).all(axis=1) | ~np.isfinite(tau).all(axis=1) | ~np.isfinite(qn).all(axis=1)
+            bad = plant.invalid(qn) | nonfinite
+            for i, nf in zip(idx[bad], nonfinite[bad]):
+                t_div[i] = T[k]
+                msgs[i] = failure_message(3 if nf else 1, q[i], arm)
             alive[idx[bad]] = False
-    return BatchResult(T, out["theta"], out["dtheta"], out["delta"], out["ddelta"], out["tip"],
-                       out["tau"], out["s"], pos.T, vel.T, ~alive, z)
+    out.update(z=z, t_div=t_div, msg=msgs)
+    return out

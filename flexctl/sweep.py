@@ -38,7 +38,8 @@ class SweepGrid:
     Parameters
     ----------
     controllers : sequence of str
-        Controller names understood by the runner (``"sta"``, ``"nfsmc"``, ``"smc"``).
+        Controller names of `flexctl.runner.run_point`: ``"sta"``, ``"nfsmc"``, ``"smc"``
+        (others are refused here, before any run).
     sigma : sequence of float
         Disturbance levels on the paper's sigma axis (>= 0).
     seeds : sequence of int
@@ -49,7 +50,7 @@ class SweepGrid:
         True flexural rigidity of both links as a multiple of nominal (> 0),
         e.g. ``(0.8, 1.0, 1.2)`` for EI +/- 20 %.
     t_end : float
-        Simulated time per run [s].
+        Simulated time per run [s], > 4 (the paper's move and its precision window) and <= 3600.
     options : dict
         Extra keyword arguments for the runner (same for every point).
 
@@ -84,6 +85,12 @@ class SweepGrid:
                 raise ValueError(f"SweepGrid.{name} must not be empty")
         if not all(isinstance(c, str) and c for c in self.controllers):
             raise ValueError(f"SweepGrid.controllers must hold names, got {self.controllers!r}")
+        from .runner import CONTROLLERS, MAX_T_END, MIN_T_END
+
+        unknown = [c for c in self.controllers if c not in CONTROLLERS]
+        if unknown:
+            raise ValueError(f"SweepGrid.controllers: unknown controller {unknown[0]!r} "
+                             f"(choose from {', '.join(CONTROLLERS)})")
         _check_values("sigma", self.sigma, lambda v: v >= 0, ">= 0")
         _check_values("mp", self.mp, lambda v: v >= 0, ">= 0")
         _check_values("ei_scale", self.ei_scale, lambda v: v > 0, "> 0")
@@ -91,8 +98,14 @@ class SweepGrid:
             raise ValueError(f"SweepGrid.seeds must hold integers >= 0, got {self.seeds!r}")
         if not (isinstance(self.t_end, (int, float)) and math.isfinite(self.t_end) and self.t_end > 0):
             raise ValueError(f"SweepGrid.t_end must be a finite number > 0, got {self.t_end!r}")
+        if not MIN_T_END < self.t_end <= MAX_T_END:
+            raise ValueError(f"SweepGrid.t_end must be > {MIN_T_END:g} s (the move lasts tf = 3 s and precision "
+                             f"is measured over t >= tf + 1 s) and <= {MAX_T_END:g} s, got {self.t_end!r}")
         if not isinstance(self.options, dict):
             raise ValueError(f"SweepGrid.options must be a dict, got {self.options!r}")
+        if self.options.get("scaling", "acceleration") not in ("acceleration", "torque"):
+            raise ValueError(f"SweepGrid.options['scaling'] must be 'acceleration' or 'torque', "
+                             f"got {self.options['scaling']!r}")
 
     def points(self) -> list[dict[str, Any]]:
         """Every grid point as a dict (with its ``key``), in a stable order."""
@@ -359,7 +372,10 @@ def plot_robustness(table: Sequence[dict[str, Any]], path: str | os.PathLike, me
     ax2.set_ylabel("diverged runs [%]")
     for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+        else:
+            ax.text(0.5, 0.5, "no finished runs to plot", transform=ax.transAxes, ha="center", va="center")
     fig.suptitle("Robustness sweep")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -41,6 +41,7 @@ from typing import Any, Callable
 import numpy as np
 import control as ct
 
+from ..reference import per_joint
 from .batched_arm import BatchedArm
 from .equivalent_control import EquivalentControl
 from .sliding_surface import SurfaceState, sliding_surface
@@ -128,10 +129,14 @@ class ControlLaw:
     #: prediction, see the module docstring), 0 in continuous time.
     prediction: float = 0.0
 
-    def __init__(self, nominal: Any = None, decoupling: str = "reduced", **gains: Any) -> None:
+    def __init__(self, nominal: Any = None, decoupling: str = "reduced", tau_max: Any = None,
+                 **gains: Any) -> None:
         self.ec = EquivalentControl(nominal, decoupling)
         self.model: BatchedArm = self.ec.model
         self.decoupling = decoupling
+        #: Per-joint torque limit [N m] (actuator saturation), inf = none.
+        self.tau_max = (np.full(2, np.inf) if tau_max is None
+                        else per_joint("tau_max", tau_max, positive=True))
         unknown = set(gains) - set(self.gain_names)
         if unknown:
             raise ValueError(f"{type(self).__name__}: unknown gain(s) {sorted(unknown)}; "
@@ -172,7 +177,10 @@ class ControlLaw:
         st = self.surface(sig, g) if st is None else st
         v, rate = self.law(z, st, sig, g)
         q = sig.q if self.prediction == 0 else sig.q + self.prediction * sig.dq
-        return self.ec.torque(q, sig.dq, st.a_r + v, rest=st.rest), st.s, rate
+        tau = self.ec.torque(q, sig.dq, st.a_r + v, rest=st.rest)
+        if np.isfinite(self.tau_max).any():
+            tau = np.clip(tau, -self.tau_max, self.tau_max)
+        return tau, st.s, rate
 
 
 class _Evaluator:

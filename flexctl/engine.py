@@ -1,0 +1,445 @@
+"""The compiled closed-loop engine: C controllers on the C plant, many runs at once.
+
+`flexctl.controllers` (the readable specification) and ``fmu/arm_control.c``
+(its C twin) hold the same control laws; ``fmu/arm_model.c`` is the C twin of
+`flexctl.arm`; ``fmu/arm_engine.c`` runs ``nb`` sampled-data closed-loop
+runs of ``nt`` samples with per-run disturbance, true plant, gains and
+initial state. Tests hold the engine to the python-control blocks to 1e-12.
+
+How it is built. On first use, the C sources shipped with flexctl (the
+``fmu/`` folder, installed as ``flexctl/fmu_src``) are compiled with the
+generated headers of `flexctl.fmu.model_headers` into a shared library in a
+user cache directory (``$FLEXCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/flexctl``,
+else ``~/.cache/flexctl``), one per number of modes, keyed by a hash of the
+sources, the headers, the compiler and its flags. Later uses load the cached
+library (a few ms). Without a C compiler the first use raises
+`EngineUnavailable` with a one-line message; ``simulate_batch(...,
+backend="numpy")`` is the documented fallback.
+
+Layout of the flat arrays (see ``fmu/arm_engine.h``): an ``ArmData`` is the
+concatenation of `flexctl.fmu.arm_data_parts`; the tunable parameters are
+those of `flexctl.fmu.TUNABLE` in order; the gains of a law are its
+``gain_names`` in order, each as two per-joint entries.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .arm import FlexibleArm, ModelValidityError
+from .params import ArmParameters
+
+__all__ = ["EngineUnavailable", "EngineRun", "engine_library", "cache_dir", "pack_arm", "pack_params",
+           "LawSpec", "law_spec", "run", "CPlant", "CController", "failure_message", "KINDS"]
+
+#: Law class name -> C kind (CtrlKind in fmu/arm_control.h).
+KINDS = {"SMCLaw": 0, "STALaw": 1, "SaturatedSTALaw": 2, "NFSMCLaw": 3}
+_DECOUPLING = {"reduced": 0, "rigid": 1}
+_INPUTS = {"s": 0, "e": 1, "de": 2}
+_SOURCES = ("arm_model.h", "arm_model.c", "arm_control.h", "arm_control.c", "arm_engine.h", "arm_engine.c")
+_C_SOURCES = ("arm_model.c", "arm_control.c", "arm_engine.c")
+_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-O2", "-D_DEFAULT_SOURCE")
+#: status codes of the engine (ArmResult, and ENGINE_CONTROLLER_FAILED + ArmResult)
+_CONTROLLER_FAILED = 16
+_REASONS = {1: "tip deflection beyond the model's range", 2: "B(q) is not positive definite",
+            3: "non-finite state, input or result"}
+
+
+class EngineUnavailable(RuntimeError):
+    """The compiled engine cannot be built here (no C compiler, or compiling failed)."""
+
+
+class _EngineLaw(ctypes.Structure):
+    _fields_ = [("kind", ctypes.c_int), ("decoupling", ctypes.c_int), ("inputs", ctypes.c_int),
+                ("prediction", ctypes.c_double), ("tau_max", ctypes.c_double * 2),
+                ("singletons", ctypes.c_double * 5)]
+
+
+def cache_dir() -> Path:
+    """Where compiled engines are kept.
+
+    Examples
+    --------
+    >>> from flexctl.engine import cache_dir
+    >>> cache_dir().name
+    'flexctl'
+    """
+    env = os.environ.get("FLEXCTL_CACHE_DIR")
+    if env:
+        return Path(env).expanduser() / "flexctl"
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "flexctl"
+
+
+def _compile(n_modes: int) -> Path:
+    from . import fmu
+
+    cc = fmu.require_compiler() if hasattr(fmu, "require_compiler") else fmu._compiler()
+    src = fmu.source_dir()
+    files = {name: (src / name).read_bytes() for name in _SOURCES}
+    files.update(fmu.model_headers(ArmParameters(n_modes=n_modes)))
+    h = hashlib.sha256(repr((cc, _CFLAGS)).encode())
+    for name in sorted(files):
+        h.update(name.encode() + b"\0" + files[name])
+    lib = cache_dir() / f"engine-{n_modes}modes-{h.hexdigest()[:16]}.so"
+    if lib.exists():
+        return lib
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="flexctl-engine-") as tmp:
+        for name, data in files.items():
+            (Path(tmp) / name).write_bytes(data)
+        out = Path(tmp) / "engine.so"
+        cmd = [cc, *_CFLAGS, "-shared", f"-I{tmp}", "-o", str(out), *(str(Path(tmp) / s) for s in _C_SOURCES),
+               "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise EngineUnavailable(f"flexctl.engine: compiling the engine failed: {proc.stderr.strip()}")
+        tmp_lib = lib.with_name(lib.name + f".{os.getpid()}.tmp")
+        tmp_lib.write_bytes(out.read_bytes())
+        os.replace(tmp_lib, lib)        # atomic: concurrent first uses never load half a file
+    return lib
+
+
+@lru_cache(maxsize=8)
+def engine_library(n_modes: int = 2) -> ctypes.CDLL:
+    """The compiled engine for `n_modes` modes per link (built on first use, then cached).
+
+    Raises
+    ------
+    EngineUnavailable
+        Without a C compiler, or if compiling fails; the message names the missing piece.
+
+    Examples
+    --------
+    >>> from flexctl.engine import engine_library
+    >>> lib = engine_library(2)
+    >>> lib.engine_nq(), lib.engine_data_size()
+    (6, 240)
+    """
+    try:
+        path = _compile(n_modes)
+    except EngineUnavailable:
+        raise
+    except Exception as exc:            # BuildError of flexctl.fmu: no compiler
+        raise EngineUnavailable(f"flexctl.engine needs a C compiler: {exc} "
+                                "(or pass backend='numpy' to simulate_batch)") from None
+    lib = ctypes.CDLL(str(path))
+    vp, ip, dp = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    lib.arm_engine_run.argtypes = [ip, ip, vp, dp, ip, vp] + [vp] * 17
+    lib.arm_engine_run.restype = ip
+    lib.engine_plant_rhs.argtypes = [vp] * 5
+    lib.engine_plant_rhs.restype = ip
+    lib.engine_plant_outputs.argtypes = [vp] * 3
+    lib.engine_plant_outputs.restype = None
+    lib.engine_plant_zoh.argtypes = [vp, vp, vp, vp, dp, ip]
+    lib.engine_plant_zoh.restype = ip
+    lib.engine_controller_eval.argtypes = [vp] * 11
+    lib.engine_controller_eval.restype = ip
+    lib.engine_n_gains.argtypes = [ip]
+    lib.engine_n_states.argtypes = [ip]
+    return lib
+
+
+# ---------------------------------------------------------------------- packing
+@lru_cache(maxsize=64)
+def _packed_arm(p: ArmParameters) -> np.ndarray:
+    from .fmu import arm_data_parts
+    from .plant import _cached_arm
+
+    return np.concatenate(arm_data_parts(_cached_arm(p)))
+
+
+def pack_arm(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
+    """The C ``ArmData`` of a parameter set, as one flat array.
+
+    Examples
+    --------
+    >>> from flexctl.engine import pack_arm
+    >>> pack_arm(None).shape
+    (240,)
+    """
+    return _packed_arm(_params(arm))
+
+
+def pack_params(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
+    """The tunable parameters (``flexctl.fmu.TUNABLE`` order) of a parameter set.
+
+    Examples
+    --------
+    >>> from flexctl.engine import pack_params
+    >>> pack_params(None).tolist()
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01]
+    """
+    from .fmu import TUNABLE
+
+    p = _params(arm)
+    return np.array([getattr(p, f) for f in TUNABLE], dtype=float)
+
+
+def _params(arm: Any) -> ArmParameters:
+    if arm is None:
+        return ArmParameters()
+    if isinstance(arm, FlexibleArm):
+        return arm.params
+    if isinstance(arm, ArmParameters):
+        return arm
+    raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
+
+
+@dataclass(frozen=True)
+class LawSpec:
+    """What the engine needs of a control law: kind, options and the nominal model."""
+
+    kind: int
+    n_gains: int
+    n_states: int
+    law: Any            # the _EngineLaw struct
+    model_data: np.ndarray
+    model_p: np.ndarray
+    gain_names: tuple
+
+
+def law_spec(law: Any) -> LawSpec:
+    """The engine's description of a `flexctl.controllers.block.ControlLaw`.
+
+    Examples
+    --------
+    >>> from flexctl.controllers.super_twisting import STALaw
+    >>> from flexctl.engine import law_spec
+    >>> s = law_spec(STALaw())
+    >>> s.kind, s.n_gains, s.n_states
+    (1, 10, 2)
+    """
+    name = type(law).__name__
+    if name not in KINDS:
+        raise ValueError(f"the engine has no C twin of {name}; known: {sorted(KINDS)}")
+    kind = KINDS[name]
+    st = _EngineLaw()
+    st.kind, st.decoupling = kind, _DECOUPLING[law.decoupling]
+    st.inputs = _INPUTS[getattr(law, "inputs", "s")]
+    st.prediction = float(law.prediction)
+    tau_max = np.broadcast_to(np.asarray(getattr(law, "tau_max", np.inf), dtype=float), (2,))
+    st.tau_max[0], st.tau_max[1] = float(tau_max[0]), float(tau_max[1])
+    sing = np.asarray(getattr(law, "singletons", np.zeros(5)), dtype=float)
+    for i in range(5):
+        st.singletons[i] = float(sing[i])
+    p = law.model.arm.params
+    n_gains = 2 * len(law.gain_names)
+    return LawSpec(kind, n_gains, len(law.state_names), st, pack_arm(p), pack_params(p), tuple(law.gain_names))
+
+
+def pack_gains(spec: LawSpec, gains: dict[str, Any]) -> np.ndarray:
+    """Validated gains of a law as the engine's flat array (two entries per gain).
+
+    Examples
+    --------
+    >>> from flexctl.controllers.smc import SMCLaw
+    >>> from flexctl.engine import law_spec, pack_gains
+    >>> law = SMCLaw(kc=2.0)
+    >>> pack_gains(law_spec(law), law.defaults).tolist()
+    [5.0, 5.0, 0.0, 0.0, 2.0, 2.0, 0.0, 0.0, 0.0, 0.0]
+    """
+    return np.concatenate([np.broadcast_to(np.asarray(gains[g], dtype=float), (2,)) for g in spec.gain_names])
+
+
+# ------------------------------------------------------------------------- run
+@dataclass
+class EngineRun:
+    """Raw records of `run` (arrays (nb, nt, ...); NaN after a run's failure)."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    s: np.ndarray
+    z: np.ndarray           # (nb, nz): controller states at the end
+    status: np.ndarray      # (nb,) int: 0 ok, else the failure code
+    k_fail: np.ndarray      # (nb,) int: sample whose step failed, -1 if none
+    x_fail: np.ndarray      # (nb, 2 n_q): the state at which the model failed
+
+
+def _ptr(a: np.ndarray | None) -> int | None:
+    return None if a is None else a.ctypes.data
+
+
+def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.ndarray, z0: np.ndarray,
+        plants: Sequence[ArmParameters], ref: np.ndarray, substeps: int = 1, record: bool = True) -> EngineRun:
+    """Run ``nb`` closed loops on the engine (arrays already validated).
+
+    Parameters
+    ----------
+    spec : LawSpec
+        From `law_spec`.
+    t : ndarray, shape (nt,)
+        Uniform sample times [s].
+    gains : ndarray, shape (nb, spec.n_gains)
+    d : ndarray, shape (nb, 2, nt)
+        Disturbance torques [N m].
+    x0 : ndarray, shape (nb, 2 n_q)
+    z0 : ndarray, shape (nb, spec.n_states)
+    plants : sequence of ArmParameters, length nb
+        True plant of each run.
+    ref : ndarray, shape (6,)
+        ``theta0[0..1], thetaF[0..1], tf[0..1]`` of eq. 41.
+    substeps : int
+        RK4 steps per sample.
+    record : bool
+        Record the trajectories (else only the end states and status).
+
+    Returns
+    -------
+    EngineRun
+    """
+    nb, nt = d.shape[0], t.size
+    n_modes = plants[0].n_modes
+    lib = engine_library(n_modes)
+    nq = 2 + 4 * n_modes // 2
+    c = np.ascontiguousarray
+    data = c(np.stack([pack_arm(p) for p in plants]))
+    pp = c(np.stack([pack_params(p) for p in plants]))
+    t, gains, d, x0, z0, ref = (c(a, dtype=float) for a in (t, gains, d, x0, z0, ref))
+    q = np.empty((nb, nt, nq)) if record else None
+    dq = np.empty((nb, nt, nq)) if record else None
+    tau = np.empty((nb, nt, 2)) if record else None
+    s = np.empty((nb, nt, 2)) if record else None
+    z = np.empty((nb, spec.n_states))
+    status, k_fail = np.zeros(nb, dtype=np.intc), np.zeros(nb, dtype=np.intc)
+    x_fail = np.empty((nb, 2 * nq))
+    lib.arm_engine_run(nb, nt, _ptr(t), float(t[1] - t[0]), substeps, ctypes.addressof(spec.law),
+                       _ptr(data), _ptr(pp), _ptr(spec.model_data), _ptr(spec.model_p), _ptr(gains), _ptr(ref),
+                       _ptr(x0), _ptr(z0), _ptr(d), _ptr(q), _ptr(dq), _ptr(tau), _ptr(s), _ptr(z),
+                       _ptr(status), _ptr(k_fail), _ptr(x_fail))
+    return EngineRun(q, dq, tau, s, z, status.astype(int), k_fail.astype(int), x_fail)
+
+
+def failure_message(code: int, x: np.ndarray, arm: FlexibleArm | ArmParameters | None) -> str:
+    """The message of a failed run, worded as `FlexibleArm` words a `ModelValidityError`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.engine import failure_message
+    >>> failure_message(1, np.zeros(12), None).split(":")[:2]
+    ['FlexibleArm', " tip deflection beyond the model's range"]
+    """
+    from .plant import _cached_arm
+
+    a = _cached_arm(_params(arm))
+    controller = code >= _CONTROLLER_FAILED
+    why = _REASONS.get(code - _CONTROLLER_FAILED if controller else code, f"engine status {code}")
+    q = np.asarray(x, dtype=float)[:a.n_q]
+    msg = a._validity_message(q, why) if np.all(np.isfinite(q)) else f"FlexibleArm: {why}: state q = {q}"
+    return ("controller's nominal model: " + msg) if controller else msg
+
+
+# ----------------------------------------------------------- C-backed blocks
+class CPlant:
+    """The plant's right-hand side, outputs and ZOH step through the C model.
+
+    Raises `flexctl.ModelValidityError` (the message of `FlexibleArm`) where
+    the C model reports a state outside its range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl import FlexibleArm
+    >>> from flexctl.engine import CPlant
+    >>> arm = FlexibleArm(); c = CPlant(arm)
+    >>> x = np.zeros(12); x[1] = 0.3; u = np.array([0.1, 0.0, 0.0, 0.0])
+    >>> ref = np.concatenate((x[6:], arm.forward_dynamics(x[:6], x[6:], u[:2])))
+    >>> bool(np.allclose(c.rhs(x, u), ref, rtol=1e-12, atol=1e-12))
+    True
+    """
+
+    def __init__(self, arm: FlexibleArm | ArmParameters | None = None) -> None:
+        self.params = _params(arm)
+        self.lib = engine_library(self.params.n_modes)
+        self.nx = 2 * (2 + 2 * self.params.n_modes)
+        self.ny = self.lib.engine_ny()
+        self._data, self._p = pack_arm(self.params), pack_params(self.params)
+        self._x, self._u = np.zeros(self.nx), np.zeros(4)
+        self._ptrs = (self._data.ctypes.data, self._p.ctypes.data, self._x.ctypes.data, self._u.ctypes.data)
+
+    def _fail(self, code: int, x: np.ndarray) -> None:
+        msg = failure_message(code, x, self.params)
+        if code == 3:
+            raise ValueError(f"FlexibleArm: non-finite state or input: x = {x}")
+        raise ModelValidityError(msg)
+
+    def rhs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``dx/dt`` for state `x` and inputs ``u = [tau, d]``."""
+        self._x[:], self._u[:] = x, u
+        dx = np.empty(self.nx)
+        code = self.lib.engine_plant_rhs(*self._ptrs, dx.ctypes.data)
+        if code:
+            self._fail(code, self._x)
+        return dx
+
+    def outputs(self, x: np.ndarray) -> np.ndarray:
+        """The plant outputs (`flexctl.plant.plant_signals` order)."""
+        self._x[:] = x
+        y = np.empty(self.ny)
+        self.lib.engine_plant_outputs(self._ptrs[0], self._ptrs[2], y.ctypes.data)
+        return y
+
+    def zoh_step(self, x: np.ndarray, u: np.ndarray, Ts: float, substeps: int) -> np.ndarray:
+        """The state after one ZOH period (`flexctl.loops.zoh_plant`'s RK4), in C."""
+        self._x[:], self._u[:] = x, u
+        start = self._x.copy()
+        code = self.lib.engine_plant_zoh(*self._ptrs, Ts, substeps)
+        if code:
+            self._fail(code, start)
+        return self._x.copy()
+
+
+class CController:
+    """A control law evaluated by its C twin (for the C-backed controller blocks).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.controllers.smc import SMCLaw
+    >>> from flexctl.engine import CController
+    >>> c = CController(SMCLaw(kc=2.0, phi=0.1))
+    >>> tau, s, rate = c.evaluate(np.zeros(0), np.zeros(6), np.zeros(6), np.r_[0.1, 0, 0, 0, 0, 0],
+    ...                           c.law.defaults)
+    >>> s.tolist()
+    [-0.5, 0.0]
+    """
+
+    def __init__(self, law: Any) -> None:
+        self.law = law
+        self.spec = law_spec(law)
+        self.lib = engine_library(law.model.arm.params.n_modes)
+        self._gains_for: Any = None
+        self._g = np.zeros(self.spec.n_gains)
+        self._z = np.zeros(max(self.spec.n_states, 1))
+        nq = law.model.n_q
+        self._q, self._dq, self._r = np.zeros(nq), np.zeros(nq), np.zeros(6)
+
+    def evaluate(self, z: np.ndarray, q: np.ndarray, dq: np.ndarray, r: np.ndarray, gains: dict[str, Any]
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Torque (2,), sliding variables (2,) and state rate (nz,) at one point."""
+        if gains is not self._gains_for:
+            self._g[:] = pack_gains(self.spec, gains)
+            self._gains_for = gains
+        self.spec.law.prediction = float(self.law.prediction)
+        self._z[:self.spec.n_states], self._q[:], self._dq[:], self._r[:] = z, q, dq, r
+        tau, s, rate = np.empty(2), np.empty(2), np.empty(max(self.spec.n_states, 1))
+        code = self.lib.engine_controller_eval(
+            ctypes.addressof(self.spec.law), self.spec.model_data.ctypes.data, self.spec.model_p.ctypes.data,
+            self._g.ctypes.data, self._z.ctypes.data, self._q.ctypes.data, self._dq.ctypes.data,
+            self._r.ctypes.data, tau.ctypes.data, s.ctypes.data, rate.ctypes.data)
+        if code:
+            raise ModelValidityError(failure_message(_CONTROLLER_FAILED + code,
+                                                     np.r_[q, dq], self.law.model.arm.params))
+        return tau, s, rate[:self.spec.n_states]
