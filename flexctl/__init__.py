@@ -8,7 +8,9 @@ name, `simulate_batch` runs the same sampled-data loop for many runs at
 once, `sweep` runs Monte Carlo robustness studies, and `flexctl.fmu`
 builds the plant as a native co-simulation FMU.
 
-The reference block of eq. 41 is `flexctl.reference.reference`.
+The reference block of eq. 41 is `flexctl.reference.reference`. Results
+(`LoopResult`, `BatchResult`) save, load, plot and report their metrics
+(`flexctl.results`); `plot_tip_path` draws the end effector's x-y path.
 """
 
 from .params import ArmParameters
@@ -20,6 +22,7 @@ from .controllers import levant_gains, nf_smc, smc, sta_bound_gains, super_twist
 from .loops import closed_loop, simulate, simulate_batch, zoh_plant
 from .reference import disturbance
 from .sweep import SweepGrid, sweep
+from .results import load_result, plot_tip_path, save_result
 from . import fmu
 
 __all__ = [
@@ -31,6 +34,7 @@ __all__ = [
     "smc", "super_twisting", "nf_smc", "levant_gains", "sta_bound_gains",
     "closed_loop", "simulate", "simulate_batch", "zoh_plant", "disturbance",
     "SweepGrid", "sweep", "fmu",
+    "load_result", "save_result", "plot_tip_path",
 ]
 
 __version__ = "0.1.0"

@@ -1,25 +1,148 @@
 """The ``flexctl`` command line: a thin layer that parses arguments and calls the library.
 
 Commands: ``demo``, ``simulate``, ``modes``, ``fmu build``, ``sweep``, ``bench``.
-A user error prints one line (``flexctl: error: ...``) and exits with status
-2, without a traceback.
+
+Every input is checked before any work starts: a user error prints one line
+(``flexctl: error: ...``, naming the option and the value) on standard error
+and exits with status 2, without a traceback and without writing anything.
+A command that ends by building an FMU (``demo``, ``fmu build``) checks for
+the C compiler first.
+
+Examples
+--------
+>>> import contextlib, io
+>>> from flexctl.cli import main
+>>> err = io.StringIO()
+>>> with contextlib.redirect_stderr(err):
+...     status = main(["simulate", "--controller", "sta", "--seed", "-1"])
+>>> status, err.getvalue().splitlines()
+(2, ["flexctl: error: argument --seed: must be an integer >= 0, got '-1' (see 'flexctl simulate --help')"])
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, NoReturn, Sequence
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "UserError"]
+
+#: Figure formats accepted by ``modes --plot``.
+_FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 class UserError(Exception):
-    """A mistake in the command line or its inputs: reported in one line."""
+    """A mistake in the command line or its inputs: reported in one line, status 2."""
 
 
-# --------------------------------------------------------------------- helpers
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on standard error, status 2."""
+
+    def error(self, message: str) -> NoReturn:  # noqa: D401 - argparse API
+        first = message.splitlines()[0] if message else "bad command line"
+        self.exit(2, f"flexctl: error: {first} (see '{self.prog} --help')\n")
+
+
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows defaults, but not the ``(default: None)`` of options without one."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "default" in text:
+            return text
+        return super()._get_help_string(action)
+
+
+# ------------------------------------------------------------- value checkers
+def _number(text: str, rule: str = "", integer: bool = False) -> float | int:
+    """Parse one number and check ``rule`` (``">= 0"``, ``"> 0"``, ``">= 1"``); for argparse types."""
+    kind = "an integer" if integer else "a finite number"
+    try:
+        value: float | int = int(text) if integer else float(text)
+    except (TypeError, ValueError):
+        raise argparse.ArgumentTypeError(f"must be {kind}{' ' + rule if rule else ''}, got {text!r}") from None
+    ok = math.isfinite(value) and {"": True, ">= 0": value >= 0, "> 0": value > 0, ">= 1": value >= 1}[rule]
+    if not ok:
+        raise argparse.ArgumentTypeError(f"must be {kind}{' ' + rule if rule else ''}, got {text!r}")
+    return value
+
+
+def _type(rule: str = "", integer: bool = False, many: bool = False) -> Callable[[str], object]:
+    """An argparse ``type``: one checked number, or (``many``) a comma-separated list of them."""
+
+    def parse(text: str):
+        if not many:
+            return _number(text, rule, integer)
+        items = [x.strip() for x in text.split(",")]
+        if not text.strip() or any(not x for x in items):
+            raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}")
+        try:
+            return [_number(x, rule, integer) for x in items]
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentTypeError(f"expected comma-separated numbers; {exc} in {text!r}") from None
+
+    parse.__name__ = "integer" if integer else "number"
+    return parse
+
+
+def _seeds(text: str) -> list[int]:
+    """``"10"`` means seeds 0..9; ``"0,3,7"`` lists them."""
+    if "," not in text:
+        return list(range(int(_number(text, ">= 1", integer=True))))
+    values = _type(">= 0", integer=True, many=True)(text)
+    if len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"seeds must not repeat, got {text!r}")
+    return values
+
+
+def _controllers(text: str) -> list[str]:
+    from .runner import CONTROLLERS
+
+    names = [x.strip() for x in text.split(",")]
+    bad = [n for n in names if n not in CONTROLLERS]
+    if not text.strip() or bad:
+        raise argparse.ArgumentTypeError(f"unknown controller {(bad or [text])[0]!r} "
+                                         f"(choose from {', '.join(CONTROLLERS)})")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"controllers must not repeat, got {text!r}")
+    return names
+
+
+# ------------------------------------------------------------- path checkers
+def _nearest_existing(p: Path) -> Path:
+    p = p.absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _out_dir(path: str | os.PathLike, option: str) -> Path:
+    """Check that folder `path` exists or can be created; nothing is created here."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UserError(f"{option} {str(path)!r} is a file, not a folder")
+    base = _nearest_existing(p)
+    if not base.is_dir():
+        raise UserError(f"{option} {str(path)!r}: {str(base)!r} is a file, not a folder")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise UserError(f"{option} {str(path)!r}: {str(base)!r} is not writable")
+    return p
+
+
+def _out_file(path: str, option: str, suffixes: Sequence[str]) -> Path:
+    """Check that file `path` (with one of `suffixes`) can be written; nothing is created here."""
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise UserError(f"{option} must end in {' or '.join(suffixes)}, got {path!r}")
+    if p.is_dir():
+        raise UserError(f"{option} {path!r} is a folder, not a file")
+    _out_dir(p.parent if str(p.parent) else ".", option)
+    return p
+
+
 def _params_file(path: str | None):
     from .params import ArmParameters
 
@@ -29,51 +152,55 @@ def _params_file(path: str | None):
         text = Path(path).read_text()
     except OSError as exc:
         raise UserError(f"cannot read --params file {path!r}: {exc.strerror}") from None
-    return ArmParameters.from_json(text)
-
-
-def _floats(text: str) -> list[float]:
+    except UnicodeDecodeError:
+        raise UserError(f"--params file {path!r} is not a text (JSON) file") from None
     try:
-        return [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+        return ArmParameters.from_json(text)
+    except ValueError as exc:
+        raise UserError(f"--params file {path!r}: {exc}") from None
 
 
-def _ints(text: str) -> list[int]:
+def _require_compiler(command: str) -> None:
+    from .fmu import BuildError, require_compiler
+
     try:
-        values = [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
-    return values
-
-
-def _seeds(text: str) -> list[int]:
-    """``"10"`` means seeds 0..9; ``"0,3,7"`` lists them."""
-    values = _ints(text)
-    return list(range(values[0])) if len(values) == 1 and "," not in text else values
+        require_compiler()
+    except BuildError as exc:
+        raise UserError(f"{command} builds an FMU and needs a C compiler: {exc}".replace("flexctl.fmu: ", "")
+                        ) from None
 
 
 # -------------------------------------------------------------------- commands
 def _cmd_modes(args: argparse.Namespace) -> int:
     from .modal import modal_analysis
 
-    res = modal_analysis(_params_file(args.params), args.theta2, args.joints)
-    print(f"Natural frequencies, joints {res.joints}, theta2 = {res.theta2:g} rad")
+    params = _params_file(args.params)
+    out = None
+    if args.plot:
+        plot = args.plot if Path(args.plot).suffix else args.plot + ".png"
+        out = _out_file(plot, "--plot", _FIGURE_SUFFIXES)
+    res = modal_analysis(params, args.theta2, args.joints)
+    print(f"Natural frequencies, joints {res.joints}, theta[1] = {res.theta2:g} rad")
     print("| mode | frequency [Hz] | damping ratio |")
     print("|---|---|---|")
     for k, (f, z) in enumerate(zip(res.frequencies_hz, res.damping_ratios)):
-        print(f"| {k + 1} | {f:.4f} | {z:.4f} |")
-    if args.plot:
-        out = Path(args.plot)
+        print(f"| {k} | {f:.4f} | {z:.4f} |")
+    if out is not None:
+        import matplotlib.pyplot as plt
+
         out.parent.mkdir(parents=True, exist_ok=True)
-        res.plot().savefig(out, dpi=120)
+        fig = res.plot()
+        fig.savefig(out, dpi=120)
+        plt.close(fig)
         print(f"mode shapes written to {out}")
     return 0
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import format_table, run_suites
+    from .bench import available_suites, format_table, run_suites
 
+    if "fmu" in (args.suite or available_suites()):
+        _require_compiler("bench --suite fmu")
     rows = run_suites(args.suite, args.repeats, progress=lambda n: print(f"running suite {n} ...",
                                                                           file=sys.stderr, flush=True))
     print(format_table(rows))
@@ -83,14 +210,24 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_fmu_build(args: argparse.Namespace) -> int:
     from . import fmu
 
-    path = fmu.build(args.output, params=_params_file(args.params), fmi_version=args.fmi_version)
+    out = _out_file(args.output, "-o/--output", (".fmu",))
+    params = _params_file(args.params)
+    _require_compiler("fmu build")
+    path = fmu.build(out, params=params, fmi_version=args.fmi_version)
     print(f"FMU written to {path}")
     return 0
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .runner import simulate_case
+_CASE_OPTIONS = {"controller": "--controller", "sigma": "--sigma", "seed": "--seed", "t_end": "--t-end",
+                 "scaling": "--scaling", "mp": "--mp", "ei_scale": "--ei-scale"}
 
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .runner import check_case, simulate_case
+
+    check_case(args.controller, args.sigma, args.seed, args.t_end, args.scaling, args.mp, args.ei_scale,
+               names=_CASE_OPTIONS)
+    _out_dir(args.out, "--out")
     summary = simulate_case(args.controller, sigma=args.sigma, seed=args.seed, t_end=args.t_end,
                             out=args.out, scaling=args.scaling, mp=args.mp, ei_scale=args.ei_scale)
     for key, value in summary.items():
@@ -99,97 +236,159 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .runner import check_case
     from .sweep import SweepGrid, sweep
 
+    for c in args.controllers:
+        for mp in args.mp:
+            for ei in args.ei_scale:
+                check_case(c, 0.0, 0, args.t_end, args.scaling, mp, ei, names=_CASE_OPTIONS)
+    out = _out_dir(args.out, "--out")
+    runs = out / "runs.jsonl"
+    if runs.exists() and not runs.is_file():
+        raise UserError(f"--out {args.out!r}: {str(runs)!r} is not a file")
     grid = SweepGrid(controllers=tuple(args.controllers), sigma=tuple(args.sigma), seeds=tuple(args.seeds),
                      mp=tuple(args.mp), ei_scale=tuple(args.ei_scale), t_end=args.t_end,
                      options={"scaling": args.scaling})
-    out = Path(args.out)
-    res = sweep(grid, out=out / "runs.jsonl", max_workers=args.workers, progress=not args.quiet)
+    res = sweep(grid, out=runs, max_workers=args.workers, progress=not args.quiet)
     paths = res.write_summary(out)
     print(res.summary_markdown(["rms_position_error", "peak_tip_deflection", "precision"]))
-    print(f"{res.ran} runs made, {res.skipped} found in {out / 'runs.jsonl'}; summary in {paths['md']}")
+    print(f"{res.ran} runs made, {res.skipped} found in {runs}; summary in {paths['md']}")
     return 0
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .runner import demo
 
+    _out_dir(args.out, "--out")
+    _require_compiler("demo")
     out = demo(args.out, quick=args.quick, progress=not args.quiet)
-    print(f"figures, Table 1 and the plant FMU written to {out}")
+    print(f"figures, tables, the plant FMU and an index (index.md) written to {out}")
     return 0
 
 
 # ---------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``flexctl`` command."""
-    ap = argparse.ArgumentParser(prog="flexctl", description="Flexible two-link robot: models, controllers, "
-                                 "FMU, sweeps and benchmarks.")
+    """The argument parser of the ``flexctl`` command.
+
+    Examples
+    --------
+    >>> from flexctl.cli import build_parser
+    >>> args = build_parser().parse_args(["simulate", "--controller", "nfsmc", "--sigma", "6"])
+    >>> args.controller, args.sigma, args.t_end
+    ('nfsmc', 6.0, 10.0)
+    """
+    from .bench import available_suites
+
+    def parser(sub, name: str, help: str, description: str | None = None) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help, description=description or help[0].upper() + help[1:] + ".",
+                              formatter_class=_Help)
+
+    ap = _Parser(prog="flexctl", formatter_class=_Help,
+                 description="Flexible two-link robot: models, controllers, FMU, sweeps and benchmarks. "
+                 "A user error prints one line and exits with status 2.")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("demo", help="run the paper comparison; write figures, Table 1 and the FMU")
-    p.add_argument("--out", default="flexctl-out", help="output folder (default ./flexctl-out)")
-    p.add_argument("--quick", action="store_true", help="small settings (2 seeds, 4 s) for a smoke test")
+    p = parser(sub, "demo", "run the paper comparison; write figures, tables, the FMU and index.md",
+               "The paper's STA vs NF-SMC comparison (Figures 2-11, Table 1, the breaking sigma), the "
+               "modal analysis and the plant FMU, with an index.md listing every file. Needs a C "
+               "compiler (checked first).")
+    p.add_argument("--out", default="flexctl-out", help="output folder")
+    p.add_argument("--quick", action="store_true", help="small settings (2 seeds, 4.5 s) for a smoke test")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_demo)
 
-    p = sub.add_parser("simulate", help="one closed-loop run; writes a CSV and a PNG")
-    p.add_argument("--controller", choices=("sta", "nfsmc", "smc"), required=True)
-    p.add_argument("--sigma", type=float, default=0.0, help="disturbance level (paper's axis)")
-    p.add_argument("--seed", type=int, default=0, help="disturbance seed")
-    p.add_argument("--t-end", type=float, default=10.0, help="simulated time [s]")
+    p = parser(sub, "simulate", "one closed-loop run: trajectory CSV, metrics JSON, PNG",
+               "One run of the paper's experiment; writes <ctrl>_sigma<S>_seed<N>.csv (trajectory), "
+               ".json (metrics, see flexctl.metrics) and .png (plot) into --out.")
+    p.add_argument("--controller", choices=("sta", "nfsmc", "smc"), required=True, help="the controller")
+    p.add_argument("--sigma", type=_type(">= 0"), default=0.0,
+                   help="disturbance level on the paper's axis (see --scaling)")
+    p.add_argument("--seed", type=_type(">= 0", integer=True), default=0, help="disturbance seed")
+    p.add_argument("--t-end", type=_type("> 0"), default=10.0,
+                   help="simulated time [s], > 4 (the move takes 3 s, precision is measured after 4 s)")
     p.add_argument("--scaling", choices=("acceleration", "torque"), default="acceleration",
-                   help="what sigma measures (see docs/controllers.md)")
-    p.add_argument("--mp", type=float, default=None, help="true payload mass [kg] (model mismatch)")
-    p.add_argument("--ei-scale", type=float, default=1.0, help="true EI as a multiple of nominal")
+                   help="what sigma measures: rad/s^2 (paper's axis) or N m (see docs/controllers.md)")
+    p.add_argument("--mp", type=_type(">= 0"), default=None,
+                   help="true payload mass [kg] (model mismatch); default: nominal 0.1")
+    p.add_argument("--ei-scale", type=_type("> 0"), default=1.0, help="true EI as a multiple of nominal")
     p.add_argument("--out", default="flexctl-out/simulate", help="output folder")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("modes", help="natural frequencies and mode shapes at an elbow angle")
-    p.add_argument("--theta2", type=float, default=0.0, help="elbow angle [rad]")
-    p.add_argument("--joints", choices=("free", "locked"), default="free")
-    p.add_argument("--params", help="ArmParameters as JSON")
-    p.add_argument("--plot", help="write the mode shapes to this PNG")
+    p = parser(sub, "modes", "natural frequencies and mode shapes at an elbow angle")
+    p.add_argument("--theta2", type=_type(), default=0.0, help="elbow angle theta[1] [rad]")
+    p.add_argument("--joints", choices=("free", "locked"), default="free",
+                   help="joints free (zero torque) or locked")
+    p.add_argument("--params", help="ArmParameters as JSON (default: the De Luca & Siciliano arm)")
+    p.add_argument("--plot", help="write the mode shapes to this figure (.png, .pdf or .svg; .png is "
+                   "added when there is no suffix)")
     p.set_defaults(func=_cmd_modes)
 
-    p = sub.add_parser("fmu", help="the plant as an FMU")
+    p = parser(sub, "fmu", "the plant as an FMU")
     fsub = p.add_subparsers(dest="fmu_command", required=True, metavar="SUBCOMMAND")
-    b = fsub.add_parser("build", help="build a co-simulation FMU of the plant")
-    b.add_argument("--fmi-version", type=int, choices=(2, 3), default=2)
-    b.add_argument("--params", help="ArmParameters as JSON")
+    b = parser(fsub, "build", "build a co-simulation FMU of the plant (needs a C compiler)")
+    b.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version")
+    b.add_argument("--params", help="ArmParameters as JSON (default: the De Luca & Siciliano arm)")
     b.add_argument("-o", "--output", required=True, help="the .fmu file to write")
     b.set_defaults(func=_cmd_fmu_build)
 
-    p = sub.add_parser("sweep", help="Monte Carlo robustness sweep (resumable, parallel)")
-    p.add_argument("--controllers", type=lambda s: [x for x in s.split(",") if x], default=["sta", "nfsmc"],
-                   help="comma-separated: sta,nfsmc,smc")
-    p.add_argument("--sigma", type=_floats, default=[0.0, 6.0, 20.0, 120.0, 180.0], help="e.g. 0,6,20")
-    p.add_argument("--seeds", type=_seeds, default=list(range(10)), help="a count (10) or a list (0,3,7)")
-    p.add_argument("--mp", type=_floats, default=[0.1], help="true payload masses [kg]")
-    p.add_argument("--ei-scale", type=_floats, default=[1.0], help="true EI multiples, e.g. 0.8,1,1.2")
-    p.add_argument("--t-end", type=float, default=10.0, help="simulated time per run [s]")
-    p.add_argument("--scaling", choices=("acceleration", "torque"), default="acceleration")
-    p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
-    p.add_argument("--out", default="flexctl-out/sweep", help="output folder (runs.jsonl is resumed)")
+    p = parser(sub, "sweep", "Monte Carlo robustness sweep (resumable, parallel)",
+               "Monte Carlo robustness sweep over controller x sigma x seed x (mp, EI). Runs are appended "
+               "to --out/runs.jsonl (a rerun resumes); summary.md, summary.csv and robustness.png are "
+               "written at the end.")
+    p.add_argument("--controllers", type=_controllers, default=["sta", "nfsmc"],
+                   help="comma-separated, from sta, nfsmc, smc")
+    p.add_argument("--sigma", type=_type(">= 0", many=True), default=[0.0, 6.0, 20.0, 120.0, 180.0],
+                   help="comma-separated disturbance levels (see --scaling)")
+    p.add_argument("--seeds", type=_seeds, default=list(range(10)),
+                   help="a count (10 means seeds 0..9) or a comma-separated list (0,3,7)")
+    p.add_argument("--mp", type=_type(">= 0", many=True), default=[0.1], help="true payload masses [kg]")
+    p.add_argument("--ei-scale", type=_type("> 0", many=True), default=[1.0],
+                   help="true EI multiples, e.g. 0.8,1,1.2")
+    p.add_argument("--t-end", type=_type("> 0"), default=10.0, help="simulated time per run [s], > 4")
+    p.add_argument("--scaling", choices=("acceleration", "torque"), default="acceleration",
+                   help="what sigma measures: rad/s^2 (paper's axis) or N m")
+    p.add_argument("--workers", type=_type(">= 1", integer=True), default=None,
+                   help="local processes (default: all cores)")
+    p.add_argument("--out", default="flexctl-out/sweep", help="output folder (runs.jsonl in it is resumed)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
 
-    p = sub.add_parser("bench", help="benchmark table: medians and ratios to the targets")
-    p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--suite", action="append", help="only this suite (repeatable)")
+    p = parser(sub, "bench", "benchmark table: medians beside their targets")
+    p.add_argument("--repeats", type=_type(">= 1", integer=True), default=5,
+                   help="timing repeats per benchmark (the median is reported)")
+    p.add_argument("--suite", action="append", choices=available_suites(),
+                   help="run only this suite (repeatable; default: all)")
     p.set_defaults(func=_cmd_bench)
     return ap
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``flexctl`` command."""
+    """Entry point of the ``flexctl`` command; returns the exit status.
+
+    Examples
+    --------
+    >>> import contextlib, io
+    >>> from flexctl.cli import main
+    >>> err = io.StringIO()
+    >>> with contextlib.redirect_stderr(err):
+    ...     status = main(["bench", "--repeats", "0"])
+    >>> status, len(err.getvalue().splitlines())
+    (2, 1)
+    """
     ap = build_parser()
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as exc:      # --help (0) or a usage error (2, already printed)
+        return int(exc.code or 0)
     handler: Callable[[argparse.Namespace], int] = args.func
+    from .fmu import BuildError
+
     try:
         return handler(args)
-    except (UserError, ValueError, FileNotFoundError) as exc:
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    except (UserError, ValueError, OSError, BuildError) as exc:
+        text = str(exc).strip()
+        message = text.splitlines()[0] if text else type(exc).__name__
         print(f"flexctl: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -199,4 +398,3 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":  # pragma: no cover
     raise SystemExit(main())
-

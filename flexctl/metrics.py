@@ -1,12 +1,16 @@
 """Performance metrics of a closed-loop run, and the divergence flag.
 
-Definitions (per joint; the worst joint is reported where one number is
-needed):
+Definitions (per joint ``i = 0, 1``, indexed like the signals ``theta[i]``,
+``tau[i]``; the worst joint is reported where one number is needed):
 
 rise time [s]
     10 % to 90 % of the move ``theta0 -> thetaF`` (first crossings). For
-    the eq. 41 reference with t_f = 3 s the reference itself takes 1.446 s;
-    `reference_rise_time` gives that number for comparison.
+    the eq. 41 reference with t_f = 3 s the reference itself takes 1.446 s
+    (`reference_rise_time`), so a controller that tracks well shows about
+    that number whatever its quality; `rise lag` is the informative one.
+rise lag [s]
+    How far the 90 % crossing of ``theta[i]`` trails that of the reference
+    ``theta_d[i]`` (negative if it leads); NaN if either never reaches 90 %.
 overshoot [%]
     ``max(theta - thetaF) / (thetaF - theta0) * 100``, 0 if never exceeded.
 settling time [s]
@@ -26,7 +30,9 @@ vibration settling time [s]
 peak torque [N m]
     ``max |tau_i|``.
 chattering index [N m]
-    Total variation of the torque, ``sum_k |tau_{k+1} - tau_k|``.
+    Per joint: the total variation of that joint's torque over the run,
+    ``sum_k |tau[i](t_{k+1}) - tau[i](t_k)|`` (one number per joint, never
+    summed over the joints).
 
 A run is ``"diverged"`` if the simulation was flagged so (model validity
 left, non-finite state) or its trajectory is not finite; its metrics are NaN.
@@ -42,7 +48,7 @@ import numpy as np
 
 from .reference import trajectory
 
-__all__ = ["Trajectory", "Metrics", "compute_metrics", "rise_time", "overshoot", "settling_time",
+__all__ = ["Trajectory", "Metrics", "compute_metrics", "rise_time", "rise_lag", "overshoot", "settling_time",
            "precision", "total_variation", "vibration_settling_time", "reference_rise_time"]
 
 
@@ -64,7 +70,7 @@ class Trajectory:
 
     @classmethod
     def from_response(cls, result: Any, T: np.ndarray | None = None) -> "Trajectory":
-        """From a `flexctl.loops.LoopResult` (interconnect path)."""
+        """From a `flexctl.loops.LoopResult` (interconnect path); ``result.metrics()`` does this for you."""
         if result.diverged and result.response is None:
             t = np.asarray(T if T is not None else [0.0], dtype=float)
             nan = np.full((t.size, 2), np.nan)
@@ -96,6 +102,7 @@ class Metrics:
     vibration_settling_time: tuple
     peak_torque: tuple
     chattering_index: tuple
+    rise_lag: tuple = (math.nan, math.nan)
 
     @property
     def diverged(self) -> bool:
@@ -103,11 +110,20 @@ class Metrics:
         return self.status == "diverged"
 
     def as_dict(self) -> dict[str, Any]:
-        """Flat dict (per-joint values as ``name_0``, ``name_1``)."""
+        """Flat dict, per-joint values named like the signals: ``name[0]``, ``name[1]``.
+
+        Examples
+        --------
+        >>> from flexctl.metrics import Metrics
+        >>> z = (0.0, 1.0)
+        >>> d = Metrics("ok", z, z, z, 0.0, 0.0, 0.0, z, z, z, z).as_dict()
+        >>> d["status"], d["peak_torque[1]"], d["chattering_index[0]"]
+        ('ok', 1.0, 0.0)
+        """
         out: dict[str, Any] = {}
         for k, v in asdict(self).items():
             if isinstance(v, tuple):
-                out.update({f"{k}_{i}": x for i, x in enumerate(v)})
+                out.update({f"{k}[{i}]": x for i, x in enumerate(v)})
             else:
                 out[k] = v
         return out
@@ -138,6 +154,27 @@ def rise_time(t: np.ndarray, y: np.ndarray, y0: float, yF: float) -> float:
     if r[i10] < 0.1 or r[i90] < 0.9:
         return math.nan
     return float(t[i90] - t[i10])
+
+
+def rise_lag(t: np.ndarray, y: np.ndarray, y_ref: np.ndarray, y0: float, yF: float) -> float:
+    """Delay of the 90 % crossing of `y` behind that of the reference `y_ref` [s]; NaN if either never gets there.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import rise_lag
+    >>> t = np.linspace(0, 2, 201)
+    >>> ref = np.clip(t, 0, 1)
+    >>> round(rise_lag(t, np.clip(t - 0.1, 0, 1), ref, 0.0, 1.0), 6)
+    0.1
+    """
+    if yF == y0:
+        raise ValueError("rise_lag: y0 and yF must differ")
+    r, rr = ((np.asarray(v) - y0) / (yF - y0) for v in (y, y_ref))
+    i, j = np.argmax(r >= 0.9), np.argmax(rr >= 0.9)
+    if r[i] < 0.9 or rr[j] < 0.9:
+        return math.nan
+    return float(t[i] - t[j])
 
 
 def overshoot(y: np.ndarray, y0: float, yF: float) -> float:
@@ -275,7 +312,7 @@ def compute_metrics(traj: Trajectory, theta0: Any = 0.0, thetaF: Any = 0.5, tf: 
     finite = all(np.all(np.isfinite(a)) for a in arrays.values())
     if traj.status == "diverged" or not finite:
         nan2 = (math.nan, math.nan)
-        return Metrics("diverged", nan2, nan2, nan2, math.nan, math.nan, math.nan, nan2, nan2, nan2, nan2)
+        return Metrics("diverged", nan2, nan2, nan2, math.nan, math.nan, math.nan, nan2, nan2, nan2, nan2, nan2)
     t = np.asarray(traj.t, dtype=float)
     th, w, tau = arrays["theta"], arrays["tip_deflection"], arrays["tau"]
     e, de = th - arrays["theta_d"], arrays["dtheta"] - arrays["dtheta_d"]
@@ -292,4 +329,5 @@ def compute_metrics(traj: Trajectory, theta0: Any = 0.0, thetaF: Any = 0.5, tf: 
         vibration_settling_time=per(lambda i: vibration_settling_time(t, w[:, i])),
         peak_torque=per(lambda i: np.max(np.abs(tau[:, i]))),
         chattering_index=tuple(float(v) for v in total_variation(tau)),
+        rise_lag=per(lambda i: rise_lag(t, th[:, i], arrays["theta_d"][:, i], th0[i], thF[i])),
     )

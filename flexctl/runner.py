@@ -21,16 +21,72 @@ import numpy as np
 
 from .params import ArmParameters
 
-__all__ = ["CONTROLLERS", "true_arm", "run_point", "simulate_case", "demo"]
+__all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "run_point", "simulate_case",
+           "demo"]
 
 #: Command-line names of the controllers -> names used by `flexctl.paper`.
 CONTROLLERS = {"sta": "STA", "nfsmc": "NF-SMC", "smc": "SMC"}
+
+#: Shortest run [s]: the move lasts t_f = 3 s and precision is measured over t >= t_f + 1 s.
+MIN_T_END = 4.0
+#: Longest run [s] (a 1 kHz run of this length holds 3.6 million samples per signal).
+MAX_T_END = 3600.0
+
+_SCALINGS = ("acceleration", "torque")
 
 
 def _controller_name(name: str) -> str:
     if name not in CONTROLLERS:
         raise ValueError(f"controller must be one of {sorted(CONTROLLERS)}, got {name!r}")
     return CONTROLLERS[name]
+
+
+def _real(x: Any) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
+
+
+def check_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: float = 10.0,
+               scaling: str = "acceleration", mp: float | None = None, ei_scale: float = 1.0,
+               names: dict[str, str] | None = None) -> None:
+    """Refuse a bad run before any work: `ValueError` naming the input and its value.
+
+    The arguments are those of `simulate_case`; `names` maps an argument to the
+    name used in the message (the command line passes its option names).
+
+    Examples
+    --------
+    >>> from flexctl.runner import check_case
+    >>> check_case("sta", sigma=6.0, seed=1)
+    >>> check_case("sta", t_end=2.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: t_end must be > 4 s (the move lasts tf = 3 s and precision is measured over t >= tf + 1 s), got 2.0
+    >>> check_case("pid", names={"controller": "--controller"})
+    Traceback (most recent call last):
+    ...
+    ValueError: --controller must be one of sta, nfsmc, smc, got 'pid'
+    """
+    n = {k: k for k in ("controller", "sigma", "seed", "t_end", "scaling", "mp", "ei_scale")}
+    n.update(names or {})
+    if controller not in CONTROLLERS:
+        raise ValueError(f"{n['controller']} must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    if not (_real(sigma) and math.isfinite(sigma) and sigma >= 0):
+        raise ValueError(f"{n['sigma']} must be a finite number >= 0, got {sigma!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"{n['seed']} must be an integer >= 0, got {seed!r}")
+    if not (_real(t_end) and math.isfinite(t_end)):
+        raise ValueError(f"{n['t_end']} must be a finite number [s], got {t_end!r}")
+    if not t_end > MIN_T_END:
+        raise ValueError(f"{n['t_end']} must be > {MIN_T_END:g} s (the move lasts tf = 3 s and precision "
+                         f"is measured over t >= tf + 1 s), got {t_end!r}")
+    if t_end > MAX_T_END:
+        raise ValueError(f"{n['t_end']} must be <= {MAX_T_END:g} s, got {t_end!r}")
+    if scaling not in _SCALINGS:
+        raise ValueError(f"{n['scaling']} must be one of {', '.join(_SCALINGS)}, got {scaling!r}")
+    if mp is not None and not (_real(mp) and math.isfinite(mp) and mp >= 0):
+        raise ValueError(f"{n['mp']} must be a finite number >= 0 [kg], got {mp!r}")
+    if not (_real(ei_scale) and math.isfinite(ei_scale) and ei_scale > 0):
+        raise ValueError(f"{n['ei_scale']} must be a finite number > 0, got {ei_scale!r}")
 
 
 def true_arm(mp: float | None = None, ei_scale: float = 1.0,
@@ -54,6 +110,7 @@ def true_arm(mp: float | None = None, ei_scale: float = 1.0,
 def _run(controller: str, sigma: float, seed: int, t_end: float, scaling: str,
          mp: float | None, ei_scale: float):
     """One run through the fast path: (setup, batch result, metrics)."""
+    check_case(controller, sigma, seed, t_end, scaling, mp, ei_scale)
     from .loops import simulate_batch
     from .metrics import Trajectory, compute_metrics
     from .paper import PaperSetup, make_controller
@@ -90,25 +147,71 @@ def run_point(point: dict[str, Any]) -> dict[str, Any]:
 def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: float = 10.0,
                   out: str | Path = "flexctl-out/simulate", scaling: str = "acceleration",
                   mp: float | None = None, ei_scale: float = 1.0) -> dict[str, Any]:
-    """One closed-loop run; writes ``trajectory.csv``, ``metrics.json`` and ``run.png`` into `out`.
+    """One closed-loop run of the paper's experiment, written into `out`.
+
+    Files, named ``<controller>_sigma<sigma>_seed<seed>``: ``.csv`` (the
+    trajectory, columns ``t``, ``theta[0]``, ..., ``s[1]``), ``.json`` (the
+    metrics of `flexctl.metrics`, per-joint values as ``name[0]``,
+    ``name[1]``), ``.npz`` (the whole `flexctl.loops.BatchResult`, reload
+    with `flexctl.results.load_result`) and ``.png`` (its plot).
+
+    Parameters
+    ----------
+    controller : {"sta", "nfsmc", "smc"}
+        The controller (gains of `flexctl.paper.PaperSetup`).
+    sigma : float
+        Disturbance level, >= 0 (see `scaling`).
+    seed : int
+        Disturbance seed, >= 0.
+    t_end : float
+        Simulated time [s], > `MIN_T_END`.
+    out : path
+        Output folder (created).
+    scaling : {"acceleration", "torque"}
+        What sigma measures (`flexctl.reference.disturbance_gain`).
+    mp : float, optional
+        True payload mass [kg] (model mismatch).
+    ei_scale : float
+        True EI as a multiple of nominal.
 
     Returns
     -------
     dict
         Status, the main metrics and the paths written.
+
+    Raises
+    ------
+    ValueError
+        For a bad input (before any work; see `check_case`).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from flexctl.runner import simulate_case
+    >>> s = simulate_case("sta", sigma=6.0, t_end=4.5, out=tempfile.mkdtemp())
+    >>> s["status"], s["precision [rad]"] < 1e-2
+    ('ok', True)
     """
+    from .results import save_result
+
+    check_case(controller, sigma, seed, t_end, scaling, mp, ei_scale)
     setup, b, m = _run(controller, sigma, seed, t_end, scaling, mp, ei_scale)
     outdir = Path(out)
     outdir.mkdir(parents=True, exist_ok=True)
     stem = f"{controller}_sigma{sigma:g}_seed{seed}"
-    csv_path, json_path, png_path = (outdir / f"{stem}.csv", outdir / f"{stem}.json", outdir / f"{stem}.png")
+    paths = [outdir / f"{stem}{ext}" for ext in (".csv", ".json", ".npz", ".png")]
+    csv_path, json_path, npz_path, png_path = paths
+    meta = {"controller": CONTROLLERS[controller], "gains": setup.gains[CONTROLLERS[controller]],
+            "sigma": sigma, "seed": seed, "scaling": scaling, "t_end": t_end,
+            "mp": mp, "ei_scale": ei_scale, "theta0": setup.theta0, "thetaF": setup.thetaF, "tf": setup.tf}
     _write_trajectory(csv_path, b)
     json_path.write_text(json.dumps({k: _plain(v) for k, v in m.as_dict().items()}, indent=2) + "\n")
-    _plot_run(png_path, b, f"{CONTROLLERS[controller]}, sigma = {sigma:g} ({scaling}), seed {seed}")
+    save_result(b, npz_path, metadata=meta)
+    _plot_run(png_path, b, f"{CONTROLLERS[controller]}, $\\sigma$ = {sigma:g} ({scaling}), seed {seed}", meta)
     return {"status": m.status, "precision [rad]": m.precision, "rms position error [rad]": m.rms_position_error,
             "peak tip deflection [m]": float(np.max(m.peak_tip_deflection)),
             "peak torque [N m]": float(np.max(m.peak_torque)),
-            "written": ", ".join(str(p) for p in (csv_path, json_path, png_path))}
+            "written": ", ".join(str(p) for p in paths)}
 
 
 def _plain(v: Any) -> Any:
@@ -118,8 +221,8 @@ def _plain(v: Any) -> Any:
 
 
 def _write_trajectory(path: Path, b) -> None:
-    cols = ["t", "theta_0", "theta_1", "theta_d_0", "theta_d_1", "tau_0", "tau_1",
-            "tip_deflection_0", "tip_deflection_1", "s_0", "s_1"]
+    cols = ["t", "theta[0]", "theta[1]", "theta_d[0]", "theta_d[1]", "tau[0]", "tau[1]",
+            "tip_deflection[0]", "tip_deflection[1]", "s[0]", "s[1]"]
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
@@ -128,27 +231,15 @@ def _write_trajectory(path: Path, b) -> None:
                                                            *b.tip_deflection[0, k], *b.s[0, k]))])
 
 
-def _plot_run(path: Path, b, title: str) -> None:
+def _plot_run(path: Path, b, title: str, meta: dict[str, Any]) -> None:
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    e = b.theta[0] - b.theta_d
-    for i in range(2):
-        axes[0].plot(b.t, e[:, i], label=f"e[{i}] = theta[{i}] - theta_d[{i}]")
-        axes[1].plot(b.t, 1e3 * b.tip_deflection[0][:, i], label=f"tip_deflection[{i}]")
-        axes[2].plot(b.t, b.tau[0][:, i], label=f"tau[{i}]")
-    axes[0].set_ylabel("position error [rad]")
-    axes[1].set_ylabel("tip deflection [mm]")
-    axes[2].set_ylabel("torque [N m]")
-    axes[2].set_xlabel("t [s]")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(title + ("  (DIVERGED)" if b.diverged[0] else ""))
-    fig.tight_layout()
+    from .results import plot_result
+
+    fig = plot_result(b, title=title, theta0=meta["theta0"], thetaF=meta["thetaF"])
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -158,28 +249,44 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
 
     Writes ``<out>/paper/`` (Figures 2-11, ``table1.md``/``.csv``, the
     breaking-sigma study; see `flexctl.paper.reproduce`), ``<out>/modal/``
-    (modal analysis plots) and ``<out>/arm.fmu`` (FMI 2.0 co-simulation and
-    model exchange). ``quick=True`` shrinks the experiment (2 seeds, a 4.5 s
-    horizon, a short breaking study) for smoke tests.
+    (modal analysis plots), ``<out>/arm.fmu`` (FMI 2.0 co-simulation and
+    model exchange) and ``<out>/index.md``, one page listing every table and
+    figure with what each column means. ``quick=True`` shrinks the
+    experiment (2 seeds, a 4.5 s horizon, a short breaking study) for smoke
+    tests.
+
+    Raises
+    ------
+    ValueError
+        If `out` is a file.
+    flexctl.fmu.BuildError
+        If there is no C compiler; checked before any computation.
     """
     from . import fmu
     from .paper import REPRODUCE_STAGES, PaperSetup, reproduce
     from .progress import Progress
 
     outdir = Path(out)
+    if outdir.exists() and not outdir.is_dir():
+        raise ValueError(f"out {str(outdir)!r} is a file, not a folder")
+    fmu.require_compiler()
     outdir.mkdir(parents=True, exist_ok=True)
     with Progress(len(REPRODUCE_STAGES) + 2, "demo", enabled=progress) as bar:
         step = lambda stage: bar.advance(note=stage)  # noqa: E731
         if quick:
             setup = PaperSetup(horizon=4.5, seeds=2)
-            reproduce(outdir / "paper", setup, processes=2, break_sigmas=(20.0, 120.0),
-                      break_sigmas_torque=(0.01, 1.0), break_seeds=1, rigid_sample_times=(1e-3,), progress=step)
+            rep = reproduce(outdir / "paper", setup, processes=2, break_sigmas=(20.0, 120.0),
+                            break_sigmas_torque=(0.01, 1.0), break_seeds=1, rigid_sample_times=(1e-3,),
+                            progress=step)
         else:
-            reproduce(outdir / "paper", processes=2, progress=step)
+            rep = reproduce(outdir / "paper", processes=2, progress=step)
         _modal_outputs(outdir / "modal")
         step("modal analysis")
         fmu.build(outdir / "arm.fmu")
         step("plant FMU")
+    from .paper import write_index
+
+    write_index(outdir, rep, modal_dir=outdir / "modal", fmu_path=outdir / "arm.fmu")
     table = outdir / "paper" / "table1.md"
     if table.exists():
         print(table.read_text())
@@ -187,15 +294,19 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
 
 
 def _modal_outputs(out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
     from .modal import modal_analysis
 
     out.mkdir(parents=True, exist_ok=True)
     res = modal_analysis(theta2=0.0, joints="free")
-    res.plot().savefig(out / "mode_shapes.png", dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close("all")
+    fig = res.plot()
+    fig.savefig(out / "mode_shapes.png", dpi=110)
+    plt.close(fig)
     with open(out / "modes.csv", "w") as fh:
         fh.write("mode,frequency_hz,damping_ratio\n")
         for k, (f, z) in enumerate(zip(res.frequencies_hz, res.damping_ratios)):
-            fh.write(f"{k + 1},{f:.6f},{z:.6f}\n")
+            fh.write(f"{k},{f:.6f},{z:.6f}\n")

@@ -1,24 +1,31 @@
-"""The flexctl command line, end to end on small settings."""
+"""The flexctl command line, end to end on small settings, and every bad input refused up front."""
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from flexctl.cli import main
 
 
-def run(*args, timeout=300):
+def run(*args, timeout=300, env=None, cwd=None):
     return subprocess.run([sys.executable, "-m", "flexctl", *args], capture_output=True, text=True,
-                          timeout=timeout)
+                          timeout=timeout, env=env, cwd=cwd)
 
 
-def test_every_command_has_help():
+def test_every_command_has_help(capsys):
     for cmd in ([], ["demo"], ["simulate"], ["modes"], ["fmu"], ["fmu", "build"], ["sweep"], ["bench"]):
-        with pytest.raises(SystemExit) as exc:
-            main([*cmd, "--help"])
-        assert exc.value.code == 0
+        assert main([*cmd, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "(default: 10.0)" in out                         # defaults are shown
+    from flexctl.bench import available_suites
+
+    assert "{" + ",".join(available_suites()) + "}" in out      # bench --suite lists its choices
+    assert "timing repeats per benchmark" in out
+    assert ".json (metrics" in out                          # simulate says it writes the metrics JSON
 
 
 def test_demo_quick(tmp_path):
@@ -26,8 +33,12 @@ def test_demo_quick(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "Table 1" in proc.stdout and "demo [" in proc.stderr      # table printed, progress shown
     for rel in ("paper/table1.md", "paper/table1.csv", "paper/fig02_link1_modes.png",
-                "paper/fig11_position_error_sigma180.png", "modal/mode_shapes.png", "arm.fmu"):
+                "paper/fig11_position_error_sigma180.png", "modal/mode_shapes.png", "arm.fmu", "index.md"):
         assert (tmp_path / rel).stat().st_size > 100, rel
+    index = (tmp_path / "index.md").read_text()
+    for written in tmp_path.rglob("*"):
+        if written.is_file() and written.name != "index.md":
+            assert written.relative_to(tmp_path).as_posix() in index, written
 
 
 def test_simulate(tmp_path):
@@ -36,17 +47,28 @@ def test_simulate(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "status: ok" in proc.stdout
     metrics = json.loads((tmp_path / "sta_sigma6_seed3.json").read_text())
-    assert metrics["status"] == "ok" and metrics["precision"] < 0.05
+    assert metrics["status"] == "ok" and metrics["precision"] < 0.05 and "peak_torque[1]" in metrics
     lines = (tmp_path / "sta_sigma6_seed3.csv").read_text().splitlines()
-    assert lines[0].startswith("t,theta_0,theta_1") and len(lines) == 4501
+    assert lines[0].startswith("t,theta[0],theta[1]") and len(lines) == 4501
     assert (tmp_path / "sta_sigma6_seed3.png").stat().st_size > 5000
+    from flexctl import load_result
+
+    b = load_result(tmp_path / "sta_sigma6_seed3.npz")
+    assert b.metadata["seed"] == 3 and b.metadata["gains"]["k2"] == 110.0
+    assert b.metrics()[0].precision == pytest.approx(metrics["precision"])
 
 
 def test_modes(tmp_path, capsys):
     assert main(["modes", "--theta2", "0", "--joints", "locked", "--plot", str(tmp_path / "m.png")]) == 0
     out = capsys.readouterr().out
-    assert "| 1 | 0.4381 |" in out and "| 4 | 16.1190 |" in out
+    assert "| 0 | 0.4381 |" in out and "| 3 | 16.1190 |" in out
     assert (tmp_path / "m.png").exists()
+
+
+def test_modes_plot_without_suffix_says_what_it_wrote(tmp_path, capsys):
+    assert main(["modes", "--plot", str(tmp_path / "m")]) == 0
+    assert f"written to {tmp_path / 'm.png'}" in capsys.readouterr().out
+    assert (tmp_path / "m.png").exists() and not (tmp_path / "m").exists()
 
 
 def test_fmu_build(tmp_path, capsys):
@@ -78,28 +100,95 @@ def test_bench(capsys):
     assert "plant rhs call" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("args,message", [
+# ------------------------------------------------------------------ bad input
+BAD_INPUTS = [
+    # issue 12, item 1: refused like simulate refuses them, not "error" rows
+    (["sweep", "--controllers", "pid"], "unknown controller 'pid'"),
+    (["sweep", "--controllers", "sta", "--t-end", "1", "--out", "sw"], "--t-end must be > 4 s"),
+    # item 2: --out or -o where a file stands
+    (["simulate", "--controller", "sta", "--out", "afile"], "--out 'afile' is a file, not a folder"),
+    (["sweep", "--out", "afile"], "--out 'afile' is a file, not a folder"),
+    (["demo", "--out", "afile"], "--out 'afile' is a file, not a folder"),
+    (["fmu", "build", "-o", "afile/x.fmu"], "is a file, not a folder"),
+    (["modes", "--plot", "afile/m.png"], "is a file, not a folder"),
+    # item 4: messages name the option
+    (["simulate", "--controller", "sta", "--t-end", "0.1", "--out", "o"], "--t-end must be > 4 s"),
+    (["simulate", "--controller", "sta", "--t-end", "1e9", "--out", "o"], "--t-end must be <= 3600 s"),
+    (["simulate", "--controller", "sta", "--seed", "-1"], "argument --seed: must be an integer >= 0"),
+    (["bench", "--repeats", "0"], "argument --repeats: must be an integer >= 1"),
+    (["bench", "--repeats", "-1"], "argument --repeats: must be an integer >= 1"),
+    # and the same kind of trap elsewhere
     (["simulate", "--controller", "pid"], "invalid choice: 'pid'"),
-    (["simulate", "--controller", "sta", "--t-end", "2"], "PaperSetup.horizon must exceed tf + 1 s"),
-    (["simulate", "--controller", "sta", "--sigma", "-1"], "sigma must be >= 0"),
+    (["simulate", "--controller", "sta", "--sigma", "-1"], "argument --sigma: must be a finite number >= 0"),
+    (["simulate", "--controller", "sta", "--sigma", "nan"], "argument --sigma"),
+    (["simulate", "--controller", "sta", "--mp", "-0.1"], "argument --mp"),
+    (["simulate", "--controller", "sta", "--ei-scale", "0"], "argument --ei-scale: must be a finite number > 0"),
+    (["simulate"], "the following arguments are required: --controller"),
     (["sweep", "--sigma", "0,x"], "expected comma-separated numbers"),
-    (["sweep", "--sigma", "-5", "--seeds", "1"], "SweepGrid.sigma must hold finite values >= 0"),
-    (["modes", "--params", "/nonexistent/p.json"], "cannot read --params file"),
+    (["sweep", "--sigma", "-5", "--seeds", "1"], "argument --sigma"),
+    (["sweep", "--seeds", "0"], "argument --seeds: must be an integer >= 1"),
+    (["sweep", "--seeds", "1,1"], "seeds must not repeat"),
+    (["sweep", "--workers", "0"], "argument --workers"),
+    (["sweep", "--mp", "0.1,-1"], "argument --mp"),
+    (["modes", "--params", "nonexistent.json"], "cannot read --params file"),
+    (["modes", "--params", "bad.json"], "ArmParameters.EI1 must be > 0, got -1.0"),
     (["modes", "--joints", "clamped"], "invalid choice: 'clamped'"),
+    (["modes", "--theta2", "inf"], "argument --theta2"),
+    (["modes", "--plot", "m.txt"], "--plot must end in .png or .pdf or .svg"),
     (["fmu", "build", "--fmi-version", "4", "-o", "x.fmu"], "invalid choice: 4"),
-    (["bench", "--suite", "nope"], "unknown benchmark suite 'nope'"),
-])
-def test_user_errors_are_one_line(args, message, tmp_path):
-    proc = run(*args, "--out", str(tmp_path)) if args[0] in ("simulate", "sweep") else run(*args)
-    assert proc.returncode == 2
-    assert message in proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert len([line for line in proc.stderr.splitlines() if line.startswith("flexctl")]) >= 1
+    (["fmu", "build", "-o", "x.zip"], "-o/--output must end in .fmu"),
+    (["fmu", "build", "--params", "bad.json", "-o", "x.fmu"], "ArmParameters.EI1 must be > 0"),
+    (["bench", "--suite", "nope"], "invalid choice: 'nope'"),
+    (["frobnicate"], "invalid choice: 'frobnicate'"),
+]
 
 
-def test_bad_params_json_is_one_line(tmp_path):
-    bad = tmp_path / "bad.json"
-    bad.write_text('{"EI1": -1}')
-    proc = run("modes", "--params", str(bad))
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert proc.stderr.strip() == "flexctl: error: ArmParameters.EI1 must be > 0, got -1.0"
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    """A folder holding a file ``afile`` and a bad params file; the test runs inside it."""
+    (tmp_path / "afile").write_text("not a folder\n")
+    (tmp_path / "bad.json").write_text('{"EI1": -1}')
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def _tree(path: Path) -> set[str]:
+    return {p.relative_to(path).as_posix() for p in path.rglob("*")}
+
+
+@pytest.mark.parametrize("args,message", BAD_INPUTS, ids=[" ".join(a) for a, _ in BAD_INPUTS])
+def test_bad_input_is_one_line_status_2_nothing_written(args, message, workdir, capsys):
+    before = _tree(workdir)
+    assert main(args) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("flexctl: error: ") and message in lines[0], lines[0]
+    assert "Traceback" not in captured.err and captured.out == ""
+    assert _tree(workdir) == before
+
+
+def test_bad_input_through_the_real_command(workdir):
+    """The installed entry point behaves the same: one line, status 2, no traceback, no file."""
+    before = _tree(workdir)
+    for args in (["sweep", "--controllers", "pid", "--out", "sw"], ["simulate", "--controller", "sta", "--out", "afile"]):
+        proc = run(*args, cwd=workdir)
+        assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1, proc.stderr
+        assert "Traceback" not in proc.stderr
+    assert _tree(workdir) == before
+
+
+def test_no_compiler_fails_before_any_work(workdir, monkeypatch, capsys):
+    monkeypatch.setenv("PATH", str(workdir / "empty-bin"))
+    monkeypatch.delenv("CC", raising=False)
+    before = _tree(workdir)
+    for args in (["demo", "--out", "out"], ["fmu", "build", "-o", "x.fmu"]):
+        assert main(args) == 2
+        err = capsys.readouterr().err.splitlines()
+        assert len(err) == 1 and "needs a C compiler" in err[0] and "no C compiler found" in err[0], err
+    assert _tree(workdir) == before
+    env = {k: v for k, v in os.environ.items() if k != "CC"}
+    env["PATH"] = str(workdir / "empty-bin")
+    proc = run("demo", "--out", "out", env=env, cwd=workdir)
+    assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and "C compiler" in proc.stderr
+    assert _tree(workdir) == before
