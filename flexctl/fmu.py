@@ -53,7 +53,9 @@ __all__ = [
     "SOLVER_SETTINGS",
     "DEFAULT_TOLERANCE",
     "Variable",
+    "Dependencies",
     "model_variables",
+    "model_dependencies",
     "source_dir",
     "fmi_headers_dir",
     "build",
@@ -198,8 +200,10 @@ def model_variables(params: ArmParameters | None = None, fmi_version: int = 2) -
     params : ArmParameters, optional
         Physical parameters (the De Luca & Siciliano arm by default).
     fmi_version : {2, 3}
-        FMI 2 adds the state derivatives ``der(...)`` (model exchange);
-        FMI 3 adds the independent variable ``time``.
+        Both versions have the same variables and value references: the
+        states, inputs, other outputs, the state derivatives ``der(...)``
+        (model exchange), the tunable parameters, the solver settings, the
+        build-time constants and the independent variable ``time``.
 
     Examples
     --------
@@ -251,11 +255,10 @@ def _layout(p: ArmParameters, fmi_version: int) -> _Layout:
         add(name=s.name, causality="output", variability="continuous", initial="calculated", start=None,
             unit=s.unit, description=s.description)
     flush("OUTPUT")
-    if fmi_version == 2:
-        for s in sig.states:
-            add(name=f"der({s.name})", causality="local", variability="continuous", initial="calculated",
-                start=None, unit=_der_unit(s.unit), description=f"time derivative of {s.name}",
-                derivative=s.name)
+    for s in sig.states:
+        add(name=f"der({s.name})", causality="local", variability="continuous", initial="calculated",
+            start=None, unit=_der_unit(s.unit), description=f"time derivative of {s.name}",
+            derivative=s.name)
     flush("DERIVATIVE")
     for f in TUNABLE:
         add(name=f, causality="parameter", variability="tunable", initial="exact", start=getattr(p, f),
@@ -269,11 +272,145 @@ def _layout(p: ArmParameters, fmi_version: int) -> _Layout:
         add(name=f, causality="local", variability="constant", initial="exact", start=getattr(p, f),
             unit=UNITS[f], description=_field_doc(f) + " (fixed when the FMU was built)")
     flush("CONST")
-    if fmi_version == 3:
-        add(name="time", causality="independent", variability="continuous", initial=None, start=None,
-            unit="s", description="simulation time")
+    add(name="time", causality="independent", variability="continuous", initial=None, start=None,
+        unit="s", description="simulation time")
     flush("TIME")
     return _Layout(tuple(variables), blocks, tuple(outputs.index(s.name) for s in extra))
+
+
+@dataclass(frozen=True)
+class Dependencies:
+    """Which knowns each unknown of the FMU depends on, by variable name.
+
+    ``outputs`` and ``derivatives`` hold after initialization (FMI 2
+    ``<Outputs>`` / ``<Derivatives>``, FMI 3 ``<Output>`` /
+    ``<ContinuousStateDerivative>``), ``initial_unknowns`` in initialization
+    mode (``<InitialUnknowns>`` / ``<InitialUnknown>``). Every list is complete
+    and exact: a known that is not listed has an identically zero partial
+    derivative.
+    """
+
+    outputs: dict[str, list[str]]
+    derivatives: dict[str, list[str]]
+    initial_unknowns: dict[str, list[str]]
+
+
+def model_dependencies(params: ArmParameters | None = None, fmi_version: int = 2) -> Dependencies:
+    """The dependency lists of the FMU's model structure, derived from the model.
+
+    The sparsity is read off the equations of motion
+    ``B(q) q'' = Q (tau + d) - h(q, q') - D q' - K q - f(theta')`` with the
+    numbers of this parameter set (`flexctl.FlexibleArm`):
+
+    - ``B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k`` depends on
+      ``theta[1]`` if ``A1 != 0`` and on ``delta[k]`` if ``G_k != 0``; so do the
+      Coriolis and centrifugal forces ``h``, which are quadratic in every ``q'``.
+      Nothing depends on ``theta[0]`` (a planar arm without gravity).
+    - Row ``s`` of the right-hand side adds ``tau[s]``, ``d[s]`` and the
+      friction of joint ``s`` (``dtheta[s]``, ``viscous``, ``coulomb``,
+      ``coulomb_velocity``) for a joint, and the damping
+      ``2 zeta_i m_i omega_ij ddelta[j]`` (``zeta_i``) and stiffness
+      ``K_jj delta[j]`` for a mode.
+    - ``q'' = B(q)^-1 (...)``: an acceleration depends on every row that is
+      connected to it in the sparsity graph of ``B`` (here: all of them).
+    - The outputs: ``tip_deflection[i] = sum_j phi_ij(l_i) delta_ij``,
+      ``tip_angle[i] = theta[i] + tip_deflection[i] / l_i`` and the tip
+      position, which also uses the tip slope of link 1.
+
+    The knowns follow the standard. FMI 2 (``fmi2ModelDescription.xsd``):
+    after initialization the inputs and the states; in initialization mode
+    also every variable with ``initial="exact"``, i.e. the tunable
+    parameters. FMI 3 (section 2.4.8, ``<ModelStructure>``) adds the
+    parameters to the knowns after initialization as well. The tunable
+    parameters therefore appear in the derivatives' lists of FMI 3 and in
+    the initial unknowns of both. Self-dependencies of the outputs that are
+    states are listed.
+
+    Parameters
+    ----------
+    params : ArmParameters, optional
+        Physical parameters (the De Luca & Siciliano arm by default).
+    fmi_version : {2, 3}
+
+    Returns
+    -------
+    Dependencies
+
+    Examples
+    --------
+    >>> from flexctl.fmu import model_dependencies
+    >>> deps = model_dependencies(fmi_version=2)
+    >>> deps.derivatives["der(theta[0])"]
+    ['dtheta[0]']
+    >>> "theta[0]" in deps.derivatives["der(dtheta[0])"], "zeta1" in deps.derivatives["der(dtheta[0])"]
+    (False, False)
+    >>> "zeta1" in deps.initial_unknowns["der(dtheta[0])"]
+    True
+    >>> deps.outputs["tip_deflection[1]"]
+    ['delta[2]', 'delta[3]']
+    >>> "zeta1" in model_dependencies(fmi_version=3).derivatives["der(dtheta[0])"]
+    True
+    """
+    p = _params(params)
+    version = _version(fmi_version)
+    arm = FlexibleArm(p)
+    lay = _layout(p, version)
+    order = {v.name: v.vr for v in lay.variables}
+    n, nq = p.n_modes, 2 + 2 * p.n_modes
+    states = plant_signals(n).names("states")
+    qn, dqn = states[:nq], states[nq:]
+    link_of = [None, None] + [j // n for j in range(2 * n)]  # the link of each coordinate
+    # coordinates B(q) depends on
+    b_dep = [j for j in range(1, nq) if (j == 1 and np.any(arm.A1)) or (j >= 2 and np.any(arm.G[j - 2]))]
+    # rows of the right-hand side
+    rows: list[set[str]] = []
+    for s in range(nq):
+        deps = {qn[j] for j in b_dep} | (set(dqn) if b_dep else set())
+        if s < 2:
+            deps |= {f"tau[{s}]", f"d[{s}]", dqn[s], f"viscous{s + 1}", f"coulomb{s + 1}", "coulomb_velocity"}
+        else:
+            deps |= {dqn[s], f"zeta{link_of[s] + 1}"}
+            if arm.K[s, s] != 0:
+                deps.add(qn[s])
+        rows.append(deps)
+    pattern = (arm.A0 != 0) | (arm.A1 != 0) | np.any(arm.G != 0, axis=0) | np.eye(nq, dtype=bool)
+    reach = pattern
+    while True:  # transitive closure: the structural fill of B^-1
+        nxt = (reach.astype(int) @ reach.astype(int)) > 0
+        if np.array_equal(nxt, reach):
+            break
+        reach = nxt
+    full: dict[str, set[str]] = {}
+    for r in range(nq):
+        full[f"der({qn[r]})"] = {dqn[r]}
+        acc = {qn[j] for j in b_dep}
+        for s in np.flatnonzero(reach[r]):
+            acc |= rows[s]
+        full[f"der({dqn[r]})"] = acc
+    phi = np.concatenate([arm.phi1, arm.phi2])
+    dphi = np.concatenate([arm.dphi1, arm.dphi2])
+    link_delta = [[f"delta[{i * n + k}]" for k in range(n) if phi[i * n + k] != 0] for i in (0, 1)]
+    slope1 = [f"delta[{k}]" for k in range(n) if phi[k] != 0 or dphi[k] != 0]
+    out: dict[str, set[str]] = {name: {name} for name in states}
+    for i in (0, 1):
+        out[f"tip_deflection[{i}]"] = set(link_delta[i])
+        out[f"tip_angle[{i}]"] = {f"theta[{i}]"} | set(link_delta[i])
+        out[f"tip[{i}]"] = {"theta[0]", "theta[1]"} | set(slope1) | set(link_delta[1])
+    params_ = set(TUNABLE)
+
+    def known(names: set[str], with_params: bool) -> list[str]:
+        keep = {x for x in names if with_params or x not in params_}
+        return sorted(keep, key=order.__getitem__)
+
+    outputs = [v.name for v in lay.variables if v.causality == "output"]
+    initial = [v.name for v in lay.variables
+               if v.initial == "calculated" and (v.causality == "output" or v.derivative)]
+    both = {**out, **full}
+    return Dependencies(
+        outputs={name: known(out[name], version == 3) for name in outputs},
+        derivatives={v.name: known(full[v.name], version == 3) for v in lay.variables if v.derivative},
+        initial_unknowns={name: known(both[name], True) for name in initial},
+    )
 
 
 def _constant_fields() -> list[str]:
@@ -492,14 +629,7 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
                   generationTool="flexctl.fmu", variableNamingConvention="structured")
     index = {v.name: i + 1 for i, v in enumerate(lay.variables)}
     by_name = {v.name: v for v in lay.variables}
-    n_q = 2 + 2 * p.n_modes
-    states = [v for v in lay.variables if v.vr < lay.blocks["STATE"][1]]
-    q_names = [v.name for v in states[:n_q]]
-    inputs = [v.name for v in lay.variables if v.causality == "input"]
-    outputs = [v for v in lay.variables if v.causality == "output"]
-
-    def out_deps(v: Variable) -> list[str]:
-        return [v.name] if v.name in {s.name for s in states} else q_names
+    deps = model_dependencies(p, fmi_version)
 
     if fmi_version == 2:
         root = ET.Element("fmiModelDescription", fmiVersion="2.0", guid=guid, **common, numberOfEventIndicators="0")
@@ -523,24 +653,12 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
                 real["derivative"] = str(index[v.derivative])
             ET.SubElement(sv, "Real", real)
         ms = ET.SubElement(root, "ModelStructure")
-        deps = lambda names: " ".join(str(index[n]) for n in names)  # noqa: E731
-        o = ET.SubElement(ms, "Outputs")
-        for v in outputs:
-            ET.SubElement(o, "Unknown", index=str(index[v.name]), dependencies=deps(out_deps(v)))
-        d = ET.SubElement(ms, "Derivatives")
-        der_deps: dict[str, list[str]] = {}
-        for v in lay.variables:
-            if v.derivative:
-                k = q_names.index(v.derivative) if v.derivative in q_names else None
-                der_deps[v.name] = ([states[n_q + k].name] if k is not None
-                                    else [s.name for s in states] + inputs)
-                ET.SubElement(d, "Unknown", index=str(index[v.name]), dependencies=deps(der_deps[v.name]))
-        iu = ET.SubElement(ms, "InitialUnknowns")
-        for v in lay.variables:
-            if v.causality == "output" and v.initial == "calculated":
-                ET.SubElement(iu, "Unknown", index=str(index[v.name]), dependencies=deps(q_names))
-            elif v.derivative:
-                ET.SubElement(iu, "Unknown", index=str(index[v.name]), dependencies=deps(der_deps[v.name]))
+        for group, table in (("Outputs", deps.outputs), ("Derivatives", deps.derivatives),
+                             ("InitialUnknowns", deps.initial_unknowns)):
+            el = ET.SubElement(ms, group)
+            for name, known in table.items():
+                ET.SubElement(el, "Unknown", index=str(index[name]),
+                              dependencies=" ".join(str(index[k]) for k in known))
     else:
         root = ET.Element("fmiModelDescription", fmiVersion="3.0", instantiationToken=guid, **common)
         ET.SubElement(root, "CoSimulation", modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUState="true",
@@ -552,14 +670,16 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
         root.append(_default_experiment())
         mv = ET.SubElement(root, "ModelVariables")
         for v in lay.variables:
-            ET.SubElement(mv, "Float64", {**_variable_attrs(v), **_value_attrs(v)})
+            attrs = {**_variable_attrs(v), **_value_attrs(v)}
+            if v.derivative:
+                attrs["derivative"] = str(by_name[v.derivative].vr)
+            ET.SubElement(mv, "Float64", attrs)
         ms = ET.SubElement(root, "ModelStructure")
-        vrs = lambda names: " ".join(str(by_name[n].vr) for n in names)  # noqa: E731
-        for v in outputs:
-            ET.SubElement(ms, "Output", valueReference=str(v.vr), dependencies=vrs(out_deps(v)))
-        for v in outputs:
-            if v.initial == "calculated":
-                ET.SubElement(ms, "InitialUnknown", valueReference=str(v.vr), dependencies=vrs(q_names))
+        for tag, table in (("Output", deps.outputs), ("ContinuousStateDerivative", deps.derivatives),
+                           ("InitialUnknown", deps.initial_unknowns)):
+            for name, known in table.items():
+                ET.SubElement(ms, tag, valueReference=str(by_name[name].vr),
+                              dependencies=" ".join(str(by_name[k].vr) for k in known))
     return _indent_xml(root)
 
 

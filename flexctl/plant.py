@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+import warnings
 from functools import lru_cache
 from typing import Any
 
@@ -103,8 +104,12 @@ class _ArmResolver:
         self.fields = tuple(param_names(name).values())
         self._last_vals: tuple = tuple(getattr(arm.params, f) for f in self.fields)
         self._last_arm = arm
+        self.name, self._checked = name, None
 
     def __call__(self, params: dict[str, Any]) -> FlexibleArm:
+        if params is not self._checked:     # python-control passes one dict per simulation
+            self._checked = params
+            _warn_unprefixed(params, self.name)
         vals = tuple(map(params.get, self.keys))
         if vals == self._last_vals:
             return self._last_arm
@@ -121,6 +126,18 @@ class _ArmResolver:
             key = next((k for k, f in zip(self.keys, self.fields) if f == field), None)
             raise ValueError(f"param {key!r}: {exc}") from None
         return _cached_arm(p)
+
+
+_FIELDS = frozenset(f.name for f in fields(ArmParameters))
+
+
+def _warn_unprefixed(params: dict[str, Any], name: str) -> None:
+    """Warn about params no flexctl block reads: an `ArmParameters` field or a gain without a block prefix."""
+    odd = sorted(k for k in params if isinstance(k, str) and (k in _FIELDS or "_" not in k))
+    if odd:
+        warnings.warn(f"params {odd} are ignored: flexctl blocks read only params prefixed by the block name, "
+                      f"e.g. {name + '_' + odd[0] if odd[0] in _FIELDS else name + '_mp'!r} for plant {name!r}, "
+                      f"'sta_lam' for a controller named 'sta'", UserWarning, stacklevel=4)
 
 
 @lru_cache(maxsize=32)
@@ -146,7 +163,8 @@ def _outputs(a: FlexibleArm, x: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate((x[:2], x[n:n + 2], x[2:n], x[n + 2:], tail))
 
 
-def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm") -> ct.NonlinearIOSystem:
+def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
+              **overrides: Any) -> ct.NonlinearIOSystem:
     """Two-link flexible arm as a continuous-time `control.NonlinearIOSystem`.
 
     Parameters
@@ -157,6 +175,11 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm")
         System name. It also prefixes the params: ``f"{name}_mp"``,
         ``f"{name}_EI1"``, ... (every `ArmParameters` field but ``n_modes``),
         so that `control.interconnect` can merge params of several blocks.
+        Params without a block prefix (``{"mp": 0.2}``) are read by no block;
+        the plant warns when it is simulated with one.
+    **overrides
+        `ArmParameters` fields to change, e.g. ``arm_plant(mp=0.3)``; applied
+        to `arm` (unknown fields raise `ValueError`).
 
     Returns
     -------
@@ -184,11 +207,18 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm")
     >>> r = ct.input_output_response(plant, T, U, params={"arm_mp": 0.2})
     >>> bool(r.outputs["theta[0]"][-1] > 0)
     True
+    >>> arm_plant(mp=0.3).params["arm_mp"]
+    0.3
     """
     if arm is None or isinstance(arm, ArmParameters):
         arm = _cached_arm(arm if arm is not None else ArmParameters())
     if not isinstance(arm, FlexibleArm):
         raise ValueError(f"arm_plant: arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
+    if overrides:
+        try:
+            arm = _cached_arm(arm.params.replace(**overrides))
+        except ValueError as exc:
+            raise ValueError(f"arm_plant: {exc}") from None
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"arm_plant: name must be an identifier string, got {name!r}")
     resolve = _ArmResolver(arm, name)
