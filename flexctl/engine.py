@@ -178,7 +178,7 @@ def pack_params(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
     --------
     >>> from flexctl.engine import pack_params
     >>> pack_params(None).tolist()
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01]
+    [0.01, 0.01, 0.0, 0.0, 0.0, 0.0, 0.01]
     """
     from .fmu import TUNABLE
 
@@ -368,6 +368,8 @@ class CPlant:
         self._data, self._p = pack_arm(self.params), pack_params(self.params)
         self._x, self._u = np.zeros(self.nx), np.zeros(4)
         self._ptrs = (self._data.ctypes.data, self._p.ctypes.data, self._x.ctypes.data, self._u.ctypes.data)
+        self._dx, self._y = np.zeros(self.nx), np.zeros(self.ny)
+        self._dx_ptr, self._y_ptr = self._dx.ctypes.data, self._y.ctypes.data
 
     def _fail(self, code: int, x: np.ndarray) -> None:
         msg = failure_message(code, x, self.params)
@@ -378,18 +380,16 @@ class CPlant:
     def rhs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``dx/dt`` for state `x` and inputs ``u = [tau, d]``."""
         self._x[:], self._u[:] = x, u
-        dx = np.empty(self.nx)
-        code = self.lib.engine_plant_rhs(*self._ptrs, dx.ctypes.data)
+        code = self.lib.engine_plant_rhs(*self._ptrs, self._dx_ptr)
         if code:
             self._fail(code, self._x)
-        return dx
+        return self._dx.copy()
 
     def outputs(self, x: np.ndarray) -> np.ndarray:
         """The plant outputs (`flexctl.plant.plant_signals` order)."""
         self._x[:] = x
-        y = np.empty(self.ny)
-        self.lib.engine_plant_outputs(self._ptrs[0], self._ptrs[2], y.ctypes.data)
-        return y
+        self.lib.engine_plant_outputs(self._ptrs[0], self._ptrs[2], self._y_ptr)
+        return self._y.copy()
 
     def zoh_step(self, x: np.ndarray, u: np.ndarray, Ts: float, substeps: int) -> np.ndarray:
         """The state after one ZOH period (`flexctl.loops.zoh_plant`'s RK4), in C."""
@@ -425,6 +425,12 @@ class CController:
         self._z = np.zeros(max(self.spec.n_states, 1))
         nq = law.model.n_q
         self._q, self._dq, self._r = np.zeros(nq), np.zeros(nq), np.zeros(6)
+        self._tau, self._s, self._rate = np.zeros(2), np.zeros(2), np.zeros(max(self.spec.n_states, 1))
+        self._args = (ctypes.addressof(self.spec.law), self.spec.model_data.ctypes.data,
+                      self.spec.model_p.ctypes.data, self._g.ctypes.data, self._z.ctypes.data,
+                      self._q.ctypes.data, self._dq.ctypes.data, self._r.ctypes.data, self._tau.ctypes.data,
+                      self._s.ctypes.data, self._rate.ctypes.data)
+        self._nz = self.spec.n_states
 
     def evaluate(self, z: np.ndarray, q: np.ndarray, dq: np.ndarray, r: np.ndarray, gains: dict[str, Any]
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -432,14 +438,12 @@ class CController:
         if gains is not self._gains_for:
             self._g[:] = pack_gains(self.spec, gains)
             self._gains_for = gains
-        self.spec.law.prediction = float(self.law.prediction)
-        self._z[:self.spec.n_states], self._q[:], self._dq[:], self._r[:] = z, q, dq, r
-        tau, s, rate = np.empty(2), np.empty(2), np.empty(max(self.spec.n_states, 1))
-        code = self.lib.engine_controller_eval(
-            ctypes.addressof(self.spec.law), self.spec.model_data.ctypes.data, self.spec.model_p.ctypes.data,
-            self._g.ctypes.data, self._z.ctypes.data, self._q.ctypes.data, self._dq.ctypes.data,
-            self._r.ctypes.data, tau.ctypes.data, s.ctypes.data, rate.ctypes.data)
+        self.spec.law.prediction = self.law.prediction
+        if self._nz:
+            self._z[:] = z
+        self._q[:], self._dq[:], self._r[:] = q, dq, r
+        code = self.lib.engine_controller_eval(*self._args)
         if code:
             raise ModelValidityError(failure_message(_CONTROLLER_FAILED + code,
                                                      np.r_[q, dq], self.law.model.arm.params))
-        return tau, s, rate[:self.spec.n_states]
+        return self._tau.copy(), self._s.copy(), self._rate[:self._nz].copy()

@@ -90,6 +90,7 @@ def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, subst
     if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
     f, h = plant.updfcn, Ts / substeps
+    c_plant = getattr(plant, "c_plant", None)
 
     def updfcn(t, x, u, params):
         x = np.asarray(x, dtype=float)
@@ -101,6 +102,10 @@ def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, subst
             k4 = f(ti + h, x + h * k3, u, params)
             x = x + h / 6 * (k1 + 2 * (k2 + k3) + k4)
         return x
+
+    if c_plant is not None:         # arm_plant(backend="c"): the same RK4 hold step, in C
+        def updfcn(t, x, u, params):  # noqa: F811
+            return c_plant(params).zoh_step(x, u, Ts, substeps)
 
     if strictly_proper is None:
         strictly_proper = _has_arm_interface(plant)
@@ -118,9 +123,11 @@ def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, subst
             hit = cache[key] = (params, g(t, x, u, params))
         return hit[1]
 
-    return ct.nlsys(updfcn, outfcn, name=plant.name, inputs=plant.input_labels,
-                    outputs=plant.output_labels, states=plant.state_labels,
-                    params=dict(plant.params), dt=Ts)
+    block = ct.nlsys(updfcn, outfcn, name=plant.name, inputs=plant.input_labels,
+                     outputs=plant.output_labels, states=plant.state_labels,
+                     params=dict(plant.params), dt=Ts)
+    block.c_plant = c_plant
+    return block
 
 
 def _has_arm_interface(plant: ct.NonlinearIOSystem) -> bool:

@@ -164,7 +164,7 @@ def _outputs(a: FlexibleArm, x: np.ndarray, n: int) -> np.ndarray:
 
 
 def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
-              **overrides: Any) -> ct.NonlinearIOSystem:
+              backend: str = "python", **overrides: Any) -> ct.NonlinearIOSystem:
     """Two-link flexible arm as a continuous-time `control.NonlinearIOSystem`.
 
     Parameters
@@ -177,6 +177,11 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
         so that `control.interconnect` can merge params of several blocks.
         Params without a block prefix (``{"mp": 0.2}``) are read by no block;
         the plant warns when it is simulated with one.
+    backend : {"python", "c"}
+        ``"python"``: `FlexibleArm` (the specification). ``"c"``: the same
+        equations through the C model of `flexctl.engine` (``fmu/arm_model.c``,
+        compiled on first use); `flexctl.loops.zoh_plant` then also runs its
+        RK4 hold step in C. Both give the same signals to ~1e-15.
     **overrides
         `ArmParameters` fields to change, e.g. ``arm_plant(mp=0.3)``; applied
         to `arm` (unknown fields raise `ValueError`).
@@ -221,21 +226,50 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
             raise ValueError(f"arm_plant: {exc}") from None
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"arm_plant: name must be an identifier string, got {name!r}")
+    if backend not in ("python", "c"):
+        raise ValueError(f"arm_plant: backend must be 'python' or 'c', got {backend!r}")
     resolve = _ArmResolver(arm, name)
     n = arm.n_q
+    if backend == "c":
+        c_plant = _c_plant_resolver(resolve)
 
-    def updfcn(t, x, u, params):
-        a = resolve(params)
-        dq = x[n:]
-        return np.concatenate((dq, a._accel(x[:n], dq, u[:2] + u[2:4])))
+        def updfcn(t, x, u, params):
+            return c_plant(params).rhs(x, u)
 
-    def outfcn(t, x, u, params):
-        a = resolve(params)
-        return _outputs(a, x, n)
+        def outfcn(t, x, u, params):
+            return c_plant(params).outputs(x)
+    else:
+        c_plant = None
+
+        def updfcn(t, x, u, params):
+            a = resolve(params)
+            dq = x[n:]
+            return np.concatenate((dq, a._accel(x[:n], dq, u[:2] + u[2:4])))
+
+        def outfcn(t, x, u, params):
+            a = resolve(params)
+            return _outputs(a, x, n)
 
     sig = plant_signals(arm.n_modes)
     params = {k: getattr(arm.params, f) for k, f in param_names(name).items()}
-    return ct.nlsys(updfcn, outfcn, name=name, params=params,
-                    states=sig.names("states"), inputs=sig.names("inputs"),
-                    outputs=sig.names("outputs"))
+    block = ct.nlsys(updfcn, outfcn, name=name, params=params,
+                     states=sig.names("states"), inputs=sig.names("inputs"),
+                     outputs=sig.names("outputs"))
+    block.c_plant = c_plant     # params -> flexctl.engine.CPlant (C backend), for zoh_plant
+    return block
+
+
+def _c_plant_resolver(resolve: _ArmResolver):
+    """params -> `flexctl.engine.CPlant` of the resolved arm (the last one kept)."""
+    from .engine import CPlant
+
+    last = [resolve.default, CPlant(resolve.default)]    # a missing compiler shows at construction
+
+    def c_plant(params: dict[str, Any]):
+        a = resolve(params)
+        if a is not last[0]:
+            last[0], last[1] = a, CPlant(a)
+        return last[1]
+
+    return c_plant
 

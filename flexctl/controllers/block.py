@@ -186,8 +186,14 @@ class ControlLaw:
 class _Evaluator:
     """Resolves block params into gains and caches the last evaluation."""
 
-    def __init__(self, law: ControlLaw, name: str) -> None:
+    def __init__(self, law: ControlLaw, name: str, backend: str = "python") -> None:
         self.law, self.block = law, name
+        self.c = None
+        if backend == "c":      # the law's C twin (flexctl.engine), one point at a time
+            from ..engine import CController
+
+            self.c = CController(law)
+            self._index = _input_index(law.model.n_delta)
         self.keys = tuple(f"{name}_{g}" for g in law.gain_names)
         self.names = law.gain_names
         self._vals: tuple = tuple(law.defaults[g] for g in law.gain_names)
@@ -223,7 +229,14 @@ class _Evaluator:
         g = self._gains if params is self._params else self.gains(params)
         key = (x.tobytes(), u.tobytes())
         hit = self._cache.get(key)
-        if hit is None:
+        if hit is None and self.c is not None:
+            iq, idq, r = self._index
+            tau, s, rate = self.c.evaluate(x, u[iq], u[idq], u[r:r + 6], g)
+            hit = (np.concatenate((tau, s)), rate)
+            if len(self._cache) >= _CACHE_SIZE:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[key] = hit
+        elif hit is None:
             if key[1] != self._zero_key and u.any():       # (-0.0 entries are zero too)
                 sig, st = Signals.from_inputs(u, self.law.model.n_delta), None
             else:               # all-zero trial inputs (every step's first pass): constant signals
@@ -237,12 +250,14 @@ class _Evaluator:
 
 
 def controller_block(law: ControlLaw, name: str, dt: float = 0.0,
-                     midpoint: bool = True) -> ct.NonlinearIOSystem:
+                     midpoint: bool = True, backend: str = "python") -> ct.NonlinearIOSystem:
     """Wrap a `ControlLaw` as a continuous (dt = 0) or sampled-data (dt = Ts) block.
 
     With ``dt > 0`` and `midpoint`, the equivalent control is evaluated at
     the mid-sample predicted configuration ``q + (Ts/2) q'`` (see module
-    docstring).
+    docstring). ``backend="c"`` evaluates the law by its C twin
+    (``fmu/arm_control.c`` through `flexctl.engine`); ``"python"`` (default)
+    by the batched numpy law, the specification.
 
     Examples
     --------
@@ -255,8 +270,10 @@ def controller_block(law: ControlLaw, name: str, dt: float = 0.0,
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"name must be an identifier string, got {name!r}")
     dt = check_dt(dt)
+    if backend not in ("python", "c"):
+        raise ValueError(f"backend must be 'python' or 'c', got {backend!r}")
     law.prediction = dt / 2 if (dt > 0 and midpoint) else 0.0
-    ev = _Evaluator(law, name)
+    ev = _Evaluator(law, name, backend)
 
     def outfcn(t, x, u, params):
         return ev(x if type(x) is np.ndarray else np.asarray(x, dtype=float),

@@ -94,7 +94,7 @@ class NFSMCLaw(ControlLaw):
 
 def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decoupling: str = "reduced",
            singletons: Any = DEFAULT_SINGLETONS, dt: float = 0.0, midpoint: bool = True, name: str = "nfsmc",
-           **gains: Any) -> ct.NonlinearIOSystem:
+           tau_max: Any = None, backend: str = "python", **gains: Any) -> ct.NonlinearIOSystem:
     """Neuro-fuzzy SMC as a python-control block.
 
     Parameters
@@ -115,6 +115,12 @@ def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decouplin
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
     name : str
         Block name and param prefix (``nfsmc_gamma``, ...).
+    tau_max : float or array_like, shape (2,), optional
+        Per-joint torque limit [N m] (actuator saturation, applied after the
+        equivalent control); None = no limit.
+    backend : {"python", "c"}
+        Evaluate the law in Python (the specification) or by its C twin
+        (``fmu/arm_control.c`` through `flexctl.engine`).
     **gains
         lam [1/s] (5), K [1/s] (10), gamma [1/s^2] (50, scalar), nu [-] (0,
         leak), spread (0.5, in the unit of x: centre of the P set), kf
@@ -141,5 +147,5 @@ def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decouplin
     ...
     ValueError: gamma must be a finite scalar >= 0, got -1.0
     """
-    law = NFSMCLaw(nominal, decoupling, inputs=inputs, singletons=singletons, **gains)
-    return controller_block(law, name, dt, midpoint)
+    law = NFSMCLaw(nominal, decoupling, inputs=inputs, singletons=singletons, tau_max=tau_max, **gains)
+    return controller_block(law, name, dt, midpoint, backend)

@@ -43,7 +43,7 @@ class SMCLaw(ControlLaw):
 
 def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, kc: Any = 5.0,
         phi: Any = 0.0, kappa: Any = 0.0, decoupling: str = "reduced", dt: float = 0.0, midpoint: bool = True,
-        name: str = "smc") -> ct.NonlinearIOSystem:
+        name: str = "smc", tau_max: Any = None, backend: str = "python") -> ct.NonlinearIOSystem:
     """Classic SMC (eq. 20, corrected) as a python-control block.
 
     Parameters
@@ -69,6 +69,12 @@ def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, k
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
     name : str
         Block name and param prefix (``smc_lam``, ``smc_kc``, ...).
+    tau_max : float or array_like, shape (2,), optional
+        Per-joint torque limit [N m] (actuator saturation, applied after the
+        equivalent control); None = no limit.
+    backend : {"python", "c"}
+        Evaluate the law in Python (the specification) or by its C twin
+        (``fmu/arm_control.c`` through `flexctl.engine`).
 
     Returns
     -------
@@ -94,5 +100,5 @@ def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, k
     ...
     ValueError: kc must be >= 0, got [-1. -1.]
     """
-    law = SMCLaw(nominal, decoupling, lam=lam, K=K, kc=kc, phi=phi, kappa=kappa)
-    return controller_block(law, name, dt, midpoint)
+    law = SMCLaw(nominal, decoupling, tau_max=tau_max, lam=lam, K=K, kc=kc, phi=phi, kappa=kappa)
+    return controller_block(law, name, dt, midpoint, backend)

@@ -76,7 +76,7 @@ class SaturatedSTALaw(ControlLaw):
 
 def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplified",
                    decoupling: str = "reduced", dt: float = 0.0, midpoint: bool = True, name: str = "sta",
-                   **gains: Any) -> ct.NonlinearIOSystem:
+                   tau_max: Any = None, backend: str = "python", **gains: Any) -> ct.NonlinearIOSystem:
     """Super-twisting controller as a python-control block.
 
     Parameters
@@ -94,6 +94,12 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
     name : str
         Block name and param prefix.
+    tau_max : float or array_like, shape (2,), optional
+        Per-joint torque limit [N m] (actuator saturation, applied after the
+        equivalent control); None = no limit.
+    backend : {"python", "c"}
+        Evaluate the law in Python (the specification) or by its C twin
+        (``fmu/arm_control.c`` through `flexctl.engine`).
     **gains
         ``simplified``: lam [1/s] (default 5), k1 (15), k2 [rad/s^3] (110),
         phi [rad/s] (0 = hard sign), kappa (0). Use
@@ -124,4 +130,4 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
     if form not in FORMS:
         raise ValueError(f"form must be one of {FORMS}, got {form!r}")
     cls = STALaw if form == "simplified" else SaturatedSTALaw
-    return controller_block(cls(nominal, decoupling, **gains), name, dt, midpoint)
+    return controller_block(cls(nominal, decoupling, tau_max=tau_max, **gains), name, dt, midpoint, backend)
