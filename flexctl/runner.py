@@ -21,7 +21,7 @@ import numpy as np
 
 from .params import ArmParameters
 
-__all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "run_point", "simulate_case",
+__all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "run_point", "run_points", "simulate_case",
            "demo"]
 
 #: Command-line names of the controllers -> names used by `flexctl.paper`.
@@ -135,13 +135,7 @@ def run_point(point: dict[str, Any]) -> dict[str, Any]:
     `flexctl.metrics.Metrics.as_dict`, plus the worst-joint values
     ``peak_tip_deflection`` and ``peak_torque``.
     """
-    opts = point.get("options", {})
-    _, _, m = _run(point["controller"], point["sigma"], point["seed"], point["t_end"],
-                   opts.get("scaling", "acceleration"), point["mp"], point["ei_scale"])
-    row = m.as_dict()
-    row["peak_tip_deflection"] = float(np.max(m.peak_tip_deflection))
-    row["peak_torque"] = float(np.max(m.peak_torque))
-    return row
+    return run_points([point])[0]
 
 
 def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: float = 10.0,
@@ -310,3 +304,56 @@ def _modal_outputs(out: Path) -> None:
         fh.write("mode,frequency_hz,damping_ratio\n")
         for k, (f, z) in enumerate(zip(res.frequencies_hz, res.damping_ratios)):
             fh.write(f"{k},{f:.6f},{z:.6f}\n")
+
+
+def _group_key(point: dict[str, Any]) -> tuple:
+    """Points with the same key share a controller, a horizon and options: one engine batch."""
+    return (point["controller"], float(point["t_end"]), json.dumps(point.get("options", {}), sort_keys=True))
+
+
+def run_points(points: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Sweep runner for a chunk of points: one engine batch per group, rows as `run_point`'s.
+
+    Points that share a controller, ``t_end`` and ``options`` run as one call
+    of the compiled engine (`flexctl.loops.simulate_batch` with per-run true
+    plants and disturbances); each run is independent in the engine, so a
+    row is the same whether its point ran alone or in a chunk.
+
+    Examples
+    --------
+    >>> from flexctl.runner import run_points
+    >>> pts = [{"controller": "smc", "sigma": s, "seed": 0, "mp": 0.1, "ei_scale": 1.0, "t_end": 4.5,
+    ...         "options": {}} for s in (0.0, 6.0)]
+    >>> [r["status"] for r in run_points(pts)]
+    ['ok', 'ok']
+    """
+    from .loops import simulate_batch
+    from .metrics import Trajectory, compute_metrics
+    from .paper import PaperSetup, make_controller
+    from .reference import disturbance
+
+    rows: list[dict[str, Any] | None] = [None] * len(points)
+    groups: dict[tuple, list[int]] = {}
+    for i, p in enumerate(points):
+        groups.setdefault(_group_key(p), []).append(i)
+    for (controller, t_end, _), idx in groups.items():
+        scaling = points[idx[0]].get("options", {}).get("scaling", "acceleration")
+        for i in idx:
+            p = points[i]
+            check_case(controller, p["sigma"], p["seed"], t_end, scaling, p["mp"], p["ei_scale"])
+        setup = PaperSetup(horizon=t_end, scaling=scaling)
+        ctrl = make_controller(_controller_name(controller), setup)
+        T = setup.T
+        d = np.stack([disturbance(T, points[i]["sigma"], seed=points[i]["seed"], Tw=setup.Tw, scaling=scaling)
+                      for i in idx])
+        arms = [true_arm(points[i]["mp"], points[i]["ei_scale"]) for i in idx]
+        batch = simulate_batch(ctrl, T, d, arm=arms, theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf)
+        for b, i in enumerate(idx):
+            m = compute_metrics(Trajectory.from_batch(batch, b), setup.theta0, setup.thetaF, setup.tf)
+            row = m.as_dict()
+            row["peak_tip_deflection"] = float(np.max(m.peak_tip_deflection))
+            row["peak_torque"] = float(np.max(m.peak_torque))
+            if batch.diverged[b]:
+                row["message"] = f"diverged at t = {batch.t_diverged[b]:.3f} s: {batch.message[b]}"
+            rows[i] = row
+    return rows  # type: ignore[return-value]

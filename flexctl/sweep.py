@@ -200,7 +200,7 @@ class SweepResult:
 
 def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathLike = "sweep.jsonl",
           runner: Callable[[dict[str, Any]], dict[str, Any]] | None = None, max_workers: int | None = None,
-          progress: bool = True) -> SweepResult:
+          progress: bool = True, chunk_size: int | None = None) -> SweepResult:
     """Run a robustness sweep, streaming one row per run to `out`; resumable.
 
     Parameters
@@ -216,12 +216,17 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
         JSON-lines result file. Points already in it are not rerun.
     runner : callable, optional
         ``runner(point) -> dict`` of metrics for one point; must be picklable
-        for process pools. Default: `flexctl.runner.run_point`, the
-        paper's closed loop through the fast path.
+        for process pools. Default: the paper's closed loop on the compiled
+        engine, points that share a controller and a horizon batched by
+        `flexctl.runner.run_points` (a row does not depend on its chunk).
     max_workers : int, optional
         Size of the default process pool.
     progress : bool
         Show a progress bar on standard error.
+    chunk_size : int, optional
+        Points per task of the default runner (one engine batch each); default:
+        enough tasks to keep every worker busy, at most 32 points a task.
+        Rows are still written, fsync'ed, one per run as chunks finish.
 
     Returns
     -------
@@ -234,7 +239,11 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
         raise ValueError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
     if max_workers is not None and (not isinstance(max_workers, int) or max_workers < 1):
         raise ValueError(f"max_workers must be an int >= 1, got {max_workers!r}")
-    if runner is None:
+    if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int)
+                                   or chunk_size < 1):
+        raise ValueError(f"chunk_size must be an int >= 1, got {chunk_size!r}")
+    batched = runner is None
+    if batched:
         from .runner import run_point as runner
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -249,12 +258,18 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
     try:
         with open(path, "a", encoding="utf-8") as fh, \
                 Progress(len(pending), "sweep", enabled=progress and bool(pending)) as bar:
-            futures = {executor.submit(_run_one, runner, p): p for p in pending}
+            if batched:
+                workers = max_workers or os.cpu_count() or 1
+                chunks = _chunks(pending, chunk_size or _auto_chunk(len(pending), workers))
+                futures = [executor.submit(_run_chunk, c) for c in chunks]
+            else:
+                futures = [executor.submit(_run_one, runner, p) for p in pending]
             for fut in as_completed(futures):
-                row = fut.result()
-                _append(fh, row)
-                done[row["key"]] = row
-                bar.advance(note=f"{row['controller']} sigma={row['sigma']:g}: {row['status']}")
+                result = fut.result()
+                for row in (result if isinstance(result, list) else [result]):
+                    _append(fh, row)
+                    done[row["key"]] = row
+                    bar.advance(note=f"{row['controller']} sigma={row['sigma']:g}: {row['status']}")
     finally:
         if own:
             executor.shutdown(cancel_futures=True)
@@ -262,19 +277,51 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
     return SweepResult(rows, path, ran=len(pending), skipped=len(points) - len(pending))
 
 
+def _auto_chunk(n: int, workers: int) -> int:
+    """Four tasks per worker (load balance), at most 32 runs per engine batch (memory)."""
+    return max(1, min(32, math.ceil(n / (4 * workers))))
+
+
+def _chunks(points: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
+    """Consecutive chunks of points that share a controller, a horizon and options."""
+    from .runner import _group_key
+
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for p in points:
+        groups.setdefault(_group_key(p), []).append(p)
+    return [g[i:i + size] for g in groups.values() for i in range(0, len(g), size)]
+
+
+def _run_chunk(points: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One engine batch of points; if the batch fails, each point runs alone (error rows per point)."""
+    from .runner import run_point, run_points
+
+    t0 = time.perf_counter()
+    try:
+        results = run_points(points)
+    except Exception:  # noqa: BLE001 - fall back to per-point runs, which record their own errors
+        return [_run_one(run_point, p) for p in points]
+    each = (time.perf_counter() - t0) / len(points)
+    return [_row(p, dict(m), each) for p, m in zip(points, results)]
+
+
+def _row(point: dict[str, Any], metrics: dict[str, Any], elapsed: float) -> dict[str, Any]:
+    status = metrics.pop("status", "ok")
+    message = metrics.pop("message", "")
+    row = {k: point[k] for k in (*_AXES, "t_end", "key")}
+    row.update(status=status, message=message, elapsed_s=elapsed)
+    row.update({k: _jsonable(v) for k, v in metrics.items()})
+    return row
+
+
 def _run_one(runner: Callable[[dict[str, Any]], dict[str, Any]], point: dict[str, Any]) -> dict[str, Any]:
     """Run one point; an exception becomes a row with status "error", never a dead sweep."""
     t0 = time.perf_counter()
     try:
         metrics = dict(runner(point))
-        status = metrics.pop("status", "ok")
-        message = metrics.pop("message", "")
     except Exception as exc:  # noqa: BLE001 - recorded in the row, the sweep goes on
-        metrics, status, message = {}, "error", f"{type(exc).__name__}: {exc}"
-    row = {k: point[k] for k in (*_AXES, "t_end", "key")}
-    row.update(status=status, message=message, elapsed_s=time.perf_counter() - t0)
-    row.update({k: _jsonable(v) for k, v in metrics.items()})
-    return row
+        metrics = {"status": "error", "message": f"{type(exc).__name__}: {exc}"}
+    return _row(point, metrics, time.perf_counter() - t0)
 
 
 def _jsonable(v: Any) -> Any:
