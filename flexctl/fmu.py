@@ -33,6 +33,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
@@ -56,7 +57,9 @@ __all__ = [
     "Dependencies",
     "model_variables",
     "model_dependencies",
+    "nominal_values",
     "source_dir",
+    "source_date_epoch",
     "fmi_headers_dir",
     "build",
     "arm_data_parts",
@@ -114,6 +117,15 @@ _BASE_UNITS: dict[str, dict[str, int]] = {
 }
 
 
+# Declared types: unit -> type name (= quantity), the same in FMI 2 and FMI 3.
+_QUANTITIES: dict[str, str] = {
+    "s": "Time", "rad": "Angle", "rad/s": "AngularVelocity", "rad/s2": "AngularAcceleration",
+    "m": "Length", "m/s": "Velocity", "m/s2": "Acceleration", "kg": "Mass", "kg/m": "LinearDensity",
+    "kg.m2": "MomentOfInertia", "N.m": "Torque", "N.m2": "FlexuralRigidity",
+    "N.m.s/rad": "RotationalDampingCoefficient",
+}
+
+
 class BuildError(RuntimeError):
     """The FMU could not be built (no C compiler, compiler error, missing sources)."""
 
@@ -122,7 +134,8 @@ class BuildError(RuntimeError):
 class Variable:
     """One scalar variable of the FMU's model description.
 
-    ``derivative`` is the name of the state whose time derivative this is.
+    ``derivative`` is the name of the state whose time derivative this is;
+    ``nominal`` the scale of a state or state derivative (`nominal_values`).
     """
 
     name: str
@@ -134,6 +147,7 @@ class Variable:
     unit: str
     description: str
     derivative: str | None = None
+    nominal: float | None = None
 
 
 @dataclass(frozen=True)
@@ -192,6 +206,45 @@ def _expected_plant_layout(n_modes: int) -> tuple[list[str], list[str]]:
     return states, outputs
 
 
+def nominal_values(params: ArmParameters | None = None) -> dict[str, float]:
+    """Nominal values (scales) of the states and state derivatives, from the physics.
+
+    - ``theta[i]``: 1 rad, ``dtheta[i]``: 1 rad/s, ``der(dtheta[i])``:
+      1 rad/s2 -- the rigid-body scale (the paper's move is 0.5 rad in 3 s).
+    - ``delta[j]`` (mode j of link i): the quasi-static modal deflection
+      under a joint acceleration of 1 rad/s2 at both joints,
+      ``sum_k |A0[j, k]| / (m_i omega_ij^2)``. ``A0[j, k]`` is the
+      inertial coupling of the mode shape with the rigid motion of joint k
+      (the mode-shape scale), ``m_i omega_ij^2`` the modal stiffness
+      ``K_jj``.
+    - ``ddelta[j]`` and ``der(delta[j])``: ``omega_ij`` times that,
+      ``der(ddelta[j])``: ``omega_ij^2`` times that (harmonic motion at the
+      clamped-mass frequency).
+
+    Values are rounded to two significant digits: a nominal is a scale.
+
+    Examples
+    --------
+    >>> from flexctl.fmu import nominal_values
+    >>> nom = nominal_values()
+    >>> nom["theta[0]"], nom["delta[0]"], nom["delta[3]"], nom["der(ddelta[0])"]
+    (1.0, 0.32, 1.3e-05, 2.9)
+    """
+    p = _params(params)
+    arm = FlexibleArm(p)
+    nq, n = arm.n_q, p.n_modes
+    omega = np.concatenate([arm.link1.omega, arm.link2.omega])
+    static = np.abs(arm.A0[2:, :2]).sum(axis=1) / np.diag(arm.K)[2:]
+    r = lambda v: float(f"{v:.2g}")  # noqa: E731
+    scale = ([1.0, 1.0] + [r(d) for d in static]            # q
+             + [1.0, 1.0] + [r(w * d) for w, d in zip(omega, static)])  # dq
+    der = scale[nq:] + [1.0, 1.0] + [r(w * w * d) for w, d in zip(omega, static)]
+    states = plant_signals(n).names("states")
+    out = dict(zip(states, scale))
+    out.update({f"der({s})": v for s, v in zip(states, der)})
+    return out
+
+
 def model_variables(params: ArmParameters | None = None, fmi_version: int = 2) -> list[Variable]:
     """The FMU's variables in model-description order.
 
@@ -225,6 +278,7 @@ def _layout(p: ArmParameters, fmi_version: int) -> _Layout:
         raise BuildError("flexctl.fmu: plant_signals() no longer matches the state/output layout of "
                          "fmu/arm_model.c (arm_rhs, arm_outputs); update both together")
     out_by_name = {s.name: s for s in sig.outputs}
+    nominal = nominal_values(p)
     variables: list[Variable] = []
     blocks: dict[str, tuple[int, int]] = {}
 
@@ -244,7 +298,7 @@ def _layout(p: ArmParameters, fmi_version: int) -> _Layout:
 
     for s in sig.states:
         add(name=s.name, causality="output", variability="continuous", initial="exact", start=0.0,
-            unit=s.unit, description=out_by_name[s.name].description)
+            unit=s.unit, description=out_by_name[s.name].description, nominal=nominal[s.name])
     flush("STATE")
     for s in sig.inputs:
         add(name=s.name, causality="input", variability="continuous", initial=None, start=0.0,
@@ -258,7 +312,7 @@ def _layout(p: ArmParameters, fmi_version: int) -> _Layout:
     for s in sig.states:
         add(name=f"der({s.name})", causality="local", variability="continuous", initial="calculated",
             start=None, unit=_der_unit(s.unit), description=f"time derivative of {s.name}",
-            derivative=s.name)
+            derivative=s.name, nominal=nominal[f"der({s.name})"])
     flush("DERIVATIVE")
     for f in TUNABLE:
         add(name=f, causality="parameter", variability="tunable", initial="exact", start=getattr(p, f),
@@ -489,6 +543,9 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
               f"#define ARM_DEFAULT_H_MAX {SOLVER_SETTINGS['solver_h_max'][0]!r}",
               f"#define ARM_L1 {p.l1!r}", f"#define ARM_L2 {p.l2!r}",
               f"#define ARM_MAX_TIP_DEFLECTION_RATIO {MAX_TIP_DEFLECTION_RATIO!r}", ""]
+    nominal = [v.nominal for v in lay.variables[b["STATE"][0]:b["STATE"][0] + b["STATE"][1]]]
+    lines += ["/* nominal values of the states (flexctl.fmu.nominal_values) */",
+              "#define ARM_STATE_NOMINALS {" + ", ".join(repr(float(v)) for v in nominal) + "}", ""]
     cats = list(LOG_CATEGORIES)
     lines += [f"#define ARM_N_CAT {len(cats)}",
               "#define ARM_LOG_CATEGORY_NAMES {" + ", ".join(_c_string(c) for c in cats) + "}"]
@@ -614,19 +671,77 @@ def _variable_attrs(v: Variable) -> dict[str, str]:
 
 def _value_attrs(v: Variable) -> dict[str, str]:
     attrs: dict[str, str] = {}
+    if v.unit in _QUANTITIES:
+        attrs["declaredType"] = _QUANTITIES[v.unit]
     if v.start is not None:
         attrs["start"] = _num(v.start)
     if v.unit:
         attrs["unit"] = v.unit
+    if v.nominal is not None:
+        attrs["nominal"] = _num(v.nominal)
     return attrs
 
 
-def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: int, sources: list[str]) -> bytes:
+def _type_definitions(lay: _Layout, fmi_version: int) -> ET.Element:
+    """One declared type per unit (its quantity), identical in FMI 2 and FMI 3."""
+    td = ET.Element("TypeDefinitions")
+    for unit in sorted({v.unit for v in lay.variables if v.unit in _QUANTITIES}, key=_QUANTITIES.get):
+        q = _QUANTITIES[unit]
+        if fmi_version == 2:
+            ET.SubElement(ET.SubElement(td, "SimpleType", name=q), "Real", quantity=q, unit=unit)
+        else:
+            ET.SubElement(td, "Float64Type", name=q, quantity=q, unit=unit)
+    return td
+
+
+def source_date_epoch() -> int:
+    """Build time stamp [s since 1970]: ``$SOURCE_DATE_EPOCH`` if set, else now.
+
+    It sets ``generationDateAndTime`` and the time stamps of the ZIP
+    entries; everything else in an FMU is a function of the sources and the
+    parameters. So two builds with the same ``SOURCE_DATE_EPOCH`` (the
+    reproducible-builds.org convention) are byte-identical.
+
+    Raises
+    ------
+    ValueError
+        If ``SOURCE_DATE_EPOCH`` is not a non-negative integer.
+
+    Examples
+    --------
+    >>> import os
+    >>> from flexctl.fmu import source_date_epoch
+    >>> os.environ["SOURCE_DATE_EPOCH"] = "1767225600"
+    >>> source_date_epoch()
+    1767225600
+    >>> del os.environ["SOURCE_DATE_EPOCH"]
+    """
+    raw = os.environ.get("SOURCE_DATE_EPOCH")
+    if raw is None:
+        return int(time.time())
+    if not raw.strip().isdigit():
+        raise ValueError(f"SOURCE_DATE_EPOCH must be a non-negative integer (seconds since 1970), got {raw!r}")
+    return int(raw)
+
+
+def _timestamp(epoch: int) -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(epoch))
+
+
+def _header_attrs(model_name: str, description: str, epoch: int) -> dict[str, str]:
+    from . import __version__
+
+    return dict(modelName=model_name, description=description, version=__version__,
+                generationTool=f"flexctl {__version__} (flexctl.fmu)", generationDateAndTime=_timestamp(epoch),
+                variableNamingConvention="structured")
+
+
+def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: int, sources: list[str],
+                       epoch: int) -> bytes:
     desc = (f"Two-link flexible arm (De Luca & Siciliano 1991), {p.n_modes} clamped-mass modes per link, "
             "built by flexctl; inputs held constant over a communication step, Dormand-Prince 5(4) "
             "with error control inside")
-    common = dict(modelName="flexctl two-link flexible arm", description=desc,
-                  generationTool="flexctl.fmu", variableNamingConvention="structured")
+    common = _header_attrs("flexctl two-link flexible arm", desc, epoch)
     index = {v.name: i + 1 for i, v in enumerate(lay.variables)}
     by_name = {v.name: v for v in lay.variables}
     deps = model_dependencies(p, fmi_version)
@@ -643,6 +758,7 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
             for s in sources:
                 ET.SubElement(sf, "File", name=s)
         root.append(_units(lay))
+        root.append(_type_definitions(lay, fmi_version))
         root.append(_log_categories())
         root.append(_default_experiment())
         mv = ET.SubElement(root, "ModelVariables")
@@ -666,6 +782,7 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
                       canHandleVariableCommunicationStepSize="true", hasEventMode="false",
                       maxOutputDerivativeOrder="0")
         root.append(_units(lay))
+        root.append(_type_definitions(lay, fmi_version))
         root.append(_log_categories())
         root.append(_default_experiment())
         mv = ET.SubElement(root, "ModelVariables")
@@ -725,6 +842,37 @@ def _guid(p: ArmParameters, fmi_version: int, files: dict[str, bytes]) -> str:
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
 
 
+def _compile(files: Mapping[str, bytes], c_sources: Sequence[str]) -> bytes:
+    """Compile `c_sources` (names in `files`) into a shared library; its bytes.
+
+    The compiler runs inside the source directory on relative names, so that
+    the binary does not depend on the temporary path.
+    """
+    cc = _compiler()
+    with tempfile.TemporaryDirectory(prefix="flexctl-fmu-") as tmp:
+        sdir = Path(tmp) / "sources"
+        sdir.mkdir()
+        for name, data in files.items():
+            (sdir / name).write_bytes(data)
+        cmd = [cc, *CFLAGS, "-shared", "-I.", "-o", "../out.so", *c_sources, "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=sdir)
+        if proc.returncode != 0:
+            raise BuildError(f"flexctl.fmu: compiling failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
+        return (Path(tmp) / "out.so").read_bytes()
+
+
+def _write_zip(out: Path, entries: Mapping[str, bytes], epoch: int) -> None:
+    """The archive, entries in the given order, every time stamp at `epoch` (deterministic)."""
+    stamp = time.gmtime(max(epoch, 315532800))[:6]   # ZIP time stamps start in 1980
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in entries.items():
+            info = zipfile.ZipInfo(name, date_time=stamp)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
+            z.writestr(info, data)
+
+
 def build(path: str | os.PathLike, params: ArmParameters | Mapping[str, Any] | None = None,
           fmi_version: int = 2) -> Path:
     """Build the plant FMU and write it to `path`.
@@ -777,26 +925,14 @@ def build(path: str | os.PathLike, params: ArmParameters | Mapping[str, Any] | N
     lay = _layout(p, version)
     files["arm_config.h"] = _config_header(p, lay, guid).encode()
     c_sources = [s for s in _STATIC_SOURCES + (glue,) if s.endswith(".c")]
-    md = _model_description(p, lay, guid, version, c_sources)
-    cc = _compiler()
-    with tempfile.TemporaryDirectory(prefix="flexctl-fmu-") as tmp:
-        sdir = Path(tmp) / "sources"
-        sdir.mkdir()
-        for name, data in files.items():
-            (sdir / name).write_bytes(data)
-        so = Path(tmp) / f"{MODEL_IDENTIFIER}.so"
-        cmd = [cc, *CFLAGS, "-shared", f"-I{sdir}", "-o", str(so), *(str(sdir / s) for s in c_sources), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise BuildError(f"flexctl.fmu: compiling failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("modelDescription.xml", md)
-            z.write(so, f"binaries/{_PLATFORM_DIR[version]}/{MODEL_IDENTIFIER}.so")
-            for name in sorted(files):
-                z.writestr(f"sources/{name}", files[name])
-            if version == 3:
-                z.writestr("sources/buildDescription.xml", _build_description(c_sources))
+    epoch = source_date_epoch()
+    md = _model_description(p, lay, guid, version, c_sources, epoch)
+    entries = {"modelDescription.xml": md,
+               f"binaries/{_PLATFORM_DIR[version]}/{MODEL_IDENTIFIER}.so": _compile(files, c_sources)}
+    entries.update({f"sources/{name}": data for name, data in sorted(files.items())})
+    if version == 3:
+        entries["sources/buildDescription.xml"] = _build_description(c_sources)
+    _write_zip(out, entries, epoch)
     return out
 
 

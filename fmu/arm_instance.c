@@ -317,10 +317,10 @@ ArmStatus arm_get_derivatives(ArmInstance *a, double dx[], size_t n)
 
 ArmStatus arm_get_nominals(ArmInstance *a, double nominals[], size_t n)
 {
-    size_t i;
+    static const double nominal[ARM_NX] = ARM_STATE_NOMINALS;  /* flexctl.fmu.nominal_values */
     if (check_count(a, "GetNominalsOfContinuousStates", nominals, n, ARM_NX) != ARM_STATUS_OK)
         return ARM_STATUS_ERROR;
-    for (i = 0; i < n; i++) nominals[i] = 1.0;
+    memcpy(nominals, nominal, sizeof nominal);
     return ARM_STATUS_OK;
 }
 
