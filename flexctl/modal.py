@@ -38,14 +38,17 @@ __all__ = [
 _JOINTS = ("free", "locked")
 
 
-def _as_arm(arm: FlexibleArm | ArmParameters | None) -> FlexibleArm:
+def _as_arm(arm: FlexibleArm | ArmParameters | ct.NonlinearIOSystem | None) -> FlexibleArm:
     if arm is None:
         return FlexibleArm()
     if isinstance(arm, ArmParameters):
         return FlexibleArm(arm)
     if isinstance(arm, FlexibleArm):
         return arm
-    raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
+    if isinstance(arm, ct.NonlinearIOSystem):
+        return arm_from_block(arm)
+    raise ValueError(f"arm must be FlexibleArm, ArmParameters, an arm_plant block or None, "
+                     f"got {type(arm).__name__}")
 
 
 def _check_angle(value: float, name: str = "theta2") -> float:
@@ -116,6 +119,17 @@ class ModalResult:
     shapes: np.ndarray
     arm: FlexibleArm
 
+    def __repr__(self) -> str:
+        f = ", ".join(f"{x:.4g}" for x in self.frequencies_hz)
+        return (f"ModalResult(joints={self.joints!r}, theta2={self.theta2:g} rad, frequencies_hz=[{f}], "
+                f"{self.shapes.shape[0]} shapes over {self.shapes.shape[1]} coordinates)")
+
+    def _repr_html_(self) -> str:
+        rows = "".join(f"<tr><td>{k}</td><td>{f:.4f}</td><td>{z:.4g}</td></tr>"
+                       for k, (f, z) in enumerate(zip(self.frequencies_hz, self.damping_ratios)))
+        return (f"<table><caption><b>ModalResult</b>: joints {self.joints}, theta[1] = {self.theta2:g} rad"
+                f"</caption><tr><th>mode</th><th>frequency [Hz]</th><th>damping ratio</th></tr>{rows}</table>")
+
     def deflected_shape(self, mode: int, amplitude: float = 0.1, n_points: int = 41,
                         theta1: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Planar points of both links displaced by one mode.
@@ -153,7 +167,18 @@ class ModalResult:
         return base[0] + scale * disp[0], base[1] + scale * disp[1]
 
     def plot(self, amplitude: float = 0.15, axes=None):
-        """Plot every mode's deflected shape over the undeformed arm; returns the figure."""
+        """Plot every mode's deflected shape over the undeformed arm; returns the figure.
+
+        Modes are numbered from 0, like `frequencies_hz` and the signals
+        (``theta[0]``); the axes are the plane's x and y [m].
+
+        Examples
+        --------
+        >>> from flexctl import modal_analysis
+        >>> fig = modal_analysis().plot()
+        >>> fig.axes[-1].get_xlabel(), fig.axes[0].get_ylabel()
+        ('$x$ [m]', '$y$ [m]')
+        """
         import matplotlib.pyplot as plt
 
         n = len(self.frequencies_hz)
@@ -170,13 +195,15 @@ class ModalResult:
             ax.plot(l1[:, 0], l1[:, 1], "C0-", lw=2, label="link 1")
             ax.plot(l2[:, 0], l2[:, 1], "C1-", lw=2, label="link 2")
             ax.plot([0], [0], "ko")
-            ax.set_title(f"mode {k + 1}: {self.frequencies_hz[k]:.3f} Hz\n"
-                         f"zeta = {self.damping_ratios[k]:.3g}", fontsize=9)
+            ax.set_title(f"mode {k}: {self.frequencies_hz[k]:.3f} Hz, "
+                         f"$\\zeta$ = {self.damping_ratios[k]:.3g}", fontsize=9)
+            ax.set_ylabel("$y$ [m]")
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(True, alpha=0.3)
+        axes[-1].set_xlabel("$x$ [m]")
         axes[0].legend(fontsize=8, loc="best")
-        fig.suptitle(f"Mode shapes, joints {self.joints}, theta2 = {self.theta2:.3g} rad "
-                     f"(largest displacement drawn as {amplitude} m)", fontsize=10)
+        fig.suptitle(f"Mode shapes, joints {self.joints}, $\\theta_1$ = {self.theta2:.3g} rad "
+                     f"(largest displacement drawn as {amplitude} m; modes numbered from 0)", fontsize=10)
         fig.tight_layout()
         return fig
 
@@ -202,10 +229,11 @@ def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float
 
     Parameters
     ----------
-    arm : FlexibleArm or ArmParameters, optional
-        The model (De Luca & Siciliano arm by default).
+    arm : FlexibleArm, ArmParameters or control.NonlinearIOSystem, optional
+        The model (De Luca & Siciliano arm by default), or an `arm_plant`
+        block (its params are used).
     theta2 : float
-        Elbow angle [rad]. The shoulder angle does not matter.
+        Elbow angle ``theta[1]`` [rad]. The shoulder angle does not matter.
     joints : {"free", "locked"}
         ``"free"``: zero joint torque (the two rigid-body modes are dropped);
         ``"locked"``: both joints clamped, elastic coordinates only.
@@ -217,10 +245,15 @@ def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float
     Examples
     --------
     >>> from flexctl import modal_analysis
+    >>> modal_analysis(theta2=0.0, joints="free")
+    ModalResult(joints='free', theta2=0 rad, frequencies_hz=[1.42, 2.647, 16.12, 29.29], 4 shapes over 6 coordinates)
     >>> modal_analysis(theta2=0.0, joints="free").frequencies_hz.round(4)
     array([ 1.4199,  2.6474, 16.1187, 29.2922])
     >>> modal_analysis(theta2=0.0, joints="locked").frequencies_hz.round(4)
     array([ 0.4381,  1.9728,  2.6689, 16.119 ])
+    >>> from flexctl import arm_plant
+    >>> modal_analysis(arm_plant(mp=0.2)).frequencies_hz.round(2)
+    array([ 1.4 ,  2.22, 16.1 , 29.31])
     """
     arm = _as_arm(arm)
     if joints not in _JOINTS:
@@ -257,8 +290,8 @@ def _damping_ratios(M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: np.ndarr
     return zeta
 
 
-def linearize_arm(plant: ct.NonlinearIOSystem, theta2: float = 0.0, theta1: float = 0.0,
-                  params: dict | None = None, name: str | None = None) -> ct.StateSpace:
+def linearize_arm(plant: ct.NonlinearIOSystem | FlexibleArm | ArmParameters | None = None, theta2: float = 0.0,
+                  theta1: float = 0.0, params: dict | None = None, name: str | None = None) -> ct.StateSpace:
     """Exact linearization of an `arm_plant` block at rest, with its signal names.
 
     The arm at rest (undeformed, zero velocity) linearizes to
@@ -272,16 +305,19 @@ def linearize_arm(plant: ct.NonlinearIOSystem, theta2: float = 0.0, theta1: floa
 
     Parameters
     ----------
-    plant : control.NonlinearIOSystem
-        A block made by `flexctl.arm_plant`.
+    plant : control.NonlinearIOSystem, FlexibleArm or ArmParameters, optional
+        A block made by `flexctl.arm_plant`, or the arm it is made from
+        (``arm_plant(plant)``; the De Luca & Siciliano arm by default), as
+        `modal_analysis` takes it.
     theta2, theta1 : float
         Joint angles of the operating point [rad].
     params : dict, optional
         Param overrides, e.g. ``{"arm_mp": 0.2}``; the block's params are
         left unchanged.
     name : str, optional
-        Name of the result; ``"<plant>$linearized"`` by default, as
-        ``ct.linearize(..., copy_names=True)`` names it.
+        Name of the result; ``"<plant>_linearized"`` by default. (Not
+        ``ct.linearize``'s ``"<plant>$linearized"``: matplotlib reads a pair
+        of ``$`` in a plot title as mathematics.)
 
     Returns
     -------
@@ -294,11 +330,18 @@ def linearize_arm(plant: ct.NonlinearIOSystem, theta2: float = 0.0, theta1: floa
     >>> from flexctl import arm_plant, linearize_arm
     >>> lin = linearize_arm(arm_plant(), theta2=0.0)
     >>> lin.input_labels[:2], lin.name
-    (['tau[0]', 'tau[1]'], 'arm$linearized')
+    (['tau[0]', 'tau[1]'], 'arm_linearized')
     >>> from flexctl.modal import resonances_hz
     >>> resonances_hz(lin).round(2)                 # joints free, theta2 = 0 [Hz]
     array([ 1.42,  2.65, 16.12, 29.29])
     """
+    from .plant import arm_plant
+
+    if plant is None or isinstance(plant, (FlexibleArm, ArmParameters)):
+        plant = arm_plant(plant)
+    elif not isinstance(plant, ct.NonlinearIOSystem):
+        raise ValueError(f"plant must be an arm_plant block, FlexibleArm, ArmParameters or None, "
+                         f"got {type(plant).__name__}")
     arm = arm_from_block(plant, params)
     n = arm.n_q
     M, C, K = linear_matrices(arm, theta2)
@@ -310,7 +353,7 @@ def linearize_arm(plant: ct.NonlinearIOSystem, theta2: float = 0.0, theta1: floa
     q0 = np.zeros(n)
     q0[0], q0[1] = _check_angle(theta1, "theta1"), _check_angle(theta2)
     Cy = _output_matrix(arm, q0)
-    return ct.ss(A, Bu, Cy, np.zeros((Cy.shape[0], 4)), name=name or f"{plant.name}$linearized",
+    return ct.ss(A, Bu, Cy, np.zeros((Cy.shape[0], 4)), name=name or f"{plant.name}_linearized",
                  states=plant.state_labels, inputs=plant.input_labels, outputs=plant.output_labels)
 
 

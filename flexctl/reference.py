@@ -30,6 +30,7 @@ Disturbance scale
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Sequence
 
 import numpy as np
@@ -235,7 +236,7 @@ def disturbance_gain(scaling: str = "torque", nominal: ArmParameters | None = No
 
 
 def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1e-3,
-                scaling: str = "torque", gain: np.ndarray | None = None,
+                scaling: str | None = None, gain: np.ndarray | None = None,
                 nominal: ArmParameters | None = None) -> np.ndarray:
     """Eq. 42, ``d(t) = G w(t) sin(2 pi t)``, as a (2, len(T)) input array.
 
@@ -256,8 +257,12 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
         Seed of the generator (None: fresh entropy, not reproducible).
     Tw : float
         Hold time of w [s], > 0.
-    scaling : {"torque", "acceleration"}
-        See `disturbance_gain`. Ignored when `gain` is given.
+    scaling : {"acceleration", "torque"}
+        See `disturbance_gain`. Say which: ``"acceleration"`` (sigma in
+        rad/s^2, the paper's axis, what the command line and
+        `flexctl.paper` use) gives about 14 times less torque than
+        ``"torque"`` (sigma in N m) on joint 0 at sigma = 6. Not given, it
+        is ``"torque"``, with a warning. Ignored when `gain` is given.
     gain : ndarray, shape (2, 2), optional
         Explicit map from ``w sin(2 pi t)`` to joint torques.
     nominal : ArmParameters, optional
@@ -278,10 +283,11 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
     >>> import numpy as np
     >>> from flexctl.reference import disturbance
     >>> T = np.arange(0, 1, 1e-3)
-    >>> d1, d2 = disturbance(T, 6.0, seed=1), disturbance(T, 6.0, seed=1)
+    >>> d1 = disturbance(T, 6.0, seed=1, scaling="acceleration")
+    >>> d2 = disturbance(T, 6.0, seed=1, scaling="acceleration")
     >>> bool(np.array_equal(d1, d2)), d1.shape
     (True, (2, 1000))
-    >>> bool(np.all(disturbance(T, 0.0) == 0))
+    >>> bool(np.all(disturbance(T, 0.0, scaling="torque") == 0))
     True
     """
     T = np.asarray(T, dtype=float)
@@ -293,7 +299,12 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
         raise ValueError(f"sigma must be >= 0 and finite, got {sigma!r}")
     if not (np.isfinite(Tw) and Tw > 0):
         raise ValueError(f"Tw must be > 0, got {Tw!r}")
-    G = disturbance_gain(scaling, nominal) if gain is None else np.asarray(gain, dtype=float)
+    if scaling is None and gain is None:
+        warnings.warn("disturbance: scaling not given, so sigma is a torque std in N m (scaling='torque'); "
+                      "the paper's axis and the command line use scaling='acceleration' (sigma in rad/s^2, "
+                      "about 14x less torque): pass scaling= explicitly", UserWarning, stacklevel=2)
+    G = (disturbance_gain(scaling or "torque", nominal) if gain is None
+         else np.asarray(gain, dtype=float))
     if G.shape != (2, 2) or not np.all(np.isfinite(G)):
         raise ValueError(f"gain must be a finite (2, 2) array, got shape {G.shape}")
     # Index of the hold interval of each time point; a tiny offset keeps

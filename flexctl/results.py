@@ -233,21 +233,10 @@ def load_result(path: str | os.PathLike) -> Any:
 
 
 # ------------------------------------------------------------------ metrics
-def _move(result: Any, theta0: Any, thetaF: Any, tf: Any) -> tuple[Any, Any, float]:
-    """The reference move: explicit arguments, else the loop's reference params, else eq. 41 defaults."""
-    params = {}
-    r = getattr(result, "response", None)
-    if r is not None:
-        params = dict(getattr(r, "params", None) or {})
-
-    def pick(value, suffix, default):
-        if value is not None:
-            return value
-        found = [v for k, v in params.items() if k.endswith(suffix)]
-        return found[0] if found else default
-
-    th0, thF, t_f = pick(theta0, "_theta0", 0.0), pick(thetaF, "_thetaF", 0.5), pick(tf, "_tf", 3.0)
-    return th0, thF, float(np.max(t_f))
+def _move(theta0: Any, thetaF: Any, tf: Any) -> tuple[Any, Any, float]:
+    """The reference move: the arguments given, else the eq. 41 defaults 0 -> 0.5 rad in 3 s."""
+    return (0.0 if theta0 is None else theta0, 0.5 if thetaF is None else thetaF,
+            3.0 if tf is None else float(np.max(tf)))
 
 
 def result_metrics(result: Any, theta0: Any = None, thetaF: Any = None, tf: float | None = None):
@@ -259,8 +248,8 @@ def result_metrics(result: Any, theta0: Any = None, thetaF: Any = None, tf: floa
         A run of a loop with a ``theta_d`` reference (`flexctl.loops.closed_loop`,
         `flexctl.loops.simulate_batch`).
     theta0, thetaF, tf : float or array_like, optional
-        The move. Default: the loop's reference params (``ref_theta0``, ...)
-        when the response carries them, else 0 -> 0.5 rad in 3 s.
+        The move of the loop's reference. Default: 0 -> 0.5 rad in 3 s, the
+        defaults of `flexctl.reference.reference` and `simulate_batch`.
 
     Returns
     -------
@@ -270,7 +259,7 @@ def result_metrics(result: Any, theta0: Any = None, thetaF: Any = None, tf: floa
     from .metrics import Trajectory, compute_metrics
 
     kind = _kind(result)
-    th0, thF, t_f = _move(result, theta0, thetaF, tf)
+    th0, thF, t_f = _move(theta0, thetaF, tf)
     if kind == "BatchResult":
         return [compute_metrics(Trajectory.from_batch(result, i), th0, thF, t_f) for i in range(len(result.theta))]
     T = getattr(result, "metadata", {}).get("T")

@@ -93,3 +93,19 @@ def test_wrong_shape_names_the_signal():
         compute_metrics(bad)
     with pytest.raises(ValueError, match="y0"):
         rise_time(T, T, 1.0, 1.0)
+
+
+def test_rise_lag_is_the_delay_behind_the_reference():
+    from flexctl.metrics import rise_lag
+
+    t = np.linspace(0, 5, 5001)
+    ref = trajectory(t)[0][0]
+    late = np.interp(t - 0.2, t, ref)
+    assert rise_lag(t, late, ref, 0.0, 0.5) == pytest.approx(0.2, abs=2e-3)
+    assert np.isnan(rise_lag(t, 0.5 * late, ref, 0.0, 0.5))      # never reaches 90 %
+
+
+def test_per_joint_metrics_are_named_like_the_signals():
+    d = compute_metrics(_traj()).as_dict()
+    assert {"chattering_index[0]", "chattering_index[1]", "rise_lag[1]", "peak_torque[0]"} <= set(d)
+    assert not any(k.endswith("_0") for k in d)

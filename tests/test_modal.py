@@ -147,3 +147,29 @@ def test_bad_arguments():
         linearize_arm(ct.nlsys(lambda t, x, u, p: -x, states=2, inputs=1, outputs=2))
     with pytest.raises(ValueError, match="no channel"):
         antiresonances_hz(linearize_arm(arm_plant()), "tip[7]", "tau[0]")
+
+
+def test_modal_analysis_and_linearize_arm_take_the_same_inputs():
+    """Issue 12: modal_analysis(plant_block) used to raise while linearize_arm took only the block."""
+    from flexctl import ArmParameters, arm_plant, linearize_arm, modal_analysis
+
+    p = ArmParameters(mp=0.2)
+    f_block = modal_analysis(arm_plant(p)).frequencies_hz
+    np.testing.assert_allclose(f_block, modal_analysis(p).frequencies_hz, rtol=1e-12)
+    np.testing.assert_allclose(linearize_arm(p).A, linearize_arm(arm_plant(p)).A, rtol=1e-12)
+    assert linearize_arm().name == "arm_linearized"            # no "$": titles are not read as maths
+    with pytest.raises(ValueError, match="plant must be an arm_plant block"):
+        linearize_arm("arm")
+
+
+def test_modal_result_repr_is_short_and_the_plot_has_axis_labels():
+    import matplotlib.pyplot as plt
+
+    from flexctl import modal_analysis
+
+    res = modal_analysis()
+    assert len(repr(res)) < 200 and "frequencies_hz=[1.42" in repr(res)
+    fig = res.plot()
+    assert fig.axes[-1].get_xlabel() == "$x$ [m]" and all(ax.get_ylabel() == "$y$ [m]" for ax in fig.axes)
+    assert fig.axes[0].get_title().startswith("mode 0:")
+    plt.close(fig)

@@ -54,15 +54,26 @@ def test_reference_block_contract_and_values():
 
 def test_disturbance_reproducible_by_seed_and_zero_at_sigma_zero():
     T = np.arange(0, 2, 1e-3)
-    np.testing.assert_array_equal(disturbance(T, 6.0, seed=3), disturbance(T, 6.0, seed=3))
-    assert not np.array_equal(disturbance(T, 6.0, seed=3), disturbance(T, 6.0, seed=4))
-    assert np.all(disturbance(T, 0.0, seed=3) == 0)
+    d = lambda sigma, seed: disturbance(T, sigma, seed=seed, scaling="torque")  # noqa: E731
+    np.testing.assert_array_equal(d(6.0, 3), d(6.0, 3))
+    assert not np.array_equal(d(6.0, 3), d(6.0, 4))
+    assert np.all(d(0.0, 3) == 0)
+
+
+def test_disturbance_without_scaling_warns_and_means_torque():
+    """The trap of issue 12: one unspoken word makes a 14x difference, so it is spoken."""
+    T = np.arange(0, 1, 1e-3)
+    with pytest.warns(UserWarning, match="scaling not given.*pass scaling= explicitly"):
+        d = disturbance(T, 6.0, seed=1)
+    np.testing.assert_array_equal(d, disturbance(T, 6.0, seed=1, scaling="torque"))
+    acc = disturbance(T, 6.0, seed=1, scaling="acceleration")
+    assert 10 < np.std(d[0]) / np.std(acc[0]) < 20
 
 
 def test_disturbance_is_held_per_Tw_and_has_std_sigma():
     T = np.arange(0, 20, 1e-3)
     sigma, Tw = 2.0, 0.01
-    d = disturbance(T, sigma, seed=0, Tw=Tw)
+    d = disturbance(T, sigma, seed=0, Tw=Tw, scaling="torque")
     carrier = np.sin(2 * np.pi * T)
     ok = np.abs(carrier) > 0.1
     w = d[:, ok] / carrier[ok]
@@ -83,7 +94,7 @@ def test_acceleration_scaling_uses_reduced_inertia():
     assert 1e-4 < G[1, 1] < 1e-3 and 0.05 < G[0, 0] < 0.2
     T = np.arange(0, 1, 1e-3)
     np.testing.assert_allclose(disturbance(T, 6.0, seed=1, scaling="acceleration"),
-                               G @ disturbance(T, 6.0, seed=1), rtol=1e-12)
+                               G @ disturbance(T, 6.0, seed=1, scaling="torque"), rtol=1e-12)
 
 
 @pytest.mark.parametrize("kwargs, field", [
@@ -102,6 +113,6 @@ def test_trajectory_bad_input_names_field(kwargs, field):
     (dict(Tw=-1e-3), "Tw"), (dict(scaling="joules"), "scaling"), (dict(gain=np.eye(3)), "gain"),
 ])
 def test_disturbance_bad_input_names_field(kwargs, field):
-    args = {"T": np.arange(0, 1, 1e-3), "sigma": 1.0, **kwargs}
+    args = {"T": np.arange(0, 1, 1e-3), "sigma": 1.0, "scaling": "torque", **kwargs}
     with pytest.raises(ValueError, match=field):
         disturbance(**args)

@@ -1,0 +1,136 @@
+"""Results: save/load round trips, metrics, plots, short reprs, the tip path."""
+
+import numpy as np
+import pytest
+
+import flexctl
+from flexctl.controllers import smc, super_twisting
+from flexctl.loops import BatchResult, LoopResult, closed_loop, simulate, simulate_batch
+from flexctl.results import (chatters, divergence_reason, envelope, load_result, plot_result, result_html,
+                             result_repr, save_result)
+
+T = np.arange(0, 0.3, 1e-3)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    return simulate_batch(smc(), T, np.zeros((3, 2, T.size)))
+
+
+@pytest.fixture(scope="module")
+def loop_result():
+    return simulate(closed_loop(smc(dt=1e-3)), T)
+
+
+def test_batch_round_trip_keeps_every_field_and_the_metadata(batch, tmp_path):
+    path = batch.save(tmp_path / "b.npz", metadata={"gains": {"lam": 5.0}, "seed": 7, "sigma": float("inf")})
+    again = BatchResult.load(path)
+    for name in ("t", "theta", "dtheta", "delta", "ddelta", "tip_deflection", "tau", "s", "theta_d", "diverged"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(batch, name))
+    assert again.metadata["gains"] == {"lam": 5.0} and again.metadata["seed"] == 7
+    assert again.metadata["sigma"] == "inf"                       # JSON has no infinity
+    assert again.metadata["versions"]["flexctl"] == flexctl.__version__ and "control" in again.metadata["versions"]
+    assert list(tmp_path.iterdir()) == [path]                     # no temporary file left
+
+
+def test_loop_round_trip(loop_result, tmp_path):
+    again = LoopResult.load(loop_result.save(tmp_path / "l.npz"))
+    assert again.status == "ok"
+    np.testing.assert_array_equal(again.signal("tau[1]"), loop_result.signal("tau[1]"))
+    assert again.response.output_labels == loop_result.response.output_labels
+
+
+def test_diverged_loop_without_response_round_trips(tmp_path):
+    res = LoopResult("diverged", None, "ModelValidityError: tip deflection too large")
+    again = load_result(save_result(res, tmp_path / "d.npz"))
+    assert again.diverged and again.response is None and again.message == res.message
+
+
+def test_load_refuses_other_files_and_kinds(batch, tmp_path):
+    np.savez(tmp_path / "plain.npz", a=np.zeros(3))
+    with pytest.raises(ValueError, match="not a flexctl result file"):
+        load_result(tmp_path / "plain.npz")
+    with pytest.raises(FileNotFoundError, match="no result file"):
+        load_result(tmp_path / "missing.npz")
+    with pytest.raises(ValueError, match="holds a BatchResult, not a LoopResult"):
+        LoopResult.load(batch.save(tmp_path / "b.npz"))
+    with pytest.raises(ValueError, match="path must end in .npz"):
+        batch.save(tmp_path / "b.csv")
+    with pytest.raises(ValueError, match="result must be a LoopResult or a BatchResult"):
+        save_result({"t": 1}, tmp_path / "x.npz")
+
+
+def test_metrics_from_a_run_match_compute_metrics():
+    from flexctl.metrics import Trajectory, compute_metrics
+    from flexctl.reference import reference
+
+    # precision is taken over t >= tf + 1 s: a 1 s move in a 2.2 s run
+    TT = np.arange(0, 2.2, 1e-3)
+    loop = simulate(closed_loop(smc(dt=1e-3), reference=reference(thetaF=0.1, tf=1.0)), TT)
+    m = loop.metrics(thetaF=0.1, tf=1.0)
+    assert m == compute_metrics(Trajectory.from_response(loop), 0.0, 0.1, 1.0)
+    assert m.status == "ok" and m.peak_torque[0] > 0
+    b = simulate_batch(smc(), TT, np.zeros((2, 2, TT.size)), thetaF=0.1, tf=1.0)
+    ms = b.metrics(thetaF=0.1, tf=1.0)
+    assert len(ms) == 2 and ms[1] == compute_metrics(Trajectory.from_batch(b, 1), 0.0, 0.1, 1.0)
+
+
+def test_reprs_are_short(batch, loop_result):
+    big = simulate_batch(smc(), np.arange(0, 1, 1e-3), np.zeros((20, 2, 1000)))
+    assert len(repr(big)) < 200 and repr(big).startswith("BatchResult(20 runs x 1000 samples")
+    assert repr(loop_result).startswith("LoopResult('ok', 300 samples")
+    assert "<table>" in batch._repr_html_() and "runs" in result_html(batch)
+    assert "status" in loop_result._repr_html_()
+    assert len(repr(flexctl.modal_analysis())) < 200
+    assert "<table>" in flexctl.modal_analysis()._repr_html_()
+    assert result_repr(batch) == repr(batch)
+
+
+def test_plot_labels_every_signal_by_its_name(batch, loop_result):
+    import matplotlib.pyplot as plt
+
+    for res in (batch, loop_result):
+        fig = res.plot(title="x")
+        labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+        assert "e[0] = theta[0] - theta_d[0]" in labels[0]
+        assert any("tau[1]" in t.get_text() for t in fig.axes[2].get_legend().get_texts())
+        plt.close(fig)
+    with pytest.raises(ValueError, match="runs must be indices"):
+        plot_result(batch, runs=[5])
+
+
+def test_chattering_torque_is_drawn_as_a_band_and_divergence_is_marked():
+    import matplotlib.pyplot as plt
+
+    TT = np.arange(0, 1.0, 1e-3)
+    b = simulate_batch(super_twisting(), TT, np.zeros((2, TT.size)))
+    b.diverged[0] = True                        # pretend, to see the mark
+    fig = plot_result(b)
+    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert any(t.startswith("diverged at t =") for t in texts)
+    assert divergence_reason(b, 0) != "" and divergence_reason(b, 0) in texts[0]
+    plt.close(fig)
+
+
+def test_envelope_and_chatter_detection():
+    t = np.arange(2000.0)
+    saw = (-1.0) ** t
+    assert chatters(saw) and not chatters(np.sin(t / 300))
+    tm, lo, mean, hi = envelope(t, saw, bins=20)
+    assert tm.shape == (20,) and np.all(lo == -1) and np.all(hi == 1)
+    with pytest.raises(ValueError, match="bins must be an int >= 1"):
+        envelope(t, saw, bins=0)
+
+
+def test_tip_path_from_a_batch_and_a_loop_agree(batch, loop_result):
+    import matplotlib.pyplot as plt
+
+    a = flexctl.plot_tip_path(batch).axes[0].lines[0].get_xydata()
+    b = flexctl.plot_tip_path(loop_result).axes[0].lines[0].get_xydata()
+    np.testing.assert_allclose(a[:5], b[:5], atol=1e-9)
+    assert a[0] == pytest.approx([1.0, 0.0])                      # both links straight out along x
+    plt.close("all")
+    with pytest.raises(ValueError, match="run must be an index"):
+        flexctl.plot_tip_path(batch, run=3)
+    with pytest.raises(ValueError, match="every must be an int >= 1"):
+        flexctl.plot_tip_path(batch, every=0)
