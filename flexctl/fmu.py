@@ -1,4 +1,4 @@
-"""Build the plant as a native FMU (FMI 2.0 CS + ME, or FMI 3.0 CS).
+"""Build the plant as a native FMU (FMI 2.0 or FMI 3.0, Co-Simulation and Model Exchange).
 
 The C sources in ``fmu/`` are the C twin of `flexctl.arm` (see
 ``fmu/arm_model.h``). This module computes everything that depends on the
@@ -777,10 +777,11 @@ def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: i
                               dependencies=" ".join(str(index[k]) for k in known))
     else:
         root = ET.Element("fmiModelDescription", fmiVersion="3.0", instantiationToken=guid, **common)
-        ET.SubElement(root, "CoSimulation", modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUState="true",
-                      canSerializeFMUState="true", providesDirectionalDerivatives="true",
-                      canHandleVariableCommunicationStepSize="true", hasEventMode="false",
-                      maxOutputDerivativeOrder="0")
+        flags = dict(modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUState="true", canSerializeFMUState="true",
+                     providesDirectionalDerivatives="true")
+        ET.SubElement(root, "ModelExchange", **flags, needsCompletedIntegratorStep="false")
+        ET.SubElement(root, "CoSimulation", **flags, canHandleVariableCommunicationStepSize="true",
+                      hasEventMode="false", maxOutputDerivativeOrder="0")
         root.append(_units(lay))
         root.append(_type_definitions(lay, fmi_version))
         root.append(_log_categories())
@@ -886,8 +887,9 @@ def build(path: str | os.PathLike, params: ArmParameters | Mapping[str, Any] | N
         mode data are computed from them now and fixed in the FMU.
     fmi_version : {2, 3}
         2: FMI 2.0 Co-Simulation and Model Exchange in one FMU,
-        binary in ``binaries/linux64``. 3: FMI 3.0 Co-Simulation, binary in
-        ``binaries/x86_64-linux``, ``sources/buildDescription.xml``.
+        binary in ``binaries/linux64``. 3: FMI 3.0 Co-Simulation and Model
+        Exchange, binary in ``binaries/x86_64-linux``,
+        ``sources/buildDescription.xml``.
 
     Returns
     -------

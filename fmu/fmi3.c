@@ -1,15 +1,17 @@
 /*
- * fmi3.c -- FMI 3.0 Co-Simulation glue around the arm model. Only call
- * order, argument checks, logging and state copies here; the physics is in
- * arm_model.c, the integrator in arm_solver.c.
+ * fmi3.c -- FMI 3.0 glue (Model Exchange and Co-Simulation) around the arm
+ * model. Only call order, argument checks, logging and state copies here;
+ * the physics is in arm_model.c, the integrator in arm_solver.c.
  *
  * Every function declared by fmi3Functions.h is exported, without prefix.
- * Model exchange, scheduled execution, event mode, clocks, configuration
+ * Scheduled execution, event mode in co-simulation, clocks, configuration
  * mode and variable types other than Float64 are not provided: those
- * functions log why and return fmi3Error. A rejected call (wrong call
- * order, bad argument, non-finite value) returns fmi3Error and changes
- * nothing; a failing model evaluation inside fmi3DoStep puts the instance
- * into its error state, left by fmi3SetFMUState or fmi3Reset.
+ * functions log why and return fmi3Error. Model exchange has no events:
+ * no event indicators, no time events, fmi3UpdateDiscreteStates reports
+ * nothing to do. A rejected call (wrong call order, bad argument,
+ * non-finite value) returns fmi3Error and changes nothing; a failing model
+ * evaluation inside fmi3DoStep puts the instance into its error state, left
+ * by fmi3SetFMUState or fmi3Reset.
  */
 #include <stdlib.h>
 #include <string.h>
@@ -20,20 +22,27 @@
 enum {
     S_INSTANTIATED = 1 << 0,
     S_INIT = 1 << 1,
-    S_STEP = 1 << 2,
+    S_STEP = 1 << 2,        /* CS: step mode */
     S_TERMINATED = 1 << 3,
-    S_ERROR = 1 << 4
+    S_ERROR = 1 << 4,
+    S_EVENT = 1 << 5,       /* ME: event mode */
+    S_CONTINUOUS = 1 << 6   /* ME: continuous-time mode */
 };
-#define S_ANY (S_INSTANTIATED | S_INIT | S_STEP | S_TERMINATED | S_ERROR)
+#define S_ME (S_EVENT | S_CONTINUOUS)
+#define S_RUNNING (S_STEP | S_ME)
+#define S_ANY (S_INSTANTIATED | S_INIT | S_RUNNING | S_TERMINATED | S_ERROR)
+
+typedef enum { TYPE_ME, TYPE_CS } InstanceType;
 
 typedef struct {
     ArmInstance a;  /* must stay first */
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback logger;
+    InstanceType type;
 } Instance;
 
 static const char *const phase_names[] = {"instantiated", "initialization mode", "step mode", "terminated",
-                                          "error", NULL};
+                                          "error", "event mode", "continuous-time mode", NULL};
 
 static void emit3(const ArmInstance *a, ArmStatus status, const char *category, const char *message)
 {
@@ -86,17 +95,49 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
     return (fmi3Status)arm_set_debug_logging(&c->a, loggingOn, nCategories, categories);
 }
 
+/* Checks shared by both instantiate functions; NULL on success, else the reason. */
+static const char *instantiate_problem(fmi3String instanceName, fmi3String instantiationToken)
+{
+    if (!instanceName || !instanceName[0]) return "instanceName must be a non-empty string";
+    if (!instantiationToken || strcmp(instantiationToken, ARM_GUID) != 0)
+        return "instantiationToken does not match this FMU (" ARM_GUID ")";
+    return NULL;
+}
+
+static Instance *new_instance(fmi3String instanceName, fmi3Boolean loggingOn, InstanceType type,
+                              fmi3InstanceEnvironment env, fmi3LogMessageCallback logMessage, const char *function)
+{
+    Instance *c = (Instance *)calloc(1, sizeof *c);
+    if (!c) {
+        if (logMessage) logMessage(env, fmi3Fatal, "logStatusFatal", "out of memory");
+        return NULL;
+    }
+    c->env = env;
+    c->logger = logMessage;
+    c->type = type;
+    arm_instance_init(&c->a, instanceName, loggingOn, emit3);
+    c->a.alloc = alloc3;
+    c->a.release = free3;
+    c->a.phase_names = phase_names;
+    c->a.s.phase = S_INSTANTIATED;
+    arm_log(&c->a, ARM_STATUS_OK, ARM_CAT_logCalls, "%s(%s)", function, instanceName);
+    return c;
+}
+
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
                                           fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage)
 {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    if (logMessage)
-        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
-                   "fmi3InstantiateModelExchange: the FMI 3 build is co-simulation only "
-                   "(use the FMI 2 build for model exchange)");
-    return NULL;
+    const char *problem = instantiate_problem(instanceName, instantiationToken);
+    (void)resourcePath; (void)visible;
+    if (problem) {
+        if (logMessage)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError", problem);
+        return NULL;
+    }
+    return new_instance(instanceName, loggingOn, TYPE_ME, instanceEnvironment, logMessage,
+                        "fmi3InstantiateModelExchange");
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -108,43 +149,19 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate)
 {
-    Instance *c;
+    const char *problem = instantiate_problem(instanceName, instantiationToken);
     (void)resourcePath; (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
     (void)intermediateUpdate;
-    if (!instanceName || !instanceName[0]) {
+    if (!problem && (eventModeUsed || nRequiredIntermediateVariables > 0))
+        problem = "event mode and intermediate variables are not supported (hasEventMode and "
+                  "providesIntermediateUpdate are false)";
+    if (problem) {
         if (logMessage)
-            logMessage(instanceEnvironment, fmi3Error, "logStatusError",
-                       "fmi3InstantiateCoSimulation: instanceName must be a non-empty string");
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError", problem);
         return NULL;
     }
-    if (!instantiationToken || strcmp(instantiationToken, ARM_GUID) != 0) {
-        if (logMessage)
-            logMessage(instanceEnvironment, fmi3Error, "logStatusError",
-                       "fmi3InstantiateCoSimulation: instantiationToken does not match this FMU (" ARM_GUID ")");
-        return NULL;
-    }
-    if (eventModeUsed || nRequiredIntermediateVariables > 0) {
-        if (logMessage)
-            logMessage(instanceEnvironment, fmi3Error, "logStatusError",
-                       "fmi3InstantiateCoSimulation: event mode and intermediate variables are not supported "
-                       "(hasEventMode and providesIntermediateUpdate are false)");
-        return NULL;
-    }
-    c = (Instance *)calloc(1, sizeof *c);
-    if (!c) {
-        if (logMessage)
-            logMessage(instanceEnvironment, fmi3Fatal, "logStatusFatal", "fmi3InstantiateCoSimulation: out of memory");
-        return NULL;
-    }
-    c->env = instanceEnvironment;
-    c->logger = logMessage;
-    arm_instance_init(&c->a, instanceName, loggingOn, emit3);
-    c->a.alloc = alloc3;
-    c->a.release = free3;
-    c->a.phase_names = phase_names;
-    c->a.s.phase = S_INSTANTIATED;
-    arm_log(&c->a, ARM_STATUS_OK, ARM_CAT_logCalls, "fmi3InstantiateCoSimulation(%s)", instanceName);
-    return c;
+    return new_instance(instanceName, loggingOn, TYPE_CS, instanceEnvironment, logMessage,
+                        "fmi3InstantiateCoSimulation");
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -189,18 +206,23 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
     Instance *c = enter(instance, "fmi3ExitInitializationMode", S_INIT);
     if (!c) return fmi3Error;
     if (arm_check_state(&c->a) != ARM_STATUS_OK) return fmi3Error;
-    c->a.s.phase = S_STEP;
+    c->a.s.phase = c->type == TYPE_ME ? S_EVENT : S_STEP;
     return fmi3OK;
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance)
 {
-    return unsupported(instance, "fmi3EnterEventMode", "hasEventMode is false");
+    Instance *c = (Instance *)instance;
+    if (c && c->type == TYPE_CS) return unsupported(instance, "fmi3EnterEventMode", "hasEventMode is false");
+    c = enter(instance, "fmi3EnterEventMode", S_ME);
+    if (!c) return fmi3Error;
+    c->a.s.phase = S_EVENT;
+    return fmi3OK;
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
-    Instance *c = enter(instance, "fmi3Terminate", S_STEP);
+    Instance *c = enter(instance, "fmi3Terminate", S_RUNNING);
     if (!c) return fmi3Error;
     c->a.s.phase = S_TERMINATED;
     return fmi3OK;
@@ -228,10 +250,10 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, const fmi3Float64 values[], size_t nValues)
 {
-    Instance *c = enter(instance, "fmi3SetFloat64", S_INSTANTIATED | S_INIT | S_STEP);
+    Instance *c = enter(instance, "fmi3SetFloat64", S_INSTANTIATED | S_INIT | S_RUNNING);
     if (!c || check_sizes(c, "fmi3SetFloat64", nValueReferences, nValues) != fmi3OK) return fmi3Error;
     return (fmi3Status)arm_set_real(&c->a, valueReferences, nValueReferences, values,
-                                    c->a.s.phase == S_STEP ? ARM_SET_RUNNING : ARM_SET_INIT);
+                                    c->a.s.phase & S_RUNNING ? ARM_SET_RUNNING : ARM_SET_INIT);
 }
 
 /* The FMU has Float64 variables only: the other types accept empty requests. */
@@ -241,7 +263,7 @@ static fmi3Status no_variables(fmi3Instance instance, const char *function, size
     return c ? (fmi3Status)arm_no_variables(&c->a, function, nvr) : fmi3Error;
 }
 
-#define S_SETTABLE (S_INSTANTIATED | S_INIT | S_STEP)
+#define S_SETTABLE (S_INSTANTIATED | S_INIT | S_RUNNING)
 #define NO_GETTER(name, type)                                                                              \
     fmi3Status name(fmi3Instance instance, const fmi3ValueReference valueReferences[],                    \
                     size_t nValueReferences, type values[], size_t nValues)                               \
@@ -376,7 +398,7 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
                                         const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
                                         size_t nSensitivity)
 {
-    Instance *c = enter(instance, "fmi3GetDirectionalDerivative", S_INIT | S_STEP | S_TERMINATED | S_ERROR);
+    Instance *c = enter(instance, "fmi3GetDirectionalDerivative", S_INIT | S_RUNNING | S_TERMINATED | S_ERROR);
     if (!c || check_sizes(c, "fmi3GetDirectionalDerivative", nKnowns, nSeed) != fmi3OK
         || check_sizes(c, "fmi3GetDirectionalDerivative", nUnknowns, nSensitivity) != fmi3OK)
         return fmi3Error;
@@ -476,76 +498,109 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime)
 {
-    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
-    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
-    return unsupported(instance, "fmi3UpdateDiscreteStates", "hasEventMode is false");
+    Instance *c = enter(instance, "fmi3UpdateDiscreteStates", S_EVENT);
+    if (!c) return fmi3Error;
+    /* no discrete states, no events: nothing to do */
+    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = fmi3False;
+    if (nextEventTimeDefined) *nextEventTimeDefined = fmi3False;
+    if (nextEventTime) *nextEventTime = 0.0;
+    return fmi3OK;
 }
 
 /* ---------------------------------------------------------- model exchange */
 
-#define CS_ONLY "the FMI 3 build is co-simulation only (the FMI 2 build provides model exchange)"
+static Instance *enter_me(fmi3Instance instance, const char *function, int allowed)
+{
+    Instance *c = enter(instance, function, allowed);
+    if (c && c->type != TYPE_ME) {
+        arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "%s: only for model-exchange instances", function);
+        return NULL;
+    }
+    return c;
+}
+
+#define S_ME_READ (S_INIT | S_ME | S_TERMINATED | S_ERROR)
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
 {
-    return unsupported(instance, "fmi3EnterContinuousTimeMode", CS_ONLY);
+    Instance *c = enter_me(instance, "fmi3EnterContinuousTimeMode", S_EVENT);
+    if (!c) return fmi3Error;
+    c->a.s.phase = S_CONTINUOUS;
+    return fmi3OK;
 }
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
 {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    return unsupported(instance, "fmi3CompletedIntegratorStep", CS_ONLY);
+    Instance *c = enter_me(instance, "fmi3CompletedIntegratorStep", S_CONTINUOUS);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!c) return fmi3Error;
+    if (enterEventMode) *enterEventMode = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    return fmi3OK;
 }
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time)
 {
-    (void)time;
-    return unsupported(instance, "fmi3SetTime", CS_ONLY);
+    Instance *c = enter_me(instance, "fmi3SetTime", S_ME);
+    return c ? (fmi3Status)arm_set_time(&c->a, time) : fmi3Error;
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
                                    size_t nContinuousStates)
 {
-    (void)continuousStates; (void)nContinuousStates;
-    return unsupported(instance, "fmi3SetContinuousStates", CS_ONLY);
+    Instance *c = enter_me(instance, "fmi3SetContinuousStates", S_ME);
+    return c ? (fmi3Status)arm_set_states(&c->a, continuousStates, nContinuousStates) : fmi3Error;
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
                                              size_t nContinuousStates)
 {
-    (void)derivatives; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetContinuousStateDerivatives", CS_ONLY);
+    Instance *c = enter_me(instance, "fmi3GetContinuousStateDerivatives", S_ME_READ);
+    return c ? (fmi3Status)arm_get_derivatives(&c->a, derivatives, nContinuousStates) : fmi3Error;
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators)
 {
-    (void)eventIndicators; (void)nEventIndicators;
-    return unsupported(instance, "fmi3GetEventIndicators", CS_ONLY);
+    Instance *c = enter_me(instance, "fmi3GetEventIndicators", S_ME_READ);
+    (void)eventIndicators;
+    if (!c) return fmi3Error;
+    return (fmi3Status)arm_no_variables(&c->a, "fmi3GetEventIndicators (the model has no event indicators)",
+                                        nEventIndicators);
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates)
 {
-    (void)continuousStates; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetContinuousStates", CS_ONLY);
+    Instance *c = enter_me(instance, "fmi3GetContinuousStates", S_ME_READ);
+    return c ? (fmi3Status)arm_get_states(&c->a, continuousStates, nContinuousStates) : fmi3Error;
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
                                              size_t nContinuousStates)
 {
-    (void)nominals; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetNominalsOfContinuousStates", CS_ONLY);
+    Instance *c = enter_me(instance, "fmi3GetNominalsOfContinuousStates", S_ANY);
+    return c ? (fmi3Status)arm_get_nominals(&c->a, nominals, nContinuousStates) : fmi3Error;
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators)
 {
-    (void)nEventIndicators;
-    return unsupported(instance, "fmi3GetNumberOfEventIndicators", CS_ONLY);
+    Instance *c = enter_me(instance, "fmi3GetNumberOfEventIndicators", S_ANY);
+    if (!c) return fmi3Error;
+    if (!nEventIndicators) return unsupported(instance, "fmi3GetNumberOfEventIndicators", "the pointer is NULL");
+    *nEventIndicators = 0;
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates)
 {
-    (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetNumberOfContinuousStates", CS_ONLY);
+    Instance *c = enter_me(instance, "fmi3GetNumberOfContinuousStates", S_ANY);
+    if (!c) return fmi3Error;
+    if (!nContinuousStates) return unsupported(instance, "fmi3GetNumberOfContinuousStates", "the pointer is NULL");
+    *nContinuousStates = ARM_NX;
+    return fmi3OK;
 }
 
 /* ----------------------------------------------------------- co-simulation */
@@ -569,7 +624,12 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn,
                       fmi3Float64 *lastSuccessfulTime)
 {
-    Instance *c = enter(instance, "fmi3DoStep", S_STEP);
+    Instance *c = (Instance *)instance;
+    if (c && c->type != TYPE_CS) {
+        arm_log(&c->a, ARM_STATUS_ERROR, ARM_CAT_logStatusError, "fmi3DoStep: only for co-simulation instances");
+        return fmi3Error;
+    }
+    c = enter(instance, "fmi3DoStep", S_STEP);
     ArmStatus status;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!c) return fmi3Error;

@@ -160,7 +160,7 @@ def test_fmu_builds_and_validates(fmus, version):
     assert ("sources/buildDescription.xml" in names) == (version == 3)
     md = read_model_description(path)
     assert md.coSimulation is not None
-    assert (md.modelExchange is not None) == (version == 2)
+    assert md.modelExchange is not None
 
 
 @pytest.mark.parametrize("version", [2, 3])

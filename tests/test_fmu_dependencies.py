@@ -120,7 +120,7 @@ def all_knowns() -> dict[str, float]:
     return {**dict(zip(STATES, X0)), **dict(zip(INPUTS, U0)), **P0}
 
 
-@pytest.mark.parametrize("version", [2])
+@pytest.mark.parametrize("version", [2, 3])
 def test_initial_unknowns_match_the_xml_both_ways(fmus, version):
     """Initialization mode: knowns are the inputs and every variable with initial="exact"."""
     m = Model(fmus[version])
@@ -140,7 +140,7 @@ def test_initial_unknowns_match_the_xml_both_ways(fmus, version):
     assert xml == {k: set(v) for k, v in model_dependencies(fmi_version=version).initial_unknowns.items()}
 
 
-@pytest.mark.parametrize("version", [2])
+@pytest.mark.parametrize("version", [2, 3])
 def test_outputs_and_derivatives_match_the_xml_both_ways(fmus, version):
     """Continuous-time mode: knowns are the states, the inputs, time (and the parameters in FMI 3)."""
     m = Model(fmus[version])
