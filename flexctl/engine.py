@@ -40,7 +40,7 @@ from .arm import FlexibleArm, ModelValidityError
 from .params import ArmParameters
 
 __all__ = ["EngineUnavailable", "EngineRun", "engine_library", "cache_dir", "pack_arm", "pack_params",
-           "LawSpec", "law_spec", "run", "CPlant", "CController", "failure_message", "KINDS"]
+           "LawSpec", "law_spec", "pack_gains", "run", "reference", "CPlant", "CController", "failure_message", "KINDS"]
 
 #: Law class name -> C kind (CtrlKind in fmu/arm_control.h).
 KINDS = {"SMCLaw": 0, "STALaw": 1, "SaturatedSTALaw": 2, "NFSMCLaw": 3}
@@ -145,6 +145,8 @@ def engine_library(n_modes: int = 2) -> ctypes.CDLL:
     lib.engine_plant_zoh.restype = ip
     lib.engine_controller_eval.argtypes = [vp] * 11
     lib.engine_controller_eval.restype = ip
+    lib.engine_reference.argtypes = [dp, vp, vp]
+    lib.engine_reference.restype = None
     lib.engine_n_gains.argtypes = [ip]
     lib.engine_n_states.argtypes = [ip]
     return lib
@@ -319,6 +321,24 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
                        _ptr(x0), _ptr(z0), _ptr(d), _ptr(q), _ptr(dq), _ptr(tau), _ptr(s), _ptr(z),
                        _ptr(status), _ptr(k_fail), _ptr(x_fail))
     return EngineRun(q, dq, tau, s, z, status.astype(int), k_fail.astype(int), x_fail)
+
+
+def reference(t: float, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0) -> np.ndarray:
+    """Eq. 41 evaluated by the C twin: ``[theta_d[0..1], dtheta_d[0..1], ddtheta_d[0..1]]`` at `t`.
+
+    Examples
+    --------
+    >>> from flexctl.engine import reference
+    >>> [round(float(v), 4) for v in reference(1.5)[::2]]
+    [0.25, 0.3333, 0.0]
+    """
+    from .reference import per_joint
+
+    ref = np.concatenate((per_joint("theta0", theta0), per_joint("thetaF", thetaF),
+                          per_joint("tf", tf, positive=True)))
+    r = np.zeros(6)
+    engine_library(2).engine_reference(float(t), ref.ctypes.data, r.ctypes.data)
+    return r
 
 
 def failure_message(code: int, x: np.ndarray, arm: FlexibleArm | ArmParameters | None) -> str:

@@ -403,18 +403,39 @@ def _law_gains(controller: ct.NonlinearIOSystem, params: dict[str, Any] | None) 
 
 
 def _rk4(arm: BatchedArm, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float, n: int
-         ) -> tuple[np.ndarray, np.ndarray]:
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """`n` RK4 steps; also, per run, the first failure (`BatchedArm.failure` code) and its state.
+
+    Every stage is checked as `FlexibleArm` checks each evaluation of the
+    right-hand side, and so is the end state, as ``fmu/arm_engine.c`` does.
+    """
+    code = np.zeros(q.shape[0], dtype=int)
+    where = np.full(q.shape, np.nan)
+
+    def check(qs: np.ndarray) -> None:
+        new = (code == 0) & (arm.failure(qs) != 0)
+        if new.any():
+            code[new] = arm.failure(qs[new])
+            where[new] = qs[new]
+
     for _ in range(n):
+        check(q)
         a1 = arm.accel(q, dq, u)
         q2, v2 = q + h / 2 * dq, dq + h / 2 * a1
+        check(q2)
         a2 = arm.accel(q2, v2, u)
         q3, v3 = q + h / 2 * v2, dq + h / 2 * a2
+        check(q3)
         a3 = arm.accel(q3, v3, u)
         q4, v4 = q + h * v3, dq + h * a3
+        check(q4)
         a4 = arm.accel(q4, v4, u)
         q = q + h / 6 * (dq + 2 * (v2 + v3) + v4)
         dq = dq + h / 6 * (a1 + 2 * (a2 + a3) + a4)
-    return q, dq
+    check(q)
+    bad = (code == 0) & ~np.isfinite(dq).all(axis=1)
+    code[bad], where[bad] = 3, q[bad]
+    return q, dq, code, where
 
 
 BACKENDS = ("c", "numpy")
@@ -617,13 +638,13 @@ def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: Fl
                              ("ddelta", dqa[:, 2:]), ("tip", qa @ plant.tip_phi.T), ("tau", tau),
                              ("s", s)):
                 out[key][idx, k] = val
-            qn, dqn = _rk4(plant, qa, dqa, tau + D[idx, :, k], h, substeps)
+            qn, dqn, code, where = _rk4(plant, qa, dqa, tau + D[idx, :, k], h, substeps)
+            code[(code == 0) & ~np.isfinite(tau).all(axis=1)] = 19      # controller: non-finite torque
             q[idx], dq[idx], z[idx] = qn, dqn, za + Ts * rate
-            nonfinite = ~np.isfinite(dqn).all(axis=1) | ~np.isfinite(tau).all(axis=1) | ~np.isfinite(qn).all(axis=1)
-            bad = plant.invalid(qn) | nonfinite
-            for i, nf in zip(idx[bad], nonfinite[bad]):
+            bad = code != 0
+            for i, c, w in zip(idx[bad], code[bad], where[bad]):
                 t_div[i] = T[k]
-                msgs[i] = failure_message(3 if nf else 1, q[i], arm)
+                msgs[i] = failure_message(int(c), w if c != 19 else qa[idx == i][0], arm)
             alive[idx[bad]] = False
     out.update(z=z, t_div=t_div, msg=msgs)
     return out

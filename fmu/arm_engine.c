@@ -184,6 +184,11 @@ int engine_controller_eval(const EngineLaw *law, const double *model_data, const
     return (int)ctrl_evaluate(&c, z, q, dq, r, tau, s, rate);
 }
 
+void engine_reference(double t, const double *ref, double *r)
+{
+    ctrl_reference(t, ref, ref + 2, ref + 4, r);
+}
+
 const char *engine_result_text(int code)
 {
     if (code >= ENGINE_CONTROLLER_FAILED) return arm_result_text((ArmResult)(code - ENGINE_CONTROLLER_FAILED));

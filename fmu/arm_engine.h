@@ -76,6 +76,8 @@ int engine_controller_eval(const EngineLaw *law, const double *model_data, const
                            const double *r, double *tau, double *s, double *rate);
 int engine_n_gains(int kind);
 int engine_n_states(int kind);
+/* Eq. 41 at t for ref = [theta0[2], thetaF[2], tf[2]]: r = [theta_d, dtheta_d, ddtheta_d]. */
+void engine_reference(double t, const double *ref, double *r);
 const char *engine_result_text(int code);
 
 #endif /* ARM_ENGINE_H */

@@ -89,6 +89,29 @@ class BatchedArm:
         rhs[:, :2] += u
         return np.linalg.solve(self.mass(q), rhs[..., None])[..., 0]
 
+    def failure(self, q: np.ndarray) -> np.ndarray:
+        """Per run, why `accel` at `q` would fail under `FlexibleArm`'s rule (0: it would not).
+
+        1: a tip deflection beyond the model's range, 2: ``B(q)`` not positive
+        definite, 3: non-finite state (the codes of ``fmu/arm_model.h``).
+        """
+        w = q @ self.tip_phi.T
+        code = np.zeros(q.shape[0], dtype=int)
+        code[~np.isfinite(w).all(axis=1) | ~np.isfinite(q).all(axis=1)] = 3
+        code[(code == 0) & (np.abs(w) > self.w_max).any(axis=1)] = 1
+        ok = np.flatnonzero(code == 0)
+        if ok.size:
+            B = self.mass(q[ok])
+            try:
+                np.linalg.cholesky(B)
+            except np.linalg.LinAlgError:       # find which (rare: only when one fails)
+                for i, Bi in zip(ok, B):
+                    try:
+                        np.linalg.cholesky(Bi)
+                    except np.linalg.LinAlgError:
+                        code[i] = 2
+        return code
+
     def invalid(self, q: np.ndarray) -> np.ndarray:
         """Boolean mask of states outside the model's validity range (or non-finite)."""
         w = np.abs(q @ self.tip_phi.T)
