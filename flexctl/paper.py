@@ -36,8 +36,8 @@ from .loops import simulate_batch
 from .metrics import Metrics, Trajectory, compute_metrics, reference_rise_time
 from .reference import disturbance, disturbance_gain
 
-__all__ = ["PaperSetup", "PAPER_TABLE1", "REPRODUCE_STAGES", "SURFACES", "make_controller", "run_grid", "table1_rows",
-           "breaking_sigma", "robustness_label", "reproduce"]
+__all__ = ["PaperSetup", "PAPER_TABLE1", "REPRODUCE_STAGES", "SURFACES", "COLUMNS", "make_controller", "run_grid",
+           "table1_rows", "breaking_sigma", "robustness_label", "reproduce", "write_index", "Reproduction"]
 
 #: Stages of `reproduce`, in order, as reported to its ``progress`` callback.
 REPRODUCE_STAGES = ("Table 1 grid", "breaking sigma (acceleration)", "breaking sigma (torque)",
@@ -95,7 +95,8 @@ class PaperSetup:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"PaperSetup.{name} must be > 0, got {v!r}")
         if self.horizon <= self.tf + 1:
-            raise ValueError(f"PaperSetup.horizon must exceed tf + 1 s, got {self.horizon!r}")
+            raise ValueError(f"PaperSetup.horizon must exceed tf + 1 s = {self.tf + 1:g} s (precision is "
+                             f"measured over t >= tf + 1 s), got {self.horizon!r}")
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
             raise ValueError(f"PaperSetup.seeds must be an int >= 1, got {self.seeds!r}")
         if any(not (math.isfinite(s) and s >= 0) for s in self.sigmas):
@@ -141,6 +142,10 @@ def _run_batch(args: tuple) -> tuple[list[Metrics], dict[str, np.ndarray]]:
     first = [j * seeds for j in range(len(sigmas))]
     traces = {k: getattr(b, k)[first] for k in ("theta", "dtheta", "delta", "tip_deflection", "tau", "s")}
     traces.update(theta_d=b.theta_d, dtheta_d=b.dtheta_d, t=b.t, diverged=b.diverged[first])
+    msgs = getattr(b, "message", None)
+    traces["message"] = [(msgs[i] if msgs is not None and msgs[i] else
+                          ("left the model's validity range or went non-finite" if b.diverged[i] else ""))
+                         for i in first]
     return metrics, traces
 
 
@@ -215,21 +220,83 @@ def table1_rows(grid: dict[str, tuple], setup: PaperSetup, sigmas: Sequence[floa
             cell = metrics[j * seeds:(j + 1) * seeds]
             ok = [m for m in cell if not m.diverged]
             paper = PAPER_TABLE1.get((name, int(sigma)), ("-", "-", "-"))
-            rows.append({
-                "controller": name, "sigma": sigma,
-                "sigma_Nm_joint1": sigma * float(np.linalg.norm(G[0])),
-                "sigma_Nm_joint2": sigma * float(np.linalg.norm(G[1])),
-                "diverged": f"{len(cell) - len(ok)}/{len(cell)}",
-                "rise_time_s": _median([max(m.rise_time) for m in ok]),
+            words = [f"{what} '{v}'" for what, v in zip(("rise time", "precision"), paper[:2])
+                     if _paper_number(v) is None and v != "-"]
+            row = {"controller": name, "sigma": sigma}
+            for i in range(2):
+                row[f"d_std_Nm[{i}]"] = sigma * float(np.linalg.norm(G[i])) / math.sqrt(2)
+            row.update({
+                "runs": len(cell), "diverged": len(cell) - len(ok),
+                "rise_lag_s": _median([max(m.rise_lag) for m in ok]),
                 "precision_rad": _median([m.precision for m in ok]),
                 "rms_error_rad": _median([m.rms_position_error for m in ok]),
                 "peak_tip_m": _median([max(m.peak_tip_deflection) for m in ok]),
                 "peak_torque_Nm": _median([max(m.peak_torque) for m in ok]),
-                "chattering_Nm": _median([sum(m.chattering_index) for m in ok]),
-                "robustness": robustness_label(cell),
-                "paper_rise_time": paper[0], "paper_precision": paper[1], "paper_robustness": paper[2],
             })
+            for i in range(2):
+                row[f"chattering_Nm[{i}]"] = _median([m.chattering_index[i] for m in ok])
+            row.update({
+                "robustness": robustness_label(cell),
+                "paper_rise_time_s": _nan_if_none(_paper_number(paper[0])),
+                "paper_precision_rad": _nan_if_none(_paper_number(paper[1])),
+                "paper_robustness": paper[2],
+                "paper_note": "; ".join(words) if words else "-",
+            })
+            rows.append(row)
     return rows
+
+
+def _paper_number(v: str) -> float | None:
+    try:
+        return float(v)
+    except ValueError:
+        return None
+
+
+def _nan_if_none(v: float | None) -> float:
+    return math.nan if v is None else v
+
+
+#: What every column of the tables written by `reproduce` means (also in ``index.md``).
+COLUMNS: dict[str, str] = {
+    "controller": "STA (super-twisting), NF-SMC (neuro-fuzzy SMC) or SMC (classic baseline)",
+    "sigma": "disturbance level on the paper's axis: std of the eq. 42 noise w [rad/s^2] "
+             "(acceleration scaling) or [N m] (torque scaling)",
+    "d_std_Nm[0]": "standard deviation over time of the disturbance torque d[0] on joint 0 [N m]: "
+                   "sigma |G[0]| / sqrt(2) (G = disturbance_gain; sqrt(2) from the sin(2 pi t) carrier)",
+    "d_std_Nm[1]": "the same for joint 1 [N m]",
+    "runs": "number of seeds run",
+    "diverged": "runs that left the model's validity range (or went non-finite)",
+    "rise_lag_s": "median over seeds of the worst joint's delay of the 90 % crossing behind the "
+                  "reference's [s] (the 10-90 % rise time itself is the reference's, 1.45 s, in every row)",
+    "precision_rad": "median over seeds of max |theta[i] - theta_d[i]| over t >= tf + 1 s, both joints [rad]",
+    "rms_error_rad": "median over seeds of the RMS position error over the run, both joints [rad]",
+    "peak_tip_m": "median over seeds of the worst link's peak |tip_deflection[i]| [m]",
+    "peak_torque_Nm": "median over seeds of the worst joint's peak |tau[i]| [N m]",
+    "chattering_Nm[0]": "median over seeds of the total variation of tau[0] over the run, "
+                        "sum_k |tau[0](t_k+1) - tau[0](t_k)| [N m]",
+    "chattering_Nm[1]": "the same for tau[1] [N m]",
+    "robustness": "our label: Very bad (all seeds diverged), Bad (some diverged or precision >= 0.05 rad), "
+                  "Good (< 0.05 rad), Very good (< 1e-3 rad)",
+    "paper_rise_time_s": "the paper's Table 1 rise time [s] (- where it gives a word; see paper_note)",
+    "paper_precision_rad": "the paper's Table 1 precision [rad] (- where it gives a word; see paper_note)",
+    "paper_robustness": "the paper's Table 1 robustness label",
+    "paper_note": "the paper's words where a number is expected",
+    "scaling": "what sigma measures: acceleration [rad/s^2] or torque [N m]",
+    "breaking_sigma": "smallest sigma on the axis at which at least half the seeds diverge; inf = none did",
+    "axis": "the sigma values tried",
+    "seeds": "seeds per sigma",
+    "surface": "sliding surface: joint (s = e' + lam e) or elastic (s = e' + lam e - kappa w / l)",
+    "status": "ok or diverged",
+    "peak_tip_m[0]": "peak |tip_deflection[0]| (link 0) [m]",
+    "peak_tip_m[1]": "peak |tip_deflection[1]| (link 1) [m]",
+    "tip_last_2s_m[0]": "max |tip_deflection[0]| over the last 2 s of the run [m]: residual vibration",
+    "vibration_settling_s[0]": "last time |tip_deflection[0]| exceeds 10 % of its peak [s]; inf = not within the run",
+    "decoupling": "equivalent control: reduced (joint inertia reduced over the elastic coordinates) or rigid block",
+    "Ts_s": "sample time of the controller [s]",
+    "time_to_divergence_s": "time at which the run left the model's validity range [s]; - if it did not",
+    "max_error_rad_2s": "max |theta[i] - theta_d[i]| over the 2 s run [rad]",
+}
 
 
 def breaking_sigma(grid: dict[str, tuple], sigmas: Sequence[float], seeds: int) -> dict[str, float]:
@@ -265,14 +332,67 @@ def _fmt(v: Any) -> str:
 
 
 def _write_table(rows: list[dict[str, Any]], path_md: Path, title: str, note: str = "") -> None:
+    """``<name>.md`` (title, note, the table, what each column means) and ``<name>.csv``."""
     keys = list(rows[0])
     with open(path_md.with_suffix(".csv"), "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
-    lines = [f"# {title}", "", note, "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines = [f"# {title}", ""] + ([note, ""] if note else [])
+    lines += ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     lines += ["| " + " | ".join(_fmt(r[k]) for k in keys) + " |" for r in rows]
+    lines += ["", "Columns (joints and links are numbered from 0, like the signals `tau[0]`, `theta[1]`):", ""]
+    lines += [f"- `{k}`: {COLUMNS.get(k, '')}" for k in keys]
     path_md.write_text("\n".join(lines) + "\n")
+
+
+_STYLE = {"STA": dict(color="C0", ls="-", lw=2.4), "NF-SMC": dict(color="C1", ls="--", lw=1.4),
+          "SMC": dict(color="C2", ls=":", lw=1.4)}
+
+
+def _style(name: str, k: int) -> dict[str, Any]:
+    return dict(_STYLE.get(name, dict(color=f"C{k + 3}", ls="-.", lw=1.2)))
+
+
+def _compare(fig, rows: int, t: np.ndarray, curves: dict[str, list[np.ndarray]], ylabels: list[str],
+             reasons: dict[str, str] | None = None, chatter_ok: bool = False) -> None:
+    """Row r: left, every controller's curve r (distinct colour, line style and width, so that coinciding
+    curves both show); right, each controller's difference from the first. A diverged controller is
+    marked where it stops, with the reason."""
+    from .results import draw_signal, mark_divergence
+
+    names = list(curves)
+    axes = fig.subplots(rows, 2, sharex=True, squeeze=False, gridspec_kw={"width_ratios": [3, 2]})
+    for r in range(rows):
+        ax, dax = axes[r]
+        for k, n in enumerate(names):
+            st = _style(n, k)
+            if chatter_ok:
+                draw_signal(ax, t, curves[n][r], st["color"], n)
+            else:
+                ax.plot(t, curves[n][r], label=n, **st)
+            if reasons and reasons.get(n):
+                mark_divergence(ax, t, curves[n][r], reasons[n], color=st["color"], label=r == 0,
+                                slot=k, who=n)
+        for k, n in enumerate(names[1:], start=1):
+            diff = curves[n][r] - curves[names[0]][r]
+            if chatter_ok:
+                draw_signal(dax, t, diff, "C3", f"{n} - {names[0]}")
+            else:
+                dax.plot(t, diff, color="C3", lw=1.0, label=f"{n} - {names[0]}")
+        ax.set_ylabel(ylabels[r])
+        dax.set_ylabel("difference")
+        for a in (ax, dax):
+            a.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("$t$ [s]")
+    axes[-1, 1].set_xlabel("$t$ [s]")
+    handles, labels = {}, {}
+    for a in axes.ravel():
+        for h, lab in zip(*a.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    if handles:
+        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=min(4, len(handles)),
+                   fontsize=8)
 
 
 def _figures(out: Path, grid: dict[str, tuple], setup: PaperSetup, sigmas: Sequence[float],
@@ -281,11 +401,15 @@ def _figures(out: Path, grid: dict[str, tuple], setup: PaperSetup, sigmas: Seque
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .arm import FlexibleArm
+
     paths: list[Path] = []
+
+    def figure(height: float = 5.5):
+        return plt.figure(figsize=(9, height), layout="constrained")
 
     def save(fig, name):
         p = out / name
-        fig.tight_layout()
         fig.savefig(p, dpi=110)
         plt.close(fig)
         paths.append(p)
@@ -294,57 +418,80 @@ def _figures(out: Path, grid: dict[str, tuple], setup: PaperSetup, sigmas: Seque
     tr = {n: grid[n][1] for n in names}
     t = tr[names[0]]["t"]
     i0 = list(sigmas).index(0.0)
+    arm = FlexibleArm()
+    nm = arm.n_modes
+    tip_phi = np.concatenate([arm.phi1, arm.phi2])      # tip value of each mode shape
     for fig_no, link in ((2, 0), (3, 1)):
-        fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
-        for m, ax in enumerate(axes):
-            for n in names:
-                ax.plot(t, tr[n]["delta"][i0, :, 2 * link + m] * 1e3, label=n)
-            ax.set_ylabel(f"delta_{link + 1}{m + 1} [mm]")
-            ax.legend()
-        axes[-1].set_xlabel("t [s]")
-        axes[0].set_title(f"Fig. {fig_no}: mode deflections of link {link + 1} (sigma = 0)")
+        fig = figure()
+        ks = [link * nm + m for m in range(nm)]
+        curves = {n: [1e3 * tip_phi[k] * tr[n]["delta"][i0, :, k] for k in ks] for n in names}
+        _compare(fig, nm, t, curves, [f"$\\phi_{{{link}{m}}}(l_{link})\\,\\delta_{{{link}{m}}}$\n"
+                                      f"delta[{k}] at the tip [mm]" for m, k in enumerate(ks)])
+        fig.suptitle(f"Fig. {fig_no}: link {link}'s modal coordinates delta[{ks[0]}..{ks[-1]}] "
+                     f"(sigma = 0), each as the tip deflection it causes", fontsize=10)
         save(fig, f"fig0{fig_no}_link{link + 1}_modes.png")
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
-    for j, ax in enumerate(axes):
-        for n in names:
-            ax.plot(t, tr[n]["tau"][i0, :, j], label=n)
-        ax.set_ylabel(f"tau_{j + 1} [N m]")
-        ax.legend()
-    axes[0].set_title("Fig. 4: control torques (sigma = 0)")
-    axes[-1].set_xlabel("t [s]")
+    fig = figure()
+    _compare(fig, 2, t, {n: [tr[n]["tau"][i0, :, j] for j in range(2)] for n in names},
+             [f"$\\tau_{j}$ = tau[{j}] [N m]" for j in range(2)], chatter_ok=True)
+    fig.suptitle("Fig. 4: control torques (sigma = 0)", fontsize=10)
     save(fig, "fig04_torques.png")
 
     def error_figure(sigma, fig_name, title, velocity=False, only=None):
         j = list(sigmas).index(sigma)
-        fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
-        for i, ax in enumerate(axes):
-            for n in (only or names):
-                x, xd = ("dtheta", "dtheta_d") if velocity else ("theta", "theta_d")
-                e = tr[n][x][j, :, i] - tr[n][xd][:, i]
-                lab = n + (" (diverged)" if tr[n]["diverged"][j] else "")
-                ax.plot(t, e, label=lab)
-            ax.set_ylabel(f"{'velocity' if velocity else 'position'} error {i + 1} "
-                          f"[{'rad/s' if velocity else 'rad'}]")
-            ax.legend()
-        axes[0].set_title(title)
-        axes[-1].set_xlabel("t [s]")
+        sel = only or names
+        x, xd = ("dtheta", "dtheta_d") if velocity else ("theta", "theta_d")
+        curves = {n: [tr[n][x][j, :, i] - tr[n][xd][:, i] for i in range(2)] for n in sel}
+        reasons = {n: tr[n]["message"][j] for n in sel if tr[n]["diverged"][j]}
+        fig = figure()
+        if len(sel) == 1:        # one controller: envelope of the chattering signal, no difference panel
+            from .results import draw_signal, mark_divergence
+
+            axes = fig.subplots(2, 1, sharex=True)
+            for i, ax in enumerate(axes):
+                draw_signal(ax, t, curves[sel[0]][i], f"C{i}", f"{x}[{i}] - {xd}[{i}]")
+                if sel[0] in reasons:
+                    mark_divergence(ax, t, curves[sel[0]][i], reasons[sel[0]], label=i == 0)
+                ax.set_ylabel(f"$\\dot e_{i}$ [rad/s]" if velocity else f"$e_{i}$ [rad]")
+                ax.grid(True, alpha=0.3)
+                ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, frameon=False)
+            axes[-1].set_xlabel("$t$ [s]")
+        else:
+            unit = "rad/s" if velocity else "rad"
+            sym = "\\dot e" if velocity else "e"
+            _compare(fig, 2, t, curves, [f"${sym}_{i}$ = {x}[{i}] - {xd}[{i}] [{unit}]" for i in range(2)],
+                     reasons)
+        fig.suptitle(title, fontsize=10)
         save(fig, fig_name)
 
     error_figure(0.0, "fig05_position_error_sigma0.png", "Fig. 5: position error, sigma = 0")
-    error_figure(0.0, "fig06_velocity_error_sta.png", "Fig. 6: velocity error, STA", True, ["STA"])
-    error_figure(0.0, "fig07_velocity_error_nfsmc.png", "Fig. 7: velocity error, NF-SMC", True, ["NF-SMC"])
+    error_figure(0.0, "fig06_velocity_error_sta.png", "Fig. 6: velocity error, STA (sigma = 0; min-max band "
+                 "where it chatters)", True, ["STA"])
+    error_figure(0.0, "fig07_velocity_error_nfsmc.png", "Fig. 7: velocity error, NF-SMC (sigma = 0)", True,
+                 ["NF-SMC"])
     for fig_no, sigma in zip((8, 9, 10, 11), (6.0, 20.0, 120.0, 180.0)):
         if sigma in sigmas:
             error_figure(sigma, f"fig{fig_no:02d}_position_error_sigma{int(sigma)}.png",
-                         f"Fig. {fig_no}: position error, sigma = {sigma:g} rad/s^2 (seed 0)")
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
-    for i, ax in enumerate(axes):
-        for label, (_, traces) in vib.items():
-            ax.plot(t, traces["tip_deflection"][0, :, i] * 1e3, label=label)
-        ax.set_ylabel(f"tip deflection {i + 1} [mm]")
-        ax.legend(fontsize=7)
-    axes[0].set_title("Tip deflection: joint surface vs elastic surface (sigma = 0)")
-    axes[-1].set_xlabel("t [s]")
+                         f"Fig. {fig_no}: position error, sigma = {sigma:g} rad/s$^2$ (seed 0); a run that "
+                         f"leaves the model's validity range stops there")
+    fig = figure(6.5)
+    axes = fig.subplots(2, 2, sharex=True, sharey="row", squeeze=False)
+    surf_styles = [dict(ls="-", lw=2.2), dict(ls="--", lw=1.6), dict(ls="-.", lw=1.2)]
+    for c, ctrl in enumerate(("STA", "NF-SMC")):
+        labels = [lab for lab in vib if lab.startswith(ctrl + ", ")]
+        for k, label in enumerate(labels):
+            traces = vib[label][1]
+            for i in range(2):
+                axes[i, c].plot(t, traces["tip_deflection"][0, :, i] * 1e3, color=f"C{k}",
+                                label=label.split(", ", 1)[1], **surf_styles[k % 3])
+        axes[0, c].set_title(ctrl, fontsize=10)
+        for i in range(2):
+            axes[i, 0].set_ylabel(f"$w_{i}$ = tip_deflection[{i}] [mm]")
+            axes[i, c].grid(True, alpha=0.3)
+        axes[-1, c].set_xlabel("$t$ [s]")
+    h, lab = axes[0, 0].get_legend_handles_labels()
+    if h:
+        fig.legend(h, lab, loc="outside lower center", ncol=len(h), fontsize=8, title="sliding surface")
+    fig.suptitle("Tip deflection: joint vs elastic sliding surface (sigma = 0)", fontsize=10)
     save(fig, "fig_vibration_surfaces.png")
     return paths
 
@@ -380,9 +527,9 @@ def _vibration_rows(setup: PaperSetup, surfaces: dict[str, dict], processes: int
             traces[f"{name}, {surface}"] = (m, tr)
             tail = tr["t"] >= tr["t"][-1] - 2.0
             out.append({"controller": name, "surface": surface, "status": m.status,
-                        "peak_tip_1_m": m.peak_tip_deflection[0], "peak_tip_2_m": m.peak_tip_deflection[1],
-                        "tip_1_last_2s_m": float(np.abs(tr["tip_deflection"][0, tail, 0]).max()),
-                        "vibration_settling_1_s": m.vibration_settling_time[0],
+                        "peak_tip_m[0]": m.peak_tip_deflection[0], "peak_tip_m[1]": m.peak_tip_deflection[1],
+                        "tip_last_2s_m[0]": float(np.abs(tr["tip_deflection"][0, tail, 0]).max()),
+                        "vibration_settling_s[0]": m.vibration_settling_time[0],
                         "precision_rad": m.precision, "peak_torque_Nm": max(m.peak_torque)})
     return out, traces
 
@@ -458,9 +605,10 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
     grid = run_grid(setup, processes=processes)
     t1 = table1_rows(grid, setup)
     note = (f"Move {setup.theta0} -> {setup.thetaF} rad in tf = {setup.tf} s, Ts = {setup.Ts} s, "
-            f"Tw = {setup.Tw} s, sigma scaling '{setup.scaling}' (rad/s^2; N m columns give the "
-            f"joint torque std), {setup.seeds} seeds; medians over non-diverged seeds. Reference "
-            f"rise time (10-90 %) {reference_rise_time(setup.tf):.3g} s.")
+            f"Tw = {setup.Tw} s, sigma scaling '{setup.scaling}', {setup.seeds} seeds; medians over "
+            f"the seeds that did not diverge (- where all did). The reference's own 10-90 % rise "
+            f"time is {reference_rise_time(setup.tf):.3g} s, so the table gives each controller's "
+            f"lag behind it.")
     _write_table(t1, out / "table1.md", "Table 1: STA vs NF-SMC (ours beside the paper's)", note)
     done(REPRODUCE_STAGES[0])
     breaking = []
@@ -474,7 +622,10 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
                  "Smallest sigma on the axis at which at least half the seeds diverge "
                  "(model validity left); inf = none did.")
     vib_rows, vib_traces = _vibration_rows(setup, SURFACES if surfaces is None else surfaces, processes)
-    _write_table(vib_rows, out / "vibration.md", "Tip deflection: joint vs elastic sliding surface")
+    _write_table(vib_rows, out / "vibration.md", "Tip deflection: joint vs elastic sliding surface",
+                 "sigma = 0, one run per controller and surface, default gains with the surface's "
+                 "overrides; the elastic surface is s = e' + lam e - kappa w / l (w the tip "
+                 "deflection, l the link length; docs/controllers.md).")
     done(REPRODUCE_STAGES[3])
     dec = _decoupling_rows(setup, rigid_sample_times)
     _write_table(dec, out / "decoupling.md", "Reduced-inertia vs rigid-block equivalent control",
@@ -485,3 +636,85 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
         files += _figures(out, grid, setup, setup.sigmas, vib_traces)
     done(REPRODUCE_STAGES[5])
     return Reproduction(out, t1, breaking, vib_rows, dec, files)
+
+
+#: What each file written by `reproduce` and `flexctl.runner.demo` shows (used by `write_index`).
+FILES: dict[str, str] = {
+    "paper/table1.md": "Table 1: STA vs NF-SMC, our medians over seeds beside the paper's numbers (also .csv)",
+    "paper/breaking_sigma.md": "the sigma at which each controller breaks, on the paper's axis and in N m (also .csv)",
+    "paper/vibration.md": "tip deflection with the joint and the elastic sliding surfaces (also .csv)",
+    "paper/decoupling.md": "reduced-inertia vs rigid-block equivalent control, sigma = 0 (also .csv)",
+    "paper/fig02_link1_modes.png": "Fig. 2: link 0's modal coordinates delta[0], delta[1], each drawn as the tip "
+                                   "deflection it causes [mm], STA and NF-SMC, and their difference",
+    "paper/fig03_link2_modes.png": "Fig. 3: the same for link 1 (delta[2], delta[3])",
+    "paper/fig04_torques.png": "Fig. 4: control torques tau[0], tau[1] at sigma = 0 and their difference",
+    "paper/fig05_position_error_sigma0.png": "Fig. 5: position errors theta[i] - theta_d[i] at sigma = 0",
+    "paper/fig06_velocity_error_sta.png": "Fig. 6: STA velocity errors, min-max band where they chatter",
+    "paper/fig07_velocity_error_nfsmc.png": "Fig. 7: NF-SMC velocity errors",
+    "paper/fig08_position_error_sigma6.png": "Fig. 8: position errors at sigma = 6 (seed 0)",
+    "paper/fig09_position_error_sigma20.png": "Fig. 9: position errors at sigma = 20 (seed 0)",
+    "paper/fig10_position_error_sigma120.png": "Fig. 10: position errors at sigma = 120 (seed 0); a run that "
+                                               "leaves the model's validity range is marked where it stops",
+    "paper/fig11_position_error_sigma180.png": "Fig. 11: position errors at sigma = 180 (seed 0), marked likewise",
+    "paper/fig_vibration_surfaces.png": "tip deflections tip_deflection[0..1] with the three sliding surfaces",
+    "modal/mode_shapes.png": "the four elastic mode shapes (joints free, theta[1] = 0), modes numbered from 0",
+    "modal/modes.csv": "natural frequencies [Hz] and damping ratios of the elastic modes (mode numbered from 0)",
+    "arm.fmu": "the plant as an FMI 2.0 co-simulation and model-exchange FMU (docs/fmu.md)",
+}
+
+
+def write_index(out_dir: str | Path, rep: "Reproduction | None" = None, modal_dir: str | Path | None = None,
+                fmu_path: str | Path | None = None) -> Path:
+    """Write ``<out_dir>/index.md``: every table and figure under `out_dir`, what it shows, what each column means.
+
+    Parameters
+    ----------
+    out_dir : path
+        The folder of `flexctl.runner.demo` (``paper/``, ``modal/``, ``arm.fmu``).
+    rep : Reproduction, optional
+        What `reproduce` returned (its setup is described when given).
+    modal_dir, fmu_path : path, optional
+        Unused beyond being listed if they exist (every file under `out_dir` is listed anyway).
+
+    Returns
+    -------
+    pathlib.Path
+        The index written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from flexctl.paper import write_index
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "paper").mkdir(), (d / "paper" / "table1.csv").write_text("controller,sigma\\nSTA,0\\n")
+    >>> text = write_index(d).read_text()
+    >>> "paper/table1.csv" in text and "`sigma`:" in text
+    True
+    """
+    out = Path(out_dir)
+    files = sorted(p for p in out.rglob("*") if p.is_file() and p.name != "index.md")
+    lines = ["# flexctl demo output", "",
+             "Everything `flexctl demo` wrote into this folder. Joints, links, modes and runs are numbered "
+             "from 0, like the signals (`tau[0]`, `theta[1]`, `tip_deflection[0]`, `delta[2]`).", ""]
+    lines += ["## Files", "", "| file | what it shows |", "|---|---|"]
+    for p in files:
+        rel = p.relative_to(out).as_posix()
+        base = rel[:-4] + ".md" if rel.endswith(".csv") else rel
+        what = FILES.get(rel) or (f"the table of {base} as CSV" if base in FILES else "")
+        lines.append(f"| [{rel}]({rel}) | {what} |")
+    lines += ["", "## Table columns", ""]
+    for p in files:
+        if p.suffix != ".csv":
+            continue
+        rel = p.relative_to(out).as_posix()
+        header = p.read_text().splitlines()[0].split(",") if p.stat().st_size else []
+        lines += [f"### {rel}", ""]
+        for k in header:
+            meaning = COLUMNS.get(k, {"mode": "mode number, from 0", "frequency_hz": "natural frequency [Hz]",
+                                      "damping_ratio": "damping ratio of the mode"}.get(k, ""))
+            lines.append(f"- `{k}`: {meaning}")
+        lines.append("")
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "index.md"
+    path.write_text("\n".join(lines).rstrip() + "\n")
+    return path

@@ -43,7 +43,7 @@ from typing import Any, Sequence
 import numpy as np
 
 __all__ = ["save_result", "load_result", "result_metrics", "plot_result", "plot_tip_path",
-           "result_repr", "result_html", "envelope", "chatters", "draw_signal", "mark_divergence",
+           "result_repr", "result_html", "envelope", "chatters", "draw_signal", "mark_divergence", "short_reason",
            "divergence_reason", "FORMAT_VERSION"]
 
 #: Version of the ``.npz`` layout written by `save_result`.
@@ -384,14 +384,42 @@ def draw_signal(ax: Any, t: np.ndarray, x: np.ndarray, color: str, label: str, *
         ax.plot(t, x, color=color, label=label, **kw)
 
 
-def mark_divergence(ax: Any, t: np.ndarray, x: np.ndarray, reason: str, color: str = "C3") -> None:
-    """A vertical line at the last finite sample of `x`, annotated with `reason`."""
-    finite = np.flatnonzero(np.isfinite(np.asarray(x, dtype=float)))
+def short_reason(message: str, limit: int = 60) -> str:
+    """The gist of a divergence message, for a plot: ``"FlexibleArm: tip deflections beyond ...: w1e = ..."``
+    becomes ``"tip deflections beyond ..."``.
+
+    Examples
+    --------
+    >>> from flexctl.results import short_reason
+    >>> short_reason("FlexibleArm: tip deflections beyond the model's range: w1e = 0.1 m")
+    "tip deflections beyond the model's range"
+    """
+    text = str(message).strip()
+    head, sep, rest = text.partition(": ")
+    if sep and head.replace("_", "").isalnum() and head[:1].isupper() and " " not in head:
+        text = rest                                  # drop a "ClassName: " prefix
+    text = text.split(": ")[0].split("; ")[0]
+    return text if len(text) <= limit else text[:limit - 3].rstrip() + "..."
+
+
+def mark_divergence(ax: Any, t: np.ndarray, x: np.ndarray, reason: str, color: str = "C3",
+                    label: bool = True, slot: int = 0, who: str = "") -> None:
+    """A dotted vertical line and a cross at the last finite sample of `x`, and (`label`) a note
+    ``"<who> diverged at t = ... s: <short_reason(reason)>"``; `slot` stacks the notes of several runs."""
+    x = np.asarray(x, dtype=float)
+    finite = np.flatnonzero(np.isfinite(x))
     t_end = float(t[finite[-1]]) if finite.size else float(t[0])
     ax.axvline(t_end, color=color, ls=":", lw=1.2)
-    ax.annotate(f"diverged at t = {t_end:.3g} s:\n{reason}", xy=(t_end, 0.5), xycoords=("data", "axes fraction"),
-                xytext=(-4, 0), textcoords="offset points", ha="right", va="center", fontsize=7, color=color,
-                bbox=dict(boxstyle="round", fc="white", ec=color, alpha=0.85))
+    if finite.size:
+        ax.plot([t_end], [x[finite[-1]]], "x", color=color, ms=8, mew=2)
+    if label:
+        span = float(t[-1] - t[0]) or 1.0
+        left = (t_end - t[0]) / span < 0.5
+        ann = ax.annotate(f"{who + ' ' if who else ''}diverged at t = {t_end:.3g} s: {short_reason(reason)}", xy=(t_end, 0.97 - 0.13 * slot),
+                          xycoords=("data", "axes fraction"), xytext=(4 if left else -4, 0),
+                          textcoords="offset points", ha="left" if left else "right", va="top", fontsize=7,
+                          color=color, bbox=dict(boxstyle="round", fc="white", ec=color, alpha=0.85))
+        ann.set_in_layout(False)
 
 
 def _signals(result: Any, run: int) -> dict[str, np.ndarray]:
@@ -475,8 +503,8 @@ def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | Non
             draw_signal(axes[2], t, sig["tau"][:, i], c, f"tau[{i}]{suffix}", ls=ls)
         reason = divergence_reason(result, run)
         if reason:
-            for ax in axes:
-                mark_divergence(ax, t, e[:, 0], reason)
+            for a, ax in enumerate(axes):
+                mark_divergence(ax, t, e[:, 0], reason, label=a == 0, slot=k)
     axes[0].set_ylabel(r"$e = \theta - \theta_d$ [rad]")
     axes[1].set_ylabel(r"tip deflection $w$ [mm]")
     axes[2].set_ylabel(r"torque $\tau$ [N m]")

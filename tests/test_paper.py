@@ -31,11 +31,11 @@ def test_reproduce_writes_figures_and_tables(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "table1.csv")))
     assert len(rows) == 2 * 3
     sta6 = next(r for r in rows if r["controller"] == "STA" and float(r["sigma"]) == 6.0)
-    assert sta6["paper_precision"] == PAPER_TABLE1[("STA", 6)][1]
+    assert float(sta6["paper_precision_rad"]) == float(PAPER_TABLE1[("STA", 6)][1])
     # at sigma = 0 both controllers track (precision < 1e-3 rad, not diverged)
     for r in rep.table1:
         if r["sigma"] == 0.0:
-            assert r["diverged"] == "0/1" and r["precision_rad"] < 1e-3
+            assert r["diverged"] == 0 and r["runs"] == 1 and r["precision_rad"] < 1e-3
     # a 1 N m torque disturbance breaks every controller; 1e-3 N m breaks none
     torque = {r["controller"]: r["breaking_sigma"] for r in rep.breaking if r["scaling"] == "torque"}
     assert torque == {"STA": 1.0, "NF-SMC": 1.0, "SMC": 1.0}
@@ -46,7 +46,7 @@ def test_reproduce_writes_figures_and_tables(tmp_path):
     # the elastic surface with lam below the mode's 2.75 rad/s damps link 1 already during
     # the move: peak deflection 4.7 cm against 7.5 cm with the joint surface (10 s runs:
     # 1.4 mm against 62 mm over the last 2 s, see docs/controllers.md)
-    vib = {(r["controller"], r["surface"]): r["peak_tip_1_m"] for r in rep.vibration}
+    vib = {(r["controller"], r["surface"]): r["peak_tip_m[0]"] for r in rep.vibration}
     for c in ("STA", "NF-SMC"):
         assert vib[(c, "elastic kappa=2, lam=1")] < 0.7 * vib[(c, "joint, lam=5")]
 
@@ -75,3 +75,41 @@ def test_make_controller_names():
     assert make_controller("STA", PaperSetup()).dt == 1e-3
     with pytest.raises(ValueError, match="controller"):
         make_controller("PID", PaperSetup())
+
+
+def test_table1_columns_are_numeric_per_joint_and_explained():
+    """Issue 12: a rise-time column that is the reference's own, a chattering sum over joints,
+    a 'torque std' that was G sigma, paper columns mixing numbers and words."""
+    from flexctl.paper import COLUMNS, run_grid, table1_rows
+    from flexctl.reference import disturbance, disturbance_gain
+
+    setup = PaperSetup(horizon=4.5, sigmas=(0.0, 120.0), seeds=1)
+    rows = table1_rows(run_grid(setup, processes=1), setup)
+    keys = list(rows[0])
+    assert "rise_time_s" not in keys and "rise_lag_s" in keys
+    assert {"chattering_Nm[0]", "chattering_Nm[1]", "d_std_Nm[0]", "d_std_Nm[1]"} <= set(keys)
+    assert all(k in COLUMNS and COLUMNS[k] for k in keys)
+    for r in rows:
+        for k in ("paper_rise_time_s", "paper_precision_rad"):
+            assert isinstance(r[k], float)
+    sta120 = next(r for r in rows if r["controller"] == "STA" and r["sigma"] == 120.0)
+    assert math.isnan(sta120["paper_rise_time_s"]) and "rise time 'Bad'" in sta120["paper_note"]
+    # the d_std columns are the standard deviation of the torque actually applied
+    T = np.arange(0, 200, 1e-3)
+    d = disturbance(T, 6.0, seed=0, scaling="acceleration")
+    G = disturbance_gain("acceleration")
+    want = 6.0 * np.linalg.norm(G[0]) / np.sqrt(2)
+    assert np.std(d[0]) == pytest.approx(want, rel=0.02)
+    sta0 = next(r for r in rows if r["controller"] == "STA" and r["sigma"] == 0.0)
+    assert abs(sta0["rise_lag_s"]) < 0.05              # a controller that tracks well hardly lags
+
+
+def test_write_index_lists_every_file_and_column(tmp_path):
+    from flexctl.paper import write_index
+
+    (tmp_path / "paper").mkdir()
+    (tmp_path / "paper" / "table1.csv").write_text("controller,sigma,chattering_Nm[0]\nSTA,0,1\n")
+    (tmp_path / "paper" / "fig04_torques.png").write_bytes(b"png")
+    text = write_index(tmp_path).read_text()
+    assert "[paper/fig04_torques.png](paper/fig04_torques.png) | Fig. 4: control torques" in text
+    assert "- `chattering_Nm[0]`: median over seeds of the total variation of tau[0]" in text
