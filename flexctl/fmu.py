@@ -57,6 +57,8 @@ __all__ = [
     "Dependencies",
     "model_variables",
     "model_dependencies",
+    "reference_result",
+    "LS_REF_DIR",
     "nominal_values",
     "source_dir",
     "source_date_epoch",
@@ -90,6 +92,7 @@ SOLVER_SETTINGS: dict[str, tuple[float, str, str]] = {
 }
 DEFAULT_TOLERANCE = 1e-9     # relative tolerance; the FMI experiment tolerance overrides it
 DEFAULT_STEP_SIZE = 1e-3     # DefaultExperiment stepSize (communication step) [s]
+DEFAULT_STOP_TIME = 10.0     # DefaultExperiment stopTime [s]
 
 LOG_CATEGORIES: dict[str, str] = {
     "logStatusWarning": "warnings",
@@ -657,8 +660,70 @@ def _log_categories() -> ET.Element:
 
 
 def _default_experiment() -> ET.Element:
-    return ET.Element("DefaultExperiment", startTime="0.0", stopTime="10.0",
+    return ET.Element("DefaultExperiment", startTime="0.0", stopTime=_num(DEFAULT_STOP_TIME),
                       tolerance=_num(DEFAULT_TOLERANCE), stepSize=_num(DEFAULT_STEP_SIZE))
+
+
+# FMI-LS-REF (the layout of modelica/Reference-FMUs PR #684): a manifest and the
+# reference result of the default experiment in extra/<layered standard name>/.
+LS_REF_NAME = "org.fmi-standard.fmi-ls-ref"
+LS_REF_VERSION = "1.0.0-alpha.1"
+LS_REF_DIR = f"extra/{LS_REF_NAME}"
+
+
+def reference_result(params: ArmParameters | None = None) -> tuple[list[str], np.ndarray]:
+    """The reference result of the default experiment, from the Python plant.
+
+    The default experiment (``DefaultExperiment``: 0 to 10 s, output every
+    ``stepSize`` = 1 ms) runs the FMU with its start values: the arm at rest,
+    no torque. The result is computed by `flexctl.arm_plant` (not by the FMU),
+    so the CSV packaged in the FMU is an independent reference.
+
+    Returns
+    -------
+    names : list of str
+        ``"time"`` and the outputs, in model-description order.
+    values : numpy.ndarray, shape (n_times, len(names))
+
+    Examples
+    --------
+    >>> from flexctl.fmu import reference_result
+    >>> names, values = reference_result()
+    >>> names[:3], values.shape
+    (['time', 'theta[0]', 'theta[1]'], (10001, 19))
+    >>> float(values[-1, names.index("tip[0]")])   # l1 + l2: the stretched-out arm
+    1.0
+    """
+    import control as ct
+
+    from .plant import arm_plant
+
+    p = _params(params)
+    lay = _layout(p, 2)
+    T = np.linspace(0.0, DEFAULT_STOP_TIME, int(round(DEFAULT_STOP_TIME / DEFAULT_STEP_SIZE)) + 1)
+    plant = arm_plant(p)
+    x0 = [v.start for v in lay.variables if v.vr < lay.blocks["STATE"][1]]
+    u = np.array([[v.start] * T.size for v in lay.variables if v.causality == "input"])
+    res = ct.input_output_response(plant, T, u, x0, solve_ivp_method="DOP853",
+                                   solve_ivp_kwargs=dict(rtol=1e-12, atol=1e-14))
+    names = [v.name for v in lay.variables if v.causality == "output"]
+    return ["time", *names], np.column_stack([T] + [res.outputs[n] for n in names])
+
+
+def _reference_csv(names: list[str], values: np.ndarray) -> bytes:
+    lines = [",".join(names)] + [",".join(repr(float(v)) for v in row) for row in values]
+    return ("\n".join(lines) + "\n").encode()
+
+
+def _ls_ref_manifest(csv_name: str) -> bytes:
+    root = ET.Element("fmiReferences", {
+        "xmlns:xsi": "http://www.w3.org/2001/XMLSchema-instance",
+        "xmlns:fmi-ls": "http://fmi-standard.org/fmi-ls-manifest",
+        "fmi-ls:fmi-ls-name": LS_REF_NAME, "fmi-ls:fmi-ls-version": LS_REF_VERSION,
+        "fmi-ls:fmi-ls-description": "Related files of the flexctl plant FMU"})
+    ET.SubElement(root, "Related", type="text/csv", source=csv_name, role="result",
+                  description="Output of the default experiment")
+    return _indent_xml(root)
 
 
 def _variable_attrs(v: Variable) -> dict[str, str]:
@@ -934,6 +999,9 @@ def build(path: str | os.PathLike, params: ArmParameters | Mapping[str, Any] | N
     entries.update({f"sources/{name}": data for name, data in sorted(files.items())})
     if version == 3:
         entries["sources/buildDescription.xml"] = _build_description(c_sources)
+    csv = f"{MODEL_IDENTIFIER}_out.csv"
+    entries[f"{LS_REF_DIR}/fmi-ls-manifest.xml"] = _ls_ref_manifest(csv)
+    entries[f"{LS_REF_DIR}/{csv}"] = _reference_csv(*reference_result(p))
     _write_zip(out, entries, epoch)
     return out
 
