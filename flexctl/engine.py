@@ -40,7 +40,8 @@ from .arm import FlexibleArm, ModelValidityError
 from .params import ArmParameters
 
 __all__ = ["EngineUnavailable", "EngineRun", "engine_library", "cache_dir", "pack_arm", "pack_params",
-           "LawSpec", "law_spec", "pack_gains", "run", "reference", "CPlant", "CController", "failure_message", "KINDS"]
+           "LawSpec", "law_spec", "pack_gains", "run", "reference", "default_threads", "CPlant", "CController",
+           "failure_message", "KINDS"]
 
 #: Law class name -> C kind (CtrlKind in fmu/arm_control.h).
 KINDS = {"SMCLaw": 0, "STALaw": 1, "SaturatedSTALaw": 2, "NFSMCLaw": 3}
@@ -101,7 +102,9 @@ def _compile(n_modes: int) -> Path:
         out = Path(tmp) / "engine.so"
         cmd = [cc, *_CFLAGS, "-shared", f"-I{tmp}", "-o", str(out), *(str(Path(tmp) / s) for s in _C_SOURCES),
                "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run(cmd[:1] + ["-fopenmp"] + cmd[1:], capture_output=True, text=True)
+        if proc.returncode != 0:        # no OpenMP runtime: one thread, same results
+            proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise EngineUnavailable(f"flexctl.engine: compiling the engine failed: {proc.stderr.strip()}")
         tmp_lib = lib.with_name(lib.name + f".{os.getpid()}.tmp")
@@ -135,7 +138,7 @@ def engine_library(n_modes: int = 2) -> ctypes.CDLL:
                                 "(or pass backend='numpy' to simulate_batch)") from None
     lib = ctypes.CDLL(str(path))
     vp, ip, dp = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
-    lib.arm_engine_run.argtypes = [ip, ip, vp, dp, ip, vp] + [vp] * 17
+    lib.arm_engine_run.argtypes = [ip, ip, vp, dp, ip, vp] + [vp] * 17 + [ip]
     lib.arm_engine_run.restype = ip
     lib.engine_plant_rhs.argtypes = [vp] * 5
     lib.engine_plant_rhs.restype = ip
@@ -273,8 +276,29 @@ def _ptr(a: np.ndarray | None) -> int | None:
     return None if a is None else a.ctypes.data
 
 
+def default_threads() -> int:
+    """Threads of an engine batch: ``$FLEXCTL_THREADS``, else the CPUs this process may use.
+
+    Examples
+    --------
+    >>> from flexctl.engine import default_threads
+    >>> default_threads() >= 1
+    True
+    """
+    env = os.environ.get("FLEXCTL_THREADS")
+    if env:
+        if not env.isdigit() or int(env) < 1:
+            raise ValueError(f"FLEXCTL_THREADS must be an integer >= 1, got {env!r}")
+        return int(env)
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:          # not on Linux
+        return os.cpu_count() or 1
+
+
 def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.ndarray, z0: np.ndarray,
-        plants: Sequence[ArmParameters], ref: np.ndarray, substeps: int = 1, record: bool = True) -> EngineRun:
+        plants: Sequence[ArmParameters], ref: np.ndarray, substeps: int = 1, record: bool = True,
+        threads: int | None = None) -> EngineRun:
     """Run ``nb`` closed loops on the engine (arrays already validated).
 
     Parameters
@@ -296,6 +320,9 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
         RK4 steps per sample.
     record : bool
         Record the trajectories (else only the end states and status).
+    threads : int, optional
+        Threads sharing the runs (`default_threads` if None); the results do
+        not depend on it.
 
     Returns
     -------
@@ -319,7 +346,7 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
     lib.arm_engine_run(nb, nt, _ptr(t), float(t[1] - t[0]), substeps, ctypes.addressof(spec.law),
                        _ptr(data), _ptr(pp), _ptr(spec.model_data), _ptr(spec.model_p), _ptr(gains), _ptr(ref),
                        _ptr(x0), _ptr(z0), _ptr(d), _ptr(q), _ptr(dq), _ptr(tau), _ptr(s), _ptr(z),
-                       _ptr(status), _ptr(k_fail), _ptr(x_fail))
+                       _ptr(status), _ptr(k_fail), _ptr(x_fail), min(nb, threads or default_threads()))
     return EngineRun(q, dq, tau, s, z, status.astype(int), k_fail.astype(int), x_fail)
 
 

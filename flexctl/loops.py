@@ -454,7 +454,7 @@ def _per_run(name: str, value: Any, nb: int, single: type | tuple) -> list:
 def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarray,
                    arm: Any = None, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,
                    params: Any = None, substeps: int = 1, x0: np.ndarray | None = None,
-                   backend: str = "c") -> BatchResult:
+                   backend: str = "c", threads: int | None = None) -> BatchResult:
     """Fast path: many sampled-data closed-loop runs at once, on the compiled engine.
 
     Runs the equations of ``closed_loop(controller, arm_plant(arm),
@@ -486,6 +486,9 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         ``"c"``: the compiled engine (`flexctl.engine`, needs a C compiler
         on first use). ``"numpy"``: the documented fallback, the controller's
         batched Python law on `BatchedArm` (about 100x slower).
+    threads : int, optional
+        Engine threads sharing the runs (default: `flexctl.engine.default_threads`);
+        each run is computed by one thread, so results do not depend on it.
 
     Returns
     -------
@@ -547,7 +550,8 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
                              f"got shape {X0.shape}")
         X0 = np.broadcast_to(X0, (nb, 2 * nq)).copy()
     if backend == "c":
-        return _batch_engine(law, [g for _, g in gains], T, D, plants, X0, (theta0, thetaF, tf), ref, substeps)
+        return _batch_engine(law, [g for _, g in gains], T, D, plants, X0, (theta0, thetaF, tf), ref, substeps,
+                             threads)
     return _batch_numpy(law, [g for _, g in gains], T, D, plants, X0, ref, substeps)
 
 
@@ -569,7 +573,7 @@ def _tips(plants: list[FlexibleArm], q: np.ndarray) -> np.ndarray:
 
 
 def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarray, plants: list[FlexibleArm],
-                  X0: np.ndarray, move: tuple, ref: tuple, substeps: int) -> BatchResult:
+                  X0: np.ndarray, move: tuple, ref: tuple, substeps: int, threads: int | None) -> BatchResult:
     from . import engine
     from .reference import per_joint
 
@@ -578,7 +582,7 @@ def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarr
     th0, thF = per_joint("theta0", move[0]), per_joint("thetaF", move[1])
     r6 = np.concatenate((th0, thF, per_joint("tf", move[2], positive=True)))
     z0 = np.tile(law.initial_state(), (D.shape[0], 1))
-    out = engine.run(spec, T, G, D, X0, z0, [p.params for p in plants], r6, substeps)
+    out = engine.run(spec, T, G, D, X0, z0, [p.params for p in plants], r6, substeps, threads=threads)
     diverged = out.status != 0
     t_div = np.where(diverged, T[np.clip(out.k_fail, 0, T.size - 1)], np.nan)
     msgs = [engine.failure_message(int(c), xf, p) if c else "" for c, xf, p in zip(out.status, out.x_fail, plants)]

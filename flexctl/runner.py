@@ -311,13 +311,14 @@ def _group_key(point: dict[str, Any]) -> tuple:
     return (point["controller"], float(point["t_end"]), json.dumps(point.get("options", {}), sort_keys=True))
 
 
-def run_points(points: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def run_points(points: list[dict[str, Any]], threads: int | None = None) -> list[dict[str, Any]]:
     """Sweep runner for a chunk of points: one engine batch per group, rows as `run_point`'s.
 
     Points that share a controller, ``t_end`` and ``options`` run as one call
     of the compiled engine (`flexctl.loops.simulate_batch` with per-run true
     plants and disturbances); each run is independent in the engine, so a
-    row is the same whether its point ran alone or in a chunk.
+    row is the same whether its point ran alone or in a chunk. `threads` is
+    passed to the engine (the sweep passes 1: its workers are processes).
 
     Examples
     --------
@@ -347,7 +348,8 @@ def run_points(points: list[dict[str, Any]]) -> list[dict[str, Any]]:
         d = np.stack([disturbance(T, points[i]["sigma"], seed=points[i]["seed"], Tw=setup.Tw, scaling=scaling)
                       for i in idx])
         arms = [true_arm(points[i]["mp"], points[i]["ei_scale"]) for i in idx]
-        batch = simulate_batch(ctrl, T, d, arm=arms, theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf)
+        batch = simulate_batch(ctrl, T, d, arm=arms, theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf,
+                               threads=threads)
         for b, i in enumerate(idx):
             m = compute_metrics(Trajectory.from_batch(batch, b), setup.theta0, setup.thetaF, setup.tf)
             row = m.as_dict()

@@ -298,7 +298,7 @@ def _run_chunk(points: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
     t0 = time.perf_counter()
     try:
-        results = run_points(points)
+        results = run_points(points, threads=1)     # the sweep's workers are the processes
     except Exception:  # noqa: BLE001 - fall back to per-point runs, which record their own errors
         return [_run_one(run_point, p) for p in points]
     each = (time.perf_counter() - t0) / len(points)

@@ -81,16 +81,22 @@ int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, con
                    const double *plant_data, const double *plant_p, const double *model_data,
                    const double *model_p, const double *gains, const double *ref, const double *x0,
                    const double *z0, const double *d, double *q_out, double *dq_out, double *tau_out,
-                   double *s_out, double *z_out, int *status, int *k_fail, double *x_fail)
+                   double *s_out, double *z_out, int *status, int *k_fail, double *x_fail, int n_threads)
 {
-    int b, k, i, ng = ctrl_n_gains(law->kind), nz = ctrl_n_states(law->kind), failed = 0;
+    int b, ng = ctrl_n_gains(law->kind), nz = ctrl_n_states(law->kind), failed = 0;
     ArmData model;
     memcpy(&model, model_data, sizeof model);
     fill_nan(q_out, (long)nb * nt * NQ);
     fill_nan(dq_out, (long)nb * nt * NQ);
     fill_nan(tau_out, (long)nb * nt * 2);
     fill_nan(s_out, (long)nb * nt * 2);
+    (void)n_threads;
+    /* Runs are independent: each writes only its own records, so they may run on several threads. */
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 1) num_threads(n_threads > 0 ? n_threads : 1) reduction(+ : failed)
+#endif
     for (b = 0; b < nb; b++) {
+        int k, i;
         ArmData data;
         ArmModel plant;
         ArmController c;

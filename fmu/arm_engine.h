@@ -49,13 +49,15 @@ typedef struct {
  *   status         nb                ARM_OK or the failure code (see above)
  *   k_fail         nb                sample whose step failed, -1 if none
  *   x_fail         nb x ARM_NX       the state at which the model failed (NaN if none)
+ * n_threads: runs are shared among this many OpenMP threads when the engine is compiled
+ * with OpenMP (each run is computed by one thread, so results do not depend on it).
  * Returns the number of runs that failed.
  */
 int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
                    const double *plant_data, const double *plant_p, const double *model_data,
                    const double *model_p, const double *gains, const double *ref, const double *x0,
                    const double *z0, const double *d, double *q_out, double *dq_out, double *tau_out,
-                   double *s_out, double *z_out, int *status, int *k_fail, double *x_fail);
+                   double *s_out, double *z_out, int *status, int *k_fail, double *x_fail, int n_threads);
 
 /* One zero-order-hold plant step: x <- x after Ts with u = [tau, d] held (substeps RK4 steps).
  * Returns ARM_OK or the model failure (at an RK4 stage, or an end state out of range); on

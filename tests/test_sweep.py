@@ -155,3 +155,52 @@ def test_real_runner_dask_equals_local_pool(tmp_path):
     assert sta[0.1]["status"] == sta[0.11]["status"] == "ok"
     # model mismatch is real: a 10 % heavier payload changes the response
     assert sta[0.11]["rms_position_error"] > 1.05 * sta[0.1]["rms_position_error"]
+
+
+def test_real_runner_killed_and_resumed_equals_uninterrupted_and_dask(tmp_path):
+    """Engine chunks: a SIGKILL mid-sweep, a resume, then exactly one row per point, the same rows
+    as an uninterrupted sweep (other chunking) and as a dask LocalCluster sweep."""
+    distributed = pytest.importorskip("distributed")
+    kw = dict(controllers=("sta", "nfsmc"), sigma=(0.0, 6.0, 20.0), seeds=tuple(range(8)), mp=(0.1, 0.12),
+              t_end=10.0)
+    grid = SweepGrid(**kw)
+    n = len(grid.points())
+    out = tmp_path / "killed.jsonl"
+    script = textwrap.dedent(f"""
+        from flexctl.sweep import SweepGrid, sweep
+        sweep(SweepGrid(**{kw!r}), out={str(out)!r}, max_workers=1, chunk_size=2, progress=False)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(read_rows(out)) < 8 and proc.poll() is None:
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = read_rows(out)
+    assert 8 <= len(before) < n, "the sweep was not killed half-way"
+    resumed = sweep(grid, out=out, max_workers=2, chunk_size=5, progress=False)
+    assert resumed.skipped == len(before) and resumed.ran == n - len(before)
+    rows = read_rows(out)
+    assert len(rows) == n and len({r["key"] for r in rows}) == n
+    whole = sweep(grid, out=tmp_path / "whole.jsonl", max_workers=2, progress=False)
+    assert _strip(resumed.rows) == _strip(whole.rows)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        remote = sweep(grid, executor=client.get_executor(), out=tmp_path / "dask.jsonl", chunk_size=3,
+                       progress=False)
+    assert _strip(remote.rows) == _strip(whole.rows)
+
+
+def test_chunked_rows_equal_single_point_rows(tmp_path):
+    from flexctl.runner import run_point, run_points
+
+    grid = SweepGrid(controllers=("smc",), sigma=(6.0, 180.0), seeds=(0, 1), mp=(0.1, 0.12), t_end=4.5)
+    pts = grid.points()
+    assert json.dumps(run_points(pts)) == json.dumps([run_point(p) for p in pts])   # NaN-aware equality
+    diverged = [r for r in run_points(pts) if r["status"] == "diverged"]
+    assert diverged and all(r["message"].startswith("diverged at t = ") for r in diverged)
+
+
+def test_bad_chunk_size(tmp_path):
+    with pytest.raises(ValueError, match="chunk_size must be an int >= 1"):
+        sweep(SweepGrid(controllers=("sta",), sigma=(0.0,), seeds=(0,)), out=tmp_path / "x.jsonl", chunk_size=0)
