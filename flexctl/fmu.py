@@ -103,7 +103,7 @@ LOG_CATEGORIES: dict[str, str] = {
 }
 
 _STATIC_SOURCES = ("arm_model.h", "arm_model.c", "arm_solver.h", "arm_solver.c",
-                   "arm_instance.h", "arm_instance.c")
+                   "arm_instance.h", "fmi_common.c", "arm_instance.c")
 _FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
                 3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 _PLATFORM_DIR = {2: "linux64", 3: "x86_64-linux"}

@@ -1,12 +1,22 @@
 /*
- * arm_instance.h -- what the FMI 2 and FMI 3 glue share: one instance's data
- * (a single struct, no globals), variable access by value reference,
- * logging by category, FMU state copies and the communication step.
+ * arm_instance.h -- the interface between the FMI 2 / FMI 3 glue (fmi2.c,
+ * fmi3.c) and a model: one instance's data (a single struct, no globals),
+ * variable access by value reference, logging by category, FMU state copies
+ * and the communication step. As in the Reference-FMUs, one model file plugs
+ * into shared glue:
  *
- * Value references are laid out in blocks defined by the generated
- * arm_config.h: states, inputs, outputs that are not states, state
+ *   fmi2.c, fmi3.c      call order, argument checks, FMI types   (shared)
+ *   fmi_common.c        logging, call-order checks, FMU states    (shared)
+ *   arm_instance.c      the plant: arm_model.c + arm_solver.c     (model)
+ *   ctrl_instance.c     a controller: arm_control.c               (model)
+ *
+ * The generated arm_config.h of an FMU says which model it holds: a
+ * controller FMU defines ARM_MODEL_CONTROLLER, and its ArmState comes from
+ * ctrl_instance.h. ARM_HAS_MODEL_EXCHANGE says whether the FMU offers model
+ * exchange. For the plant, value references are laid out in blocks defined
+ * by arm_config.h: states, inputs, outputs that are not states, state
  * derivatives, tunable parameters, solver settings, build-time constants and
- * (FMI 3) the independent variable time.
+ * the independent variable time.
  */
 #ifndef ARM_INSTANCE_H
 #define ARM_INSTANCE_H
@@ -32,6 +42,9 @@ typedef enum {
     ARM_SET_RUNNING = 2       /* stepping / ME modes: inputs and tunable parameters only */
 } ArmSetPhase;
 
+#if defined(ARM_MODEL_CONTROLLER)
+#include "ctrl_instance.h"   /* the controller's ArmState */
+#else
 /* Everything that an FMU state holds: plain data, copied with memcpy. */
 typedef struct {
     int phase;               /* the glue's call-order state */
@@ -41,6 +54,8 @@ typedef struct {
     ArmModel model;          /* tunable parameters */
     ArmSolver solver;        /* tolerances and step-size proposal */
 } ArmState;
+#define ARM_HAS_MODEL_EXCHANGE 1
+#endif
 
 typedef struct ArmInstance ArmInstance;
 
@@ -63,6 +78,8 @@ struct ArmInstance {
     int model_failed;        /* the last arm_do_step failed in the model, not on its arguments */
 };
 
+/* ---- shared (fmi_common.c) ---- */
+
 /* Fresh instance with the build-time start values; the glue then sets alloc, release,
  * phase_names and s.phase. */
 void arm_instance_init(ArmInstance *a, const char *name, int logging_on, ArmEmitFunction *emit);
@@ -73,8 +90,12 @@ int arm_call_allowed(const ArmInstance *a, const char *function, int allowed);
 ArmStatus arm_unsupported(const ArmInstance *a, const char *function, const char *why);
 /* Getters/setters of a type the FMU has no variables of: OK for n == 0, else an error. */
 ArmStatus arm_no_variables(const ArmInstance *a, const char *function, size_t n);
+/* ---- model (arm_instance.c or ctrl_instance.c) ---- */
+
 /* Back to the start values, keeping name, logging and callback (fmiXReset). */
 void arm_instance_reset(ArmInstance *a);
+/* Re-point what a de-serialized state cannot carry across processes (data pointers). */
+void arm_state_restored(ArmState *state);
 /* printf-style message in one category; see arm_instance.c for the filter. */
 void arm_log(const ArmInstance *a, ArmStatus status, int category, const char *format, ...)
 #if defined(__GNUC__)
@@ -83,6 +104,8 @@ void arm_log(const ArmInstance *a, ArmStatus status, int category, const char *f
     ;
 /* fmiXSetDebugLogging: on/off, and the categories to enable (all if n == 0). */
 ArmStatus arm_set_debug_logging(ArmInstance *a, int on, size_t n, const char *const categories[]);
+
+/* ---- model ---- */
 
 /* Get / set reals by value reference. Setting validates every value first:
  * on any error nothing is changed. */
@@ -108,6 +131,8 @@ ArmStatus arm_check_state(ArmInstance *a);
 ArmStatus arm_do_step(ArmInstance *a, double t, double H);
 /* Experiment tolerance (fmi2SetupExperiment / fmi3EnterInitializationMode). */
 ArmStatus arm_set_tolerance(ArmInstance *a, double tolerance);
+
+/* ---- shared (fmi_common.c) ---- */
 
 /* FMU state copies (fmiXGet/Set/FreeFMUstate), reusing *slot if it is not NULL. */
 ArmStatus arm_get_fmu_state(ArmInstance *a, void **slot);

@@ -115,6 +115,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                           ARM_GUID);
         return NULL;
     }
+    if (fmuType == fmi2ModelExchange && !ARM_HAS_MODEL_EXCHANGE) {
+        functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError",
+                          "fmi2Instantiate: this FMU is co-simulation only (a sampled-data block)");
+        return NULL;
+    }
     if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
         functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError",
                           "fmi2Instantiate: unknown fmuType %d", (int)fmuType);

@@ -131,6 +131,8 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
 {
     const char *problem = instantiate_problem(instanceName, instantiationToken);
     (void)resourcePath; (void)visible;
+    if (!problem && !ARM_HAS_MODEL_EXCHANGE)
+        problem = "this FMU is co-simulation only (a sampled-data block)";
     if (problem) {
         if (logMessage)
             logMessage(instanceEnvironment, fmi3Error, "logStatusError", problem);
