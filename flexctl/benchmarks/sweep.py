@@ -1,4 +1,4 @@
-"""Sweep throughput: runs per second on 1 and on 2 local worker processes."""
+"""Sweep throughput: runs per second of the engine-chunked sweep on 1 and on 2 local workers."""
 
 from __future__ import annotations
 
@@ -20,13 +20,14 @@ def _throughput(workers: int, grid: SweepGrid) -> float:
 
 
 def run(repeats: int) -> list[Row]:
-    """Time a 12-run sweep (the paper's loop, 4.5 s each) on 1 and 2 workers."""
-    grid = SweepGrid(controllers=("sta", "nfsmc"), sigma=(0.0, 6.0, 20.0), seeds=(0, 1), t_end=4.5)
+    """Time a 200-run sweep (the paper's loop, 10 s each) on 1 and 2 workers, inside this process."""
+    grid = SweepGrid(controllers=("sta", "nfsmc"), sigma=(0.0, 6.0, 20.0, 60.0), seeds=tuple(range(25)),
+                     t_end=10.0)
     n = max(1, min(repeats, 3))
     one = sorted(_throughput(1, grid) for _ in range(n))[n // 2]
     two = sorted(_throughput(2, grid) for _ in range(n))[n // 2]
     return [
-        Row("sweep throughput, 1 worker", one, "runs/s", note="12 runs of 4.5 s, fast path"),
+        Row("sweep throughput, 1 worker", one, "runs/s", note="200 runs of 10 s, engine chunks"),
         Row("sweep throughput, 2 workers", two, "runs/s"),
         Row("sweep speed-up, 2 vs 1 workers", two / one, "x", 1.8, higher_is_better=True),
     ]
