@@ -197,8 +197,8 @@ def test_params_override_gains_at_simulation_time():
 
 
 def test_nf_smc_adaptation_law_sign():
-    # T' = -gamma s Z^T: the state rate of the block for a positive s[0]
-    blk = nf_smc(gamma=10.0, name="nf")
+    # T' = -gamma s Z^T: the state rate of the continuous block for a positive s[0]
+    blk = nf_smc(gamma=10.0, name="nf", dt=0)
     u = np.zeros(blk.ninputs)
     u[0] = 0.01
     dT = blk.updfcn(0.0, np.zeros(18), u, blk.params).reshape(2, 9)
@@ -224,3 +224,26 @@ def test_nf_smc_adaptation_law_sign():
 def test_bad_input_raises_value_error_naming_the_field(call, field):
     with pytest.raises(ValueError, match=field):
         call()
+
+
+def test_factories_default_to_the_papers_1_khz_sampled_data_block():
+    for make in (smc, super_twisting, nf_smc):
+        assert make().dt == 1e-3
+
+
+@pytest.mark.parametrize("make,hard", [
+    (lambda: smc(dt=0), True), (lambda: smc(dt=0, phi=0.05), False), (lambda: smc(dt=0, kc=0.0), False),
+    (lambda: super_twisting(dt=0), True), (lambda: super_twisting(dt=0, phi=0.01), False),
+    (lambda: super_twisting(form="saturated", dt=0), True), (lambda: nf_smc(dt=0), False),
+])
+def test_continuous_hard_sign_block_warns(make, hard):
+    import warnings
+    from flexctl.controllers.block import HardSwitchWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        make()
+    msgs = [str(w.message) for w in caught if issubclass(w.category, HardSwitchWarning)]
+    assert bool(msgs) == hard
+    if hard:
+        assert "dt=1e-3" in msgs[0] and "phi > 0" in msgs[0]

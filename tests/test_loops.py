@@ -167,3 +167,12 @@ def test_wire_your_own_example_runs(capsys):
     out = capsys.readouterr().out
     err = float(out.split(":")[-1].split()[0])
     assert err < 1e-3
+
+
+@pytest.mark.parametrize("make", [smc, super_twisting, nf_smc])
+def test_every_factory_default_simulates_1_s_through_closed_loop(make):
+    """No hard-sign continuous block by default: the defaults are the 1 kHz sampled-data blocks."""
+    T = np.arange(0, 1.0, 1e-3)
+    res = simulate(closed_loop(make()), T)
+    assert res.status == "ok"
+    assert abs(res.signal("theta[0]")[-1] - res.signal("theta_d[0]")[-1]) < 0.05

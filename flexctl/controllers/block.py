@@ -34,6 +34,7 @@ served from a one-entry cache keyed by those arguments.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Callable
@@ -50,7 +51,7 @@ from .sliding_surface import SurfaceState, sliding_surface
 # different trial inputs (zero first); a few entries cover one step.
 _CACHE_SIZE = 4
 
-__all__ = ["Signals", "ControlLaw", "controller_block", "controller_inputs", "check_dt"]
+__all__ = ["Signals", "ControlLaw", "HardSwitchWarning", "controller_block", "controller_inputs", "check_dt"]
 
 
 def controller_inputs(n_modes: int = 2) -> list[str]:
@@ -114,6 +115,10 @@ def _input_index(n_delta: int) -> tuple[np.ndarray, np.ndarray, int]:
     return iq, idq, 4 + 2 * nd
 
 
+class HardSwitchWarning(UserWarning):
+    """A continuous-time block with a discontinuous (hard-sign) law was built."""
+
+
 class ControlLaw:
     """Base class of the batched control laws.
 
@@ -152,6 +157,10 @@ class ControlLaw:
             ) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(v, dz/dt)``: the commanded acceleration correction and state rate."""
         raise NotImplementedError
+
+    def hard_switch(self, g: dict[str, Any]) -> bool:
+        """Whether the law switches discontinuously (a hard sign) with gains `g`."""
+        return False
 
     def initial_state(self) -> np.ndarray:
         """Initial controller state (zeros)."""
@@ -273,6 +282,10 @@ def controller_block(law: ControlLaw, name: str, dt: float = 0.0,
     if backend not in ("python", "c"):
         raise ValueError(f"backend must be 'python' or 'c', got {backend!r}")
     law.prediction = dt / 2 if (dt > 0 and midpoint) else 0.0
+    if dt == 0 and law.hard_switch(law.defaults):
+        warnings.warn(f"{name}: a continuous-time block (dt=0) with a hard sign (phi=0) makes adaptive "
+                      "solvers stall (Filippov sliding); use the sampled-data block (dt=1e-3, the default) "
+                      "or a boundary layer phi > 0", HardSwitchWarning, stacklevel=3)
     ev = _Evaluator(law, name, backend)
 
     def outfcn(t, x, u, params):

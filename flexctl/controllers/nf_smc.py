@@ -93,7 +93,7 @@ class NFSMCLaw(ControlLaw):
 
 
 def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decoupling: str = "reduced",
-           singletons: Any = DEFAULT_SINGLETONS, dt: float = 0.0, midpoint: bool = True, name: str = "nfsmc",
+           singletons: Any = DEFAULT_SINGLETONS, dt: float = 1e-3, midpoint: bool = True, name: str = "nfsmc",
            tau_max: Any = None, backend: str = "python", **gains: Any) -> ct.NonlinearIOSystem:
     """Neuro-fuzzy SMC as a python-control block.
 
@@ -109,7 +109,10 @@ def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decouplin
     singletons : sequence of 5 floats
         Fuzzy-gain rule outputs NB..PB in units of ``kf``.
     dt : float
-        0 (continuous) or the sample time Ts [s].
+        The sample time Ts [s] of the sampled-data controller (default 1 ms,
+        the paper's setting), or 0 for a continuous-time block; a continuous
+        block with a hard sign (``phi = 0``) warns, since adaptive solvers
+        stall on it (use ``dt > 0`` or a boundary layer ``phi > 0``).
     midpoint : bool
         Sampled-data only: evaluate the equivalent control at the mid-sample
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).

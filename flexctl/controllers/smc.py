@@ -36,13 +36,16 @@ class SMCLaw(ControlLaw):
                 "kc": check_gain("kc", g["kc"]), "phi": check_gain("phi", g["phi"]),
                 "kappa": check_gain("kappa", g["kappa"])}
 
+    def hard_switch(self, g: dict[str, Any]) -> bool:
+        return bool(np.any((g["phi"] <= 0) & (g["kc"] > 0)))
+
     def law(self, z, st: SurfaceState, sig, g):
         v = -g["K"] * st.s - g["kc"] * switch(st.s, g["phi"])
         return v, np.zeros((st.s.shape[0], 0))
 
 
 def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, kc: Any = 5.0,
-        phi: Any = 0.0, kappa: Any = 0.0, decoupling: str = "reduced", dt: float = 0.0, midpoint: bool = True,
+        phi: Any = 0.0, kappa: Any = 0.0, decoupling: str = "reduced", dt: float = 1e-3, midpoint: bool = True,
         name: str = "smc", tau_max: Any = None, backend: str = "python") -> ct.NonlinearIOSystem:
     """Classic SMC (eq. 20, corrected) as a python-control block.
 
@@ -63,7 +66,10 @@ def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, k
     decoupling : {"reduced", "rigid"}
         Equivalent control (see `flexctl.controllers.equivalent_control`).
     dt : float
-        0 (continuous) or the sample time Ts [s].
+        The sample time Ts [s] of the sampled-data controller (default 1 ms,
+        the paper's setting), or 0 for a continuous-time block; a continuous
+        block with a hard sign (``phi = 0``) warns, since adaptive solvers
+        stall on it (use ``dt > 0`` or a boundary layer ``phi > 0``).
     midpoint : bool
         Sampled-data only: evaluate the equivalent control at the mid-sample
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).

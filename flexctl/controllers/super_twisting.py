@@ -48,6 +48,9 @@ class STALaw(ControlLaw):
         g = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0, **gains}
         return {k: check_gain(k, g[k], positive=(k == "lam")) for k in self.gain_names}
 
+    def hard_switch(self, g: dict[str, Any]) -> bool:
+        return bool(np.any(g["phi"] <= 0))
+
     def law(self, z, st: SurfaceState, sig, g):
         sw = switch(st.s, g["phi"])
         return -g["k1"] * np.sqrt(np.abs(st.s)) * sw + z, -g["k2"] * sw
@@ -67,6 +70,9 @@ class SaturatedSTALaw(ControlLaw):
             raise ValueError(f"rho must be in (0, 1], got {out['rho']}")
         return out
 
+    def hard_switch(self, g: dict[str, Any]) -> bool:
+        return bool(np.any(g["phi"] <= 0))
+
     def law(self, z, st: SurfaceState, sig, g):
         sw = switch(st.s, g["phi"])
         u = z - g["lam_u"] * np.minimum(np.abs(st.s), g["s0"]) ** g["rho"] * sw
@@ -75,7 +81,7 @@ class SaturatedSTALaw(ControlLaw):
 
 
 def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplified",
-                   decoupling: str = "reduced", dt: float = 0.0, midpoint: bool = True, name: str = "sta",
+                   decoupling: str = "reduced", dt: float = 1e-3, midpoint: bool = True, name: str = "sta",
                    tau_max: Any = None, backend: str = "python", **gains: Any) -> ct.NonlinearIOSystem:
     """Super-twisting controller as a python-control block.
 
@@ -88,7 +94,10 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
     decoupling : {"reduced", "rigid"}
         Equivalent control used for decoupling.
     dt : float
-        0 (continuous) or the sample time Ts [s].
+        The sample time Ts [s] of the sampled-data controller (default 1 ms,
+        the paper's setting), or 0 for a continuous-time block; a continuous
+        block with a hard sign (``phi = 0``) warns, since adaptive solvers
+        stall on it (use ``dt > 0`` or a boundary layer ``phi > 0``).
     midpoint : bool
         Sampled-data only: evaluate the equivalent control at the mid-sample
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
