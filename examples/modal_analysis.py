@@ -3,9 +3,10 @@
 Writes into ``./flexctl-out/modal`` (or the folder given as first argument):
 
 - ``bode.png``: Bode plots of tau[0] -> theta[0] and tau[0] -> tip_deflection[0]
-  at theta2 = 0, with resonances (poles) and anti-resonances (zeros) marked;
-- ``mode_shapes.png``: the four elastic mode shapes, joints free;
-- ``frequency_map.png``: natural frequencies against theta2 in [-pi, pi],
+  at theta[1] = 0 (the elbow angle), with resonances (poles) and anti-resonances (zeros) marked;
+- ``mode_shapes.png``: the four elastic mode shapes, joints free (modes numbered from 0,
+  like the signals);
+- ``frequency_map.png``: natural frequencies against theta[1] in [-pi, pi],
   joints free and locked;
 - ``modes.csv``: the frequencies and damping ratios printed below.
 
@@ -26,6 +27,7 @@ import control as ct  # noqa: E402
 
 import flexctl  # noqa: E402
 from flexctl.modal import antiresonances_hz, frequency_map, resonances_hz  # noqa: E402
+from flexctl.plant import plant_signals  # noqa: E402
 
 
 def bode_figure(lin: ct.StateSpace, channels: list[tuple[str, str]]) -> plt.Figure:
@@ -49,25 +51,27 @@ def bode_figure(lin: ct.StateSpace, channels: list[tuple[str, str]]) -> plt.Figu
         ax_m.plot([], [], "C3--", lw=0.8, label="resonance: " + ", ".join(f"{x:.3g}" for x in poles_hz) + " Hz")
         ax_m.plot([], [], "C2:", label="anti-resonance: " + ", ".join(f"{x:.3g}" for x in zeros_hz) + " Hz")
         ax_m.set_title(f"{inp} -> {out}")
-        ax_m.set_ylabel("magnitude [SI]")
+        units = {sig.name: sig.unit.replace(".", " ") for sig in
+                 (*plant_signals().outputs, *plant_signals().inputs)}
+        ax_m.set_ylabel(f"|{out} / {inp}| [{units[out]} / ({units[inp]})]")
         ax_m.legend(fontsize=8, loc="lower left")
         ax_m.grid(True, which="both", alpha=0.3)
         ax_p.set_ylabel("phase [deg]")
         ax_p.set_xlabel("frequency [Hz]")
         ax_p.grid(True, which="both", alpha=0.3)
-    fig.suptitle("Linearized arm at rest, theta2 = 0, joints free (modal damping 1 %)")
+    fig.suptitle(r"Linearized arm at rest, $\theta_1$ = 0, joints free (modal damping 1 %)")
     fig.tight_layout()
     return fig
 
 
 def frequency_map_figure(arm: flexctl.FlexibleArm) -> plt.Figure:
-    """Natural frequencies against theta2, joints free and locked."""
+    """Natural frequencies against the elbow angle theta[1], joints free and locked."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for joints, style in (("free", "-"), ("locked", "--")):
         th, fr = frequency_map(arm, np.linspace(-np.pi, np.pi, 121), joints)
         for k in range(fr.shape[1]):
-            ax.semilogy(th, fr[:, k], f"C{k}{style}", label=f"mode {k + 1}, joints {joints}")
-    ax.set_xlabel("theta2 [rad]")
+            ax.semilogy(th, fr[:, k], f"C{k}{style}", label=f"mode {k}, joints {joints}")
+    ax.set_xlabel(r"elbow angle $\theta_1$ = theta[1] [rad]")
     ax.set_ylabel("natural frequency [Hz]")
     ax.set_xlim(-np.pi, np.pi)
     ax.grid(True, which="both", alpha=0.3)
@@ -95,8 +99,8 @@ def main(outdir: str = "flexctl-out/modal") -> Path:
         fh.write("joints,mode,frequency_hz,damping_ratio\n")
         for res in (free, locked):
             for k, (f, z) in enumerate(zip(res.frequencies_hz, res.damping_ratios)):
-                fh.write(f"{res.joints},{k + 1},{f:.6f},{z:.6f}\n")
-                print(f"joints {res.joints:6s} mode {k + 1}: {f:9.4f} Hz  zeta = {z:.4f}")
+                fh.write(f"{res.joints},{k},{f:.6f},{z:.6f}\n")
+                print(f"joints {res.joints:6s} mode {k}: {f:9.4f} Hz  zeta = {z:.4f}")
     print(f"plots written to {out.resolve()}")
     return out
 

@@ -192,8 +192,8 @@ class ModalResult:
             l1, l2 = self.deflected_shape(k, amplitude)
             for b in (base1, base2):
                 ax.plot(b[:, 0], b[:, 1], color="0.7", lw=1, ls="--")
-            ax.plot(l1[:, 0], l1[:, 1], "C0-", lw=2, label="link 1")
-            ax.plot(l2[:, 0], l2[:, 1], "C1-", lw=2, label="link 2")
+            ax.plot(l1[:, 0], l1[:, 1], "C0-", lw=2, label="link 0")
+            ax.plot(l2[:, 0], l2[:, 1], "C1-", lw=2, label="link 1")
             ax.plot([0], [0], "ko")
             ax.set_title(f"mode {k}: {self.frequencies_hz[k]:.3f} Hz, "
                          f"$\\zeta$ = {self.damping_ratios[k]:.3g}", fontsize=9)
@@ -203,7 +203,7 @@ class ModalResult:
         axes[-1].set_xlabel("$x$ [m]")
         axes[0].legend(fontsize=8, loc="best")
         fig.suptitle(f"Mode shapes, joints {self.joints}, $\\theta_1$ = {self.theta2:.3g} rad "
-                     f"(largest displacement drawn as {amplitude} m; modes numbered from 0)", fontsize=10)
+                     f"\n(largest displacement drawn as {amplitude} m; modes and links numbered from 0)", fontsize=10)
         fig.tight_layout()
         return fig
 

@@ -13,5 +13,5 @@ def test_modal_analysis_example(tmp_path, capsys):
         assert (out / name).stat().st_size > 1000 or name == "modes.csv"
     rows = (out / "modes.csv").read_text().splitlines()
     assert rows[0] == "joints,mode,frequency_hz,damping_ratio" and len(rows) == 9
-    assert rows[1].startswith("free,1,1.4198")
+    assert rows[1].startswith("free,0,1.4198")      # modes numbered from 0, like the signals
     assert "plots written to" in capsys.readouterr().out
