@@ -4,7 +4,7 @@ Usage: python examples/reproduce_paper.py [output_folder]
 
 Writes PNGs and Markdown/CSV tables into the folder (default
 ./flexctl-out/paper) and prints Table 1 and the breaking sigma. Takes about
-a minute on two cores.
+20 s on two cores. Every table's .md file ends with what each column means.
 """
 
 import sys
