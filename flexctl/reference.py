@@ -260,8 +260,8 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
     scaling : {"acceleration", "torque"}
         See `disturbance_gain`. Say which: ``"acceleration"`` (sigma in
         rad/s^2, the paper's axis, what the command line and
-        `flexctl.paper` use) gives about 14 times less torque than
-        ``"torque"`` (sigma in N m) on joint 0 at sigma = 6. Not given, it
+        `flexctl.paper` use) gives 10 times less torque than
+        ``"torque"`` (sigma in N m) on joint 0 and 3400 times less on joint 1. Not given, it
         is ``"torque"``, with a warning. Ignored when `gain` is given.
     gain : ndarray, shape (2, 2), optional
         Explicit map from ``w sin(2 pi t)`` to joint torques.
@@ -302,7 +302,7 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
     if scaling is None and gain is None:
         warnings.warn("disturbance: scaling not given, so sigma is a torque std in N m (scaling='torque'); "
                       "the paper's axis and the command line use scaling='acceleration' (sigma in rad/s^2, "
-                      "about 14x less torque): pass scaling= explicitly", UserWarning, stacklevel=2)
+                      "10x less torque on joint 0, 3400x on joint 1): pass scaling= explicitly", UserWarning, stacklevel=2)
     G = (disturbance_gain(scaling or "torque", nominal) if gain is None
          else np.asarray(gain, dtype=float))
     if G.shape != (2, 2) or not np.all(np.isfinite(G)):

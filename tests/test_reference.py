@@ -61,13 +61,13 @@ def test_disturbance_reproducible_by_seed_and_zero_at_sigma_zero():
 
 
 def test_disturbance_without_scaling_warns_and_means_torque():
-    """The trap of issue 12: one unspoken word makes a 14x difference, so it is spoken."""
+    """The trap of issue 12: one unspoken word makes a 10x (joint 0) to 3400x (joint 1) difference, so it is spoken."""
     T = np.arange(0, 1, 1e-3)
     with pytest.warns(UserWarning, match="scaling not given.*pass scaling= explicitly"):
         d = disturbance(T, 6.0, seed=1)
     np.testing.assert_array_equal(d, disturbance(T, 6.0, seed=1, scaling="torque"))
     acc = disturbance(T, 6.0, seed=1, scaling="acceleration")
-    assert 10 < np.std(d[0]) / np.std(acc[0]) < 20
+    assert 9 < np.std(d[0]) / np.std(acc[0]) < 11 and np.std(d[1]) / np.std(acc[1]) > 1000
 
 
 def test_disturbance_is_held_per_Tw_and_has_std_sigma():
