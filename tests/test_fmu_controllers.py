@@ -43,7 +43,7 @@ def fmus(tmp_path_factory):
 class Slave:
     """An fmpy co-simulation instance of either version, by variable name, with its log."""
 
-    def __init__(self, unzipdir: Path, name: str, tolerance: float = 1e-12):
+    def __init__(self, unzipdir: Path, name: str, tolerance: float | None = 1e-12):
         md = read_model_description(unzipdir)
         self.v3 = md.fmiVersion.startswith("3")
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -78,14 +78,16 @@ class Slave:
         self.fmu.doStep(t, h)
 
 
-def cosimulate(plant: Slave, ctrl: Slave, stop: float = STOP, jacobi: bool = False) -> dict[str, np.ndarray]:
+def cosimulate(plant: Slave, ctrl: Slave, stop: float = STOP, jacobi: bool = False,
+               atol: float | None = 1e-14) -> dict[str, np.ndarray]:
     """A small master at Ts: plant outputs -> controller inputs -> torque -> plant, then both step.
 
     Gauss-Seidel (default): the controller reads y(t_k) and its torque tau_k drives the plant
     over [t_k, t_k+1), the sampled-data loop of flexctl.loops. ``jacobi=True``: every value is
     exchanged after both steps, as libcosim's fixed-step algorithm does.
     """
-    plant.set({"solver_atol": 1e-14})
+    if atol is not None:
+        plant.set({"solver_atol": atol})
     plant.fmu.exitInitializationMode()
     ctrl.fmu.exitInitializationMode()
     n = int(round(stop / TS))
@@ -104,10 +106,11 @@ def cosimulate(plant: Slave, ctrl: Slave, stop: float = STOP, jacobi: bool = Fal
         plant.set({"tau[0]": u[0], "tau[1]": u[1]})
         ctrl.step(k * TS, TS)
         plant.step(k * TS, TS)
+        if jacobi:        # both outputs are read before either input is set
+            u = ctrl.get(["tau[0]", "tau[1]"])
         y = plant.get(INPUTS)
         if jacobi:
             ctrl.set(dict(zip(INPUTS, y)))
-            u = ctrl.get(["tau[0]", "tau[1]"])
     return {"theta": theta, "tau": tau}
 
 
