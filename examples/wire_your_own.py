@@ -27,4 +27,9 @@ loop = ct.interconnect(blocks, inputs=["d[0]", "d[1]"],
 T = np.arange(0, 6, Ts)
 resp = ct.input_output_response(loop, T, disturbance(T, 6.0, seed=1, scaling="acceleration"))
 e = resp.outputs["theta[0]"] - resp.outputs["theta_d[0]"]
-print(f"max |e1| after t = 4 s with a 20 % payload mismatch: {np.abs(e[T >= 4]).max():.2e} rad")
+print(f"max |e[0]| after t = 4 s with a 20 % payload mismatch: {np.abs(e[T >= 4]).max():.2e} rad")
+
+# The same loop through flexctl.loops: a LoopResult with metrics, a plot and save/load.
+run = flexctl.simulate(flexctl.closed_loop(super_twisting(dt=Ts), zoh_plant(flexctl.arm_plant(true_arm), Ts)),
+                       T, disturbance(T, 6.0, seed=1, scaling="acceleration"))
+print(run, f"precision {run.metrics().precision:.2e} rad")
