@@ -599,8 +599,21 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
     ['Very good', 'Very good']
     """
     setup = PaperSetup() if setup is None else setup
+    if not isinstance(setup, PaperSetup):
+        raise ValueError(f"setup must be a PaperSetup, got {type(setup).__name__}")
+    for name, v in (("processes", processes), ("break_seeds", break_seeds)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name} must be an int >= 1, got {v!r}")
+    for name, axis in (("break_sigmas", break_sigmas), ("break_sigmas_torque", break_sigmas_torque),
+                       ("rigid_sample_times", rigid_sample_times)):
+        if not len(axis) or not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in axis):
+            raise ValueError(f"{name} must hold finite numbers >= 0, got {tuple(axis)!r}")
+    if 0.0 not in setup.sigmas and figures:
+        raise ValueError(f"setup.sigmas must include 0 for the figures, got {setup.sigmas!r}")
     done = progress or (lambda stage: None)
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out_dir {str(out)!r} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
     grid = run_grid(setup, processes=processes)
     t1 = table1_rows(grid, setup)

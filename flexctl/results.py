@@ -439,8 +439,7 @@ def _signals(result: Any, run: int) -> dict[str, np.ndarray]:
     return out
 
 
-def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | None = None,
-                theta0: Any = None, thetaF: Any = None, axes: Any = None):
+def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | None = None, axes: Any = None):
     """Position error, tip deflection and torque of a run against time.
 
     A chattering torque is drawn as its min-max band and window mean
@@ -454,8 +453,6 @@ def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | Non
         Runs of a `BatchResult` to draw (default: the first 4).
     title : str, optional
         Figure title.
-    theta0, thetaF : float, optional
-        Unused by the drawing; accepted for symmetry with `result_metrics`.
     axes : sequence of 3 matplotlib Axes, optional
         Where to draw; a new figure by default.
 

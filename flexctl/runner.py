@@ -233,7 +233,7 @@ def _plot_run(path: Path, b, title: str, meta: dict[str, Any]) -> None:
 
     from .results import plot_result
 
-    fig = plot_result(b, title=title, theta0=meta["theta0"], thetaF=meta["thetaF"])
+    fig = plot_result(b, title=title)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

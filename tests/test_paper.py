@@ -113,3 +113,24 @@ def test_write_index_lists_every_file_and_column(tmp_path):
     text = write_index(tmp_path).read_text()
     assert "[paper/fig04_torques.png](paper/fig04_torques.png) | Fig. 4: control torques" in text
     assert "- `chattering_Nm[0]`: median over seeds of the total variation of tau[0]" in text
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(processes=0), "processes must be an int >= 1, got 0"),
+    (dict(break_seeds=1.5), "break_seeds must be an int >= 1"),
+    (dict(break_sigmas=()), "break_sigmas must hold finite numbers >= 0"),
+    (dict(setup=PaperSetup(sigmas=(6.0,))), "setup.sigmas must include 0"),
+    (dict(setup={"horizon": 5}), "setup must be a PaperSetup"),
+])
+def test_reproduce_refuses_bad_input_before_any_work(kwargs, match, tmp_path):
+    with pytest.raises(ValueError, match=match):
+        reproduce(tmp_path / "out", **kwargs)
+    assert not (tmp_path / "out").exists()
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(ValueError, match="is a file, not a folder"):
+        reproduce(tmp_path / "afile")
+
+
+def test_paper_setup_horizon_message_says_why():
+    with pytest.raises(ValueError, match=r"horizon must exceed tf \+ 1 s = 4 s \(precision is measured"):
+        PaperSetup(horizon=3.5)
