@@ -1,11 +1,12 @@
 """The ``flexctl`` command line: a thin layer that parses arguments and calls the library.
 
-Commands: ``demo``, ``simulate``, ``modes``, ``fmu build``, ``sweep``, ``bench``.
+Commands: ``demo``, ``simulate``, ``modes``, ``fmu build``, ``fmu build-controller``,
+``fmu build-ssp``, ``sweep``, ``bench``.
 
 Every input is checked before any work starts: a user error prints one line
 (``flexctl: error: ...``, naming the option and the value) on standard error
 and exits with status 2, without a traceback and without writing anything.
-A command that ends by building an FMU (``demo``, ``fmu build``) checks for
+A command that ends by building an FMU (``demo``, ``fmu build*``) checks for
 the C compiler first.
 
 Examples
@@ -218,6 +219,41 @@ def _cmd_fmu_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _gain(text: str) -> tuple[str, float | list[float]]:
+    """``--gain NAME=VALUE`` or ``NAME=VALUE0,VALUE1`` (per joint)."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE or NAME=VALUE0,VALUE1, got {text!r}")
+    values = _type(many=True)(value)
+    if len(values) > 2:
+        raise argparse.ArgumentTypeError(f"a gain has one value or two (per joint), got {text!r}")
+    return name.strip(), values[0] if len(values) == 1 else values
+
+
+def _cmd_fmu_build_controller(args: argparse.Namespace) -> int:
+    from . import fmu
+
+    out = _out_file(args.output, "-o/--output", (".fmu",))
+    nominal = _params_file(args.params)
+    _require_compiler("fmu build-controller")
+    path = fmu.build_controller(out, args.controller, gains=dict(args.gain or []), nominal=nominal,
+                                fmi_version=args.fmi_version, Ts=args.ts)
+    print(f"FMU written to {path}")
+    return 0
+
+
+def _cmd_fmu_build_ssp(args: argparse.Namespace) -> int:
+    from . import fmu
+
+    out = _out_file(args.output, "-o/--output", (".ssp",))
+    params = _params_file(args.params)
+    _require_compiler("fmu build-ssp")
+    path = fmu.build_ssp(out, args.controller, gains=dict(args.gain or []), params=params, Ts=args.ts,
+                         stop_time=args.stop_time)
+    print(f"SSP written to {path}")
+    return 0
+
+
 _CASE_OPTIONS = {"controller": "--controller", "sigma": "--sigma", "seed": "--seed", "t_end": "--t-end",
                  "scaling": "--scaling", "mp": "--mp", "ei_scale": "--ei-scale"}
 
@@ -331,6 +367,24 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--params", help="ArmParameters as JSON (default: the De Luca & Siciliano arm)")
     b.add_argument("-o", "--output", required=True, help="the .fmu file to write")
     b.set_defaults(func=_cmd_fmu_build)
+    for name, what in (("build-controller", "a sampled-data controller as a co-simulation FMU"),
+                       ("build-ssp", "the closed loop (plant + controller FMUs) as an SSP package")):
+        b = parser(fsub, name, f"build {what} (needs a C compiler)")
+        b.add_argument("--controller", choices=("sta", "nfsmc", "smc"), default="sta", help="the law")
+        b.add_argument("--gain", type=_gain, action="append", metavar="NAME=VALUE[,VALUE]",
+                       help="a gain of the law, for both joints or per joint (repeatable)")
+        b.add_argument("--ts", type=_type("> 0"), default=1e-3, help="sample period [s]")
+        if name == "build-controller":
+            b.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version")
+            b.add_argument("--params", help="the controller's nominal ArmParameters as JSON (default arm)")
+            b.add_argument("-o", "--output", required=True, help="the .fmu file to write")
+            b.set_defaults(func=_cmd_fmu_build_controller)
+        else:
+            b.add_argument("--params", help="the plant's ArmParameters as JSON, also the controller's nominal "
+                           "model (default arm)")
+            b.add_argument("--stop-time", type=_type("> 0"), default=10.0, help="default experiment [s]")
+            b.add_argument("-o", "--output", required=True, help="the .ssp file to write")
+            b.set_defaults(func=_cmd_fmu_build_ssp)
 
     p = parser(sub, "sweep", "Monte Carlo robustness sweep (resumable, parallel)",
                "Monte Carlo robustness sweep over controller x sigma x seed x (mp, EI). Runs are appended "

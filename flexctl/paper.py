@@ -687,7 +687,11 @@ def write_index(out_dir: str | Path, rep: "Reproduction | None" = None, modal_di
     rep : Reproduction, optional
         What `reproduce` returned (its setup is described when given).
     modal_dir, fmu_path : path, optional
-        Unused beyond being listed if they exist (every file under `out_dir` is listed anyway).
+        The modal-analysis folder and the FMU the demo wrote.
+
+    With `rep`, `modal_dir` or `fmu_path` given, only those files are listed
+    (not whatever else the folder holds, e.g. an earlier ``simulate`` run);
+    with none, every file under `out_dir`.
 
     Returns
     -------
@@ -705,7 +709,13 @@ def write_index(out_dir: str | Path, rep: "Reproduction | None" = None, modal_di
     True
     """
     out = Path(out_dir)
-    files = sorted(p for p in out.rglob("*") if p.is_file() and p.name != "index.md")
+    if rep is None and modal_dir is None and fmu_path is None:
+        files = sorted(p for p in out.rglob("*") if p.is_file() and p.name != "index.md")
+    else:
+        chosen = list(rep.files if rep is not None else [])
+        chosen += sorted(Path(modal_dir).glob("*")) if modal_dir is not None else []
+        chosen += [Path(fmu_path)] if fmu_path is not None else []
+        files = sorted({Path(p) for p in chosen if Path(p).is_file()})
     lines = ["# flexctl demo output", "",
              "Everything `flexctl demo` wrote into this folder. Joints, links, modes and runs are numbered "
              "from 0, like the signals (`tau[0]`, `theta[1]`, `tip_deflection[0]`, `delta[2]`).", ""]
