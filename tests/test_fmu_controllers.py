@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -125,7 +126,7 @@ def test_controller_fmus_validate(fmus, controller, version):
     tunable = {v.name for v in md.modelVariables if v.variability == "tunable"}
     assert {"theta0[0]", "thetaF[1]", "tf[0]", "lam[0]", "lam[1]"} <= tunable
     assert md.modelExchange is None and md.coSimulation is not None
-    names = {Path(n).name for n in __import__("zipfile").ZipFile(path).namelist()}
+    names = {Path(n).name for n in zipfile.ZipFile(path).namelist()}
     assert {"arm_control.c", "ctrl_instance.c", "fmi_common.c", f"fmi{version}.c"} <= names
 
 
@@ -215,5 +216,14 @@ def test_model_exchange_is_refused(fmus):
     md = read_model_description(fmus["sta", 2][1])
     fmu = fmpy.fmi2.FMU2Model(guid=md.guid, unzipDirectory=str(fmus["sta", 2][1]), modelIdentifier="flexarm",
                               instanceName="me")
-    with pytest.raises(Exception):
-        fmu.instantiate()
+    messages = []
+    cb = fmpy.fmi2.fmi2CallbackFunctions()
+    cb.logger = fmpy.fmi2.fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: messages.append(msg.decode()))
+    cb.allocateMemory = fmpy.fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+    cb.freeMemory = fmpy.fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.free)
+    from fmpy.logging import addLoggerProxy
+    addLoggerProxy(ctypes.byref(cb))
+    component = fmu.fmi2Instantiate(b"me", fmpy.fmi2.fmi2ModelExchange, md.guid.encode(), b"",
+                                    ctypes.byref(cb), fmpy.fmi2.fmi2False, fmpy.fmi2.fmi2False)
+    assert not component
+    assert any("co-simulation only" in m for m in messages)

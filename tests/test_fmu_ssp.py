@@ -82,7 +82,7 @@ def connected(fmus, controller: str) -> tuple[CosimExecution, int]:
 
 
 # NF-SMC at its default gains does not survive the extra sample of delay: the arm leaves the
-# model's range after about 4 s in both masters, so its comparison stops at 3 s.
+# model's range between 6 and 8 s in both masters, so its comparison stops at 3 s.
 @pytest.mark.parametrize("controller, stop", [("sta", STOP), ("smc", STOP), ("nfsmc", 3.0)])
 def test_libcosimpy_connect_real_variables_matches_the_jacobi_master(fmus, tmp_path, controller, stop):
     ex, p = connected(fmus, controller)
