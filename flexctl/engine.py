@@ -140,6 +140,8 @@ def engine_library(n_modes: int = 2) -> ctypes.CDLL:
     vp, ip, dp = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
     lib.arm_engine_run.argtypes = [ip, ip, vp, dp, ip, vp] + [vp] * 17 + [ip]
     lib.arm_engine_run.restype = ip
+    lib.arm_engine_run_sampled.argtypes = [ip, ip, vp, dp, ip, vp] + [vp] * 17 + [ip]
+    lib.arm_engine_run_sampled.restype = ip
     lib.engine_plant_rhs.argtypes = [vp] * 5
     lib.engine_plant_rhs.restype = ip
     lib.engine_plant_outputs.argtypes = [vp] * 3
@@ -298,7 +300,7 @@ def default_threads() -> int:
 
 def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.ndarray, z0: np.ndarray,
         plants: Sequence[ArmParameters], ref: np.ndarray, substeps: int = 1, record: bool = True,
-        threads: int | None = None) -> EngineRun:
+        threads: int | None = None, r_samples: np.ndarray | None = None) -> EngineRun:
     """Run ``nb`` closed loops on the engine (arrays already validated).
 
     Parameters
@@ -323,6 +325,11 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
     threads : int, optional
         Threads sharing the runs (`default_threads` if None); the results do
         not depend on it.
+    r_samples : ndarray, shape (nt, 6), optional
+        The reference ``[theta_d[0..1], dtheta_d[0..1], ddtheta_d[0..1]]``
+        at each sample time, shared by the runs (``arm_engine_run_sampled``,
+        e.g. an input-shaped reference of `flexctl.shaping`); `ref` is then
+        ignored.
 
     Returns
     -------
@@ -343,10 +350,16 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
     z = np.empty((nb, spec.n_states))
     status, k_fail = np.zeros(nb, dtype=np.intc), np.zeros(nb, dtype=np.intc)
     x_fail = np.empty((nb, 2 * nq))
-    lib.arm_engine_run(nb, nt, _ptr(t), float(t[1] - t[0]), substeps, ctypes.addressof(spec.law),
-                       _ptr(data), _ptr(pp), _ptr(spec.model_data), _ptr(spec.model_p), _ptr(gains), _ptr(ref),
-                       _ptr(x0), _ptr(z0), _ptr(d), _ptr(q), _ptr(dq), _ptr(tau), _ptr(s), _ptr(z),
-                       _ptr(status), _ptr(k_fail), _ptr(x_fail), min(nb, threads or default_threads()))
+    if r_samples is not None:
+        r_samples = c(r_samples, dtype=float)
+        if r_samples.shape != (nt, 6) or not np.all(np.isfinite(r_samples)):
+            raise ValueError(f"r_samples must be finite with shape ({nt}, 6), got shape {r_samples.shape}")
+    entry, reference_arg = ((lib.arm_engine_run, ref) if r_samples is None
+                            else (lib.arm_engine_run_sampled, r_samples))
+    entry(nb, nt, _ptr(t), float(t[1] - t[0]), substeps, ctypes.addressof(spec.law),
+          _ptr(data), _ptr(pp), _ptr(spec.model_data), _ptr(spec.model_p), _ptr(gains), _ptr(reference_arg),
+          _ptr(x0), _ptr(z0), _ptr(d), _ptr(q), _ptr(dq), _ptr(tau), _ptr(s), _ptr(z),
+          _ptr(status), _ptr(k_fail), _ptr(x_fail), min(nb, threads or default_threads()))
     return EngineRun(q, dq, tau, s, z, status.astype(int), k_fail.astype(int), x_fail)
 
 

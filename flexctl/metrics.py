@@ -331,3 +331,247 @@ def compute_metrics(traj: Trajectory, theta0: Any = 0.0, thetaF: Any = 0.5, tf: 
         chattering_index=tuple(float(v) for v in total_variation(tau)),
         rise_lag=per(lambda i: rise_lag(t, th[:, i], arrays["theta_d"][:, i], th0[i], thF[i])),
     )
+
+
+# ---------------------------------------------------------------- tip metrics
+# What the arm's user sees: the end of each link. ``w`` are the tip deflections
+# ``w_i(l_i)`` [m], arrays (nt, 2) with one column per link (``tip_deflection[i]``);
+# ``t_end`` is the end of the commanded move (t_f for eq. 41, t_f plus the
+# shaper's length for an input-shaped reference).
+
+__all__ += ["TipMetrics", "residual_tip_vibration", "tip_settling_time", "rms_tip_deflection",
+            "rigid_tip_path", "tip_path", "tip_path_error", "tip_metrics"]
+
+
+def _tip_array(w: Any, nt: int | None = None) -> np.ndarray:
+    w = np.asarray(w, dtype=float)
+    if w.ndim != 2 or w.shape[1] != 2 or (nt is not None and w.shape[0] != nt):
+        raise ValueError(f"w must have shape ({nt if nt is not None else 'nt'}, 2), got {w.shape}")
+    return w
+
+
+def residual_tip_vibration(t: np.ndarray, w: np.ndarray, t_end: float,
+                           window: tuple[float, float] = (1.0, 5.0)) -> tuple[float, float]:
+    """Residual tip vibration per link: ``max |w_i|`` over ``[t_end + window[0], t_end + window[1]]`` [m].
+
+    Raises
+    ------
+    ValueError
+        If the run does not reach ``t_end + window[1]`` (the window would be cut short).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import residual_tip_vibration
+    >>> t = np.arange(0, 10, 1e-3)
+    >>> w = np.column_stack([0.01 * np.exp(-t), np.zeros_like(t)])
+    >>> [round(v, 6) for v in residual_tip_vibration(t, w, 3.0)]      # 0.01 exp(-4)
+    [0.000183, 0.0]
+    """
+    t = np.asarray(t, dtype=float)
+    w = _tip_array(w, t.size)
+    lo, hi = t_end + window[0], t_end + window[1]
+    if not (window[0] < window[1]):
+        raise ValueError(f"window must be (start, stop) with start < stop, got {window!r}")
+    if t[-1] < hi - 1e-9:
+        raise ValueError(f"t ends at {t[-1]:g} s, before the end of the residual window t_end + {window[1]:g} = {hi:g} s")
+    m = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+    return tuple(float(v) for v in np.max(np.abs(w[m]), axis=0))
+
+
+def tip_settling_time(t: np.ndarray, w: np.ndarray, t_end: float, band: float = 1e-3) -> tuple[float, float]:
+    """Per link, the time after `t_end` from which ``|w_i| <= band`` until the end of the run [s].
+
+    0 if the tip is inside the band from `t_end` on; ``inf`` if it is still
+    outside at the last sample (not settled within the run).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import tip_settling_time
+    >>> t = np.arange(0, 10, 1e-3)
+    >>> w = np.column_stack([0.01 * np.exp(-(t - 3.0)), np.full_like(t, 0.002)])
+    >>> s = tip_settling_time(t, w, 3.0)            # 0.01 exp(-x) = 1e-3 at x = ln 10
+    >>> round(s[0], 2), s[1]
+    (2.3, inf)
+    """
+    t = np.asarray(t, dtype=float)
+    w = _tip_array(w, t.size)
+    if not (np.isfinite(band) and band > 0):
+        raise ValueError(f"band must be > 0 [m], got {band!r}")
+    after = t >= t_end - 1e-9
+    if not after.any():
+        raise ValueError(f"t has no samples at or after t_end = {t_end:g} s")
+    out = []
+    for i in range(2):
+        outside = np.flatnonzero(after & (np.abs(w[:, i]) > band))
+        if outside.size == 0:
+            out.append(0.0)
+        elif outside[-1] == t.size - 1:
+            out.append(math.inf)
+        else:
+            out.append(float(t[outside[-1] + 1] - t_end))
+    return tuple(out)
+
+
+def rms_tip_deflection(w: np.ndarray) -> tuple[float, float]:
+    """RMS of each link's tip deflection over the run [m].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import rms_tip_deflection
+    >>> t = np.linspace(0, 1, 100001)
+    >>> w = np.column_stack([0.01 * np.sin(2 * np.pi * t), np.zeros_like(t)])
+    >>> [round(v, 6) for v in rms_tip_deflection(w)]       # 0.01 / sqrt(2)
+    [0.007071, 0.0]
+    """
+    w = _tip_array(w)
+    return tuple(float(v) for v in np.sqrt(np.mean(w * w, axis=0)))
+
+
+def _resolve_arm(arm: Any) -> Any:
+    from .arm import FlexibleArm
+    from .params import ArmParameters
+    from .plant import _cached_arm
+
+    if arm is None or isinstance(arm, ArmParameters):
+        return _cached_arm(arm if arm is not None else ArmParameters())
+    if not isinstance(arm, FlexibleArm):
+        raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
+    return arm
+
+
+def tip_path(arm: Any, theta: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """End-effector positions (nt, 2) [m] of `arm` (`flexctl.FlexibleArm.tip_position`, vectorized).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import tip_path
+    >>> tip_path(None, np.array([[0.0, np.pi / 2]]), np.zeros((1, 4))).round(12).tolist()
+    [[0.5, 0.5]]
+    """
+    arm = _resolve_arm(arm)
+    theta, delta = np.asarray(theta, dtype=float), np.asarray(delta, dtype=float)
+    if theta.ndim != 2 or theta.shape[1] != 2 or delta.shape != (theta.shape[0], arm.n_delta):
+        raise ValueError(f"theta must have shape (nt, 2) and delta (nt, {arm.n_delta}), "
+                         f"got {theta.shape} and {delta.shape}")
+    q = np.concatenate((theta, delta), axis=1)
+    p = arm.params
+    we = q @ arm._tip_phi.T
+    wpe = delta[:, :arm.n_modes] @ arm.dphi1
+    E1, E2 = np.exp(1j * theta[:, 0]), np.exp(1j * theta[:, 1])
+    tip = E1 * ((p.l1 + 1j * we[:, 0]) + (1.0 + 1j * wpe) * E2 * (p.l2 + 1j * we[:, 1]))
+    return np.column_stack([tip.real, tip.imag])
+
+
+def rigid_tip_path(arm: Any, theta_d: np.ndarray) -> np.ndarray:
+    """The reference's rigid tip path: the forward kinematics of ``theta_d`` with delta = 0 (nt, 2) [m].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import rigid_tip_path
+    >>> rigid_tip_path(None, np.array([[0.0, 0.0]])).tolist()
+    [[1.0, 0.0]]
+    """
+    a = _resolve_arm(arm)
+    theta_d = np.asarray(theta_d, dtype=float)
+    return tip_path(a, theta_d, np.zeros((theta_d.shape[0] if theta_d.ndim == 2 else 0, a.n_delta)))
+
+
+def tip_path_error(arm: Any, theta: np.ndarray, delta: np.ndarray, theta_d: np.ndarray) -> tuple[float, float]:
+    """Max and RMS over the run of the distance between the tip and the rigid path of the reference [m].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import tip_path_error
+    >>> th = np.zeros((3, 2)); d = np.zeros((3, 4)); d[:, 2] = 0.01   # a static deflection of link 1
+    >>> e_max, e_rms = tip_path_error(None, th, d, th)
+    >>> bool(e_max == e_rms > 0)
+    True
+    """
+    theta_d = np.asarray(theta_d, dtype=float)
+    err = tip_path(arm, theta, delta) - rigid_tip_path(arm, theta_d)
+    dist = np.hypot(err[:, 0], err[:, 1])
+    return float(dist.max()), float(np.sqrt(np.mean(dist * dist)))
+
+
+@dataclass(frozen=True)
+class TipMetrics:
+    """Tip-level metrics of one run; per-link values are (2,) tuples (link 0, link 1), in m and s.
+
+    ``residual_vibration``: max |w_i| over [t_end + 1, t_end + 5] s;
+    ``tip_settling_time``: time after t_end from which |w_i| <= 1 mm (inf: not
+    within the run); ``rms_tip_deflection``; ``path_error_max`` and
+    ``path_error_rms``: distance of the end effector from the rigid path of
+    the reference.
+    """
+
+    status: str
+    residual_vibration: tuple
+    tip_settling_time: tuple
+    rms_tip_deflection: tuple
+    path_error_max: float
+    path_error_rms: float
+
+    def as_dict(self) -> dict[str, Any]:
+        """Flat dict, per-link values named ``name[0]``, ``name[1]``.
+
+        Examples
+        --------
+        >>> from flexctl.metrics import TipMetrics
+        >>> TipMetrics("ok", (1e-3, 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, 0.0).as_dict()["residual_vibration[0]"]
+        0.001
+        """
+        out: dict[str, Any] = {}
+        for k, v in asdict(self).items():
+            if isinstance(v, tuple):
+                out.update({f"{k}[{i}]": x for i, x in enumerate(v)})
+            else:
+                out[k] = v
+        return out
+
+
+def tip_metrics(t: np.ndarray, theta: np.ndarray, delta: np.ndarray, theta_d: np.ndarray, arm: Any = None,
+                t_end: float = 3.0, band: float = 1e-3, window: tuple[float, float] = (1.0, 5.0),
+                status: str = "ok") -> TipMetrics:
+    """All tip metrics of one run (the tip deflections are computed from `delta` with `arm`).
+
+    Parameters
+    ----------
+    t : ndarray, shape (nt,)
+    theta, theta_d : ndarray, shape (nt, 2)
+        Joint angles and the reference [rad].
+    delta : ndarray, shape (nt, n_delta)
+        Modal coordinates.
+    arm : FlexibleArm or ArmParameters, optional
+        The true arm of the run (mode shapes and lengths).
+    t_end : float
+        End of the commanded move [s].
+    band : float
+        Settling band [m].
+    window : (float, float)
+        Residual window after `t_end` [s].
+    status : str
+        ``"diverged"`` gives NaN metrics.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import tip_metrics
+    >>> t = np.arange(0, 9, 1e-3); th = np.zeros((t.size, 2)); d = np.zeros((t.size, 4))
+    >>> tip_metrics(t, th, d, th).residual_vibration
+    (0.0, 0.0)
+    """
+    nan2 = (math.nan, math.nan)
+    if status == "diverged" or not (np.all(np.isfinite(theta)) and np.all(np.isfinite(delta))):
+        return TipMetrics("diverged", nan2, nan2, nan2, math.nan, math.nan)
+    a = _resolve_arm(arm)
+    delta = np.asarray(delta, dtype=float)
+    w = delta @ a._tip_phi[:, 2:].T
+    e_max, e_rms = tip_path_error(a, theta, delta, theta_d)
+    return TipMetrics("ok", residual_tip_vibration(t, w, t_end, window), tip_settling_time(t, w, t_end, band),
+                      rms_tip_deflection(w), e_max, e_rms)

@@ -77,11 +77,14 @@ static void fill_nan(double *a, long n)
         for (i = 0; i < n; i++) a[i] = NAN;
 }
 
-int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
-                   const double *plant_data, const double *plant_p, const double *model_data,
-                   const double *model_p, const double *gains, const double *ref, const double *x0,
-                   const double *z0, const double *d, double *q_out, double *dq_out, double *tau_out,
-                   double *s_out, double *z_out, int *status, int *k_fail, double *x_fail, int n_threads)
+/* The sample loop of arm_engine_run and arm_engine_run_sampled: the reference at t[k] is
+ * r_samples[k] if given (nt x 6, shared by the runs), else eq. 41 of ref. */
+static int engine_run(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
+                      const double *plant_data, const double *plant_p, const double *model_data,
+                      const double *model_p, const double *gains, const double *ref, const double *r_samples,
+                      const double *x0, const double *z0, const double *d, double *q_out, double *dq_out,
+                      double *tau_out, double *s_out, double *z_out, int *status, int *k_fail, double *x_fail,
+                      int n_threads)
 {
     int b, ng = ctrl_n_gains(law->kind), nz = ctrl_n_states(law->kind), failed = 0;
     ArmData model;
@@ -113,7 +116,8 @@ int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, con
         for (k = 0; k < nt; k++) {
             long rec = (long)b * nt + k;
             ArmResult res;
-            ctrl_reference(t[k], ref, ref + 2, ref + 4, r);
+            if (r_samples) memcpy(r, r_samples + (long)k * 6, sizeof r);
+            else ctrl_reference(t[k], ref, ref + 2, ref + 4, r);
             res = ctrl_step(&c, z, x, x + NQ, r, Ts, tau, s);
             if (q_out) memcpy(q_out + rec * NQ, x, NQ * sizeof(double));
             if (dq_out) memcpy(dq_out + rec * NQ, x + NQ, NQ * sizeof(double));
@@ -141,6 +145,28 @@ int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, con
         if (status[b] != ARM_OK) failed++;
     }
     return failed;
+}
+
+int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
+                   const double *plant_data, const double *plant_p, const double *model_data,
+                   const double *model_p, const double *gains, const double *ref, const double *x0,
+                   const double *z0, const double *d, double *q_out, double *dq_out, double *tau_out,
+                   double *s_out, double *z_out, int *status, int *k_fail, double *x_fail, int n_threads)
+{
+    return engine_run(nb, nt, t, Ts, substeps, law, plant_data, plant_p, model_data, model_p, gains, ref, NULL,
+                      x0, z0, d, q_out, dq_out, tau_out, s_out, z_out, status, k_fail, x_fail, n_threads);
+}
+
+int arm_engine_run_sampled(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
+                           const double *plant_data, const double *plant_p, const double *model_data,
+                           const double *model_p, const double *gains, const double *r_samples,
+                           const double *x0, const double *z0, const double *d, double *q_out,
+                           double *dq_out, double *tau_out, double *s_out, double *z_out, int *status,
+                           int *k_fail, double *x_fail, int n_threads)
+{
+    return engine_run(nb, nt, t, Ts, substeps, law, plant_data, plant_p, model_data, model_p, gains, NULL,
+                      r_samples, x0, z0, d, q_out, dq_out, tau_out, s_out, z_out, status, k_fail, x_fail,
+                      n_threads);
 }
 
 /* ------------------------------------------------------------ binding helpers */

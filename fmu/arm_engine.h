@@ -59,6 +59,17 @@ int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, con
                    const double *z0, const double *d, double *q_out, double *dq_out, double *tau_out,
                    double *s_out, double *z_out, int *status, int *k_fail, double *x_fail, int n_threads);
 
+/* arm_engine_run with the reference given per sample instead of eq. 41 (e.g. an input-shaped
+ * reference, flexctl.shaping): r_samples is nt x 6, [theta_d[2], dtheta_d[2], ddtheta_d[2]] at
+ * t[k], shared by the nb runs. The controller reads r_samples[k] where arm_engine_run reads
+ * ctrl_reference(t[k]); nothing else differs. */
+int arm_engine_run_sampled(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
+                           const double *plant_data, const double *plant_p, const double *model_data,
+                           const double *model_p, const double *gains, const double *r_samples,
+                           const double *x0, const double *z0, const double *d, double *q_out,
+                           double *dq_out, double *tau_out, double *s_out, double *z_out, int *status,
+                           int *k_fail, double *x_fail, int n_threads);
+
 /* One zero-order-hold plant step: x <- x after Ts with u = [tau, d] held (substeps RK4 steps).
  * Returns ARM_OK or the model failure (at an RK4 stage, or an end state out of range); on
  * failure x is unchanged and the offending state is copied to x_bad (if not NULL). */
