@@ -44,12 +44,12 @@ __all__ = ["EngineUnavailable", "EngineRun", "engine_library", "cache_dir", "pac
            "failure_message", "KINDS"]
 
 #: Law class name -> C kind (CtrlKind in fmu/arm_control.h).
-KINDS = {"SMCLaw": 0, "STALaw": 1, "SaturatedSTALaw": 2, "NFSMCLaw": 3}
+KINDS = {"SMCLaw": 0, "STALaw": 1, "SaturatedSTALaw": 2, "NFSMCLaw": 3, "CompositeLaw": 4}
 _DECOUPLING = {"reduced": 0, "rigid": 1}
 _INPUTS = {"s": 0, "e": 1, "de": 2}
 _SOURCES = ("arm_model.h", "arm_model.c", "arm_control.h", "arm_control.c", "arm_engine.h", "arm_engine.c")
 _C_SOURCES = ("arm_model.c", "arm_control.c", "arm_engine.c")
-_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-O2", "-D_DEFAULT_SOURCE")
+_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-O2", "-D_DEFAULT_SOURCE", "-pthread")
 #: status codes of the engine (ArmResult, and ENGINE_CONTROLLER_FAILED + ArmResult)
 _CONTROLLER_FAILED = 16
 _REASONS = {1: "tip deflection beyond the model's range", 2: "B(q) is not positive definite",
@@ -102,9 +102,7 @@ def _compile(n_modes: int) -> Path:
         out = Path(tmp) / "engine.so"
         cmd = [cc, *_CFLAGS, "-shared", f"-I{tmp}", "-o", str(out), *(str(Path(tmp) / s) for s in _C_SOURCES),
                "-lm"]
-        proc = subprocess.run(cmd[:1] + ["-fopenmp"] + cmd[1:], capture_output=True, text=True)
-        if proc.returncode != 0:        # no OpenMP runtime: one thread, same results
-            proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise EngineUnavailable(f"flexctl.engine: compiling the engine failed: {proc.stderr.strip()}")
         tmp_lib = lib.with_name(lib.name + f".{os.getpid()}.tmp")

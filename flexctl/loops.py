@@ -342,6 +342,8 @@ class BatchResult:
     message: list = field(repr=False, default=None)
     #: Time [s] of the sample whose step left the model's range (NaN for a run that did not).
     t_diverged: np.ndarray = field(repr=False, default=None)
+    #: The controller's per-joint torque limit [N m] (inf: none).
+    tau_max: np.ndarray = field(repr=False, default=None)
 
     @property
     def status(self) -> list[str]:
@@ -587,7 +589,7 @@ def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarr
     t_div = np.where(diverged, T[np.clip(out.k_fail, 0, T.size - 1)], np.nan)
     msgs = [engine.failure_message(int(c), xf, p) if c else "" for c, xf, p in zip(out.status, out.x_fail, plants)]
     return BatchResult(T, out.q[..., :2], out.dq[..., :2], out.q[..., 2:], out.dq[..., 2:], _tips(plants, out.q),
-                       out.tau, out.s, ref[0].T, ref[1].T, diverged, out.z, msgs, t_div)
+                       out.tau, out.s, ref[0].T, ref[1].T, diverged, out.z, msgs, t_div, law.tau_max.copy())
 
 
 def _batch_numpy(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarray, plants: list[FlexibleArm],
@@ -612,7 +614,7 @@ def _batch_numpy(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarra
                 res[k][list(idx)] = v
     diverged = ~np.isnan(res["t_div"])
     return BatchResult(T, res["theta"], res["dtheta"], res["delta"], res["ddelta"], res["tip"], res["tau"],
-                       res["s"], ref[0].T, ref[1].T, diverged, res["z"], msgs, res["t_div"])
+                       res["s"], ref[0].T, ref[1].T, diverged, res["z"], msgs, res["t_div"], law.tau_max.copy())
 
 
 def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: FlexibleArm, X0: np.ndarray,

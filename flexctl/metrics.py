@@ -67,6 +67,8 @@ class Trajectory:
     tip_deflection: np.ndarray
     tau: np.ndarray
     status: str = "ok"
+    #: Per-joint torque limit [N m] of the controller (None or inf: no limit).
+    tau_max: Any = None
 
     @classmethod
     def from_response(cls, result: Any, T: np.ndarray | None = None) -> "Trajectory":
@@ -84,7 +86,7 @@ class Trajectory:
     def from_batch(cls, batch: Any, i: int) -> "Trajectory":
         """Run `i` of a `flexctl.loops.BatchResult` (fast path)."""
         return cls(batch.t, batch.theta[i], batch.dtheta[i], batch.theta_d, batch.dtheta_d,
-                   batch.tip_deflection[i], batch.tau[i], batch.status[i])
+                   batch.tip_deflection[i], batch.tau[i], batch.status[i], getattr(batch, "tau_max", None))
 
 
 @dataclass(frozen=True)
@@ -103,6 +105,8 @@ class Metrics:
     peak_torque: tuple
     chattering_index: tuple
     rise_lag: tuple = (math.nan, math.nan)
+    #: Fraction of the samples at the torque limit, per joint (0 without a limit).
+    saturation_fraction: tuple = (0.0, 0.0)
 
     @property
     def diverged(self) -> bool:
@@ -266,6 +270,21 @@ def reference_rise_time(tf: float) -> float:
     return rise_time(t, trajectory(t, 0.0, 1.0, tf)[0][0], 0.0, 1.0)
 
 
+def saturation_fraction(tau: np.ndarray, tau_max: float) -> float:
+    """Fraction of the samples of one joint's torque at the limit ``|tau| >= tau_max`` (0 for no limit).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.metrics import saturation_fraction
+    >>> saturation_fraction(np.array([0.1, 2.0, -2.0, 1.0]), 2.0)
+    0.5
+    """
+    if not np.isfinite(tau_max):
+        return 0.0
+    return float(np.mean(np.abs(tau) >= tau_max * (1 - 1e-12)))
+
+
 def compute_metrics(traj: Trajectory, theta0: Any = 0.0, thetaF: Any = 0.5, tf: float = 3.0) -> Metrics:
     """All metrics of one run.
 
@@ -312,11 +331,13 @@ def compute_metrics(traj: Trajectory, theta0: Any = 0.0, thetaF: Any = 0.5, tf: 
     finite = all(np.all(np.isfinite(a)) for a in arrays.values())
     if traj.status == "diverged" or not finite:
         nan2 = (math.nan, math.nan)
-        return Metrics("diverged", nan2, nan2, nan2, math.nan, math.nan, math.nan, nan2, nan2, nan2, nan2, nan2)
+        return Metrics("diverged", nan2, nan2, nan2, math.nan, math.nan, math.nan, nan2, nan2, nan2, nan2, nan2,
+                       nan2)
     t = np.asarray(traj.t, dtype=float)
     th, w, tau = arrays["theta"], arrays["tip_deflection"], arrays["tau"]
     e, de = th - arrays["theta_d"], arrays["dtheta"] - arrays["dtheta_d"]
     per = lambda f: tuple(float(f(i)) for i in range(2))  # noqa: E731
+    limit = np.broadcast_to(np.asarray(np.inf if traj.tau_max is None else traj.tau_max, dtype=float), (2,))
     return Metrics(
         status="ok",
         rise_time=per(lambda i: rise_time(t, th[:, i], th0[i], thF[i])),
@@ -328,6 +349,7 @@ def compute_metrics(traj: Trajectory, theta0: Any = 0.0, thetaF: Any = 0.5, tf: 
         peak_tip_deflection=per(lambda i: np.max(np.abs(w[:, i]))),
         vibration_settling_time=per(lambda i: vibration_settling_time(t, w[:, i])),
         peak_torque=per(lambda i: np.max(np.abs(tau[:, i]))),
+        saturation_fraction=per(lambda i: saturation_fraction(tau[:, i], limit[i])),
         chattering_index=tuple(float(v) for v in total_variation(tau)),
         rise_lag=per(lambda i: rise_lag(t, th[:, i], arrays["theta_d"][:, i], th0[i], thF[i])),
     )

@@ -76,6 +76,8 @@ class PaperSetup:
         Seeds per sigma (0 .. seeds-1).
     gains : dict
         Controller name -> gains ("STA", "NF-SMC", "SMC").
+    tau_max : float or (2,) or None
+        Torque limit of every controller [N m]; None (default): no limit, as in the paper.
     """
 
     theta0: float = 0.0
@@ -88,6 +90,8 @@ class PaperSetup:
     sigmas: tuple = (0.0, 6.0, 20.0, 120.0, 180.0)
     seeds: int = 10
     gains: dict = field(default_factory=lambda: {"STA": STA_GAINS, "NF-SMC": NF_GAINS, "SMC": SMC_GAINS})
+    #: Per-joint torque limit of the controllers [N m]; None: no limit (the paper has none).
+    tau_max: Any = None
 
     def __post_init__(self) -> None:
         for name in ("tf", "Ts", "horizon", "Tw"):
@@ -121,7 +125,7 @@ def make_controller(name: str, setup: PaperSetup, **overrides: Any):
     factory = {"STA": super_twisting, "NF-SMC": nf_smc, "SMC": smc}
     if name not in factory:
         raise ValueError(f"controller must be one of {sorted(factory)}, got {name!r}")
-    kw = {**setup.gains.get(name, {}), **overrides}
+    kw = {"tau_max": setup.tau_max, **setup.gains.get(name, {}), **overrides}
     return factory[name](dt=setup.Ts, **kw)
 
 

@@ -6,6 +6,7 @@
  * fallback of flexctl.loops.simulate_batch.
  */
 #include <math.h>
+#include <pthread.h>
 #include <string.h>
 
 #include "arm_engine.h"
@@ -77,8 +78,87 @@ static void fill_nan(double *a, long n)
         for (i = 0; i < n; i++) a[i] = NAN;
 }
 
-/* The sample loop of arm_engine_run and arm_engine_run_sampled: the reference at t[k] is
- * r_samples[k] if given (nt x 6, shared by the runs), else eq. 41 of ref. */
+/* Everything one batch call needs; each run reads it and writes only its own records. */
+typedef struct {
+    int nt, substeps, ng, nz;
+    double Ts;
+    const double *t, *plant_data, *plant_p, *gains, *ref, *r_samples, *x0, *z0, *d;
+    const EngineLaw *law;
+    const ArmData *model;
+    const double *model_p;
+    double *q_out, *dq_out, *tau_out, *s_out, *z_out, *x_fail;
+    int *status, *k_fail;
+    /* work sharing between threads */
+    pthread_mutex_t lock;
+    int next, nb;
+} EngineBatch;
+
+/* Run b of the batch: the reference at t[k] is r_samples[k] if given (nt x 6, shared by
+ * the runs), else eq. 41 of ref. */
+static void engine_run_one(const EngineBatch *a, int b)
+{
+    int k, i, nt = a->nt, nz = a->nz;
+    ArmData data;
+    ArmModel plant;
+    ArmController c;
+    double x[NX], z[CTRL_MAX_STATES], u[ARM_NU], r[6], tau[2], s[2];
+    const double *db = a->d + (long)b * 2 * nt;
+    memcpy(&data, a->plant_data + (long)b * ARM_DATA_SIZE, sizeof data);
+    arm_model_init_data(&plant, &data, a->plant_p + (long)b * ARM_NP);
+    controller_init(&c, a->law, a->model, a->model_p, a->gains + (long)b * a->ng);
+    memcpy(x, a->x0 + (long)b * NX, sizeof x);
+    for (i = 0; i < nz; i++) z[i] = a->z0[(long)b * nz + i];
+    a->status[b] = ARM_OK;
+    a->k_fail[b] = -1;
+    fill_nan(a->x_fail + (long)b * NX, NX);
+    for (k = 0; k < nt; k++) {
+        long rec = (long)b * nt + k;
+        ArmResult res;
+        if (a->r_samples) memcpy(r, a->r_samples + (long)k * 6, sizeof r);
+        else ctrl_reference(a->t[k], a->ref, a->ref + 2, a->ref + 4, r);
+        res = ctrl_step(&c, z, x, x + NQ, r, a->Ts, tau, s);
+        if (a->q_out) memcpy(a->q_out + rec * NQ, x, NQ * sizeof(double));
+        if (a->dq_out) memcpy(a->dq_out + rec * NQ, x + NQ, NQ * sizeof(double));
+        if (res != ARM_OK) {
+            a->status[b] = ENGINE_CONTROLLER_FAILED + (int)res;
+            a->k_fail[b] = k;
+            memcpy(a->x_fail + (long)b * NX, x, sizeof x);
+            break;
+        }
+        if (a->tau_out) memcpy(a->tau_out + rec * 2, tau, sizeof tau);
+        if (a->s_out) memcpy(a->s_out + rec * 2, s, sizeof s);
+        u[0] = tau[0];
+        u[1] = tau[1];
+        u[2] = db[k];
+        u[3] = db[nt + k];
+        res = arm_engine_zoh_step(&plant, x, u, a->Ts, a->substeps, a->x_fail + (long)b * NX);
+        if (res != ARM_OK) {
+            a->status[b] = (int)res;
+            a->k_fail[b] = k;
+            break;
+        }
+    }
+    if (a->z_out)
+        for (i = 0; i < nz; i++) a->z_out[(long)b * nz + i] = z[i];
+}
+
+/* A worker thread: takes the next run until none is left (dynamic scheduling). */
+static void *engine_worker(void *arg)
+{
+    EngineBatch *a = (EngineBatch *)arg;
+    for (;;) {
+        int b;
+        pthread_mutex_lock(&a->lock);
+        b = a->next++;
+        pthread_mutex_unlock(&a->lock);
+        if (b >= a->nb) break;
+        engine_run_one(a, b);
+    }
+    return NULL;
+}
+
+/* The batch on n_threads threads, created for this call and joined before it returns (no thread
+ * outlives the call, so a process that forks later, e.g. a process pool, inherits none). */
 static int engine_run(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
                       const double *plant_data, const double *plant_p, const double *model_data,
                       const double *model_p, const double *gains, const double *ref, const double *r_samples,
@@ -86,64 +166,30 @@ static int engine_run(int nb, int nt, const double *t, double Ts, int substeps, 
                       double *tau_out, double *s_out, double *z_out, int *status, int *k_fail, double *x_fail,
                       int n_threads)
 {
-    int b, ng = ctrl_n_gains(law->kind), nz = ctrl_n_states(law->kind), failed = 0;
+    EngineBatch a;
     ArmData model;
+    pthread_t threads[ENGINE_MAX_THREADS];
+    int b, n, started = 0, failed = 0;
     memcpy(&model, model_data, sizeof model);
     fill_nan(q_out, (long)nb * nt * NQ);
     fill_nan(dq_out, (long)nb * nt * NQ);
     fill_nan(tau_out, (long)nb * nt * 2);
     fill_nan(s_out, (long)nb * nt * 2);
-    (void)n_threads;
-    /* Runs are independent: each writes only its own records, so they may run on several threads. */
-#ifdef _OPENMP
-#pragma omp parallel for schedule(dynamic, 1) num_threads(n_threads > 0 ? n_threads : 1) reduction(+ : failed)
-#endif
-    for (b = 0; b < nb; b++) {
-        int k, i;
-        ArmData data;
-        ArmModel plant;
-        ArmController c;
-        double x[NX], z[CTRL_MAX_STATES], u[ARM_NU], r[6], tau[2], s[2];
-        const double *db = d + (long)b * 2 * nt;
-        memcpy(&data, plant_data + (long)b * ARM_DATA_SIZE, sizeof data);
-        arm_model_init_data(&plant, &data, plant_p + (long)b * ARM_NP);
-        controller_init(&c, law, &model, model_p, gains + (long)b * ng);
-        memcpy(x, x0 + (long)b * NX, sizeof x);
-        for (i = 0; i < nz; i++) z[i] = z0[(long)b * nz + i];
-        status[b] = ARM_OK;
-        k_fail[b] = -1;
-        fill_nan(x_fail + (long)b * NX, NX);
-        for (k = 0; k < nt; k++) {
-            long rec = (long)b * nt + k;
-            ArmResult res;
-            if (r_samples) memcpy(r, r_samples + (long)k * 6, sizeof r);
-            else ctrl_reference(t[k], ref, ref + 2, ref + 4, r);
-            res = ctrl_step(&c, z, x, x + NQ, r, Ts, tau, s);
-            if (q_out) memcpy(q_out + rec * NQ, x, NQ * sizeof(double));
-            if (dq_out) memcpy(dq_out + rec * NQ, x + NQ, NQ * sizeof(double));
-            if (res != ARM_OK) {
-                status[b] = ENGINE_CONTROLLER_FAILED + (int)res;
-                k_fail[b] = k;
-                memcpy(x_fail + (long)b * NX, x, sizeof x);
-                break;
-            }
-            if (tau_out) memcpy(tau_out + rec * 2, tau, sizeof tau);
-            if (s_out) memcpy(s_out + rec * 2, s, sizeof s);
-            u[0] = tau[0];
-            u[1] = tau[1];
-            u[2] = db[k];
-            u[3] = db[nt + k];
-            res = arm_engine_zoh_step(&plant, x, u, Ts, substeps, x_fail + (long)b * NX);
-            if (res != ARM_OK) {
-                status[b] = (int)res;
-                k_fail[b] = k;
-                break;
-            }
-        }
-        if (z_out)
-            for (i = 0; i < nz; i++) z_out[(long)b * nz + i] = z[i];
+    a.nt = nt; a.substeps = substeps; a.ng = ctrl_n_gains(law->kind); a.nz = ctrl_n_states(law->kind);
+    a.Ts = Ts; a.t = t; a.plant_data = plant_data; a.plant_p = plant_p; a.gains = gains; a.ref = ref;
+    a.r_samples = r_samples; a.x0 = x0; a.z0 = z0; a.d = d; a.law = law; a.model = &model;
+    a.model_p = model_p; a.q_out = q_out; a.dq_out = dq_out; a.tau_out = tau_out; a.s_out = s_out;
+    a.z_out = z_out; a.x_fail = x_fail; a.status = status; a.k_fail = k_fail; a.next = 0; a.nb = nb;
+    n = n_threads < 1 ? 1 : (n_threads > ENGINE_MAX_THREADS ? ENGINE_MAX_THREADS : n_threads);
+    if (n > nb) n = nb;
+    pthread_mutex_init(&a.lock, NULL);
+    for (b = 1; b < n; b++)       /* the calling thread is worker 0 */
+        if (pthread_create(&threads[started], NULL, engine_worker, &a) == 0) started++;
+    engine_worker(&a);
+    for (b = 0; b < started; b++) pthread_join(threads[b], NULL);
+    pthread_mutex_destroy(&a.lock);
+    for (b = 0; b < nb; b++)
         if (status[b] != ARM_OK) failed++;
-    }
     return failed;
 }
 

@@ -23,6 +23,7 @@
 /* Why a run stopped, in status[b]: ARM_OK, an ArmResult of the plant, or
  * ENGINE_CONTROLLER_FAILED + the ArmResult of the controller's model. */
 #define ENGINE_CONTROLLER_FAILED 16
+#define ENGINE_MAX_THREADS 64
 
 typedef struct {
     int kind, decoupling, inputs;  /* CtrlKind, CtrlDecoupling, CtrlNetworkInput */
@@ -49,8 +50,9 @@ typedef struct {
  *   status         nb                ARM_OK or the failure code (see above)
  *   k_fail         nb                sample whose step failed, -1 if none
  *   x_fail         nb x ARM_NX       the state at which the model failed (NaN if none)
- * n_threads: runs are shared among this many OpenMP threads when the engine is compiled
- * with OpenMP (each run is computed by one thread, so results do not depend on it).
+ * n_threads: runs are shared among this many POSIX threads (at most ENGINE_MAX_THREADS), created
+ * for the call and joined before it returns; each run is computed by one thread, so the results
+ * do not depend on n_threads.
  * Returns the number of runs that failed.
  */
 int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,

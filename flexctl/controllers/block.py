@@ -51,7 +51,7 @@ from .sliding_surface import SurfaceState, sliding_surface
 # different trial inputs (zero first); a few entries cover one step.
 _CACHE_SIZE = 4
 
-__all__ = ["Signals", "ControlLaw", "HardSwitchWarning", "controller_block", "controller_inputs", "check_dt"]
+__all__ = ["Signals", "ControlLaw", "HardSwitchWarning", "DEFAULT_TAU_MAX", "controller_block", "controller_inputs", "check_dt"]
 
 
 def controller_inputs(n_modes: int = 2) -> list[str]:
@@ -113,6 +113,14 @@ def _input_index(n_delta: int) -> tuple[np.ndarray, np.ndarray, int]:
     iq = np.r_[0:2, 4:4 + nd]
     idq = np.r_[2:4, 4 + nd:4 + 2 * nd]
     return iq, idq, 4 + 2 * nd
+
+
+#: Default per-joint torque limit of the controller factories [N m]. The paper's move
+#: (0 -> 0.5 rad in 3 s, sigma = 0) peaks at 0.78 N m on joint 1 and 0.31 N m on joint 2
+#: with every controller here (the paper's torque figure shows 0.6-0.8 N m); the limit is
+#: about 2.5 times that, leaving room to reject disturbances while excluding the tens of
+#: N m that high-gain laws command under noise. docs/controllers.md argues the numbers.
+DEFAULT_TAU_MAX = (2.0, 0.8)
 
 
 class HardSwitchWarning(UserWarning):

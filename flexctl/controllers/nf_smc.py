@@ -30,7 +30,7 @@ import numpy as np
 import control as ct
 
 from ..params import ArmParameters
-from .block import ControlLaw, controller_block
+from .block import DEFAULT_TAU_MAX, ControlLaw, controller_block
 from .fuzzy_gain import DEFAULT_SINGLETONS, fuzzy_gain
 from .gains import check_gain
 from .neuro_fuzzy import N_RULES, NETWORK_INPUTS, rule_features
@@ -94,7 +94,7 @@ class NFSMCLaw(ControlLaw):
 
 def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decoupling: str = "reduced",
            singletons: Any = DEFAULT_SINGLETONS, dt: float = 1e-3, midpoint: bool = True, name: str = "nfsmc",
-           tau_max: Any = None, backend: str = "python", **gains: Any) -> ct.NonlinearIOSystem:
+           tau_max: Any = DEFAULT_TAU_MAX, backend: str = "python", **gains: Any) -> ct.NonlinearIOSystem:
     """Neuro-fuzzy SMC as a python-control block.
 
     Parameters
@@ -118,9 +118,10 @@ def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decouplin
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
     name : str
         Block name and param prefix (``nfsmc_gamma``, ...).
-    tau_max : float or array_like, shape (2,), optional
+    tau_max : float or array_like, shape (2,) or None
         Per-joint torque limit [N m] (actuator saturation, applied after the
-        equivalent control); None = no limit.
+        equivalent control); default `DEFAULT_TAU_MAX` = (2.0, 0.8) N m,
+        about 2.5 times the peak torque of the paper's move; None = no limit.
     backend : {"python", "c"}
         Evaluate the law in Python (the specification) or by its C twin
         (``fmu/arm_control.c`` through `flexctl.engine`).

@@ -18,7 +18,7 @@ import numpy as np
 import control as ct
 
 from ..params import ArmParameters
-from .block import ControlLaw, controller_block
+from .block import DEFAULT_TAU_MAX, ControlLaw, controller_block
 from .gains import check_gain
 from .sliding_surface import SurfaceState, switch
 
@@ -46,7 +46,7 @@ class SMCLaw(ControlLaw):
 
 def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, kc: Any = 5.0,
         phi: Any = 0.0, kappa: Any = 0.0, decoupling: str = "reduced", dt: float = 1e-3, midpoint: bool = True,
-        name: str = "smc", tau_max: Any = None, backend: str = "python") -> ct.NonlinearIOSystem:
+        name: str = "smc", tau_max: Any = DEFAULT_TAU_MAX, backend: str = "python") -> ct.NonlinearIOSystem:
     """Classic SMC (eq. 20, corrected) as a python-control block.
 
     Parameters
@@ -75,9 +75,10 @@ def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, k
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
     name : str
         Block name and param prefix (``smc_lam``, ``smc_kc``, ...).
-    tau_max : float or array_like, shape (2,), optional
+    tau_max : float or array_like, shape (2,) or None
         Per-joint torque limit [N m] (actuator saturation, applied after the
-        equivalent control); None = no limit.
+        equivalent control); default `DEFAULT_TAU_MAX` = (2.0, 0.8) N m,
+        about 2.5 times the peak torque of the paper's move; None = no limit.
     backend : {"python", "c"}
         Evaluate the law in Python (the specification) or by its C twin
         (``fmu/arm_control.c`` through `flexctl.engine`).

@@ -29,7 +29,7 @@ import numpy as np
 import control as ct
 
 from ..params import ArmParameters
-from .block import ControlLaw, controller_block
+from .block import DEFAULT_TAU_MAX, ControlLaw, controller_block
 from .gains import check_gain
 from .sliding_surface import SurfaceState, switch
 
@@ -82,7 +82,7 @@ class SaturatedSTALaw(ControlLaw):
 
 def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplified",
                    decoupling: str = "reduced", dt: float = 1e-3, midpoint: bool = True, name: str = "sta",
-                   tau_max: Any = None, backend: str = "python", **gains: Any) -> ct.NonlinearIOSystem:
+                   tau_max: Any = DEFAULT_TAU_MAX, backend: str = "python", **gains: Any) -> ct.NonlinearIOSystem:
     """Super-twisting controller as a python-control block.
 
     Parameters
@@ -103,9 +103,10 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
     name : str
         Block name and param prefix.
-    tau_max : float or array_like, shape (2,), optional
+    tau_max : float or array_like, shape (2,) or None
         Per-joint torque limit [N m] (actuator saturation, applied after the
-        equivalent control); None = no limit.
+        equivalent control); default `DEFAULT_TAU_MAX` = (2.0, 0.8) N m,
+        about 2.5 times the peak torque of the paper's move; None = no limit.
     backend : {"python", "c"}
         Evaluate the law in Python (the specification) or by its C twin
         (``fmu/arm_control.c`` through `flexctl.engine`).
