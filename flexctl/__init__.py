@@ -18,11 +18,12 @@ from .modes import LinkModes, arm_modes, clamped_mass_modes, frequency_roots
 from .arm import Energy, FlexibleArm, ModelValidityError
 from .plant import arm_plant, plant_signals
 from .modal import ModalResult, frequency_map, linearize_arm, modal_analysis
-from .controllers import levant_gains, nf_smc, smc, sta_bound_gains, super_twisting
+from .controllers import composite_smc, levant_gains, nf_smc, smc, sta_bound_gains, super_twisting
 from .loops import closed_loop, simulate, simulate_batch, zoh_plant
 from .reference import disturbance
 from .sweep import SweepGrid, sweep
 from .results import load_result, plot_tip_path, save_result
+from .shaping import modal_shaper, shaped_reference
 from . import fmu
 
 __all__ = [
@@ -31,7 +32,8 @@ __all__ = [
     "Energy", "FlexibleArm", "ModelValidityError",
     "arm_plant", "plant_signals",
     "ModalResult", "frequency_map", "linearize_arm", "modal_analysis",
-    "smc", "super_twisting", "nf_smc", "levant_gains", "sta_bound_gains",
+    "smc", "super_twisting", "nf_smc", "composite_smc", "levant_gains", "sta_bound_gains",
+    "modal_shaper", "shaped_reference",
     "closed_loop", "simulate", "simulate_batch", "zoh_plant", "disturbance",
     "SweepGrid", "sweep", "fmu",
     "load_result", "save_result", "plot_tip_path",

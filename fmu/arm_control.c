@@ -19,6 +19,7 @@ int ctrl_n_gains(int kind)
     case CTRL_STA: return 10;            /* lam, k1, k2, phi, kappa */
     case CTRL_STA_SATURATED: return 16;  /* lam, W, lam_u, rho, s0, v_max, phi, kappa */
     case CTRL_NFSMC: return 16;          /* lam, K, gamma, nu, spread, kf, phi_f, kappa */
+    case CTRL_COMPOSITE: return 10 + 2 * ND;  /* lam, k1, k2, phi, kappa, G0..G{ND-1} */
     }
     return -1;
 }
@@ -30,6 +31,7 @@ int ctrl_n_states(int kind)
     case CTRL_STA: return 2;
     case CTRL_STA_SATURATED: return 2;
     case CTRL_NFSMC: return 2 * CTRL_N_RULES;
+    case CTRL_COMPOSITE: return 4;
     }
     return -1;
 }
@@ -272,6 +274,44 @@ static void law_nfsmc(const ArmController *c, const double *z, const double e[2]
     }
 }
 
+/* composite.CompositeLaw: the surface moves to theta_d + theta_f (states z[2..3]), with
+ * theta_f' = G (delta - delta_c), delta_c[k] = sin(theta2) dq^T G_k dq / (2 K_k); then the simplified STA. */
+static void law_composite(const ArmController *c, const double *z, const double q[NQ], const double dq[NQ],
+                          double s[2], double a_r[2], double v[2], double *rate)
+{
+    const double *g = c->g;
+    const ArmData *d = c->model.d;
+    double dc[ND], gd[2], gdd[2], half_s2 = 0.5 * sin(q[1]);
+    int i, j, k;
+    for (k = 0; k < ND; k++) {       /* centrifugal_deflection */
+        const double *Gk = d->G + (long)k * NQ * NQ;
+        double acc = 0.0;
+        for (i = 0; i < NQ; i++) {
+            double row = Gk[i * NQ] * dq[0];
+            for (j = 1; j < NQ; j++) row = row + Gk[i * NQ + j] * dq[j];
+            acc = i == 0 ? dq[i] * row : acc + dq[i] * row;
+        }
+        dc[k] = half_s2 * acc / d->Kd[2 + k];
+    }
+    for (i = 0; i < 2; i++) {        /* fast_terms */
+        gd[i] = g[CTRL_G_COMP_G + i] * (q[2] - dc[0]);
+        gdd[i] = g[CTRL_G_COMP_G + i] * dq[2];
+        for (j = 1; j < ND; j++) {
+            gd[i] = gd[i] + g[CTRL_G_COMP_G + 2 * j + i] * (q[2 + j] - dc[j]);
+            gdd[i] = gdd[i] + g[CTRL_G_COMP_G + 2 * j + i] * dq[2 + j];
+        }
+    }
+    for (i = 0; i < 2; i++) {        /* composite_surface, then the STA */
+        double sw;
+        s[i] = s[i] - gd[i] - g[CTRL_G_LAM + i] * z[2 + i];
+        a_r[i] = a_r[i] + gdd[i] + g[CTRL_G_LAM + i] * gd[i];
+        sw = ctrl_switch(s[i], g[CTRL_G_COMP_PHI + i]);
+        v[i] = -g[CTRL_G_COMP_K1 + i] * sqrt(fabs(s[i])) * sw + z[i];
+        rate[i] = -g[CTRL_G_COMP_K2 + i] * sw;
+        rate[2 + i] = gd[i];
+    }
+}
+
 static const double *ctrl_kappa(const ArmController *c)
 {
     switch (c->kind) {
@@ -279,6 +319,7 @@ static const double *ctrl_kappa(const ArmController *c)
     case CTRL_STA: return c->g + CTRL_G_STA_KAPPA;
     case CTRL_STA_SATURATED: return c->g + CTRL_G_SAT_KAPPA;
     case CTRL_NFSMC: return c->g + CTRL_G_NF_KAPPA;
+    case CTRL_COMPOSITE: return c->g + CTRL_G_COMP_KAPPA;
     }
     return c->g + CTRL_G_SMC_KAPPA;
 }
@@ -296,6 +337,7 @@ ArmResult ctrl_evaluate(const ArmController *c, const double *z, const double q[
     case CTRL_STA: law_sta(c->g, z, s, v, rate); break;
     case CTRL_STA_SATURATED: law_sta_saturated(c->g, z, s, v, rate); break;
     case CTRL_NFSMC: law_nfsmc(c, z, e, de, s, v, rate); break;
+    case CTRL_COMPOSITE: law_composite(c, z, q, dq, s, a_r, v, rate); break;
     default: return ARM_NOT_FINITE;
     }
     for (i = 0; i < NQ; i++) qp[i] = c->prediction == 0.0 ? q[i] : q[i] + c->prediction * dq[i];

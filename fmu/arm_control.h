@@ -11,6 +11,7 @@
  *   super_twisting.SaturatedSTALaw  ctrl_law, CTRL_STA_SATURATED
  *   smc.SMCLaw                      ctrl_law, CTRL_SMC
  *   nf_smc.NFSMCLaw                 ctrl_law, CTRL_NFSMC
+ *   composite.CompositeLaw          law_composite, CTRL_COMPOSITE
  *   neuro_fuzzy.rule_features       ctrl_rule_features
  *   fuzzy_gain.fuzzy_gain           ctrl_fuzzy_gain
  *   block.ControlLaw.evaluate       ctrl_evaluate
@@ -34,16 +35,17 @@ typedef enum {
     CTRL_SMC = 0,            /* classic SMC (eq. 20, corrected); no states */
     CTRL_STA = 1,            /* simplified STA (eqs. 14-15); states z[0..1] */
     CTRL_STA_SATURATED = 2,  /* saturated STA (eqs. 7-11); states u1[0..1] */
-    CTRL_NFSMC = 3           /* neuro-fuzzy SMC (eqs. 28-40, corrected); states T[0..17] */
+    CTRL_NFSMC = 3,          /* neuro-fuzzy SMC (eqs. 28-40, corrected); states T[0..17] */
+    CTRL_COMPOSITE = 4       /* composite SMC: slow STA + fast modal damping; states z[0..1], thf[0..1] */
 } CtrlKind;
-#define CTRL_N_KINDS 4
+#define CTRL_N_KINDS 5
 
 typedef enum { CTRL_REDUCED = 0, CTRL_RIGID = 1 } CtrlDecoupling;
 typedef enum { CTRL_INPUT_S = 0, CTRL_INPUT_E = 1, CTRL_INPUT_DE = 2 } CtrlNetworkInput;
 
 #define CTRL_N_RULES 9
 #define CTRL_MAX_STATES (2 * CTRL_N_RULES)
-#define CTRL_MAX_GAINS 16
+#define CTRL_MAX_GAINS 32      /* CTRL_COMPOSITE: 10 + 2 ARM_ND (26 for 4 modes per link) */
 
 /* Gain offsets (two entries each: joint 0, joint 1). */
 #define CTRL_G_LAM 0             /* every law: surface slope lambda [1/s] */
@@ -73,6 +75,13 @@ typedef enum { CTRL_INPUT_S = 0, CTRL_INPUT_E = 1, CTRL_INPUT_DE = 2 } CtrlNetwo
 #define CTRL_G_NF_KF 10
 #define CTRL_G_NF_PHI_F 12
 #define CTRL_G_NF_KAPPA 14
+/* CTRL_COMPOSITE: lam, k1, k2, phi, kappa, then the fast gain G (2 x ARM_ND) by columns:
+ * G[i][j] (joint i, delta[j]) is g[CTRL_G_COMP_G + 2 j + i] */
+#define CTRL_G_COMP_K1 2
+#define CTRL_G_COMP_K2 4
+#define CTRL_G_COMP_PHI 6
+#define CTRL_G_COMP_KAPPA 8
+#define CTRL_G_COMP_G 10
 
 typedef struct {
     CtrlKind kind;

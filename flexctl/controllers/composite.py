@@ -1,0 +1,297 @@
+"""Composite (two-time-scale) sliding-mode control: a slow joint STA plus a fast modal-damping loop.
+
+Singular perturbation (Siciliano & Book 1988) splits the arm into a slow,
+rigid subsystem (the joints) and a fast, elastic one (the modal coordinates),
+and adds a fast control that damps the elastic subsystem to a slow one that
+tracks the joint reference. Here both act at acceleration level through the
+reduced-inertia equivalent control, which imposes ``theta'' = a`` exactly.
+
+The fast loop, derived from the model. With ``theta'' = a`` imposed, the
+linearized elastic rows at rest at ``theta[1] = theta2`` read
+``B_dd delta'' + D delta' + K delta = -B_dt a``. In the mass-normalized
+locked-joint modes ``delta = Phi eta`` (``Phi^T B_dd Phi = I``,
+``Phi^T K Phi = Omega^2``)::
+
+    eta_i'' + 2 zeta_i omega_i eta_i' + omega_i^2 eta_i = -b_i^T a,   b_i = B_td phi_i.
+
+A joint acceleration ``a_f = G delta'`` with ``G = sum_i k_i b_i (B_dd
+phi_i)^T`` gives ``-b_i^T a_f = -k_i |b_i|^2 eta_i' - sum_{j != i} k_j b_i^T
+b_j eta_j'``: mode ``i`` gains the damping ``k_i |b_i|^2``. `fast_gain`
+chooses ``k_i = 2 (zeta_f - zeta_i) omega_i / |b_i|^2`` so that each damped
+mode reaches the damping ratio ``zeta_f`` (default ``1/sqrt(2)``), neglecting
+the cross terms. It needs the modal coordinates' rates (and, below, the
+coordinates): the same measurement as the reduced equivalent control, i.e.
+strain gauges along the links (two modes per link need two gauge stations per
+link) with a differentiating observer, or a modal observer.
+
+The slow loop cannot simply add ``a_f`` to its command: the joint STA would
+reject it as a matched perturbation and hold ``theta = theta_d``. So the fast
+action moves the joint *reference*: the STA tracks ``theta_d + theta_f`` with
+``theta_f' = G delta`` (two controller states ``thf[0..1]``), so that on the
+sliding surface ``theta'' = theta_d'' + G delta'`` exactly. ``theta_f`` comes
+back to zero by itself: integrating the elastic rows over a move from rest to
+rest gives ``K int(delta) dt = 0``, hence ``int(G delta) dt = 0`` (to first
+order; the centrifugal terms leave a small remainder). The surface and law::
+
+    e_f = theta - theta_d - theta_f,   e_f' = theta' - theta_d' - G delta
+    s = e_f' + lambda e_f (- kappa w/l),   a_r = theta_d'' + G delta' - lambda e_f' (+ kappa w'/l)
+    v = -k1 |s|^(1/2) sw(s) + z,   z' = -k2 sw(s),   theta_f' = G delta
+    tau = M_r (a_r + v) + h_r
+
+Gains: ``lam``, ``k1``, ``k2``, ``phi``, ``kappa`` as in the STA, and the
+columns ``G0 .. G{n_delta-1}`` of ``G`` (column ``j`` multiplies
+``delta[j]``; row ``i`` acts on joint ``i``) [rad/s per unit of modal
+coordinate]. The time scales are *not* separated on this arm: the slowest
+mode (2.75 rad/s) is slower than the joint loop (lambda = 5 1/s), so the
+design is checked by simulation, not by Tikhonov's theorem.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+import control as ct
+import scipy.linalg as sla
+
+from ..params import ArmParameters
+from .block import DEFAULT_TAU_MAX, ControlLaw, Signals, controller_block
+from .gains import check_gain
+from .sliding_surface import SurfaceState, switch
+
+__all__ = ["composite_smc", "CompositeLaw", "fast_gain", "FastDesign"]
+
+
+class FastDesign(dict):
+    """The fast-loop design of `fast_gain`: ``G`` (2, n_delta) and what it was derived from.
+
+    Keys: ``G``, ``omega`` [rad/s] and ``zeta`` of the locked-joint modes,
+    ``b`` (n_modes, 2) the joint-acceleration input vectors, ``k`` the modal
+    gains, ``modes`` the damped modes, ``zeta_f`` the target damping ratio,
+    ``theta2`` the design configuration.
+    """
+
+
+def fast_gain(nominal: ArmParameters | None = None, theta2: float = 0.0, zeta_f: float = 2 ** -0.5,
+              modes: Sequence[int] | None = None) -> FastDesign:
+    """Derive the fast modal-damping gain ``G`` (2, n_delta) from the nominal model.
+
+    Parameters
+    ----------
+    nominal : ArmParameters, optional
+        The controller's model (the default arm if None).
+    theta2 : float
+        Elbow angle of the design configuration [rad].
+    zeta_f : float
+        Damping ratio targeted for each damped mode, in (0, 1].
+    modes : sequence of int, optional
+        Locked-joint modes to damp. Default: those the joint loop can reach at
+        1 kHz with margin, ``omega_i Ts < 0.05`` (below 8 Hz on this arm: the
+        0.44, 1.97 and 2.67 Hz modes; the 16 Hz mode keeps its structural
+        damping).
+
+    Returns
+    -------
+    FastDesign
+        ``design["G"]`` is the gain; the other keys say where it came from.
+
+    Examples
+    --------
+    >>> from flexctl.controllers.composite import fast_gain
+    >>> d = fast_gain()
+    >>> d["G"].shape, d["modes"], [round(float(w), 3) for w in d["omega"][:2]]
+    ((2, 4), [0, 1, 2], [2.753, 12.396])
+    """
+    from ..arm import FlexibleArm
+    from ..modal import linear_matrices, modal_analysis
+
+    p = ArmParameters() if nominal is None else nominal
+    if not isinstance(p, ArmParameters):
+        raise ValueError(f"nominal must be ArmParameters or None, got {type(nominal).__name__}")
+    if not np.isfinite(zeta_f) or not 0 < zeta_f <= 1:
+        raise ValueError(f"zeta_f must be in (0, 1], got {zeta_f!r}")
+    arm = FlexibleArm(p)
+    M, _, K = linear_matrices(arm, theta2)
+    Bdd, Btd = M[2:, 2:], M[:2, 2:]
+    lam, Phi = sla.eigh(K[2:, 2:], Bdd)              # mass-normalized: Phi^T B_dd Phi = I
+    omega = np.sqrt(lam)
+    zeta = modal_analysis(arm, theta2, "locked").damping_ratios
+    b = (Btd @ Phi).T                               # (n_modes, 2): b_i = B_td phi_i
+    if modes is None:
+        modes = [i for i, w in enumerate(omega) if w * 1e-3 < 0.05]
+    modes = list(modes)
+    if any(isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 0 <= m < len(omega) for m in modes):
+        raise ValueError(f"modes must be indices in [0, {len(omega) - 1}], got {modes!r}")
+    k = np.zeros(len(omega))
+    G = np.zeros((2, arm.n_delta))
+    for i in modes:
+        k[i] = 2 * max(zeta_f - zeta[i], 0.0) * omega[i] / (b[i] @ b[i])
+        G += k[i] * np.outer(b[i], Bdd @ Phi[:, i])
+    return FastDesign(G=G, omega=omega, zeta=zeta, b=b, k=k, modes=modes, zeta_f=float(zeta_f),
+                      theta2=float(theta2))
+
+
+class CompositeLaw(ControlLaw):
+    """Composite SMC: slow simplified STA on ``theta_d + theta_f``, fast ``theta_f' = G delta``.
+
+    Gains: lam, k1, k2, phi, kappa (as `STALaw`) and G0..G{n_delta-1} (the
+    columns of the fast gain, per joint). States: z[0..1] (STA), thf[0..1]
+    (the fast loop's joint offset theta_f [rad]).
+    """
+
+    state_names = ("z[0]", "z[1]", "thf[0]", "thf[1]")
+
+    def __init__(self, nominal: ArmParameters | None = None, decoupling: str = "reduced", tau_max: Any = None,
+                 **gains: Any) -> None:
+        n_delta = 2 * (ArmParameters() if nominal is None else nominal).n_modes
+        self.gain_names = ("lam", "k1", "k2", "phi", "kappa") + tuple(f"G{j}" for j in range(n_delta))
+        self._n_delta = n_delta
+        self._nominal = nominal
+        super().__init__(nominal, decoupling, tau_max, **gains)
+        self._quad = np.ascontiguousarray(self.model.arm.G)     # G_k of B(q), (n_delta, n_q, n_q)
+
+    def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
+        g = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0, **gains}
+        missing = [f"G{j}" for j in range(self._n_delta) if f"G{j}" not in g]
+        if len(missing) == self._n_delta:           # none given: the model-derived default
+            G = fast_gain(self._nominal)["G"]
+            g.update({f"G{j}": G[:, j] for j in range(self._n_delta)})
+        elif missing:
+            raise ValueError(f"fast gain columns {missing} missing: give all of G0..G{self._n_delta - 1} or none")
+        out = {k: check_gain(k, g[k], positive=(k == "lam")) for k in ("lam", "k1", "k2", "phi", "kappa")}
+        for j in range(self._n_delta):          # fast gains may have either sign
+            out[f"G{j}"] = _signed_gain(f"G{j}", g[f"G{j}"])
+        return out
+
+    def fast_terms(self, sig: Signals, g: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        """``G (delta - delta_c)`` and ``G delta'`` (nb, 2), summed over delta[j] in order.
+
+        ``delta_c[k] = sin(theta[1]) q'^T G_k q' / (2 K_k)`` is the part of the
+        deflection whose time integral the centrifugal forces leave non-zero
+        (see `centrifugal_deflection`); subtracting it makes ``theta_f``
+        return exactly to zero after a rest-to-rest move on the nominal model.
+        """
+        d = sig.q[:, 2:] - self.centrifugal_deflection(sig.q, sig.dq)
+        dd = sig.dq[:, 2:]
+        gd = g["G0"] * d[:, 0:1]
+        gdd = g["G0"] * dd[:, 0:1]
+        for j in range(1, self._n_delta):
+            gd = gd + g[f"G{j}"] * d[:, j:j + 1]
+            gdd = gdd + g[f"G{j}"] * dd[:, j:j + 1]
+        return gd, gdd
+
+    def centrifugal_deflection(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``delta_c = sin(theta[1]) q'^T G_k q' / (2 K_k)`` (nb, n_delta) of the nominal model.
+
+        With ``B = A0 + cos(theta[1]) A1 + sin(theta[1]) sum_k delta_k G_k``,
+        integrating the elastic rows ``B_d. q'' + h_d + D delta' + K delta = 0``
+        over a move from rest to rest leaves ``K int(delta) dt = int(sin(theta[1])
+        q'^T G_k q' / 2) dt`` (the generalized centrifugal force on delta_k), so
+        ``int(delta - delta_c) dt = 0`` exactly.
+        """
+        Gk, K = self._quad, self.model.arm.K.diagonal()[2:]
+        half_s2 = 0.5 * np.sin(q[:, 1])
+        out = np.empty((q.shape[0], self._n_delta))
+        for k in range(self._n_delta):
+            acc = None
+            for i in range(self.model.n_q):
+                row = Gk[k, i, 0] * dq[:, 0]
+                for j in range(1, self.model.n_q):
+                    row = row + Gk[k, i, j] * dq[:, j]
+                acc = dq[:, i] * row if acc is None else acc + dq[:, i] * row
+            out[:, k] = half_s2 * acc / K[k]
+        return out
+
+    def composite_surface(self, z: np.ndarray, sig: Signals, g: dict[str, Any], st: SurfaceState
+                          ) -> tuple[SurfaceState, np.ndarray]:
+        """The surface on ``theta_d + theta_f`` from the joint surface `st`; also ``G delta``."""
+        gd, gdd = self.fast_terms(sig, g)
+        thf = z[:, 2:4]
+        s = st.s - gd - g["lam"] * thf
+        a_r = st.a_r + gdd + g["lam"] * gd
+        return SurfaceState(st.e - thf, st.de - gd, s, a_r, st.rest), gd
+
+    def hard_switch(self, g: dict[str, Any]) -> bool:
+        return bool(np.any(g["phi"] <= 0))
+
+    def law(self, z, st: SurfaceState, sig, g):
+        raise NotImplementedError("CompositeLaw evaluates through evaluate(), which needs the states")
+
+    def evaluate(self, z: np.ndarray, sig: Signals, g: dict[str, Any],
+                 st: SurfaceState | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Torque (nb, 2), sliding variable (nb, 2) and state rate (nb, 4).
+
+        `st` may pass the joint surface of `sig` (as `ControlLaw.evaluate`).
+        """
+        st = self.surface(sig, g) if st is None else st
+        cs, gd = self.composite_surface(z, sig, g, st)
+        sw = switch(cs.s, g["phi"])
+        v = -g["k1"] * np.sqrt(np.abs(cs.s)) * sw + z[:, 0:2]
+        rate = np.concatenate((-g["k2"] * sw, gd), axis=1)
+        q = sig.q if self.prediction == 0 else sig.q + self.prediction * sig.dq
+        tau = self.ec.torque(q, sig.dq, cs.a_r + v, rest=st.rest)
+        if np.isfinite(self.tau_max).any():
+            tau = np.clip(tau, -self.tau_max, self.tau_max)
+        return tau, cs.s, rate
+
+
+def _signed_gain(name: str, value: Any) -> np.ndarray:
+    from ..reference import per_joint
+
+    return per_joint(name, value)
+
+
+def composite_smc(nominal: ArmParameters | None = None, *, dt: float = 1e-3, theta2: float = 0.0,
+                  zeta_f: float = 2 ** -0.5, modes: Sequence[int] | None = None, decoupling: str = "reduced",
+                  midpoint: bool = True, name: str = "comp", tau_max: Any = DEFAULT_TAU_MAX, backend: str = "python",
+                  **gains: Any) -> ct.NonlinearIOSystem:
+    """Composite SMC: slow joint STA plus the fast modal-damping loop of `fast_gain`.
+
+    Parameters
+    ----------
+    nominal : ArmParameters, optional
+        The controller's model of the arm (equivalent control and fast gain).
+    dt : float
+        Sample time Ts [s] (0 = continuous).
+    theta2, zeta_f, modes
+        The fast-loop design (`fast_gain`): configuration [rad], target
+        damping ratio, damped modes.
+    decoupling : {"reduced", "rigid"}
+        Equivalent control; the fast loop needs the modal state either way.
+    midpoint : bool
+        Mid-sample prediction of the equivalent control (sampled data).
+    name : str
+        Block name and param prefix (``comp_lam``, ``comp_G0``, ...).
+    tau_max : float or array_like, shape (2,), optional
+        Per-joint torque limit [N m]; default `DEFAULT_TAU_MAX` = (2.0, 0.8) N m,
+        as the other factories; None = no limit.
+    backend : {"python", "c"}
+        The Python law (the specification) or its C twin.
+    **gains
+        ``lam`` [1/s] (5), ``k1`` (15), ``k2`` [rad/s^3] (110), ``phi`` [rad/s]
+        (0), ``kappa`` (0), and ``G0 .. G{n_delta-1}`` (default: `fast_gain`).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States ``z[0..1]``, ``thf[0..1]``; outputs ``tau[0..1]``, ``s[0..1]``.
+
+    Raises
+    ------
+    ValueError
+        For a bad gain (named), dt < 0, or a bad design argument.
+
+    Examples
+    --------
+    >>> from flexctl.controllers import composite_smc
+    >>> c = composite_smc()
+    >>> c.state_labels, c.dt
+    (['z[0]', 'z[1]', 'thf[0]', 'thf[1]'], 0.001)
+    >>> sorted(c.params)[:3]
+    ['comp_G0', 'comp_G1', 'comp_G2']
+    """
+    if not any(k.startswith("G") for k in gains):
+        G = fast_gain(nominal, theta2, zeta_f, modes)["G"]
+        gains.update({f"G{j}": G[:, j] for j in range(G.shape[1])})
+    law = CompositeLaw(nominal, decoupling, tau_max=tau_max, **gains)
+    return controller_block(law, name, dt, midpoint, backend)
