@@ -303,6 +303,25 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from .animate import animate_result
+
+    run = Path(args.run)
+    if not run.exists():
+        raise UserError(f"RUN {args.run!r} does not exist")
+    if run.is_file() and run.suffix.lower() != ".npz":
+        raise UserError(f"RUN must be a .npz written by 'flexctl simulate' (or its folder), got {args.run!r}")
+    if run.is_dir() and not any(run.glob("*.npz")):
+        raise UserError(f"RUN {args.run!r} is a folder without a saved run (.npz)")
+    out = _out_file(args.out, "--out", (".gif",)) if args.out else None
+    try:
+        gif, frames = animate_result(run, out, fps=args.fps, scale=args.scale)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    print(f"{frames} frames written to {gif}")
+    return 0
+
+
 # ---------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``flexctl`` command.
@@ -414,6 +433,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--suite", action="append", choices=available_suites(),
                    help="run only this suite (repeatable; default: all)")
     p.set_defaults(func=_cmd_bench)
+
+    p = parser(sub, "animate", "animate a run saved by 'flexctl simulate' as a GIF (links from their mode shapes)")
+    p.add_argument("run", metavar="RUN", help="the .npz written by 'flexctl simulate', or its folder")
+    p.add_argument("--out", default=None, help="GIF to write (default: next to RUN, same name)")
+    p.add_argument("--fps", type=_type("> 0"), default=10.0, help="frames per second (one per 1/fps s of the run)")
+    p.add_argument("--scale", type=_type(">= 1"), default=3.0, help="magnification of the drawn deflections")
+    p.set_defaults(func=_cmd_animate)
     return ap
 
 

@@ -265,7 +265,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         raise ValueError(f"out {str(outdir)!r} is a file, not a folder")
     fmu.require_compiler()
     outdir.mkdir(parents=True, exist_ok=True)
-    with Progress(len(REPRODUCE_STAGES) + 2, "demo", enabled=progress) as bar:
+    with Progress(len(REPRODUCE_STAGES) + 3, "demo", enabled=progress) as bar:
         step = lambda stage: bar.advance(note=stage)  # noqa: E731
         if quick:
             setup = PaperSetup(horizon=4.5, seeds=2)
@@ -278,6 +278,10 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         step("modal analysis")
         fmu.build(outdir / "arm.fmu")
         step("plant FMU")
+        from .vibration import write_study      # tip-level study: shaping, composite SMC, GIFs
+
+        write_study(outdir / "vibration", gifs=not quick)
+        step("vibration study")
     from .paper import write_index
 
     write_index(outdir, rep, modal_dir=outdir / "modal", fmu_path=outdir / "arm.fmu")

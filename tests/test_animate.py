@@ -1,0 +1,59 @@
+"""GIF animations of the arm (flexctl.animate) and ``flexctl animate RUN``."""
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from flexctl.animate import animate_result, animate_run, frame_indices
+from flexctl.cli import main
+from flexctl.controllers import super_twisting
+from flexctl.loops import simulate_batch
+
+
+def _frames(path):
+    with Image.open(path) as im:
+        return im.n_frames
+
+
+def test_gif_is_written_with_the_expected_number_of_frames(tmp_path):
+    T = np.arange(0, 2.0, 1e-3)
+    b = simulate_batch(super_twisting(), T, np.zeros((2, T.size)))
+    n = animate_run(tmp_path / "arm.gif", T, b.theta[0], b.delta[0], fps=10)
+    assert n == 20 == len(frame_indices(T.size, T, 10))      # 2 s at 10 frames per simulated second
+    assert _frames(tmp_path / "arm.gif") == 20
+    assert animate_run(tmp_path / "fast.gif", T, b.theta[0], b.delta[0], fps=10, speed=2.0) == 10
+
+
+def test_animate_command_on_a_saved_run(tmp_path, capsys):
+    T = np.arange(0, 1.0, 1e-3)
+    b = simulate_batch(super_twisting(), T, np.zeros((1, 2, T.size)))
+    run = b.save(tmp_path / "run.npz", metadata={"mp": 0.1, "ei_scale": 1.0})
+    assert main(["animate", str(run), "--fps", "5"]) == 0
+    assert _frames(tmp_path / "run.gif") == 5
+    assert "5 frames" in capsys.readouterr().out
+    gif, n = animate_result(tmp_path, tmp_path / "again.gif", fps=4)
+    assert n == 4 and _frames(gif) == 4
+
+
+@pytest.mark.parametrize("argv,word", [(["animate", "missing.npz"], "does not exist"),
+                                       (["animate", "RUNFILE", "--out", "x.png"], "--out"),
+                                       (["animate", "RUNFILE", "--fps", "0"], "fps")])
+def test_animate_user_errors_are_one_line_and_status_2(tmp_path, capsys, argv, word):
+    T = np.arange(0, 0.1, 1e-3)
+    run = simulate_batch(super_twisting(), T, np.zeros((1, 2, T.size))).save(tmp_path / "r.npz")
+    argv = [str(run) if a == "RUNFILE" else (str(tmp_path / a) if a.endswith((".npz", ".png")) else a)
+            for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and word in err
+    assert not list(tmp_path.glob("*.gif")) and not list(tmp_path.glob("*.png"))
+
+
+def test_bad_arguments_name_the_field(tmp_path):
+    t = np.arange(0, 1, 0.1)
+    with pytest.raises(ValueError, match="gif"):
+        animate_run(tmp_path / "a.png", t, np.zeros((10, 2)), np.zeros((10, 4)))
+    with pytest.raises(ValueError, match="delta"):
+        animate_run(tmp_path / "a.gif", t, np.zeros((10, 2)), np.zeros((10, 3)))
+    with pytest.raises(ValueError, match="scale"):
+        animate_run(tmp_path / "a.gif", t, np.zeros((10, 2)), np.zeros((10, 4)), scale=0.5)
