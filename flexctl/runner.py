@@ -280,11 +280,15 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         step("plant FMU")
         from .vibration import write_study      # tip-level study: shaping, composite SMC, GIFs
 
-        write_study(outdir / "vibration", gifs=not quick)
+        vibration = write_study(outdir / "vibration", gifs=not quick)
         step("vibration study")
     from .paper import write_index
 
     write_index(outdir, rep, modal_dir=outdir / "modal", fmu_path=outdir / "arm.fmu")
+    from .vibration import index_section
+
+    with open(outdir / "index.md", "a") as fh:
+        fh.write(index_section(vibration, outdir))
     table = outdir / "paper" / "table1.md"
     if table.exists():
         print(table.read_text())

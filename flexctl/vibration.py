@@ -25,7 +25,7 @@ import numpy as np
 
 from .params import ArmParameters
 
-__all__ = ["CONTROLLERS", "PLANTS", "run_study", "write_study", "study_rows"]
+__all__ = ["CONTROLLERS", "PLANTS", "run_study", "write_study", "study_rows", "index_section"]
 
 #: Plants of the study: label -> the true ArmParameters.
 PLANTS: dict[str, ArmParameters] = {
@@ -196,3 +196,26 @@ def write_study(out_dir: str | Path, results: dict[str, Any] | None = None, gifs
             animate_run(written[f"{tag}_gif"], b.t, b.theta[0], b.delta[0], PLANTS["nominal"], fps=10, speed=1.0,
                         title=f"{tag}: {r['controller']}")
     return written
+
+
+_WHAT = {"table": "joint and tip metrics per controller and plant (column meanings in the file)",
+         "csv": "the same table as CSV", "figure": "tip deflection against time, nominal arm, every controller",
+         "sensitivity": "residual vibration of ZV, ZVD and EI against the frequency error",
+         "best_gif": "animation of the best controller (nominal arm)",
+         "worst_gif": "animation of the worst controller (nominal arm)"}
+
+
+def index_section(written: dict[str, Path], root: str | Path) -> str:
+    """The vibration study's section of the demo's ``index.md`` (paths relative to `root`).
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> from flexctl.vibration import index_section
+    >>> print(index_section({"csv": Path("out/vibration/vibration.csv")}, "out").splitlines()[-1])
+    - `vibration/vibration.csv`: the same table as CSV
+    """
+    lines = ["", "## Vibration study (flexctl.vibration)", ""]
+    for key, path in written.items():
+        lines.append(f"- `{Path(path).relative_to(root).as_posix()}`: {_WHAT.get(key, key)}")
+    return "\n".join(lines) + "\n"
