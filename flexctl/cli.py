@@ -23,6 +23,7 @@ Examples
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -303,6 +304,28 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .tune import SPACES, tune, write_gain_sets
+
+    names = list(SPACES) if args.controller == "all" else [args.controller]
+    out = _out_dir(args.out, "--out")
+    target = _out_file(args.write_gain_sets, "--write-gain-sets", (".json",)) if args.write_gain_sets else None
+    command = "flexctl " + " ".join(sys.argv[1:]) if sys.argv and sys.argv[0].endswith("flexctl") else None
+    results = []
+    for name in names:
+        r = tune(name, candidates=args.candidates, refine=args.refine, seeds=args.seeds, t_end=args.t_end,
+                 seed=args.seed, out=out / f"tune_{name}.jsonl", max_workers=args.workers,
+                 progress=not args.quiet, command=command)
+        (out / f"tuned_{name}.json").write_text(json.dumps(r.gain_set(), indent=2) + "\n")
+        results.append(r)
+        print(f"{name}: breaking sigma {r.untuned.breaking_sigma:g} -> {r.best.breaking_sigma:g} rad/s^2, "
+              f"sigma=0 precision {r.best.precision:.2e} rad, gains {r.best.gains} ({r.runs} runs)")
+    if target is not None:
+        write_gain_sets(results, target)
+        print(f"tuned gain sets written to {target}")
+    return 0
+
+
 def _cmd_animate(args: argparse.Namespace) -> int:
     from .animate import animate_result
 
@@ -433,6 +456,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--suite", action="append", choices=available_suites(),
                    help="run only this suite (repeatable; default: all)")
     p.set_defaults(func=_cmd_bench)
+
+    p = parser(sub, "tune", "tune controllers under one protocol (max breaking sigma s.t. precision, torque)",
+               "Tune every controller under the same objective (see flexctl.tune): maximise the sigma at "
+               "which half the seeds diverge, subject to sigma = 0 precision <= 1e-3 rad and no torque-limit "
+               "sample on the nominal move, inside sampled-data gain bounds. Seeded Sobol search; "
+               "resumable through --out/tune_<controller>.jsonl.")
+    p.add_argument("--controller", choices=("sta", "nfsmc", "smc", "pd", "all"), default="all",
+                   help="what to tune")
+    p.add_argument("--candidates", type=_type(">= 1", integer=True), default=64, help="Sobol points, stage 1")
+    p.add_argument("--refine", type=_type(">= 0", integer=True), default=32, help="Sobol points, refinement")
+    p.add_argument("--seeds", type=_type(">= 1", integer=True), default=10, help="seeds per sigma")
+    p.add_argument("--t-end", type=_type("> 4"), default=10.0, help="simulated time per run [s]")
+    p.add_argument("--seed", type=_type(">= 0", integer=True), default=0, help="seed of the Sobol scrambling")
+    p.add_argument("--workers", type=_type(">= 1", integer=True), default=None,
+                   help="local processes (default: all cores)")
+    p.add_argument("--out", default="flexctl-out/tune", help="output folder (resumed)")
+    p.add_argument("--write-gain-sets", default=None, metavar="FILE",
+                   help="also write the gain-sets JSON (paper, untuned, tuned) with provenance")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_tune)
 
     p = parser(sub, "animate", "animate a run saved by 'flexctl simulate' as a GIF (links from their mode shapes)")
     p.add_argument("run", metavar="RUN", help="the .npz written by 'flexctl simulate', or its folder")

@@ -3,6 +3,7 @@
 - `smc`: classic SMC (eq. 20, corrected);
 - `super_twisting`: STA, simplified (eqs. 14-15) or saturated (eqs. 7-11);
 - `nf_smc`: neuro-fuzzy SMC (eqs. 28-40, corrected);
+- `computed_torque`: computed-torque PD baseline (the SMC law with ``kc = 0``);
 - `composite_smc`: slow joint STA plus a fast modal-damping loop (`fast_gain`);
 
 plus the gain helpers `levant_gains`, `moreno_osorio_k2`, `sta_bound_gains`,
@@ -11,6 +12,7 @@ neuro-fuzzy network, fuzzy gain) in their own modules.
 """
 
 from .composite import composite_smc, fast_gain
+from .computed_torque import computed_torque
 from .equivalent_control import EquivalentControl
 from .gains import levant_gains, moreno_osorio_k2, smc_gain, sta_bound_gains
 from .nf_smc import nf_smc
@@ -18,4 +20,4 @@ from .smc import smc
 from .super_twisting import super_twisting
 
 __all__ = ["smc", "super_twisting", "nf_smc", "levant_gains", "moreno_osorio_k2",
-           "sta_bound_gains", "smc_gain", "EquivalentControl", "composite_smc", "fast_gain"]
+           "sta_bound_gains", "smc_gain", "EquivalentControl", "composite_smc", "fast_gain", "computed_torque"]
