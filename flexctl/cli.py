@@ -299,8 +299,17 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     _out_dir(args.out, "--out")
     _require_compiler("demo")
+    if args.update_docs and not (Path("docs").is_dir() and Path("README.md").is_file()):
+        raise UserError("--update-docs rewrites README.md and docs/*.md: run it from the root of a flexctl checkout")
+    if args.update_docs and args.quick:
+        raise UserError("--update-docs needs the full demo (the docs hold the full tables), not --quick")
     out = demo(args.out, quick=args.quick, progress=not args.quiet)
     print(f"figures, tables, the plant FMU and an index (index.md) written to {out}")
+    if args.update_docs:
+        from .comparison import update_docs
+
+        changed = update_docs(Path("."), out / "comparison")
+        print("generated tables updated in: " + (", ".join(str(p) for p in changed) or "nothing (already current)"))
     return 0
 
 
@@ -369,10 +378,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = parser(sub, "demo", "run the paper comparison; write figures, tables, the FMU and index.md",
                "The paper's STA vs NF-SMC comparison (Figures 2-11, Table 1, the breaking sigma), the "
-               "modal analysis and the plant FMU, with an index.md listing every file. Needs a C "
+               "modal analysis, the plant FMU, the vibration study and the controller comparison over the "
+               "untuned, tuned and torque-limited gain sets, with an index.md listing every file. Needs a C "
                "compiler (checked first).")
     p.add_argument("--out", default="flexctl-out", help="output folder")
     p.add_argument("--quick", action="store_true", help="small settings (2 seeds, 4.5 s) for a smoke test")
+    p.add_argument("--update-docs", action="store_true",
+                   help="also write the comparison tables into README.md and docs/ of this checkout")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_demo)
 

@@ -265,7 +265,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         raise ValueError(f"out {str(outdir)!r} is a file, not a folder")
     fmu.require_compiler()
     outdir.mkdir(parents=True, exist_ok=True)
-    with Progress(len(REPRODUCE_STAGES) + 3, "demo", enabled=progress) as bar:
+    with Progress(len(REPRODUCE_STAGES) + 4, "demo", enabled=progress) as bar:
         step = lambda stage: bar.advance(note=stage)  # noqa: E731
         if quick:
             setup = PaperSetup(horizon=4.5, seeds=2)
@@ -282,6 +282,8 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
 
         vibration = write_study(outdir / "vibration", gifs=not quick)
         step("vibration study")
+        comparison = _comparison(outdir / "comparison", quick)
+        step("controller comparison")
     from .paper import write_index
 
     write_index(outdir, rep, modal_dir=outdir / "modal", fmu_path=outdir / "arm.fmu")
@@ -289,10 +291,42 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
 
     with open(outdir / "index.md", "a") as fh:
         fh.write(index_section(vibration, outdir))
+        fh.write(_comparison_index(comparison, outdir))
     table = outdir / "paper" / "table1.md"
     if table.exists():
         print(table.read_text())
     return outdir
+
+
+def _comparison(out: Path, quick: bool) -> dict[str, Path]:
+    """The comparison that survives tuning (`flexctl.comparison`); a small subset when `quick`."""
+    from .comparison import run_comparison, write_comparison
+
+    if quick:
+        breaks, t1 = run_comparison(("tuned",), ["STA", "NF-SMC"], seeds=2, t_end=4.5, axis=(20.0, 120.0, 720.0),
+                                    sigmas=(0.0, 20.0), processes=1)
+    else:
+        breaks, t1 = run_comparison(processes=2)
+    return write_comparison(out, breaks, t1)
+
+
+def _comparison_index(paths: dict[str, Path], outdir: Path) -> str:
+    rel = lambda p: p.relative_to(outdir).as_posix()  # noqa: E731
+    what = {
+        "verdict.md": "which conclusions hold for every gain set and which depend on one, read off the tables",
+        "breaking_sigma.md": "breaking sigma [rad/s^2] per variant and gain set, 20 seeds, 95 % Wilson interval; "
+                             "columns: variant, gains (untuned / tuned / tuned+limit), breaking sigma [interval], "
+                             "diverged seeds at the sigmas around it, sigma = 0 precision [rad] and peak torque [N m]",
+        "table1.md": "Table 1 for every variant and gain set: (a) precision [rad] over t in [4, 10] s, (b) diverged "
+                     "seeds with the Wilson interval, (c) peak torque [N m] and time at the torque limit",
+        "gain_sets.md": "the gain sets (paper, untuned, tuned) of every controller with their provenance",
+        "breaking_sigma.png": "the breaking-sigma table as a figure (log axis, interval bars)",
+    }
+    lines = ["", "## Controller comparison (gain sets, baselines, ablations)", ""]
+    lines += [f"- [{rel(paths[k])}]({rel(paths[k])}): {v}" for k, v in what.items() if k in paths]
+    lines += [f"- {rel(paths[k])}: the same numbers as CSV" for k in ("breaking_sigma.csv", "table1.csv")
+              if k in paths]
+    return "\n".join(lines) + "\n"
 
 
 def _modal_outputs(out: Path) -> None:

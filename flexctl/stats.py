@@ -56,7 +56,9 @@ def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     den = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, centre - half), min(1.0, centre + half)
+    lo = 0.0 if k == 0 else max(0.0, centre - half)        # exact ends: no rounding residue at 0 and 1
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return lo, hi
 
 
 def sigma_axis(lo: float = 1.0, hi: float = 5000.0, ratio: float = 1.5) -> tuple[float, ...]:
