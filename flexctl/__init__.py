@@ -18,7 +18,8 @@ from .modes import LinkModes, arm_modes, clamped_mass_modes, frequency_roots
 from .arm import Energy, FlexibleArm, ModelValidityError
 from .plant import arm_plant, plant_signals
 from .modal import ModalResult, frequency_map, linearize_arm, modal_analysis
-from .controllers import composite_smc, levant_gains, nf_smc, smc, sta_bound_gains, super_twisting
+from .controllers import (composite_smc, computed_torque, levant_gains, nf_smc, smc, sta_bound_gains,
+                          super_twisting)
 from .loops import closed_loop, simulate, simulate_batch, zoh_plant
 from .reference import disturbance
 from .sweep import SweepGrid, sweep
@@ -32,7 +33,7 @@ __all__ = [
     "Energy", "FlexibleArm", "ModelValidityError",
     "arm_plant", "plant_signals",
     "ModalResult", "frequency_map", "linearize_arm", "modal_analysis",
-    "smc", "super_twisting", "nf_smc", "composite_smc", "levant_gains", "sta_bound_gains",
+    "smc", "super_twisting", "nf_smc", "composite_smc", "computed_torque", "levant_gains", "sta_bound_gains",
     "modal_shaper", "shaped_reference",
     "closed_loop", "simulate", "simulate_batch", "zoh_plant", "disturbance",
     "SweepGrid", "sweep", "fmu",

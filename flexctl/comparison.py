@@ -36,7 +36,7 @@ from .stats import BreakingSigma, breaking_sigma, sigma_axis, wilson_interval
 
 __all__ = ["CONFIGS", "VARIANTS", "COMPARISON_AXIS", "TABLE1_SIGMAS", "Variant", "variants", "BreakRow",
            "Table1Row", "breaking_markdown", "table1_markdown", "verdict", "run_comparison", "gain_sets_markdown",
-           "plot_breaking", "write_comparison", "update_docs", "generated_block"]
+           "plot_breaking", "write_comparison", "update_docs", "generated_block", "summary_markdown"]
 
 CONFIGS = ("untuned", "tuned", "tuned+limit")
 #: The comparison's sigma axis [rad/s^2]: ratio 1.5 from 2.
@@ -65,6 +65,9 @@ class Variant:
         return _FACTORIES[self.controller](dt=1e-3, tau_max=tau_max, **{**g, **dict(self.options)})
 
 
+BL_SMC = "BL-SMC (NF-SMC's lam, K, kf, phi_f)"
+
+
 def _bl_smc(nf: dict) -> dict:
     """BL-SMC: NF-SMC's lambda and K, its fuzzy gain kf sat(s/phi_f) as kc sat(s/phi)."""
     return {"lam": nf["lam"], "K": nf["K"], "kc": nf["kf"], "phi": nf["phi_f"]}
@@ -72,7 +75,7 @@ def _bl_smc(nf: dict) -> dict:
 
 VARIANTS = (
     Variant("STA", "sta"), Variant("NF-SMC", "nfsmc"), Variant("SMC", "smc"), Variant("CT-PD", "pd"),
-    Variant("BL-SMC (NF-SMC's lam, K, kf, phi_f)", "smc", derive=_bl_smc),
+    Variant(BL_SMC, "smc", derive=_bl_smc),
     Variant("NF-SMC, network off (gamma = 0)", "nfsmc", (("gamma", 0.0),)),
     Variant("NF-SMC, fuzzy gain off (kf = 0)", "nfsmc", (("kf", 0.0),)),
     Variant("STA, no midpoint", "sta", (("midpoint", False),)),
@@ -360,7 +363,7 @@ def verdict(rows: Sequence[BreakRow]) -> list[str]:
         return f"**Depends on the gain set:** at sigma = 0, {a} vs {b}: {per} ({vals})."
 
     out = [sentence("NF-SMC", "STA"), precision("NF-SMC", "STA"),
-           sentence("NF-SMC", "BL-SMC (NF-SMC's lam, K, kf, phi_f)"),
+           sentence("NF-SMC", BL_SMC),
            sentence("NF-SMC", "NF-SMC, network off (gamma = 0)"),
            sentence("NF-SMC", "NF-SMC, fuzzy gain off (kf = 0)"),
            sentence("NF-SMC", "CT-PD"), sentence("STA", "CT-PD")]
@@ -374,6 +377,39 @@ def verdict(rows: Sequence[BreakRow]) -> list[str]:
                    f"every variant, baselines and ablations included, breaks at sigma = {values.pop():g} rad/s^2: "
                    "the actuator, not the control law, sets the ceiling.")
     return out
+
+
+def summary_markdown(rows: Sequence[BreakRow]) -> str:
+    """The short summary for the README: the main readings, with their numbers.
+
+    Examples
+    --------
+    >>> from flexctl.comparison import BreakRow, summary_markdown
+    >>> from flexctl.stats import breaking_sigma
+    >>> rows = [BreakRow(v, c, breaking_sigma([10.0, 20.0], [0, 20], 20), 1e-5, 0.8)
+    ...         for v in ("STA", "NF-SMC", "CT-PD") for c in ("untuned", "tuned", "tuned+limit")]
+    >>> summary_markdown(rows).splitlines()[0][:40]
+    '- **NF-SMC vs STA.** Breaking sigma (hal'
+    """
+    configs = [c for c in CONFIGS if any(r.config == c for r in rows)]
+    get = lambda v, c: _find(rows, v, c)  # noqa: E731
+    label = lambda v: "; ".join(f"{c} {get(v, c).breaking.label()}" for c in configs)  # noqa: E731
+    out = [f"- **NF-SMC vs STA.** Breaking sigma (half of 20 seeds diverge, rad/s^2 [95 % interval]): "
+           f"NF-SMC {label('NF-SMC')}; STA {label('STA')}. At sigma = 0 both track to "
+           f"{max(get('NF-SMC', c).precision0 for c in configs):.2g} rad or better."]
+    if "CT-PD" in {r.variant for r in rows}:
+        out.append(f"- **Baseline.** A computed-torque PD through the same decoupling: {label('CT-PD')}.")
+    names = {r.variant for r in rows}
+    if "NF-SMC, network off (gamma = 0)" in names:
+        out.append("- **Where NF-SMC's robustness comes from.** Network off (gamma = 0): "
+                   f"{label('NF-SMC, network off (gamma = 0)')}; fuzzy gain off: "
+                   f"{label('NF-SMC, fuzzy gain off (kf = 0)')}; the boundary-layer SMC with NF-SMC's lambda, "
+                   f"K and kf: {label(BL_SMC)}.")
+    limited = {get(v, "tuned+limit").breaking.value for v in names} if "tuned+limit" in configs else set()
+    if len(limited) == 1:
+        out.append(f"- **Torque limit.** Under ({DEFAULT_TAU_MAX[0]:g}, {DEFAULT_TAU_MAX[1]:g}) N m every "
+                   f"variant breaks at sigma = {limited.pop():g} rad/s^2: the actuator sets the ceiling.")
+    return "\n".join(out)
 
 
 # ----------------------------------------------------------------- writing
@@ -406,7 +442,7 @@ def plot_breaking(rows: Sequence[BreakRow], path: str | Path) -> Path:
 
     names = list(dict.fromkeys(r.variant for r in rows))
     configs = [c for c in CONFIGS if any(r.config == c for r in rows)]
-    fig, ax = plt.subplots(figsize=(9, 0.45 * len(names) + 1.5))
+    fig, ax = plt.subplots(figsize=(10, 0.45 * len(names) + 1.5))
     for k, (c, marker) in enumerate(zip(configs, "osD")):
         for i, v in enumerate(names):
             r = next((x for x in rows if x.variant == v and x.config == c), None)
@@ -414,18 +450,22 @@ def plot_breaking(rows: Sequence[BreakRow], path: str | Path) -> Path:
                 continue
             b = r.breaking
             y = i + (k - (len(configs) - 1) / 2) * 0.22        # offset: every configuration visible
+            if b.value == 0:                                    # diverges without any disturbance
+                ax.plot(1.0, y, "x", color=f"C{k}", ms=8, mew=2)
+                ax.annotate(r"diverges at $\sigma = 0$", (1.0, y), xytext=(8, 0), textcoords="offset points",
+                            va="center", fontsize=7, color=f"C{k}")
+                continue
             val = b.value if math.isfinite(b.value) else b.sigmas[-1]
-            val = max(val, 1.0)
             lo, hi = max(b.low, 1.0), b.high if math.isfinite(b.high) else val
             ax.plot([lo, hi], [y, y], color=f"C{k}", lw=2, alpha=0.6)
-            ax.plot(val, y, marker, color=f"C{k}", label=c if i == 0 else None,
-                    mfc="none" if b.value == 0 else f"C{k}")
+            ax.plot(val, y, marker, color=f"C{k}", label=c if i == 0 else None)
     ax.set_xscale("log")
+    ax.set_xlim(left=0.8)
     ax.set_yticks(range(len(names)), names, fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel(r"breaking $\sigma$ [rad/s$^2$] (half of the seeds diverge; bar: 95 % interval)")
     ax.grid(True, axis="x", alpha=0.3)
-    ax.legend(title="gains", loc="lower right", fontsize=8)
+    ax.legend(title="gains", loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=110)
@@ -446,7 +486,8 @@ def write_comparison(out: str | Path, breaks: Sequence[BreakRow], t1: Sequence[T
     d.mkdir(parents=True, exist_ok=True)
     texts = {"breaking_sigma.md": breaking_markdown(breaks) + "\n", "table1.md": table1_markdown(t1) + "\n",
              "verdict.md": "\n".join(f"- {v}" for v in verdict(breaks)) + "\n",
-             "gain_sets.md": gain_sets_markdown() + "\n"}
+             "gain_sets.md": gain_sets_markdown() + "\n",
+             "summary.md": summary_markdown(breaks) + "\n"}
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["variant", "gains", "breaking_sigma", "low", "high", "sigmas", "diverged", "seeds",
@@ -481,8 +522,13 @@ def update_docs(root: str | Path, comparison_dir: str | Path) -> list[Path]:
     """
     import re
 
+    import shutil
+
     root, src = Path(root), Path(comparison_dir)
     changed = []
+    png = src / "breaking_sigma.png"
+    if png.exists() and (root / "docs" / "figures").is_dir():
+        shutil.copyfile(png, root / "docs" / "figures" / "comparison_breaking_sigma.png")
     for f in [root / "README.md", *sorted((root / "docs").glob("*.md"))]:
         if not f.exists():
             continue
