@@ -362,14 +362,15 @@ def verdict(rows: Sequence[BreakRow]) -> list[str]:
         per = "; ".join(f"{c}: {words[c]}" for c in configs)
         return f"**Depends on the gain set:** at sigma = 0, {a} vs {b}: {per} ({vals})."
 
-    out = [sentence("NF-SMC", "STA"), precision("NF-SMC", "STA"),
-           sentence("NF-SMC", BL_SMC),
-           sentence("NF-SMC", "NF-SMC, network off (gamma = 0)"),
-           sentence("NF-SMC", "NF-SMC, fuzzy gain off (kf = 0)"),
-           sentence("NF-SMC", "CT-PD"), sentence("STA", "CT-PD")]
-    for name in ("STA", "NF-SMC", "SMC", "CT-PD"):
-        if any(r.variant == f"{name}, no midpoint" for r in rows):
-            out.append(sentence(name, f"{name}, no midpoint", "itself without the mid-sample prediction"))
+    present = {(r.variant, r.config) for r in rows}
+    have = lambda *names: all((n, c) in present for n in names for c in configs)  # noqa: E731
+    pairs = [("NF-SMC", "STA", None), ("NF-SMC", BL_SMC, None), ("NF-SMC", "NF-SMC, network off (gamma = 0)", None),
+             ("NF-SMC", "NF-SMC, fuzzy gain off (kf = 0)", None), ("NF-SMC", "CT-PD", None), ("STA", "CT-PD", None)]
+    pairs += [(n, f"{n}, no midpoint", "itself without the mid-sample prediction")
+              for n in ("STA", "NF-SMC", "SMC", "CT-PD")]
+    out = [sentence(a, b, text) for a, b, text in pairs if have(a, b)]
+    if have("NF-SMC", "STA"):
+        out.insert(1, precision("NF-SMC", "STA"))
     limited = [r for r in rows if r.config == "tuned+limit"]
     values = {r.breaking.value for r in limited}
     if limited and len(values) == 1:
@@ -397,6 +398,8 @@ def summary_markdown(rows: Sequence[BreakRow]) -> str:
     out = [f"- **NF-SMC vs STA.** Breaking sigma (half of 20 seeds diverge, rad/s^2 [95 % interval]): "
            f"NF-SMC {label('NF-SMC')}; STA {label('STA')}. At sigma = 0 both track to "
            f"{max(get('NF-SMC', c).precision0 for c in configs):.2g} rad or better."]
+    if not {"NF-SMC", "STA"} <= {r.variant for r in rows}:
+        return "- (the summary needs the STA and NF-SMC rows)"
     if "CT-PD" in {r.variant for r in rows}:
         out.append(f"- **Baseline.** A computed-torque PD through the same decoupling: {label('CT-PD')}.")
     names = {r.variant for r in rows}

@@ -320,6 +320,7 @@ def _comparison_index(paths: dict[str, Path], outdir: Path) -> str:
         "table1.md": "Table 1 for every variant and gain set: (a) precision [rad] over t in [4, 10] s, (b) diverged "
                      "seeds with the Wilson interval, (c) peak torque [N m] and time at the torque limit",
         "gain_sets.md": "the gain sets (paper, untuned, tuned) of every controller with their provenance",
+        "summary.md": "the short summary of the README's honest-summary section, with its numbers",
         "breaking_sigma.png": "the breaking-sigma table as a figure (log axis, interval bars)",
     }
     lines = ["", "## Controller comparison (gain sets, baselines, ablations)", ""]
