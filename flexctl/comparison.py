@@ -18,7 +18,7 @@ off ("no midpoint").
 Statistics: 20 seeds per point; divergence fractions with 95 % Wilson
 intervals; the breaking sigma on the ratio-1.5 axis with its interval
 (`flexctl.stats.breaking_sigma`), located by bisection and then bracketed by
-its neighbours on the axis. Precision is max |e| over t in [tf + 1, t_end] =
+its neighbours on the axis. Precision is ``max |e|`` over t in [tf + 1, t_end] =
 [4, 10] s, the median over the seeds that did not diverge.
 """
 
@@ -518,7 +518,7 @@ def write_comparison(out: str | Path, breaks: Sequence[BreakRow], t1: Sequence[T
 
 
 def update_docs(root: str | Path, comparison_dir: str | Path) -> list[Path]:
-    """Splice the generated tables into the blocks between the markers of README.md and docs/*.md under `root`.
+    """Splice the generated tables into the marked blocks of ``README.md`` and ``docs/*.md`` under `root`.
 
     A block ``<!-- flexctl demo: NAME begin -->`` ... ``end -->`` receives the
     file ``NAME`` of `comparison_dir` (e.g. ``breaking_sigma.md``). Returns the files changed.

@@ -6,7 +6,7 @@ The objective, the same for every controller:
   `flexctl.stats.sigma_axis` (ratio 1.5, sigma in rad/s^2, the paper's
   acceleration axis) at which at least half of `seeds` seeds diverge, found by
   bisection on the axis (divergence is taken as monotone in sigma);
-- **subject to**, on the nominal move (sigma = 0): precision (max |e| for
+- **subject to**, on the nominal move (sigma = 0): precision (``max |e|`` for
   t >= tf + 1 s) <= 1e-3 rad, and no sample at the torque limit (the limit,
   `DEFAULT_TAU_MAX` = (2.0, 0.8) N m, is on throughout, so the applied torque
   never exceeds it; the nominal move must not lean on it);
