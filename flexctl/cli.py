@@ -141,7 +141,11 @@ def _out_file(path: str, option: str, suffixes: Sequence[str]) -> Path:
         raise UserError(f"{option} must end in {' or '.join(suffixes)}, got {path!r}")
     if p.is_dir():
         raise UserError(f"{option} {path!r} is a folder, not a file")
-    _out_dir(p.parent if str(p.parent) else ".", option)
+    base = _nearest_existing(p.parent)
+    if not base.is_dir():
+        raise UserError(f"{option} {path!r}: {str(base)!r} is a file, not a folder")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise UserError(f"{option} {path!r}: {str(base)!r} is not writable")
     return p
 
 
