@@ -25,7 +25,6 @@ from .reference import disturbance
 from .sweep import SweepGrid, sweep
 from .results import load_result, plot_tip_path, save_result
 from .shaping import modal_shaper, shaped_reference
-from . import fmu
 
 __all__ = [
     "ArmParameters",
@@ -41,3 +40,12 @@ __all__ = [
 ]
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """`flexctl.fmu` is imported on first use, so that ``python -m flexctl.fmu`` runs it cleanly."""
+    if name == "fmu":
+        import importlib
+
+        return importlib.import_module(".fmu", __name__)
+    raise AttributeError(f"module 'flexctl' has no attribute {name!r}")

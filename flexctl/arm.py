@@ -282,8 +282,8 @@ class FlexibleArm:
     def _validity_message(self, q: np.ndarray, why: str) -> str:
         w = self.tip_deflections(q)
         p = self.params
-        return (f"FlexibleArm: {why}: tip deflections w1e = {w[0]:.4g} m ({abs(w[0]) / p.l1:.1%} of l1), "
-                f"w2e = {w[1]:.4g} m ({abs(w[1]) / p.l2:.1%} of l2); the first-order model is valid "
+        return (f"FlexibleArm: {why}: tip_deflection[0] = {w[0]:.4g} m ({abs(w[0]) / p.l1:.1%} of link 0), "
+                f"tip_deflection[1] = {w[1]:.4g} m ({abs(w[1]) / p.l2:.1%} of link 1); the first-order model is valid "
                 f"for |w_e| <= {MAX_TIP_DEFLECTION_RATIO:.0%} of the link length. "
                 f"State q = {np.array2string(np.asarray(q), precision=4)}")
 

@@ -1603,28 +1603,24 @@ class ModelProbe:
 
 # ---------------------------------------------------------------- command line
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m flexctl.fmu build [--fmi-version 2|3] [--params file.json] -o arm.fmu``."""
-    ap = argparse.ArgumentParser(prog="python -m flexctl.fmu", description="Build the flexible-arm plant FMU.")
-    sub = ap.add_subparsers(dest="command", required=True)
-    b = sub.add_parser("build", help="build an FMU")
-    b.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
-    b.add_argument("--params", type=Path, help="ArmParameters as JSON (ArmParameters.to_json format)")
-    b.add_argument("-o", "--output", type=Path, required=True, help="the .fmu file to write")
-    args = ap.parse_args(argv)
-    try:
-        params = None
-        if args.params is not None:
-            try:
-                text = args.params.read_text()
-            except OSError as exc:
-                raise ValueError(f"--params: cannot read {str(args.params)!r}: {exc.strerror}") from None
-            params = ArmParameters.from_json(text)
-        out = build(args.output, params, args.fmi_version)
-    except (ValueError, BuildError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    print(out)
-    return 0
+    """``python -m flexctl.fmu build ...``: the same as ``flexctl fmu build ...``.
+
+    It is the ``fmu`` command of the ``flexctl`` command line: the same
+    options, and a user error prints one line and returns status 2.
+
+    Examples
+    --------
+    >>> import contextlib, io
+    >>> from flexctl.fmu import main
+    >>> err = io.StringIO()
+    >>> with contextlib.redirect_stderr(err):
+    ...     status = main(["build", "-o", "arm.txt"])
+    >>> status, len(err.getvalue().splitlines())
+    (2, 1)
+    """
+    from .cli import main as cli_main
+
+    return cli_main(["fmu", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -397,6 +397,14 @@ def _law_gains(controller: ct.NonlinearIOSystem, params: dict[str, Any] | None) 
     params = params or {}
     if not isinstance(params, dict):
         raise ValueError(f"params must be a dict, got {type(params).__name__}")
+    known = {f"{controller.name}_{g}" for g in law.defaults}
+    unknown = sorted(set(params) - known)
+    if unknown:
+        k = unknown[0]
+        hint = (f"; did you mean {controller.name}_{k}?" if k in law.defaults else
+                "; the true plant is set by arm=, not by params" if not k.startswith(f"{controller.name}_") else "")
+        raise ValueError(f"params key {k!r} is not a param of controller {controller.name!r} "
+                         f"(its params: {', '.join(sorted(known))}){hint}")
     raw = {g: params.get(f"{controller.name}_{g}", v) for g, v in law.defaults.items()}
     try:
         return law, law.validate(raw)

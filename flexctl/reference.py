@@ -30,7 +30,6 @@ Disturbance scale
 from __future__ import annotations
 
 import math
-import warnings
 from typing import Any, Sequence
 
 import numpy as np
@@ -236,7 +235,7 @@ def disturbance_gain(scaling: str = "torque", nominal: ArmParameters | None = No
 
 
 def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1e-3,
-                scaling: str | None = None, gain: np.ndarray | None = None,
+                scaling: str = "acceleration", gain: np.ndarray | None = None,
                 nominal: ArmParameters | None = None) -> np.ndarray:
     """Eq. 42, ``d(t) = G w(t) sin(2 pi t)``, as a (2, len(T)) input array.
 
@@ -258,11 +257,10 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
     Tw : float
         Hold time of w [s], > 0.
     scaling : {"acceleration", "torque"}
-        See `disturbance_gain`. Say which: ``"acceleration"`` (sigma in
-        rad/s^2, the paper's axis, what the command line and
-        `flexctl.paper` use) gives 10 times less torque than
-        ``"torque"`` (sigma in N m) on joint 0 and 3400 times less on joint 1. Not given, it
-        is ``"torque"``, with a warning. Ignored when `gain` is given.
+        See `disturbance_gain`. ``"acceleration"`` (the default: sigma in
+        rad/s^2, the paper's axis, what the command line and `flexctl.paper`
+        use) gives 10 times less torque than ``"torque"`` (sigma in N m) on
+        joint 0 and 3400 times less on joint 1. Ignored when `gain` is given.
     gain : ndarray, shape (2, 2), optional
         Explicit map from ``w sin(2 pi t)`` to joint torques.
     nominal : ArmParameters, optional
@@ -299,11 +297,7 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
         raise ValueError(f"sigma must be >= 0 and finite, got {sigma!r}")
     if not (np.isfinite(Tw) and Tw > 0):
         raise ValueError(f"Tw must be > 0, got {Tw!r}")
-    if scaling is None and gain is None:
-        warnings.warn("disturbance: scaling not given, so sigma is a torque std in N m (scaling='torque'); "
-                      "the paper's axis and the command line use scaling='acceleration' (sigma in rad/s^2, "
-                      "10x less torque on joint 0, 3400x on joint 1): pass scaling= explicitly", UserWarning, stacklevel=2)
-    G = (disturbance_gain(scaling or "torque", nominal) if gain is None
+    G = (disturbance_gain(scaling, nominal) if gain is None
          else np.asarray(gain, dtype=float))
     if G.shape != (2, 2) or not np.all(np.isfinite(G)):
         raise ValueError(f"gain must be a finite (2, 2) array, got shape {G.shape}")

@@ -385,13 +385,13 @@ def draw_signal(ax: Any, t: np.ndarray, x: np.ndarray, color: str, label: str, *
 
 
 def short_reason(message: str, limit: int = 60) -> str:
-    """The gist of a divergence message, for a plot: ``"FlexibleArm: tip deflections beyond ...: w1e = ..."``
+    """The gist of a divergence message, for a plot: ``"FlexibleArm: tip deflection beyond ...: tip_deflection[0] = ..."``
     becomes ``"tip deflections beyond ..."``.
 
     Examples
     --------
     >>> from flexctl.results import short_reason
-    >>> short_reason("FlexibleArm: tip deflections beyond the model's range: w1e = 0.1 m")
+    >>> short_reason("FlexibleArm: tip deflections beyond the model's range: tip_deflection[0] = 0.1 m")
     "tip deflections beyond the model's range"
     """
     text = str(message).strip()

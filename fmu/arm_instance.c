@@ -193,7 +193,7 @@ static void log_model_error(const ArmInstance *a, const char *where, ArmResult r
     double w[2];
     arm_tip_deflections(&a->s.model, x, w);
     arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
-            "%s at t = %.17g: %s: tip deflections w1e = %.4g m (%.1f%% of l1), w2e = %.4g m (%.1f%% of l2); "
+            "%s at t = %.17g: %s: tip_deflection[0] = %.4g m (%.1f%% of link 0), tip_deflection[1] = %.4g m (%.1f%% of link 1); "
             "the first-order model is valid for |w_e| <= %.0f%% of the link length; theta = [%.4g, %.4g]",
             where, a->s.time, arm_result_text(r), w[0], 100.0 * fabs(w[0]) / ARM_L1, w[1],
             100.0 * fabs(w[1]) / ARM_L2, 100.0 * ARM_MAX_TIP_DEFLECTION_RATIO, x[0], x[1]);

@@ -225,7 +225,7 @@ def test_stiffness_and_damping_are_modal():
 def test_deflection_beyond_range_raises_named_error(arm):
     q = np.zeros(6)
     q[2] = 0.3 * 0.5 / arm.phi1[0]          # link-1 tip deflection of 30 % of l1
-    with pytest.raises(ModelValidityError, match=r"w1e = 0\.15 m \(30\.0% of l1\).*State q = "):
+    with pytest.raises(ModelValidityError, match=r"tip_deflection\[0\] = 0\.15 m \(30\.0% of link 0\).*State q = "):
         arm.forward_dynamics(q, np.zeros(6), np.zeros(2))
 
 

@@ -569,12 +569,14 @@ def test_command_line_builds_and_reports_user_errors(tmp_path, capsys):
     md = read_model_description(tmp_path / "c.fmu")
     assert float(next(v for v in md.modelVariables if v.name == "mp").start) == 0.3
     pfile.write_text('{"mp": -1}')
-    assert main(["build", "--params", str(pfile), "-o", str(tmp_path / "d.fmu")]) == 1
+    assert main(["build", "--params", str(pfile), "-o", str(tmp_path / "d.fmu")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "mp" in err and "Traceback" not in err
     proc = subprocess.run([sys.executable, "-m", "flexctl.fmu", "build", "--params", str(tmp_path / "none.json"),
                            "-o", str(tmp_path / "e.fmu")], capture_output=True, text=True)
-    assert proc.returncode == 1 and "none.json" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.returncode == 2 and "none.json" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "RuntimeWarning" not in proc.stderr    # python -m: no runpy warning
+    assert not (tmp_path / "e.fmu").exists()
 
 
 def test_cosimulation_example_runs_and_agrees(tmp_path, capsys):

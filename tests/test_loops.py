@@ -176,3 +176,11 @@ def test_every_factory_default_simulates_1_s_through_closed_loop(make):
     res = simulate(closed_loop(make()), T)
     assert res.status == "ok"
     assert abs(res.signal("theta[0]")[-1] - res.signal("theta_d[0]")[-1]) < 0.05
+
+
+def test_simulate_batch_refuses_params_it_would_ignore():
+    T = np.arange(0, 0.01, TS)
+    with pytest.raises(ValueError, match=r"params key 'lam' is not a param of controller 'sta'.*did you mean sta_lam"):
+        simulate_batch(super_twisting(), T, np.zeros((2, T.size)), params={"lam": 3.0})
+    with pytest.raises(ValueError, match=r"'arm_mp'.*the true plant is set by arm="):
+        simulate_batch(super_twisting(), T, np.zeros((2, T.size)), params={"arm_mp": 0.2})

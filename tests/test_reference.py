@@ -60,13 +60,17 @@ def test_disturbance_reproducible_by_seed_and_zero_at_sigma_zero():
     assert np.all(d(0.0, 3) == 0)
 
 
-def test_disturbance_without_scaling_warns_and_means_torque():
-    """The trap of issue 12: one unspoken word makes a 10x (joint 0) to 3400x (joint 1) difference, so it is spoken."""
+def test_disturbance_defaults_to_the_papers_acceleration_axis():
+    """The trap of issue 12: the default is the paper's axis (as on the command line), so one unspoken word
+    no longer makes a 10x (joint 0) to 3400x (joint 1) difference."""
+    import warnings
+
     T = np.arange(0, 1, 1e-3)
-    with pytest.warns(UserWarning, match="scaling not given.*pass scaling= explicitly"):
-        d = disturbance(T, 6.0, seed=1)
-    np.testing.assert_array_equal(d, disturbance(T, 6.0, seed=1, scaling="torque"))
-    acc = disturbance(T, 6.0, seed=1, scaling="acceleration")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        acc = disturbance(T, 6.0, seed=1)
+    np.testing.assert_array_equal(acc, disturbance(T, 6.0, seed=1, scaling="acceleration"))
+    d = disturbance(T, 6.0, seed=1, scaling="torque")
     assert 9 < np.std(d[0]) / np.std(acc[0]) < 11 and np.std(d[1]) / np.std(acc[1]) > 1000
 
 

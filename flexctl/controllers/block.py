@@ -150,6 +150,8 @@ class ControlLaw:
         #: Per-joint torque limit [N m] (actuator saturation), inf = none.
         self.tau_max = (np.full(2, np.inf) if tau_max is None
                         else per_joint("tau_max", tau_max, positive=True))
+        self._neg_tau_max = -self.tau_max
+        self._limited = bool(np.isfinite(self.tau_max).any())
         unknown = set(gains) - set(self.gain_names)
         if unknown:
             raise ValueError(f"{type(self).__name__}: unknown gain(s) {sorted(unknown)}; "
@@ -195,8 +197,8 @@ class ControlLaw:
         v, rate = self.law(z, st, sig, g)
         q = sig.q if self.prediction == 0 else sig.q + self.prediction * sig.dq
         tau = self.ec.torque(q, sig.dq, st.a_r + v, rest=st.rest)
-        if np.isfinite(self.tau_max).any():
-            tau = np.clip(tau, -self.tau_max, self.tau_max)
+        if self._limited:           # np.minimum/np.maximum: the same as np.clip, without its dispatch cost
+            tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)
         return tau, st.s, rate
 
 
