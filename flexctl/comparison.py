@@ -32,7 +32,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .controllers.block import DEFAULT_TAU_MAX
-from .stats import BreakingSigma, breaking_sigma, sigma_axis, wilson_interval
+from .stats import BreakingSigma, bisect_first, breaking_sigma, sigma_axis, wilson_interval
 
 __all__ = ["CONFIGS", "VARIANTS", "COMPARISON_AXIS", "TABLE1_SIGMAS", "Variant", "variants", "BreakRow",
            "Table1Row", "breaking_markdown", "table1_markdown", "verdict", "run_comparison", "gain_sets_markdown",
@@ -135,14 +135,7 @@ class _Runner:
 def _bracket(run: _Runner, axis: Sequence[float]) -> BreakingSigma:
     """Bisection for the first level where half diverge, then its neighbours until both sides are confident."""
     n = run.seeds
-    broken = lambda j: 2 * run.count(axis[j]) >= n  # noqa: E731
-    lo, hi = -1, len(axis)
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if broken(mid):
-            hi = mid
-        else:
-            lo = mid
+    lo, hi = bisect_first(len(axis), lambda j: 2 * run.count(axis[j]) >= n)
     j = lo
     while j >= 0 and not wilson_interval(run.count(axis[j]), n)[1] < 0.5:
         j -= 1

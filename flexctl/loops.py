@@ -198,8 +198,50 @@ def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | 
                            outputs=loop_outputs(controller, plant, reference), name=name)
 
 
-@dataclass
-class LoopResult:
+class _ResultAPI:
+    """Save, load, plot, metrics and display of a result (implemented in `flexctl.results`)."""
+
+    def metrics(self, theta0: Any = None, thetaF: Any = None, tf: float | None = None) -> Any:
+        """Metrics (`flexctl.results.result_metrics`): a `flexctl.metrics.Metrics`, one per run for a batch."""
+        from .results import result_metrics
+
+        return result_metrics(self, theta0, thetaF, tf)
+
+    def plot(self, **kwargs: Any) -> Any:
+        """Position error, tip deflection and torque (`flexctl.results.plot_result`); the figure."""
+        from .results import plot_result
+
+        return plot_result(self, **kwargs)
+
+    def save(self, path: Any, metadata: dict[str, Any] | None = None) -> Any:
+        """Write the result to one ``.npz`` file (`flexctl.results.save_result`); returns the path."""
+        from .results import save_result
+
+        return save_result(self, path, metadata)
+
+    @classmethod
+    def load(cls, path: Any) -> Any:
+        """Read a result written by `save` (`flexctl.results.load_result`)."""
+        from .results import load_result
+
+        res = load_result(path)
+        if not isinstance(res, cls):
+            raise ValueError(f"{str(path)!r} holds a {type(res).__name__}, not a {cls.__name__}")
+        return res
+
+    def __repr__(self) -> str:
+        from .results import result_repr
+
+        return result_repr(self)
+
+    def _repr_html_(self) -> str:
+        from .results import result_html
+
+        return result_html(self)
+
+
+@dataclass(repr=False)
+class LoopResult(_ResultAPI):
     """Outcome of one closed-loop run.
 
     Attributes
@@ -224,46 +266,6 @@ class LoopResult:
     def signal(self, name: str) -> np.ndarray:
         """One output signal by name."""
         return np.asarray(self.response.outputs[name])
-
-    # -- results API (implemented in flexctl.results) --------------------------
-    def metrics(self, theta0: Any = None, thetaF: Any = None, tf: float | None = None) -> Any:
-        """Metrics of the run (`flexctl.results.result_metrics`): a `flexctl.metrics.Metrics`."""
-        from .results import result_metrics
-
-        return result_metrics(self, theta0, thetaF, tf)
-
-    def plot(self, **kwargs: Any) -> Any:
-        """Position error, tip deflection and torque (`flexctl.results.plot_result`); the figure."""
-        from .results import plot_result
-
-        return plot_result(self, **kwargs)
-
-    def save(self, path: Any, metadata: dict[str, Any] | None = None) -> Any:
-        """Write the run to one ``.npz`` file (`flexctl.results.save_result`); returns the path."""
-        from .results import save_result
-
-        return save_result(self, path, metadata)
-
-    @classmethod
-    def load(cls, path: Any) -> "LoopResult":
-        """Read a run written by `save` (`flexctl.results.load_result`)."""
-        from .results import load_result
-
-        res = load_result(path)
-        if not isinstance(res, cls):
-            raise ValueError(f"{str(path)!r} holds a {type(res).__name__}, not a {cls.__name__}")
-        return res
-
-    def __repr__(self) -> str:
-        from .results import result_repr
-
-        return result_repr(self)
-
-    def _repr_html_(self) -> str:
-        from .results import result_html
-
-        return result_html(self)
-
 
 def simulate(loop: ct.InterconnectedSystem, T: np.ndarray, d: np.ndarray | None = None,
              X0: Any = 0.0, params: dict[str, Any] | None = None,
@@ -316,8 +318,8 @@ def simulate(loop: ct.InterconnectedSystem, T: np.ndarray, d: np.ndarray | None 
     return LoopResult("ok", resp)
 
 
-@dataclass
-class BatchResult:
+@dataclass(repr=False)
+class BatchResult(_ResultAPI):
     """Trajectories of a batch of runs from `simulate_batch`.
 
     Arrays have shape (nb, nt, ...): ``theta``, ``dtheta``, ``delta``,
@@ -349,46 +351,6 @@ class BatchResult:
     def status(self) -> list[str]:
         """``"ok"`` / ``"diverged"`` per run."""
         return ["diverged" if d else "ok" for d in self.diverged]
-
-    # -- results API (implemented in flexctl.results) --------------------------
-    def metrics(self, theta0: Any = None, thetaF: Any = None, tf: float | None = None) -> list[Any]:
-        """Metrics of every run (`flexctl.results.result_metrics`): a list of `flexctl.metrics.Metrics`."""
-        from .results import result_metrics
-
-        return result_metrics(self, theta0, thetaF, tf)
-
-    def plot(self, **kwargs: Any) -> Any:
-        """Position error, tip deflection and torque of some runs (`flexctl.results.plot_result`)."""
-        from .results import plot_result
-
-        return plot_result(self, **kwargs)
-
-    def save(self, path: Any, metadata: dict[str, Any] | None = None) -> Any:
-        """Write the batch to one ``.npz`` file (`flexctl.results.save_result`); returns the path."""
-        from .results import save_result
-
-        return save_result(self, path, metadata)
-
-    @classmethod
-    def load(cls, path: Any) -> "BatchResult":
-        """Read a batch written by `save` (`flexctl.results.load_result`)."""
-        from .results import load_result
-
-        res = load_result(path)
-        if not isinstance(res, cls):
-            raise ValueError(f"{str(path)!r} holds a {type(res).__name__}, not a {cls.__name__}")
-        return res
-
-    def __repr__(self) -> str:
-        from .results import result_repr
-
-        return result_repr(self)
-
-    def _repr_html_(self) -> str:
-        from .results import result_html
-
-        return result_html(self)
-
 
 def _law_gains(controller: ct.NonlinearIOSystem, params: dict[str, Any] | None) -> tuple:
     law = getattr(controller, "law", None)

@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
-__all__ = ["Z95", "wilson_interval", "sigma_axis", "BreakingSigma", "breaking_sigma"]
+__all__ = ["Z95", "wilson_interval", "sigma_axis", "BreakingSigma", "breaking_sigma", "bisect_first"]
 
 #: The two-sided 95 % normal quantile.
 Z95 = 1.959963984540054
@@ -130,3 +130,28 @@ def breaking_sigma(sigmas: Sequence[float], diverged: Sequence[int], n: int) -> 
     below = [v for v, (_, hi) in zip(s, ci) if hi < 0.5 and v <= value]
     above = [v for v, (lo, _) in zip(s, ci) if lo > 0.5 and v >= value]
     return BreakingSigma(value, below[-1] if below else 0.0, above[0] if above else math.inf, tuple(s), tuple(k), n)
+
+
+def bisect_first(n: int, broken: Callable[[int], bool]) -> tuple[int, int]:
+    """Bisection for the first of `n` ordered levels at which `broken` holds (taken as monotone).
+
+    Returns ``(lo, hi)`` with ``hi - lo == 1``: `broken` is false at `lo`
+    (or ``lo == -1``) and true at `hi` (or ``hi == n``: never broken).
+    Evaluates `broken` about ``log2(n)`` times.
+
+    Examples
+    --------
+    >>> from flexctl.stats import bisect_first
+    >>> bisect_first(10, lambda j: j >= 7)
+    (6, 7)
+    >>> bisect_first(4, lambda j: False)
+    (3, 4)
+    """
+    lo, hi = -1, n
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if broken(mid):
+            hi = mid
+        else:
+            lo = mid
+    return lo, hi

@@ -44,7 +44,7 @@ import numpy as np
 from .controllers import computed_torque, nf_smc, smc, super_twisting
 from .controllers.block import DEFAULT_TAU_MAX
 from .controllers.gains import levant_gains
-from .stats import sigma_axis
+from .stats import bisect_first, sigma_axis
 
 __all__ = ["SPACES", "UNTUNED", "Candidate", "TuneResult", "make_tuned_controller", "evaluate", "tune",
            "write_gain_sets",
@@ -164,13 +164,7 @@ def evaluate(controller: str, gains: dict[str, float], seeds: int = 10, t_end: f
         runs += seeds
         return 2 * int(simulate_batch(ctrl, T, d, threads=threads).diverged.sum()) >= seeds
 
-    lo, hi = -1, len(axis)                  # invariant: not broken at lo (or lo = -1), broken at hi (or end)
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if broken(mid):
-            hi = mid
-        else:
-            lo = mid
+    _, hi = bisect_first(len(axis), broken)
     bs = axis[hi] if hi < len(axis) else math.inf
     return Candidate(key, stage, dict(gains), True, bs, float(m.precision), 0.0, runs)
 
