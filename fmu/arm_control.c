@@ -134,40 +134,6 @@ static void ctrl_nonlinear_forces(const ArmModel *m, const double q[NQ], const d
     }
 }
 
-/* Cholesky factor of the ND x ND block A (row-major, lower triangle overwritten); 0 if not SPD. */
-static int cholesky(double A[ND * ND])
-{
-    int i, j, k;
-    for (j = 0; j < ND; j++) {
-        double d = A[j * ND + j];
-        for (k = 0; k < j; k++) d -= A[j * ND + k] * A[j * ND + k];
-        if (!(d > 0.0)) return 0;
-        d = sqrt(d);
-        A[j * ND + j] = d;
-        for (i = j + 1; i < ND; i++) {
-            double s = A[i * ND + j];
-            for (k = 0; k < j; k++) s -= A[i * ND + k] * A[j * ND + k];
-            A[i * ND + j] = s / d;
-        }
-    }
-    return 1;
-}
-
-static void cholesky_solve_factored(const double L[ND * ND], double b[ND])
-{
-    int i, k;
-    for (i = 0; i < ND; i++) {
-        double s = b[i];
-        for (k = 0; k < i; k++) s -= L[i * ND + k] * b[k];
-        b[i] = s / L[i * ND + i];
-    }
-    for (i = ND - 1; i >= 0; i--) {
-        double s = b[i];
-        for (k = i + 1; k < ND; k++) s -= L[k * ND + i] * b[k];
-        b[i] = s / L[i * ND + i];
-    }
-}
-
 /* equivalent_control: joint inertia M (2x2, row-major) and forces h (2) of the variant. */
 static ArmResult ctrl_equivalent_control(const ArmController *c, const double q[NQ], const double dq[NQ],
                                          double M[4], double h[2])
@@ -193,7 +159,7 @@ static ArmResult ctrl_equivalent_control(const ArmController *c, const double q[
         ctrl_nonlinear_forces(m, q, dq, n);
         for (i = 0; i < ND; i++)
             for (j = 0; j < ND; j++) L[i * ND + j] = B[(2 + i) * NQ + 2 + j];
-        if (!cholesky(L)) {
+        if (!arm_cholesky_factor(L, ND)) {
             for (i = 0; i < NQ; i++)
                 if (!isfinite(q[i]) || !isfinite(dq[i])) return ARM_NOT_FINITE;
             return ARM_NOT_POSITIVE_DEFINITE;
@@ -203,7 +169,7 @@ static ArmResult ctrl_equivalent_control(const ArmController *c, const double q[
             X[1][i] = B[(2 + i) * NQ + 1];
             X[2][i] = n[2 + i];
         }
-        for (k = 0; k < 3; k++) cholesky_solve_factored(L, X[k]);
+        for (k = 0; k < 3; k++) arm_cholesky_solve(L, X[k], ND);
         for (i = 0; i < 2; i++) {
             double y[3];
             for (k = 0; k < 3; k++) {

@@ -141,34 +141,45 @@ void arm_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], cons
     }
 }
 
-/* Solve A x = b for symmetric positive definite A (row-major, overwritten by
- * its Cholesky factor L, lower triangle); b is overwritten by x.
- * Returns 0 if A is not positive definite. */
-static int cholesky_solve(double A[NQ * NQ], double b[NQ])
+int arm_cholesky_factor(double *A, int n)
 {
     int i, j, k;
-    for (j = 0; j < NQ; j++) {
-        double d = A[j * NQ + j];
-        for (k = 0; k < j; k++) d -= A[j * NQ + k] * A[j * NQ + k];
+    for (j = 0; j < n; j++) {
+        double d = A[j * n + j];
+        for (k = 0; k < j; k++) d -= A[j * n + k] * A[j * n + k];
         if (!(d > 0.0)) return 0;
         d = sqrt(d);
-        A[j * NQ + j] = d;
-        for (i = j + 1; i < NQ; i++) {
-            double s = A[i * NQ + j];
-            for (k = 0; k < j; k++) s -= A[i * NQ + k] * A[j * NQ + k];
-            A[i * NQ + j] = s / d;
+        A[j * n + j] = d;
+        for (i = j + 1; i < n; i++) {
+            double s = A[i * n + j];
+            for (k = 0; k < j; k++) s -= A[i * n + k] * A[j * n + k];
+            A[i * n + j] = s / d;
         }
     }
-    for (i = 0; i < NQ; i++) {          /* L y = b */
+    return 1;
+}
+
+void arm_cholesky_solve(const double *L, double *b, int n)
+{
+    int i, k;
+    for (i = 0; i < n; i++) {          /* L y = b */
         double s = b[i];
-        for (k = 0; k < i; k++) s -= A[i * NQ + k] * b[k];
-        b[i] = s / A[i * NQ + i];
+        for (k = 0; k < i; k++) s -= L[i * n + k] * b[k];
+        b[i] = s / L[i * n + i];
     }
-    for (i = NQ - 1; i >= 0; i--) {     /* L^T x = y */
+    for (i = n - 1; i >= 0; i--) {     /* L^T x = y */
         double s = b[i];
-        for (k = i + 1; k < NQ; k++) s -= A[k * NQ + i] * b[k];
-        b[i] = s / A[i * NQ + i];
+        for (k = i + 1; k < n; k++) s -= L[k * n + i] * b[k];
+        b[i] = s / L[i * n + i];
     }
+}
+
+/* Solve A x = b for symmetric positive definite A (NQ x NQ, overwritten by its
+ * Cholesky factor); b is overwritten by x. Returns 0 if A is not positive definite. */
+static int cholesky_solve(double A[NQ * NQ], double b[NQ])
+{
+    if (!arm_cholesky_factor(A, NQ)) return 0;
+    arm_cholesky_solve(A, b, NQ);
     return 1;
 }
 

@@ -128,6 +128,12 @@ ArmResult arm_rhs_tangent(const ArmModel *m, const double x[ARM_NX], const doubl
 /* Tangent of arm_outputs at x along tx. */
 void arm_outputs_tangent(const ArmModel *m, const double x[ARM_NX], const double tx[ARM_NX], double ty[ARM_NY]);
 
+/* Cholesky factor L (lower triangle, row-major n x n, overwriting A) of a symmetric positive
+ * definite A; returns 0 if A is not positive definite. */
+int arm_cholesky_factor(double *A, int n);
+/* Solve L L^T x = b in place (b becomes x) with the factor of arm_cholesky_factor. */
+void arm_cholesky_solve(const double *L, double *b, int n);
+
 /* Human-readable text of a result code. */
 const char *arm_result_text(ArmResult r);
 
