@@ -15,10 +15,15 @@ Three ways to run the same closed loop:
     of the default arm (16 Hz clamped, 29 Hz free): the RK4 local error,
     O((h omega)^5 / 120), is below 1e-7 of the state per step.
 `simulate_batch`
-    The fast path: the same equations (the controller's batched law, the
-    arm's equations through `BatchedArm`, the same RK4 and hold, the same
-    Euler update of the controller states) for many runs at once in numpy.
-    `tests/test_loops.py` holds it to the interconnect within 1e-6 rad.
+    The fast path: the same equations (the controller's law, the arm's
+    equations, the same RK4 and hold, the same Euler update of the
+    controller states) for many runs at once on the compiled engine
+    (`flexctl.engine`, the C twins of the laws and of the arm), with
+    per-run disturbances, true plants, gains and initial states.
+    ``backend="numpy"`` runs the batched Python laws on `BatchedArm`
+    instead (the documented fallback without a C compiler).
+    `tests/test_engine.py` holds the engine to the interconnect and to the
+    fallback within 1e-12 rad.
 
 A run that leaves the model's validity range (`flexctl.ModelValidityError`)
 or goes non-finite is returned flagged ``diverged``, never raised.
