@@ -279,6 +279,9 @@ def _ptr(a: np.ndarray | None) -> int | None:
 def default_threads() -> int:
     """Threads of an engine batch: ``$FLEXCTL_THREADS``, else the CPUs this process may use.
 
+    Inside a worker process of a process pool (the paper grid, sweeps, the
+    comparison) the default is 1: the pool already shares out the cores.
+
     Examples
     --------
     >>> from flexctl.engine import default_threads
@@ -290,6 +293,10 @@ def default_threads() -> int:
         if not env.isdigit() or int(env) < 1:
             raise ValueError(f"FLEXCTL_THREADS must be an integer >= 1, got {env!r}")
         return int(env)
+    import multiprocessing
+
+    if multiprocessing.parent_process() is not None:
+        return 1
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:          # not on Linux
