@@ -124,13 +124,18 @@ class Metrics:
         >>> d["status"], d["peak_torque[1]"], d["chattering_index[0]"]
         ('ok', 1.0, 0.0)
         """
-        out: dict[str, Any] = {}
-        for k, v in asdict(self).items():
-            if isinstance(v, tuple):
-                out.update({f"{k}[{i}]": x for i, x in enumerate(v)})
-            else:
-                out[k] = v
-        return out
+        return _flat_dict(self)
+
+
+def _flat_dict(metrics: Any) -> dict[str, Any]:
+    """A metrics dataclass as a flat dict, per-joint tuples named like the signals: ``name[0]``, ``name[1]``."""
+    out: dict[str, Any] = {}
+    for k, v in asdict(metrics).items():
+        if isinstance(v, tuple):
+            out.update({f"{k}[{i}]": x for i, x in enumerate(v)})
+        else:
+            out[k] = v
+    return out
 
 
 def _check(name: str, x: np.ndarray, nt: int) -> np.ndarray:
@@ -548,13 +553,7 @@ class TipMetrics:
         >>> TipMetrics("ok", (1e-3, 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, 0.0).as_dict()["residual_vibration[0]"]
         0.001
         """
-        out: dict[str, Any] = {}
-        for k, v in asdict(self).items():
-            if isinstance(v, tuple):
-                out.update({f"{k}[{i}]": x for i, x in enumerate(v)})
-            else:
-                out[k] = v
-        return out
+        return _flat_dict(self)
 
 
 def tip_metrics(t: np.ndarray, theta: np.ndarray, delta: np.ndarray, theta_d: np.ndarray, arm: Any = None,
