@@ -431,7 +431,7 @@ def _per_run(name: str, value: Any, nb: int, single: type | tuple) -> list:
 def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarray,
                    arm: Any = None, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,
                    params: Any = None, substeps: int = 1, x0: np.ndarray | None = None,
-                   backend: str = "c", threads: int | None = None) -> BatchResult:
+                   backend: str = "c", threads: int | None = None, reference: Any = None) -> BatchResult:
     """Fast path: many sampled-data closed-loop runs at once, on the compiled engine.
 
     Runs the equations of ``closed_loop(controller, arm_plant(arm),
@@ -466,6 +466,10 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     threads : int, optional
         Engine threads sharing the runs (default: `flexctl.engine.default_threads`);
         each run is computed by one thread, so results do not depend on it.
+    reference : tuple of 3 arrays, shape (2, nt) each, optional
+        A sampled reference ``(theta_d, dtheta_d, ddtheta_d)`` in place of eq. 41
+        (e.g. `flexctl.shaping.shaped_trajectory`); the plant starts at rest at
+        its first sample. `theta0`, `thetaF`, `tf` are then not used.
 
     Returns
     -------
@@ -515,7 +519,12 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         if p.n_q != law.model.n_q:
             raise ValueError(f"controller model has {law.model.n_q} coordinates, plant has {p.n_q}")
     nq = law.model.n_q
-    ref = trajectory(T, theta0, thetaF, tf)
+    if reference is None:
+        ref = trajectory(T, theta0, thetaF, tf)
+    else:
+        ref = tuple(np.asarray(r, dtype=float) for r in reference)
+        if len(ref) != 3 or any(r.shape != (2, nt) or not np.all(np.isfinite(r)) for r in ref):
+            raise ValueError(f"reference must be 3 finite arrays (theta_d, dtheta_d, ddtheta_d) of shape (2, {nt})")
     pos0 = ref[0][:, 0]
     if x0 is None:
         X0 = np.zeros((nb, 2 * nq))
@@ -528,7 +537,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         X0 = np.broadcast_to(X0, (nb, 2 * nq)).copy()
     if backend == "c":
         return _batch_engine(law, [g for _, g in gains], T, D, plants, X0, (theta0, thetaF, tf), ref, substeps,
-                             threads)
+                             threads, sampled=reference is not None)
     return _batch_numpy(law, [g for _, g in gains], T, D, plants, X0, ref, substeps)
 
 
@@ -550,16 +559,21 @@ def _tips(plants: list[FlexibleArm], q: np.ndarray) -> np.ndarray:
 
 
 def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarray, plants: list[FlexibleArm],
-                  X0: np.ndarray, move: tuple, ref: tuple, substeps: int, threads: int | None) -> BatchResult:
+                  X0: np.ndarray, move: tuple, ref: tuple, substeps: int, threads: int | None,
+                  sampled: bool = False) -> BatchResult:
     from . import engine
     from .reference import per_joint
 
     spec = engine.law_spec(law)
     G = np.stack([engine.pack_gains(spec, g) for g in gains])
-    th0, thF = per_joint("theta0", move[0]), per_joint("thetaF", move[1])
-    r6 = np.concatenate((th0, thF, per_joint("tf", move[2], positive=True)))
     z0 = np.tile(law.initial_state(), (D.shape[0], 1))
-    out = engine.run(spec, T, G, D, X0, z0, [p.params for p in plants], r6, substeps, threads=threads)
+    if sampled:         # the reference read at each sample (arm_engine_run_sampled)
+        r6, r_samples = np.zeros(6), np.concatenate(ref, axis=0).T
+    else:               # eq. 41 evaluated in C (ctrl_reference)
+        th0, thF = per_joint("theta0", move[0]), per_joint("thetaF", move[1])
+        r6, r_samples = np.concatenate((th0, thF, per_joint("tf", move[2], positive=True))), None
+    out = engine.run(spec, T, G, D, X0, z0, [p.params for p in plants], r6, substeps, threads=threads,
+                     r_samples=r_samples)
     diverged = out.status != 0
     t_div = np.where(diverged, T[np.clip(out.k_fail, 0, T.size - 1)], np.nan)
     msgs = [engine.failure_message(int(c), xf, p) if c else "" for c, xf, p in zip(out.status, out.x_fail, plants)]

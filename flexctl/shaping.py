@@ -456,45 +456,16 @@ def simulate_shaped(controller: ct.NonlinearIOSystem, shaper: Shaper, T: np.ndar
     >>> r.theta.shape, r.diverged.tolist()
     ((2, 200, 2), [False, False])
     """
-    from . import loops
-    from .loops import BatchResult, simulate_batch
+    from .loops import simulate_batch
 
     if not isinstance(shaper, Shaper):
         raise ValueError(f"shaper must be a Shaper, got {type(shaper).__name__}")
-    if backend not in loops.BACKENDS:
-        raise ValueError(f"backend must be one of {loops.BACKENDS}, got {backend!r}")
     T = np.asarray(T, dtype=float)
     if T.ndim != 1 or T.size < 2 or T[0] != 0 or not T[1] > 0 or not np.allclose(np.diff(T), T[1]):
         raise ValueError("T must be a uniform 1-D grid starting at 0 with at least 2 points")
-    D = np.asarray(d, dtype=float)
-    D = D[None] if D.ndim == 2 else D
-    if D.ndim != 3 or D.shape[1:] != (2, T.size) or not np.all(np.isfinite(D)):
-        raise ValueError(f"d must be finite with shape (nb, 2, {T.size}) or (2, {T.size}), got {np.shape(d)}")
-    # the other arguments (controller, arm, params, substeps) are checked by simulate_batch on two samples
-    simulate_batch(controller, T[:2], D[..., :2], arm, theta0, thetaF, tf, params, substeps, backend="numpy")
     ref = shaped_trajectory(T, shaper, theta0, thetaF, tf)
-    nb = D.shape[0]
-    plants = [loops._true_arm(a) for a in loops._per_run("arm", arm, nb, (loops.FlexibleArm, loops.ArmParameters))]
-    gains = [loops._law_gains(controller, p) for p in loops._per_run("params", params, nb, dict)]
-    law = gains[0][0]
-    nq = law.model.n_q
-    X0 = np.zeros((nb, 2 * nq))
-    X0[:, :2] = ref[0][:, 0]
-    G = [g for _, g in gains]
-    if backend == "numpy":
-        return loops._batch_numpy(law, G, T, D, plants, X0, ref, substeps)
-    from . import engine
-
-    spec = engine.law_spec(law)
-    r_samples = np.concatenate(ref, axis=0).T
-    z0 = np.tile(law.initial_state(), (nb, 1))
-    out = engine.run(spec, T, np.stack([engine.pack_gains(spec, g) for g in G]), D, X0, z0,
-                     [p.params for p in plants], np.zeros(6), substeps, threads=threads, r_samples=r_samples)
-    diverged = out.status != 0
-    t_div = np.where(diverged, T[np.clip(out.k_fail, 0, T.size - 1)], np.nan)
-    msgs = [engine.failure_message(int(c), xf, p) if c else "" for c, xf, p in zip(out.status, out.x_fail, plants)]
-    return BatchResult(T, out.q[..., :2], out.dq[..., :2], out.q[..., 2:], out.dq[..., 2:],
-                       loops._tips(plants, out.q), out.tau, out.s, ref[0].T, ref[1].T, diverged, out.z, msgs, t_div)
+    return simulate_batch(controller, T, d, arm, params=params, substeps=substeps, backend=backend,
+                          threads=threads, reference=ref)
 
 
 def plot_sensitivity(shapers: dict[str, Shaper] | Sequence[Shaper], omega: float, zeta: float = 0.0,
