@@ -390,9 +390,10 @@ def _rk4(arm: BatchedArm, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float
     where = np.full(q.shape, np.nan)
 
     def check(qs: np.ndarray) -> None:
-        new = (code == 0) & (arm.failure(qs) != 0)
+        f = arm.failure(qs)
+        new = (code == 0) & (f != 0)
         if new.any():
-            code[new] = arm.failure(qs[new])
+            code[new] = f[new]
             where[new] = qs[new]
 
     for _ in range(n):
