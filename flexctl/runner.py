@@ -107,10 +107,10 @@ def true_arm(mp: float | None = None, ei_scale: float = 1.0,
                            EI1=nominal.EI1 * ei_scale, EI2=nominal.EI2 * ei_scale)
 
 
-def _run(controller: str, sigma: float, seed: int, t_end: float, scaling: str,
-         mp: float | None, ei_scale: float):
-    """One run through the fast path: (setup, batch result, metrics)."""
-    check_case(controller, sigma, seed, t_end, scaling, mp, ei_scale)
+def _simulate(controller: str, t_end: float, scaling: str, cases: list[tuple], threads: int | None = None):
+    """Cases ``(sigma, seed, mp, ei_scale)`` of one controller as one engine batch: (setup, batch, metrics)."""
+    for sigma, seed, mp, ei in cases:
+        check_case(controller, sigma, seed, t_end, scaling, mp, ei)
     from .loops import simulate_batch
     from .metrics import Trajectory, compute_metrics
     from .paper import PaperSetup, make_controller
@@ -119,11 +119,20 @@ def _run(controller: str, sigma: float, seed: int, t_end: float, scaling: str,
     setup = PaperSetup(horizon=t_end, scaling=scaling)
     ctrl = make_controller(_controller_name(controller), setup)
     T = setup.T
-    d = disturbance(T, sigma, seed=seed, Tw=setup.Tw, scaling=scaling)
-    batch = simulate_batch(ctrl, T, d, arm=true_arm(mp, ei_scale), theta0=setup.theta0,
-                           thetaF=setup.thetaF, tf=setup.tf)
-    metrics = compute_metrics(Trajectory.from_batch(batch, 0), setup.theta0, setup.thetaF, setup.tf)
+    d = np.stack([disturbance(T, sigma, seed=seed, Tw=setup.Tw, scaling=scaling) for sigma, seed, _, _ in cases])
+    arms = [true_arm(mp, ei) for _, _, mp, ei in cases]
+    batch = simulate_batch(ctrl, T, d, arm=arms, theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf,
+                           threads=threads)
+    metrics = [compute_metrics(Trajectory.from_batch(batch, b), setup.theta0, setup.thetaF, setup.tf)
+               for b in range(len(cases))]
     return setup, batch, metrics
+
+
+def _run(controller: str, sigma: float, seed: int, t_end: float, scaling: str,
+         mp: float | None, ei_scale: float):
+    """One run through the fast path: (setup, batch result, metrics)."""
+    setup, batch, metrics = _simulate(controller, t_end, scaling, [(sigma, seed, mp, ei_scale)])
+    return setup, batch, metrics[0]
 
 
 def run_point(point: dict[str, Any]) -> dict[str, Any]:
@@ -371,30 +380,15 @@ def run_points(points: list[dict[str, Any]], threads: int | None = None) -> list
     >>> [r["status"] for r in run_points(pts)]
     ['ok', 'ok']
     """
-    from .loops import simulate_batch
-    from .metrics import Trajectory, compute_metrics
-    from .paper import PaperSetup, make_controller
-    from .reference import disturbance
-
     rows: list[dict[str, Any] | None] = [None] * len(points)
     groups: dict[tuple, list[int]] = {}
     for i, p in enumerate(points):
         groups.setdefault(_group_key(p), []).append(i)
     for (controller, t_end, _), idx in groups.items():
         scaling = points[idx[0]].get("options", {}).get("scaling", "acceleration")
-        for i in idx:
-            p = points[i]
-            check_case(controller, p["sigma"], p["seed"], t_end, scaling, p["mp"], p["ei_scale"])
-        setup = PaperSetup(horizon=t_end, scaling=scaling)
-        ctrl = make_controller(_controller_name(controller), setup)
-        T = setup.T
-        d = np.stack([disturbance(T, points[i]["sigma"], seed=points[i]["seed"], Tw=setup.Tw, scaling=scaling)
-                      for i in idx])
-        arms = [true_arm(points[i]["mp"], points[i]["ei_scale"]) for i in idx]
-        batch = simulate_batch(ctrl, T, d, arm=arms, theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf,
-                               threads=threads)
-        for b, i in enumerate(idx):
-            m = compute_metrics(Trajectory.from_batch(batch, b), setup.theta0, setup.thetaF, setup.tf)
+        cases = [(points[i]["sigma"], points[i]["seed"], points[i]["mp"], points[i]["ei_scale"]) for i in idx]
+        _, batch, metrics = _simulate(controller, t_end, scaling, cases, threads)
+        for b, (i, m) in enumerate(zip(idx, metrics)):
             row = m.as_dict()
             row["peak_tip_deflection"] = float(np.max(m.peak_tip_deflection))
             row["peak_torque"] = float(np.max(m.peak_torque))
