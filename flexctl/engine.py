@@ -85,7 +85,7 @@ def cache_dir() -> Path:
 def _compile(n_modes: int) -> Path:
     from . import fmu
 
-    cc = fmu.require_compiler() if hasattr(fmu, "require_compiler") else fmu._compiler()
+    cc = fmu.require_compiler()
     src = fmu.source_dir()
     files = {name: (src / name).read_bytes() for name in _SOURCES}
     files.update(fmu.model_headers(ArmParameters(n_modes=n_modes)))
@@ -459,10 +459,9 @@ class CPlant:
     def zoh_step(self, x: np.ndarray, u: np.ndarray, Ts: float, substeps: int) -> np.ndarray:
         """The state after one ZOH period (`flexctl.loops.zoh_plant`'s RK4), in C."""
         self._x[:], self._u[:] = x, u
-        start = self._x.copy()
         code = self.lib.engine_plant_zoh(*self._ptrs, Ts, substeps)
-        if code:
-            self._fail(code, start)
+        if code:                    # the C step leaves the state unchanged on failure
+            self._fail(code, self._x)
         return self._x.copy()
 
 
