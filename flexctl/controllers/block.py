@@ -244,24 +244,25 @@ class _Evaluator:
             self._rest_signals, self._rest_for = (sig, st), g
         return self._rest_signals
 
+    def _evaluate(self, x: np.ndarray, u: np.ndarray, g: dict[str, Any], ukey: bytes) -> tuple:
+        """(outputs, state rate) at one point, by the C twin or by the batched law."""
+        if self.c is not None:
+            iq, idq, r = self._index
+            tau, s, rate = self.c.evaluate(x, u[iq], u[idq], u[r:r + 6], g)
+            return np.concatenate((tau, s)), rate
+        if ukey != self._zero_key and u.any():             # (-0.0 entries are zero too)
+            sig, st = Signals.from_inputs(u, self.law.model.n_delta), None
+        else:               # all-zero trial inputs (every step's first pass): constant signals
+            sig, st = self._rest(u, g)
+        tau, s, rate = self.law.evaluate(x[None], sig, g, st)
+        return np.concatenate((tau[0], s[0])), rate[0]
+
     def __call__(self, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> tuple:
         g = self._gains if params is self._params else self.gains(params)
         key = (x.tobytes(), u.tobytes())
         hit = self._cache.get(key)
-        if hit is None and self.c is not None:
-            iq, idq, r = self._index
-            tau, s, rate = self.c.evaluate(x, u[iq], u[idq], u[r:r + 6], g)
-            hit = (np.concatenate((tau, s)), rate)
-            if len(self._cache) >= _CACHE_SIZE:
-                self._cache.pop(next(iter(self._cache)))
-            self._cache[key] = hit
-        elif hit is None:
-            if key[1] != self._zero_key and u.any():       # (-0.0 entries are zero too)
-                sig, st = Signals.from_inputs(u, self.law.model.n_delta), None
-            else:               # all-zero trial inputs (every step's first pass): constant signals
-                sig, st = self._rest(u, g)
-            tau, s, rate = self.law.evaluate(x[None], sig, g, st)
-            hit = (np.concatenate((tau[0], s[0])), rate[0])
+        if hit is None:
+            hit = self._evaluate(x, u, g, key[1])
             if len(self._cache) >= _CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[key] = hit
