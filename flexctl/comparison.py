@@ -34,7 +34,7 @@ import numpy as np
 from .controllers.block import DEFAULT_TAU_MAX
 from .stats import BreakingSigma, bisect_first, breaking_sigma, sigma_axis, wilson_interval
 
-__all__ = ["CONFIGS", "VARIANTS", "COMPARISON_AXIS", "TABLE1_SIGMAS", "Variant", "variants", "BreakRow",
+__all__ = ["SigmaRunner", "CONFIGS", "VARIANTS", "COMPARISON_AXIS", "TABLE1_SIGMAS", "Variant", "variants", "BreakRow",
            "Table1Row", "breaking_markdown", "table1_markdown", "verdict", "run_comparison", "gain_sets_markdown",
            "plot_breaking", "write_comparison", "update_docs", "generated_block", "summary_markdown"]
 
@@ -103,13 +103,23 @@ def variants(names: Sequence[str] | None = None) -> list[Variant]:
     return [by[n] for n in names]
 
 
-class _Runner:
-    """Runs seeds x sigma on the engine for one block; caches the divergence counts per sigma."""
+class SigmaRunner:
+    """Runs `seeds` seeds at a sigma (rad/s^2) on the engine for one block; caches the divergence counts.
 
-    def __init__(self, block, seeds: int, t_end: float) -> None:
+    Shared by the comparison and `flexctl.tune` (its breaking-sigma bisection).
+
+    Examples
+    --------
+    >>> from flexctl.comparison import SigmaRunner
+    >>> from flexctl.controllers import smc
+    >>> SigmaRunner(smc(), seeds=2, t_end=4.5).count(6.0)
+    0
+    """
+
+    def __init__(self, block, seeds: int, t_end: float, threads: int | None = None) -> None:
         from .paper import PaperSetup
 
-        self.block, self.seeds = block, seeds
+        self.block, self.seeds, self.threads = block, seeds, threads
         self.setup = PaperSetup(horizon=t_end)
         self.counts: dict[float, int] = {}
         self.batches: dict[float, Any] = {}
@@ -121,7 +131,7 @@ class _Runner:
         if sigma not in self.batches:
             s, T = self.setup, self.setup.T
             d = np.stack([disturbance(T, sigma, seed=k, Tw=s.Tw, scaling="acceleration") for k in range(self.seeds)])
-            b = simulate_batch(self.block, T, d, theta0=s.theta0, thetaF=s.thetaF, tf=s.tf)
+            b = simulate_batch(self.block, T, d, theta0=s.theta0, thetaF=s.thetaF, tf=s.tf, threads=self.threads)
             self.batches[sigma] = b
             self.counts[sigma] = int(b.diverged.sum())
         return self.batches[sigma]
@@ -132,7 +142,7 @@ class _Runner:
         return self.counts[sigma]
 
 
-def _bracket(run: _Runner, axis: Sequence[float]) -> BreakingSigma:
+def _bracket(run: SigmaRunner, axis: Sequence[float]) -> BreakingSigma:
     """Bisection for the first level where half diverge, then its neighbours until both sides are confident."""
     n = run.seeds
     lo, hi = bisect_first(len(axis), lambda j: 2 * run.count(axis[j]) >= n)
@@ -185,7 +195,7 @@ def _median(values: Sequence[float]) -> float:
 
 def _rows_for(variant: Variant, config: str, seeds: int, t_end: float, axis: Sequence[float],
               sigmas: Sequence[float]) -> tuple[BreakRow, list[Table1Row]]:
-    run = _Runner(variant.block(config), seeds, t_end)
+    run = SigmaRunner(variant.block(config), seeds, t_end)
     t1 = []
     for s in sigmas:
         b = run.batch(float(s))

@@ -141,8 +141,8 @@ def evaluate(controller: str, gains: dict[str, float], seeds: int = 10, t_end: f
     """
     from .loops import simulate_batch
     from .metrics import Trajectory, compute_metrics
+    from .comparison import SigmaRunner
     from .paper import PaperSetup
-    from .reference import disturbance
 
     setup = PaperSetup(horizon=t_end)
     T = setup.T
@@ -158,15 +158,10 @@ def evaluate(controller: str, gains: dict[str, float], seeds: int = 10, t_end: f
         return Candidate(key, stage, dict(gains), False, 0.0, float(m.precision), max(m.saturation_fraction),
                          runs, why)
 
-    def broken(j: int) -> bool:
-        nonlocal runs
-        d = np.stack([disturbance(T, axis[j], seed=k, Tw=setup.Tw, scaling="acceleration") for k in range(seeds)])
-        runs += seeds
-        return 2 * int(simulate_batch(ctrl, T, d, threads=threads).diverged.sum()) >= seeds
-
-    _, hi = bisect_first(len(axis), broken)
+    run = SigmaRunner(ctrl, seeds, t_end, threads)
+    _, hi = bisect_first(len(axis), lambda j: 2 * run.count(axis[j]) >= seeds)
     bs = axis[hi] if hi < len(axis) else math.inf
-    return Candidate(key, stage, dict(gains), True, bs, float(m.precision), 0.0, runs)
+    return Candidate(key, stage, dict(gains), True, bs, float(m.precision), 0.0, runs + seeds * len(run.counts))
 
 
 def _sobol(space: dict[str, tuple[float, float]], n: int, seed: int) -> list[dict[str, float]]:
