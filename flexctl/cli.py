@@ -318,21 +318,31 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .tune import SPACES, tune, write_gain_sets
+    from .tune import ROBUST_SPACES, SPACES, tune, write_gain_sets
 
-    names = list(SPACES) if args.controller == "all" else [args.controller]
+    spaces = SPACES if args.objective == "sigma" else ROBUST_SPACES
+    if args.controller != "all" and args.controller not in spaces:
+        raise UserError(f"--controller {args.controller} can only be tuned with --objective robust "
+                        f"(the sigma objective knows {', '.join(SPACES)})")
+    if args.objective == "robust" and args.t_end <= 6.0:
+        raise UserError(f"--t-end must be > 6 s with --objective robust (precision is taken over t >= 6 s), "
+                        f"got {args.t_end:g}")
+    names = list(spaces) if args.controller == "all" else [args.controller]
     out = _out_dir(args.out, "--out")
     target = _out_file(args.write_gain_sets, "--write-gain-sets", (".json",)) if args.write_gain_sets else None
     command = "flexctl " + " ".join(sys.argv[1:]) if sys.argv and sys.argv[0].endswith("flexctl") else None
     results = []
     for name in names:
+        tag = "" if args.objective == "sigma" else "_robust"
         r = tune(name, candidates=args.candidates, refine=args.refine, seeds=args.seeds, t_end=args.t_end,
-                 seed=args.seed, out=out / f"tune_{name}.jsonl", max_workers=args.workers,
-                 progress=not args.quiet, command=command)
-        (out / f"tuned_{name}.json").write_text(json.dumps(r.gain_set(), indent=2) + "\n")
+                 seed=args.seed, out=out / f"tune_{name}{tag}.jsonl", max_workers=args.workers,
+                 progress=not args.quiet, command=command, objective=args.objective)
+        (out / f"tuned_{name}{tag}.json").write_text(json.dumps(r.gain_set(), indent=2) + "\n")
         results.append(r)
-        print(f"{name}: breaking sigma {r.untuned.breaking_sigma:g} -> {r.best.breaking_sigma:g} rad/s^2, "
-              f"sigma=0 precision {r.best.precision:.2e} rad, gains {r.best.gains} ({r.runs} runs)")
+        where = "" if args.objective == "sigma" else " at the worst box corner"
+        status = "" if r.best.feasible else f" -- INFEASIBLE: {r.best.why}"
+        print(f"{name}: breaking sigma{where} {r.untuned.breaking_sigma:g} -> {r.best.breaking_sigma:g} rad/s^2, "
+              f"sigma=0 precision {r.best.precision:.2e} rad, gains {r.best.gains} ({r.runs} runs){status}")
     if target is not None:
         write_gain_sets(results, target)
         print(f"tuned gain sets written to {target}")
@@ -478,18 +488,22 @@ def build_parser() -> argparse.ArgumentParser:
                "which half the seeds diverge, subject to sigma = 0 precision <= 1e-3 rad and no torque-limit "
                "sample on the nominal move, inside sampled-data gain bounds. Seeded Sobol search; "
                "resumable through --out/tune_<controller>.jsonl.")
-    p.add_argument("--controller", choices=("sta", "nfsmc", "smc", "pd", "all"), default="all",
-                   help="what to tune")
+    p.add_argument("--controller", choices=("sta", "nfsmc", "smc", "pd", "composite", "all"), default="all",
+                   help="what to tune (composite: --objective robust only)")
+    p.add_argument("--objective", choices=("sigma", "robust"), default="sigma",
+                   help="sigma: breaking sigma on the nominal plant; robust: breaking sigma at the worst plant "
+                        "of the uncertainty box, constrained on every sampled plant (flexctl.tune_robust)")
     p.add_argument("--candidates", type=_type(">= 1", integer=True), default=64, help="Sobol points, stage 1")
     p.add_argument("--refine", type=_type(">= 0", integer=True), default=32, help="Sobol points, refinement")
-    p.add_argument("--seeds", type=_type(">= 1", integer=True), default=10, help="seeds per sigma")
+    p.add_argument("--seeds", type=_type(">= 1", integer=True), default=None,
+                   help="seeds per sigma (default 10; 5 per corner with --objective robust)")
     p.add_argument("--t-end", type=_type("> 4"), default=10.0, help="simulated time per run [s]")
     p.add_argument("--seed", type=_type(">= 0", integer=True), default=0, help="seed of the Sobol scrambling")
     p.add_argument("--workers", type=_type(">= 1", integer=True), default=None,
                    help="local processes (default: all cores)")
     p.add_argument("--out", default="flexctl-out/tune", help="output folder (resumed)")
     p.add_argument("--write-gain-sets", default=None, metavar="FILE",
-                   help="also write the gain-sets JSON (paper, untuned, tuned) with provenance")
+                   help="also write the gain-sets JSON with provenance (the tuned or robust set, by --objective)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_tune)
 

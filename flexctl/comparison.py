@@ -431,7 +431,8 @@ def gain_sets_markdown() -> str:
     for c, sets in load_gain_sets().items():
         for name, e in sets.items():
             g = e.get("gains")
-            gtxt = "none printed" if g is None else ", ".join(f"{k} = {v:.4g}" for k, v in g.items())
+            gtxt = "none" if g is None else ", ".join(f"{k} = {v:.4g}" if isinstance(v, (int, float)) else f"{k} = {v}"
+                                                     for k, v in g.items())
             p = e["provenance"]
             ptxt = p.get("note") or (f"`{p['command']}`; {p['objective']}; {p['search']}; {p['seeds']} seeds; "
                                      f"{p['runs']} runs; {p['date']}")

@@ -1,6 +1,6 @@
 """The shipped gain sets of every controller, each with its provenance.
 
-Three sets per controller (``"sta"``, ``"nfsmc"``, ``"smc"``, ``"pd"``):
+Four sets per controller (``"sta"``, ``"nfsmc"``, ``"smc"``, ``"pd"``, ``"composite"``):
 
 ``paper``
     As printed. The paper prints no numeric gain: only ``rho = 0.5`` for the
@@ -13,6 +13,11 @@ Three sets per controller (``"sta"``, ``"nfsmc"``, ``"smc"``, ``"pd"``):
     The result of `flexctl.tune` under its documented objective; the
     provenance records the command, the objective, the search, the number of
     runs and the date.
+``robust``
+    The result of ``flexctl tune --objective robust`` (`flexctl.tune_robust`):
+    the breaking sigma at the worst plant of the uncertainty box
+    `flexctl.robustness.DEFAULT_BOX`, constrained on every sampled plant;
+    the set may fix a law option (e.g. the decoupling variant) beside the gains.
 
 The sets live in ``flexctl/gain_sets.json`` (package data), written by
 ``flexctl tune --write-gain-sets``.
@@ -29,9 +34,9 @@ __all__ = ["GAIN_SETS_FILE", "SET_NAMES", "CONTROLLER_NAMES", "load_gain_sets", 
            "controller"]
 
 GAIN_SETS_FILE = Path(__file__).with_name("gain_sets.json")
-SET_NAMES = ("paper", "untuned", "tuned")
+SET_NAMES = ("paper", "untuned", "tuned", "robust")
 #: Controller keys -> the names used in tables and figures.
-CONTROLLER_NAMES = {"sta": "STA", "nfsmc": "NF-SMC", "smc": "SMC", "pd": "CT-PD"}
+CONTROLLER_NAMES = {"sta": "STA", "nfsmc": "NF-SMC", "smc": "SMC", "pd": "CT-PD", "composite": "composite SMC"}
 
 
 @lru_cache(maxsize=4)
@@ -46,7 +51,7 @@ def load_gain_sets(path: str | Path | None = None) -> dict[str, Any]:
     --------
     >>> from flexctl.gain_sets import load_gain_sets
     >>> sorted(load_gain_sets())
-    ['nfsmc', 'pd', 'smc', 'sta']
+    ['composite', 'nfsmc', 'pd', 'smc', 'sta']
     """
     return _read(str(GAIN_SETS_FILE if path is None else path))
 
@@ -57,6 +62,9 @@ def _entry(controller: str, name: str) -> dict[str, Any]:
         raise ValueError(f"controller must be one of {sorted(sets)}, got {controller!r}")
     if name not in SET_NAMES:
         raise ValueError(f"gain set must be one of {SET_NAMES}, got {name!r}")
+    if name not in sets[controller]:
+        raise ValueError(f"gain set {name!r} of {controller!r} is not shipped yet "
+                         f"(write it with 'flexctl tune --objective robust --write-gain-sets')")
     return sets[controller][name]
 
 

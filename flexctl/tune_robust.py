@@ -1,0 +1,270 @@
+"""The robust tuning objective: the breaking sigma at the worst plant of an uncertainty box.
+
+``flexctl tune --objective robust`` (`flexctl.tune.tune` with
+``objective="robust"``) evaluates a gain set under this protocol; the search
+(seeded Sobol, refinement, resumable JSON lines, process pool) is the one of
+`flexctl.tune`. The controller always keeps its nominal model; only the
+true plant changes.
+
+The protocol (`RobustProtocol`, built by `robust_protocol`):
+
+- **plants**: a sample of the box (`flexctl.robustness.DEFAULT_BOX` unless
+  given): its nominal coordinates (every factor 1, so the reference joint
+  friction the controllers do not model), ``sobol`` scrambled Sobol points
+  and the ``2^3`` corners of payload x EI0 x EI1 (hubs and friction at
+  factor 1 there);
+- **constraints at sigma = 0 on every sampled plant**, eq. 41 move, 10 s at
+  1 kHz, the default torque limit: no divergence; precision ``max |theta -
+  theta_F|`` over t >= 6 s <= 1e-3 rad; no sample at the torque limit; for
+  the vibration controllers (``composite``, and ``sta`` on the EI-shaped
+  reference of ``modal_shaper("EI", modes=(0, 1))``) the residual tip
+  vibration (max |w| from 1 s after the end of the commanded move to the end
+  of the run) <= 3 mm;
+- **objective**: the breaking sigma (the first level of the ratio-1.5 axis
+  at which at least half of ``seeds`` seeds diverge, `flexctl.stats.bisect_first`)
+  at the worst of the four payload x EI corners (EI of both links moved
+  together, hubs and friction at factor 1): a level counts as broken as
+  soon as one corner breaks there.
+
+Infeasible candidates are ranked by the fraction of plants on which the
+constraints hold, so that the search moves towards the feasible region.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from .params import ArmParameters
+
+__all__ = ["RobustProtocol", "RobustVerdict", "robust_protocol", "check_plants", "worst_corner_count",
+           "VIBRATION_CONTROLLERS", "PRECISION_FROM", "RESIDUAL_LIMIT"]
+
+#: Precision is measured over t >= this time [s] (the move ends at tf = 3 s).
+PRECISION_FROM = 6.0
+#: Residual tip vibration limit of the vibration controllers [m].
+RESIDUAL_LIMIT = 3e-3
+#: Controllers whose residual tip vibration is constrained, and the shaper their run uses (None: unshaped).
+VIBRATION_CONTROLLERS: dict[str, str | None] = {"composite": None, "sta": "EI"}
+
+
+@dataclass(frozen=True)
+class RobustProtocol:
+    """The plants and limits of the robust objective (see the module docstring).
+
+    Parameters
+    ----------
+    plants : tuple of ArmParameters
+        Where the sigma = 0 constraints must hold.
+    corners : tuple of ArmParameters
+        Where the breaking sigma is taken (its worst).
+    labels : tuple of str
+        One label per plant of `plants` (for messages).
+    seeds : int
+        Seeds per sigma level.
+    t_end : float
+        Run length [s].
+    precision_limit : float
+        [rad].
+    box : str
+        A description of the box, for the provenance.
+    """
+
+    plants: tuple
+    corners: tuple
+    labels: tuple
+    seeds: int = 5
+    t_end: float = 10.0
+    precision_limit: float = 1e-3
+    box: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("plants", "corners"):
+            values = getattr(self, name)
+            if not values or not all(isinstance(p, ArmParameters) for p in values):
+                raise ValueError(f"RobustProtocol.{name} must be a non-empty sequence of ArmParameters")
+        if len(self.labels) != len(self.plants):
+            raise ValueError(f"RobustProtocol.labels must have one label per plant ({len(self.plants)}), "
+                             f"got {len(self.labels)}")
+        if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
+            raise ValueError(f"RobustProtocol.seeds must be an int >= 1, got {self.seeds!r}")
+        if not (isinstance(self.t_end, (int, float)) and math.isfinite(self.t_end) and self.t_end > PRECISION_FROM):
+            raise ValueError(f"RobustProtocol.t_end must be > {PRECISION_FROM:g} s (precision is taken over "
+                             f"t >= {PRECISION_FROM:g} s), got {self.t_end!r}")
+
+    def describe(self) -> str:
+        """One line for the provenance."""
+        return (f"{len(self.plants)} plants of {self.box or 'a box'} at sigma = 0 (no divergence, precision over "
+                f"t >= {PRECISION_FROM:g} s <= {self.precision_limit:g} rad, no torque-limit sample, residual tip "
+                f"<= {RESIDUAL_LIMIT * 1e3:g} mm for {', '.join(VIBRATION_CONTROLLERS)}); breaking sigma at the "
+                f"worst of {len(self.corners)} payload x EI corners, {self.seeds} seeds")
+
+
+def robust_protocol(box: Any = None, sobol: int = 16, seed: int = 0, seeds: int = 5,
+                    t_end: float = 10.0) -> RobustProtocol:
+    """The protocol on `box` (default `flexctl.robustness.DEFAULT_BOX`).
+
+    Examples
+    --------
+    >>> from flexctl.tune_robust import robust_protocol
+    >>> p = robust_protocol(sobol=16)
+    >>> len(p.plants), len(p.corners)
+    (25, 4)
+    """
+    from .robustness import DEFAULT_BOX
+
+    box = DEFAULT_BOX if box is None else box
+    if isinstance(sobol, bool) or not isinstance(sobol, int) or sobol < 0:
+        raise ValueError(f"sobol: must be an int >= 0, got {sobol!r}")
+    centre = box.plant({})
+    sample = box.sobol(sobol, seed=seed).params if sobol else []
+    corners3, coords3 = box.corners(["payload", "EI0", "EI1"])
+    plants = [centre] + list(sample) + list(corners3)
+    labels = (["centre"] + [f"sobol {i}" for i in range(len(sample))]
+              + [", ".join(f"{k} x{c[k]:g}" for k in ("payload", "EI0", "EI1")) for c in coords3])
+    corners = box.corners(["payload", "EI"]).params
+    return RobustProtocol(tuple(plants), tuple(corners), tuple(labels), seeds, t_end, box=repr(box))
+
+
+@dataclass
+class RobustVerdict:
+    """What `check_plants` found: feasible, the fraction of plants that pass, the worst values, why not."""
+
+    feasible: bool
+    passed: float
+    precision: float
+    saturation: float
+    residual: float
+    runs: int
+    why: str = ""
+    per_plant: list = field(default_factory=list, repr=False)
+
+
+def _horizon(protocol: RobustProtocol):
+    from .paper import PaperSetup
+
+    return PaperSetup(horizon=protocol.t_end)
+
+
+def _run(block: Any, protocol: RobustProtocol, plants: Sequence[ArmParameters], d: np.ndarray,
+         shaper: str | None, threads: int | None):
+    """One engine batch of `block` on `plants` (eq. 41, or the shaped move); (batch, end of move)."""
+    from .loops import simulate_batch
+
+    s = _horizon(protocol)
+    if shaper is None:
+        b = simulate_batch(block, s.T, d, arm=list(plants), theta0=s.theta0, thetaF=s.thetaF, tf=s.tf,
+                           threads=threads)
+        return b, s.tf
+    from .shaping import modal_shaper, simulate_shaped
+
+    sh = modal_shaper(shaper, modes=(0, 1))
+    b = simulate_shaped(block, sh, s.T, d, arm=list(plants), theta0=s.theta0, thetaF=s.thetaF, tf=s.tf,
+                        threads=threads)
+    return b, s.tf + sh.duration
+
+
+def _plant_failures(b: Any, t_move_end: float, protocol: RobustProtocol, residual: bool) -> list[dict[str, Any]]:
+    """Per run: precision, saturation, residual and the first violated constraint ('' if none)."""
+    from .metrics import residual_tip_vibration, saturation_fraction
+
+    t = b.t
+    after = t >= PRECISION_FROM - 1e-9
+    out = []
+    for i in range(b.theta.shape[0]):
+        if b.diverged[i]:
+            out.append(dict(precision=math.inf, saturation=math.nan, residual=math.inf,
+                            why=f"diverged at {b.t_diverged[i]:.2f} s ({b.message[i]})"))
+            continue
+        prec = float(np.max(np.abs(b.theta[i][after] - b.theta_d[-1])))
+        sat = max(saturation_fraction(b.tau[i][:, k], float(b.tau_max[k])) for k in range(2))
+        res = math.nan
+        if residual:
+            res = max(residual_tip_vibration(t, b.tip_deflection[i], t_move_end,
+                                             window=(1.0, float(t[-1]) - t_move_end)))
+        why = (f"precision {prec:.3g} rad > {protocol.precision_limit:g}" if not prec <= protocol.precision_limit
+               else f"torque at the limit on {sat:.1%} of samples" if sat > 0
+               else f"residual tip {res * 1e3:.3g} mm > {RESIDUAL_LIMIT * 1e3:g}" if residual and not res <= RESIDUAL_LIMIT
+               else "")
+        out.append(dict(precision=prec, saturation=sat, residual=res, why=why))
+    return out
+
+
+def check_plants(controller: str, block: Any, protocol: RobustProtocol, threads: int | None = 1,
+                 shaped_block: Any = None) -> RobustVerdict:
+    """The sigma = 0 constraints of `protocol` for `block` on every sampled plant.
+
+    Parameters
+    ----------
+    controller : str
+        Registry key (decides whether the residual tip is constrained, and for
+        ``"sta"`` the shaped run).
+    block : control.NonlinearIOSystem
+        The controller block (nominal model).
+    protocol : RobustProtocol
+    threads : int, optional
+        Engine threads.
+    shaped_block : control.NonlinearIOSystem, optional
+        The block for the shaped run (default: `block`).
+
+    Examples
+    --------
+    >>> from flexctl.params import ArmParameters
+    >>> from flexctl.tune import make_tuned_controller
+    >>> from flexctl.tune_robust import RobustProtocol, check_plants
+    >>> p = RobustProtocol((ArmParameters(),), (ArmParameters(),), ("nominal",), t_end=6.5)
+    >>> v = check_plants("pd", make_tuned_controller("pd", {"lam": 20.0, "K": 50.0}), p)
+    >>> v.feasible, v.passed
+    (True, 1.0)
+    """
+    s = _horizon(protocol)
+    plants = list(protocol.plants)
+    d = np.zeros((len(plants), 2, s.T.size))
+    shaper = VIBRATION_CONTROLLERS.get(controller, "none")
+    b, t_move = _run(block, protocol, plants, d, None, threads)
+    rows = _plant_failures(b, t_move, protocol, residual=controller in VIBRATION_CONTROLLERS and shaper is None)
+    runs = len(plants)
+    if controller in VIBRATION_CONTROLLERS and shaper is not None:
+        bs, t_sh = _run(shaped_block or block, protocol, plants, d, shaper, threads)
+        shaped = _plant_failures(bs, t_sh, protocol, residual=True)
+        runs += len(plants)
+        for r, rs in zip(rows, shaped):
+            r["residual"] = rs["residual"]
+            if not r["why"] and rs["why"]:
+                r["why"] = f"with the {shaper} shaper: {rs['why']}"
+    bad = [i for i, r in enumerate(rows) if r["why"]]
+    worst = max(rows, key=lambda r: r["precision"])
+    why = ""
+    if bad:
+        i = bad[0]
+        why = f"{rows[i]['why']} on plant {protocol.labels[i]} ({len(bad)} of {len(rows)} plants fail)"
+    fin = [r["residual"] for r in rows if not math.isnan(r["residual"])]
+    return RobustVerdict(not bad, round(1.0 - len(bad) / len(rows), 6), worst["precision"],
+                         max((r["saturation"] for r in rows if not math.isnan(r["saturation"])), default=math.nan),
+                         max(fin) if fin else math.nan, runs, why, rows)
+
+
+def worst_corner_count(block: Any, protocol: RobustProtocol, sigma: float, threads: int | None = 1) -> int:
+    """The largest number of diverging seeds (of ``protocol.seeds``) over the corners at `sigma` [rad/s^2].
+
+    Examples
+    --------
+    >>> from flexctl.params import ArmParameters
+    >>> from flexctl.tune import make_tuned_controller
+    >>> from flexctl.tune_robust import RobustProtocol, worst_corner_count
+    >>> p = RobustProtocol((ArmParameters(),), (ArmParameters(),), ("nominal",), seeds=2, t_end=6.5)
+    >>> worst_corner_count(make_tuned_controller("pd", {"lam": 20.0, "K": 50.0}), p, 0.0)
+    0
+    """
+    from .reference import disturbance
+
+    s = _horizon(protocol)
+    n, corners = protocol.seeds, list(protocol.corners)
+    d = np.stack([disturbance(s.T, sigma, seed=k, Tw=s.Tw, scaling="acceleration")
+                  for _ in corners for k in range(n)])
+    arms = [p for p in corners for _ in range(n)]
+    b, _ = _run(block, protocol, arms, d, None, threads)
+    return int(b.diverged.reshape(len(corners), n).sum(axis=1).max())
