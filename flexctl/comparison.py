@@ -34,7 +34,7 @@ import numpy as np
 from .controllers.block import DEFAULT_TAU_MAX
 from .stats import BreakingSigma, bisect_first, breaking_sigma, sigma_axis, wilson_interval
 
-__all__ = ["SigmaRunner", "CONFIGS", "VARIANTS", "COMPARISON_AXIS", "TABLE1_SIGMAS", "Variant", "variants", "BreakRow",
+__all__ = ["SigmaRunner", "bracket", "CONFIGS", "VARIANTS", "COMPARISON_AXIS", "TABLE1_SIGMAS", "Variant", "variants", "BreakRow",
            "Table1Row", "breaking_markdown", "table1_markdown", "verdict", "run_comparison", "gain_sets_markdown",
            "plot_breaking", "write_comparison", "update_docs", "generated_block", "summary_markdown"]
 
@@ -106,7 +106,9 @@ def variants(names: Sequence[str] | None = None) -> list[Variant]:
 class SigmaRunner:
     """Runs `seeds` seeds at a sigma (rad/s^2) on the engine for one block; caches the divergence counts.
 
-    Shared by the comparison and `flexctl.tune` (its breaking-sigma bisection).
+    Shared by the comparison, `flexctl.tune` (its breaking-sigma bisection) and
+    the two-axis verdict of `flexctl.robustness` (`arm`: the true plant, the
+    nominal arm by default; the block keeps its own nominal model).
 
     Examples
     --------
@@ -116,10 +118,10 @@ class SigmaRunner:
     0
     """
 
-    def __init__(self, block, seeds: int, t_end: float, threads: int | None = None) -> None:
+    def __init__(self, block, seeds: int, t_end: float, threads: int | None = None, arm: Any = None) -> None:
         from .paper import PaperSetup
 
-        self.block, self.seeds, self.threads = block, seeds, threads
+        self.block, self.seeds, self.threads, self.arm = block, seeds, threads, arm
         self.setup = PaperSetup(horizon=t_end)
         self.counts: dict[float, int] = {}
         self.batches: dict[float, Any] = {}
@@ -131,7 +133,8 @@ class SigmaRunner:
         if sigma not in self.batches:
             s, T = self.setup, self.setup.T
             d = np.stack([disturbance(T, sigma, seed=k, Tw=s.Tw, scaling="acceleration") for k in range(self.seeds)])
-            b = simulate_batch(self.block, T, d, theta0=s.theta0, thetaF=s.thetaF, tf=s.tf, threads=self.threads)
+            b = simulate_batch(self.block, T, d, arm=self.arm, theta0=s.theta0, thetaF=s.thetaF, tf=s.tf,
+                               threads=self.threads)
             self.batches[sigma] = b
             self.counts[sigma] = int(b.diverged.sum())
         return self.batches[sigma]
@@ -142,7 +145,7 @@ class SigmaRunner:
         return self.counts[sigma]
 
 
-def _bracket(run: SigmaRunner, axis: Sequence[float]) -> BreakingSigma:
+def bracket(run: SigmaRunner, axis: Sequence[float]) -> BreakingSigma:
     """Bisection for the first level where half diverge, then its neighbours until both sides are confident."""
     n = run.seeds
     lo, hi = bisect_first(len(axis), lambda j: 2 * run.count(axis[j]) >= n)
@@ -208,7 +211,7 @@ def _rows_for(variant: Variant, config: str, seeds: int, t_end: float, axis: Seq
     if nominal.diverged:        # no disturbance needed: the breaking sigma is 0
         br = BreakingSigma(0.0, 0.0, 0.0, (0.0,), (run.counts[0.0],), seeds)
     else:
-        br = _bracket(run, axis)
+        br = bracket(run, axis)
     return BreakRow(variant.name, config, br, float(nominal.precision), float(max(nominal.peak_torque))), t1
 
 
