@@ -12,6 +12,7 @@ ours stands in between.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
@@ -26,7 +27,8 @@ import numpy as np
 
 from .progress import Progress
 
-__all__ = ["SweepGrid", "SweepResult", "sweep", "read_rows", "summarize", "point_key", "plot_robustness"]
+__all__ = ["SweepGrid", "SweepResult", "sweep", "read_rows", "summarize", "point_key", "plot_robustness",
+           "stream_rows", "truncate_partial_line", "append_row"]
 
 _AXES = ("controller", "sigma", "seed", "mp", "ei_scale")
 
@@ -152,7 +154,7 @@ def read_rows(path: str | os.PathLike) -> list[dict[str, Any]]:
     return rows
 
 
-def _truncate_partial_line(path: Path) -> None:
+def truncate_partial_line(path: Path) -> None:
     """Cut an unterminated last line so that appends start on a fresh line."""
     if not path.exists() or path.stat().st_size == 0:
         return
@@ -163,7 +165,8 @@ def _truncate_partial_line(path: Path) -> None:
         fh.truncate(data.rfind(b"\n") + 1)
 
 
-def _append(fh, row: dict[str, Any]) -> None:
+def append_row(fh, row: dict[str, Any]) -> None:
+    """Append one row as a JSON line, flushed and fsync'ed (an interrupted run loses nothing)."""
     fh.write(json.dumps(row, sort_keys=True) + "\n")
     fh.flush()
     os.fsync(fh.fileno())
@@ -244,37 +247,92 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
         raise ValueError(f"chunk_size must be an int >= 1, got {chunk_size!r}")
     batched = runner is None
     if batched:
-        from .runner import run_point as runner
+        from .runner import _group_key
+
+        run_chunk: Callable[[list[dict[str, Any]]], list[dict[str, Any]]] = _run_chunk
+    else:
+        run_chunk, _group_key, chunk_size = functools.partial(_run_each, runner), None, 1
+    points = grid.points()
+    done, ran = stream_rows(points, run_chunk, out, executor=executor, max_workers=max_workers, progress=progress,
+                            chunk_size=chunk_size, group=_group_key, label="sweep",
+                            note=lambda r: f"{r['controller']} sigma={r['sigma']:g}: {r['status']}")
+    return SweepResult([done[p["key"]] for p in points], Path(out), ran=ran, skipped=len(points) - ran)
+
+
+def stream_rows(points: Sequence[dict[str, Any]], run_chunk: Callable[[list[dict[str, Any]]], list[dict[str, Any]]],
+                out: str | os.PathLike, executor: Executor | None = None, max_workers: int | None = None,
+                progress: bool = True, chunk_size: int | None = None, group: Callable[[dict], Any] | None = None,
+                label: str = "runs", note: Callable[[dict], str] | None = None, inline: bool = False
+                ) -> tuple[dict[str, dict[str, Any]], int]:
+    """The machinery of `sweep`, for any study: run the points not yet in `out`, one fsync'ed line per row.
+
+    Each point is a dict with a unique ``key``; `run_chunk` maps a list of
+    points to their rows (each with that ``key``) and must be picklable for
+    process pools. Points that share ``group(point)`` are chunked together
+    (`chunk_size` each; default: four tasks per worker, at most 32 points).
+    Rows are appended to the JSON-lines file `out` as chunks finish (a
+    truncated last line of an interrupted write is cut first), so an
+    interrupted run loses nothing and a rerun skips the points found there.
+
+    Parameters
+    ----------
+    executor : concurrent.futures.Executor, optional
+        Where chunks run; default a `ProcessPoolExecutor` of `max_workers`
+        (not used for ``inline=True``). An executor passed in is not shut down.
+    inline : bool
+        Run the chunks one after the other in this process (no executor).
+
+    Returns
+    -------
+    (dict, int)
+        Every row by key (found and new), and the number of points run now.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from flexctl.sweep import stream_rows
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "rows.jsonl"
+    >>> pts = [{"key": f"p{i}", "x": i} for i in range(3)]
+    >>> square = lambda chunk: [{"key": p["key"], "y": p["x"] ** 2} for p in chunk]
+    >>> rows, ran = stream_rows(pts, square, out, progress=False, inline=True)
+    >>> ran, rows["p2"]["y"], stream_rows(pts, square, out, progress=False, inline=True)[1]
+    (3, 4, 0)
+    """
+    if executor is not None and not isinstance(executor, Executor):
+        raise ValueError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
+    if max_workers is not None and (not isinstance(max_workers, int) or max_workers < 1):
+        raise ValueError(f"max_workers must be an int >= 1, got {max_workers!r}")
+    if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int)
+                                   or chunk_size < 1):
+        raise ValueError(f"chunk_size must be an int >= 1, got {chunk_size!r}")
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _truncate_partial_line(path)
-    points = grid.points()
+    truncate_partial_line(path)
     wanted = {p["key"] for p in points}
     done = {r["key"]: r for r in read_rows(path) if r.get("key") in wanted}
     pending = [p for p in points if p["key"] not in done]
-    own = executor is None and pending
+    own = executor is None and not inline and pending
     if own:
         executor = ProcessPoolExecutor(max_workers=max_workers)
+    workers = max_workers or os.cpu_count() or 1
+    chunks = _chunks(pending, chunk_size or _auto_chunk(len(pending), workers), group)
     try:
         with open(path, "a", encoding="utf-8") as fh, \
-                Progress(len(pending), "sweep", enabled=progress and bool(pending)) as bar:
-            if batched:
-                workers = max_workers or os.cpu_count() or 1
-                chunks = _chunks(pending, chunk_size or _auto_chunk(len(pending), workers))
-                futures = [executor.submit(_run_chunk, c) for c in chunks]
+                Progress(len(pending), label, enabled=progress and bool(pending)) as bar:
+            if inline:
+                results: Iterable = (run_chunk(c) for c in chunks)
             else:
-                futures = [executor.submit(_run_one, runner, p) for p in pending]
-            for fut in as_completed(futures):
-                result = fut.result()
-                for row in (result if isinstance(result, list) else [result]):
-                    _append(fh, row)
+                futures = [executor.submit(run_chunk, c) for c in chunks]
+                results = (f.result() for f in as_completed(futures))
+            for result in results:
+                for row in result:
+                    append_row(fh, row)
                     done[row["key"]] = row
-                    bar.advance(note=f"{row['controller']} sigma={row['sigma']:g}: {row['status']}")
+                    bar.advance(note=note(row) if note else "")
     finally:
         if own:
             executor.shutdown(cancel_futures=True)
-    rows = [done[p["key"]] for p in points]
-    return SweepResult(rows, path, ran=len(pending), skipped=len(points) - len(pending))
+    return done, len(pending)
 
 
 def _auto_chunk(n: int, workers: int) -> int:
@@ -282,13 +340,12 @@ def _auto_chunk(n: int, workers: int) -> int:
     return max(1, min(32, math.ceil(n / (4 * workers))))
 
 
-def _chunks(points: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
-    """Consecutive chunks of points that share a controller, a horizon and options."""
-    from .runner import _group_key
-
-    groups: dict[tuple, list[dict[str, Any]]] = {}
+def _chunks(points: list[dict[str, Any]], size: int, group: Callable[[dict], Any] | None = None
+            ) -> list[list[dict[str, Any]]]:
+    """Consecutive chunks of points that share ``group(point)`` (e.g. a controller, a horizon and options)."""
+    groups: dict[Any, list[dict[str, Any]]] = {}
     for p in points:
-        groups.setdefault(_group_key(p), []).append(p)
+        groups.setdefault(group(p) if group else None, []).append(p)
     return [g[i:i + size] for g in groups.values() for i in range(0, len(g), size)]
 
 
@@ -312,6 +369,11 @@ def _row(point: dict[str, Any], metrics: dict[str, Any], elapsed: float) -> dict
     row.update(status=status, message=message, elapsed_s=elapsed)
     row.update({k: _jsonable(v) for k, v in metrics.items()})
     return row
+
+
+def _run_each(runner: Callable[[dict[str, Any]], dict[str, Any]], points: list[dict[str, Any]]
+              ) -> list[dict[str, Any]]:
+    return [_run_one(runner, p) for p in points]
 
 
 def _run_one(runner: Callable[[dict[str, Any]], dict[str, Any]], point: dict[str, Any]) -> dict[str, Any]:
@@ -429,3 +491,8 @@ def plot_robustness(table: Sequence[dict[str, Any]], path: str | os.PathLike, me
     plt.close(fig)
     return Path(path)
 
+
+
+# the former private names (flexctl.tune uses them)
+_append = append_row
+_truncate_partial_line = truncate_partial_line
