@@ -88,3 +88,164 @@ def test_relative_and_absolute_bounds():
 def test_box_validation(make, match):
     with pytest.raises(ValueError, match=match):
         make()
+
+
+# ------------------------------------------------------------------ the atlas
+import json  # noqa: E402
+import os  # noqa: E402
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import textwrap  # noqa: E402
+import time  # noqa: E402
+
+from flexctl.robustness import atlas, default_plants, make_controller  # noqa: E402
+from flexctl.sweep import read_rows  # noqa: E402
+
+
+def _strip(rows):
+    return [json.dumps(r, sort_keys=True) for r in rows]
+
+
+def test_atlas_reproduces_simulate_batch(tmp_path):
+    """The atlas's numbers are those of simulate_batch on the same plant, measured as the issue defines them."""
+    from flexctl.gain_sets import controller
+    from flexctl.loops import simulate_batch
+    from flexctl.reference import disturbance
+    from flexctl.shaping import modal_shaper, shaped_trajectory
+
+    plants = DEFAULT_BOX.corners(["payload"])
+    res = atlas(["pd", "sta+zvd"], "tuned", plants=plants, sigmas=(0.0, 40.0), seeds=(3,), t_end=10.0,
+                out=tmp_path / "a.jsonl", progress=False)
+    assert len(res.rows) == 2 * 2 * 2 and res.ran == 8
+    T = np.arange(0, 10, 1e-3)
+    shaper = modal_shaper("ZVD", modes=(0, 1))
+    for r in res.rows:
+        kw = {} if r["controller"] == "pd" else {"reference": shaped_trajectory(T, shaper, 0.0, 0.5, 3.0)}
+        d = disturbance(T, r["sigma"], seed=3, scaling="acceleration")
+        b = simulate_batch(controller("pd" if r["controller"] == "pd" else "sta", "tuned"), T, d,
+                           arm=plants.params[r["plant"]], **kw)
+        assert r["diverged"] == bool(b.diverged[0])
+        assert r["peak_torque"] == np.nanmax(np.abs(b.tau[0]))
+        if r["diverged"]:
+            assert r["precision"] is None and r["stop"] == b.message[0] and not r["meets_targets"]
+            continue
+        t_move = 3.0 + (0.0 if r["controller"] == "pd" else shaper.duration)
+        window = (b.t >= t_move + 1) & (b.t <= t_move + 5)
+        assert r["residual_tip"] == np.max(np.abs(b.tip_deflection[0][window]))
+        assert r["precision"] == np.max(np.abs(b.theta[0][b.t >= 6.0] - 0.5))
+        assert r["payload"] == plants.coords[r["plant"]]["payload"] and r["friction"] == 1.0
+        assert r["meets_targets"] == (r["precision"] <= 1e-3 and r["residual_tip"] <= 3e-3)
+    assert sum(not r["diverged"] for r in res.rows) >= 4
+    assert "8 runs of 2 controllers" in repr(res) and len(repr(res)) < 200
+    # the sigma = 40 disturbance is felt
+    by = {(r["controller"], r["plant"], r["sigma"]): r for r in res.rows}
+    assert by[("pd", 0, 40.0)]["peak_torque"] != by[("pd", 0, 0.0)]["peak_torque"]
+
+
+def test_who_failed_on_real_stops(tmp_path):
+    """Tuned STA at EI x 0.8 diverges; each stop is classified by the documented rule, recomputed here."""
+    from flexctl.gain_sets import controller
+    from flexctl.loops import simulate_batch
+
+    plants = DEFAULT_BOX.grid({"payload": (0.5, 1.5), "EI": (0.8,)})
+    res = atlas(["sta"], "tuned", plants=plants, t_end=8.0, out=tmp_path / "w.jsonl", progress=False)
+    T = np.arange(0, 8, 1e-3)
+    for r in res.rows:
+        assert r["diverged"] and r["who_failed"] in ("controller", "actuator", "model")
+        assert r["precision"] is None and not r["meets_targets"] and 0 < r["t_diverged"] < 8
+        b = simulate_batch(controller("sta", "tuned"), T, np.zeros((2, T.size)), arm=plants.params[r["plant"]])
+        assert r["stop"] == b.message[0] and r["t_diverged"] == b.t_diverged[0]
+        last = b.tau[0][(T >= r["t_diverged"] - 0.5) & (T <= r["t_diverged"])]
+        last = last[np.isfinite(last).all(axis=1)]
+        saturated = np.max(np.mean(np.abs(last) >= np.array([2.0, 0.8]) * (1 - 1e-12), axis=0)) > 0.5
+        expected = ("controller" if r["stop"].startswith("controller's nominal model") else
+                    "actuator" if saturated else "model")
+        assert r["who_failed"] == expected
+        if expected == "model":
+            assert "B(q) is not positive definite" in r["stop"] or "beyond the model's range" in r["stop"]
+
+
+def test_killed_atlas_resumes_to_the_rows_of_an_uninterrupted_one(tmp_path):
+    out = tmp_path / "killed.jsonl"
+    kw = dict(controllers=["sta", "pd"], gain_set="tuned", sigmas=(0.0, 40.0), seeds=2, t_end=8.0)
+    script = textwrap.dedent(f"""
+        from flexctl.robustness import atlas, default_plants
+        atlas(plants=default_plants(3), out={str(out)!r}, chunk_size=1, progress=False, **{kw!r})
+    """)
+    env = dict(os.environ, FLEXCTL_THREADS="1")
+    proc = subprocess.Popen([sys.executable, "-c", script], start_new_session=True, env=env)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(read_rows(out)) < 5 and proc.poll() is None:
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = read_rows(out)
+    n = 2 * 9 * 2 * 2
+    assert 5 <= len(before) < n, "the atlas was not killed half-way"
+    with open(out, "a") as fh:                     # an interrupted write: half a row
+        fh.write('{"controller": "st')
+    resumed = atlas(plants=default_plants(3), out=out, chunk_size=7, progress=False, **kw)
+    assert resumed.skipped == len(before) and resumed.ran == n - len(before)
+    rows = read_rows(out)
+    assert len(rows) == n and len({r["key"] for r in rows}) == n
+    whole = atlas(plants=default_plants(3), out=tmp_path / "whole.jsonl", progress=False, **kw)
+    assert _strip(resumed.rows) == _strip(whole.rows)
+
+
+def test_dask_rows_equal_serial_rows(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    kw = dict(controllers=["smc", "composite"], gain_set="untuned", plants=default_plants(2), sigmas=(0.0, 40.0),
+              t_end=8.0, progress=False)
+    serial = atlas(out=tmp_path / "serial.jsonl", **kw)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        remote = atlas(out=tmp_path / "dask.jsonl", executor=client.get_executor(), chunk_size=3, **kw)
+    assert remote.ran == len(serial.rows) == 16
+    assert _strip(remote.rows) == _strip(serial.rows)
+
+
+def test_controller_table_and_gain_sets():
+    sta = make_controller("sta", "tuned")
+    assert sta.params["sta_lam"] == pytest.approx(95.73)
+    assert make_controller("composite", "untuned").name == "comp"
+    with pytest.raises(ValueError, match="the composite SMC has no gain set 'tuned' yet"):
+        make_controller("composite", "tuned")
+    with pytest.raises(ValueError, match="gain set must be one of"):
+        make_controller("pd", "robustest")
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(controllers=["lqr"]), "controllers must hold names from sta, nfsmc"),
+    (dict(sigmas=(0.0, float("nan"))), "sigmas must hold finite numbers >= 0"),
+    (dict(seeds=0), "seeds must be a count >= 1"),
+    (dict(seeds=(1, 1)), "seeds must not repeat"),
+    (dict(sensors="encoder"), "sensors must be one of ideal"),
+    (dict(controllers=["sta+zvd"], t_end=8.0), r"t_end must be >= 8.79 s for 'sta\+zvd'"),
+    (dict(plants=[1.0]), "plants must be an UncertaintyBox"),
+    (dict(executor=object()), "executor must be a concurrent.futures.Executor"),
+])
+def test_bad_atlas_arguments(kwargs, match, tmp_path):
+    with pytest.raises(ValueError, match=match):
+        atlas(**{"controllers": ["sta"], "out": tmp_path / "x.jsonl", "progress": False, **kwargs})
+    assert not (tmp_path / "x.jsonl").exists()
+
+
+def test_outputs_table_csv_and_heatmaps(tmp_path):
+    res = atlas(["sta", "composite"], "untuned", plants=default_plants(2), sigmas=(0.0, 40.0), t_end=8.0,
+                out=tmp_path / "runs.jsonl", progress=False)
+    paths = res.write(tmp_path / "out")
+    header = paths["csv"].read_text().splitlines()[0].split(",")
+    assert header[:9] == ["controller", "label", "gain_set", "plant", "payload", "EI0", "EI1", "hubs", "friction"]
+    assert {"who_failed", "precision", "residual_tip", "peak_torque", "meets_targets", "stop"} <= set(header)
+    assert len(paths["csv"].read_text().splitlines()) == 1 + 16
+    summary = paths["summary"].read_text()
+    assert "| STA | 8 |" in summary and "| composite SMC | 8 |" in summary
+    for key in ("heatmaps_sigma0", "heatmaps_sigma40"):
+        assert paths[key].stat().st_size > 20000
+    table = res.summary()
+    assert [t["runs"] for t in table] == [8, 8]
+    assert all(t["diverged"] == t["controller_failed"] + t["actuator_failed"] + t["model_failed"] for t in table)
+    scattered = atlas(["pd"], "tuned", plants=DEFAULT_BOX.sobol(4), t_end=8.0, out=tmp_path / "s.jsonl",
+                      progress=False)
+    assert scattered.plot_heatmaps(tmp_path / "sobol.png").stat().st_size > 10000
