@@ -1,7 +1,7 @@
 """The ``flexctl`` command line: a thin layer that parses arguments and calls the library.
 
 Commands: ``demo``, ``simulate``, ``modes``, ``fmu build``, ``fmu build-controller``,
-``fmu build-ssp``, ``sweep``, ``bench``.
+``fmu build-ssp``, ``sweep``, ``atlas``, ``bench``.
 
 Every input is checked before any work starts: a user error prints one line
 (``flexctl: error: ...``, naming the option and the value) on standard error
@@ -298,6 +298,92 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- atlas command
+#: ``atlas --quick``: what it runs unless told otherwise (the demo's quick atlas).
+_ATLAS_QUICK = {"controller": ["sta", "pd", "sta+zvd"], "plants": "grid:3", "sigma": [0.0], "seeds": [0]}
+
+
+def _atlas_controllers(text: str) -> list[str]:
+    from .robustness.atlas import CONTROLLERS
+
+    if text.strip() == "all":
+        return list(CONTROLLERS)
+    names = [x.strip() for x in text.split(",")]
+    bad = [n for n in names if n not in CONTROLLERS]
+    if not text.strip() or bad:
+        raise argparse.ArgumentTypeError(f"unknown controller {(bad or [text])[0]!r} "
+                                         f"(choose from {', '.join(CONTROLLERS)}, or all)")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"controllers must not repeat, got {text!r}")
+    return names
+
+
+def _atlas_plants(text: str) -> str:
+    """``grid`` (5 x 5), ``grid:N``, ``sobol:N`` or ``corners``; checked here, built by `_plants_of`."""
+    kind, _, n = text.partition(":")
+    if kind == "corners" and not n:
+        return text
+    if kind in ("grid", "sobol") and (kind == "grid" and not n or n.isdigit() and int(n) >= (2 if kind == "grid" else 1)):
+        return text
+    raise argparse.ArgumentTypeError(f"expected grid, grid:N (N >= 2), sobol:N (N >= 1) or corners, got {text!r}")
+
+
+def _plants_of(spec: str):
+    from .robustness import DEFAULT_BOX, default_plants
+
+    kind, _, n = spec.partition(":")
+    if kind == "corners":
+        return DEFAULT_BOX.corners()
+    if kind == "sobol":
+        return DEFAULT_BOX.sobol(int(n))
+    return default_plants(int(n) if n else 5)
+
+
+def _cmd_atlas(args: argparse.Namespace) -> int:
+    import shlex
+
+    from .robustness.atlas import atlas, check_atlas
+
+    given = {k: getattr(args, k) for k in _ATLAS_QUICK}
+    opts = {k: (v if v is not None else (_ATLAS_QUICK[k] if args.quick else _ATLAS_DEFAULTS[k]))
+            for k, v in given.items()}
+    names = {"controllers": "--controller", "sigmas": "--sigma", "seeds": "--seeds", "t_end": "--t-end",
+             "sensors": "--sensors"}
+    try:
+        controllers, sigmas, seeds, _ = check_atlas(opts["controller"], args.gain_set, opts["sigma"], opts["seeds"],
+                                                    None if args.sensors == "ideal" else args.sensors, args.t_end)
+    except ValueError as exc:
+        text = str(exc)
+        for k, v in names.items():
+            if text.startswith(k + " "):
+                text = v + text[len(k):]
+        raise UserError(f"--gain-set {args.gain_set!r}: {text}" if "gain set" in text else text) from None
+    out = _out_dir(args.out, "--out")
+    runs = out / "runs.jsonl"
+    if runs.exists() and not runs.is_file():
+        raise UserError(f"--out {args.out!r}: {str(runs)!r} is not a file")
+    plants = _plants_of(opts["plants"])
+    try:
+        res = atlas(controllers, args.gain_set, plants=plants, sigmas=sigmas, seeds=seeds, t_end=args.t_end,
+                    out=runs, max_workers=args.workers, progress=not args.quiet)
+    except KeyboardInterrupt:
+        from .sweep import read_rows
+
+        command = shlex.join(["flexctl", *getattr(args, "argv", ["atlas"])])
+        print(f"\nflexctl: interrupted; {len(read_rows(runs))} finished runs are kept in {runs}. "
+              f"Resume with: {command}", file=sys.stderr)
+        return 130
+    paths = res.write(out)
+    print(res.table())
+    print(f"{res.ran} runs made, {res.skipped} found in {runs}; every row in {paths['csv']}, summary in "
+          f"{paths['summary']}, heat maps in {', '.join(str(p) for k, p in paths.items() if k.startswith('heat'))}")
+    return 0
+
+
+#: ``atlas`` without --quick.
+_ATLAS_DEFAULTS = {"controller": "all", "plants": "grid", "sigma": [0.0], "seeds": [0]}
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .runner import demo
 
@@ -466,6 +552,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
 
+    p = parser(sub, "atlas", "robustness atlas: controllers x plants of the uncertainty box x sigma x seeds",
+               "Every controller (joint laws, shaped STA, composite SMC) on true plants of the uncertainty box "
+               "(flexctl.robustness.DEFAULT_BOX: payload x [0.5, 1.5], EI of each link x [0.8, 1.2], hubs x "
+               "[0.8, 1.2], friction x [0.5, 1.5] of a stated reference); the controller keeps its nominal model. "
+               "Per run: divergence and who failed (controller, actuator, model), precision, residual tip "
+               "vibration, peak torque. Runs are appended to --out/runs.jsonl (a rerun resumes); atlas.csv, "
+               "summary.md and heat maps (payload x EI) are written at the end.")
+    p.add_argument("--controller", type=_atlas_controllers, default=None,
+                   help="comma-separated from sta, nfsmc, smc, pd, composite, sta+zvd, sta+ei, or all "
+                   "(default: all; with --quick: sta,pd,sta+zvd)")
+    p.add_argument("--gain-set", default="tuned",
+                   help="gain set of every controller: untuned, tuned, or robust once it exists "
+                   "(the composite SMC: untuned only until its sets exist)")
+    p.add_argument("--plants", type=_atlas_plants, default=None,
+                   help="grid (payload x EI of both links, 5 x 5; grid:N for N x N), sobol:N (N plants of the "
+                   "whole box) or corners (its 32 corners) (default: grid; with --quick: grid:3)")
+    p.add_argument("--sigma", type=_type(">= 0", many=True), default=None,
+                   help="comma-separated disturbance levels [rad/s^2] (default: 0)")
+    p.add_argument("--seeds", type=_seeds, default=None,
+                   help="a count (5 means seeds 0..4) or a comma-separated list (default: 1)")
+    p.add_argument("--sensors", choices=("ideal",), default="ideal", help="sensor model")
+    p.add_argument("--t-end", type=_type("> 0"), default=10.0,
+                   help="simulated time per run [s] (>= 7; >= 8.79 with a shaped STA)")
+    p.add_argument("--workers", type=_type(">= 1", integer=True), default=None,
+                   help="local processes (default: none, the runs use all cores through the engine's threads)")
+    p.add_argument("--out", default="flexctl-out/atlas", help="output folder (runs.jsonl in it is resumed)")
+    p.add_argument("--quick", action="store_true", help="a small atlas (sta, pd, sta+zvd on 3 x 3 plants, "
+                   "sigma 0, one seed) unless the options say otherwise")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_atlas)
+
     p = parser(sub, "bench", "benchmark table: medians beside their targets")
     p.add_argument("--repeats", type=_type(">= 1", integer=True), default=5,
                    help="timing repeats per benchmark (the median is reported)")
@@ -521,6 +638,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:      # --help (0) or a usage error (2, already printed)
         return int(exc.code or 0)
     handler: Callable[[argparse.Namespace], int] = args.func
+    args.argv = list(sys.argv[1:] if argv is None else argv)      # for a resume hint
     from .fmu import BuildError
 
     try:

@@ -249,3 +249,51 @@ def test_outputs_table_csv_and_heatmaps(tmp_path):
     scattered = atlas(["pd"], "tuned", plants=DEFAULT_BOX.sobol(4), t_end=8.0, out=tmp_path / "s.jsonl",
                       progress=False)
     assert scattered.plot_heatmaps(tmp_path / "sobol.png").stat().st_size > 10000
+
+
+# ------------------------------------------------------------------ the command
+@pytest.mark.parametrize("argv,match", [
+    (["--controller", "sta,lqr"], "argument --controller: unknown controller 'lqr'"),
+    (["--controller", "sta,sta"], "controllers must not repeat"),
+    (["--gain-set", "robustest", "--controller", "sta"], "--gain-set 'robustest': gain set must be one of"),
+    (["--controller", "composite"], "the composite SMC has no gain set 'tuned' yet"),
+    (["--plants", "grid:1"], "argument --plants: expected grid, grid:N"),
+    (["--plants", "sobol"], "argument --plants"),
+    (["--sigma", "0,nan"], "argument --sigma"),
+    (["--seeds", "1,1"], "seeds must not repeat"),
+    (["--sensors", "noisy"], "argument --sensors: invalid choice: 'noisy'"),
+    (["--controller", "sta+ei", "--t-end", "8"], r"--t-end must be >= 8.79 s for 'sta\+ei'"),
+    (["--workers", "0"], "argument --workers: must be an integer >= 1"),
+])
+def test_atlas_command_refuses_bad_input(argv, match, tmp_path, capsys):
+    from flexctl.cli import main
+
+    out = tmp_path / "atlas"
+    assert main(["atlas", *argv, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("flexctl: error: ")
+    assert pytest.importorskip("re").search(match, err[0]), err[0]
+    assert not out.exists()
+
+
+def test_atlas_command_refuses_a_file_as_out(tmp_path, capsys):
+    from flexctl.cli import main
+
+    f = tmp_path / "f"
+    f.write_text("x")
+    assert main(["atlas", "--quick", "--out", str(f), "--quiet"]) == 2
+    assert "--out" in capsys.readouterr().err and f.read_text() == "x"
+
+
+def test_atlas_command_runs_and_resumes(tmp_path, capsys):
+    from flexctl.cli import main
+
+    argv = ["atlas", "--controller", "pd", "--plants", "grid:2", "--sigma", "0,40", "--t-end", "8",
+            "--out", str(tmp_path), "--quiet"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "| CT-PD | 8 |" in out and "8 runs made, 0 found" in out
+    for name in ("runs.jsonl", "atlas.csv", "summary.md", "heatmaps_sigma0.png", "heatmaps_sigma40.png"):
+        assert (tmp_path / name).stat().st_size > 100, name
+    assert main(argv) == 0
+    assert "0 runs made, 8 found" in capsys.readouterr().out
