@@ -274,7 +274,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         raise ValueError(f"out {str(outdir)!r} is a file, not a folder")
     fmu.require_compiler()
     outdir.mkdir(parents=True, exist_ok=True)
-    with Progress(len(REPRODUCE_STAGES) + 4, "demo", enabled=progress) as bar:
+    with Progress(len(REPRODUCE_STAGES) + 5, "demo", enabled=progress) as bar:
         step = lambda stage: bar.advance(note=stage)  # noqa: E731
         if quick:
             setup = PaperSetup(horizon=4.5, seeds=2)
@@ -293,6 +293,8 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         step("vibration study")
         comparison = _comparison(outdir / "comparison", quick)
         step("controller comparison")
+        atlas = _atlas(outdir / "atlas", quick)
+        step("robustness atlas")
     from .paper import write_index
 
     write_index(outdir, rep, modal_dir=outdir / "modal", fmu_path=outdir / "arm.fmu")
@@ -301,6 +303,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
     with open(outdir / "index.md", "a") as fh:
         fh.write(index_section(vibration, outdir))
         fh.write(_comparison_index(comparison, outdir))
+        fh.write(_atlas_index(atlas, outdir))
     table = outdir / "paper" / "table1.md"
     if table.exists():
         print(table.read_text())
@@ -317,6 +320,58 @@ def _comparison(out: Path, quick: bool) -> dict[str, Path]:
     else:
         breaks, t1 = run_comparison(processes=2)
     return write_comparison(out, breaks, t1)
+
+
+def _atlas(out: Path, quick: bool) -> dict[str, Any]:
+    """The demo's quick robustness atlas (`flexctl.robustness.atlas`): sigma = 0, payload x EI of both links.
+
+    Full demo: every controller with the untuned and the tuned gain sets on the 5 x 5 grid (a controller
+    without that gain set is left out and named in the index); ``quick``: STA, CT-PD and STA + ZVD, tuned, 3 x 3.
+    The full atlas (sigma, seeds, the whole box) is ``flexctl atlas``.
+    """
+    from .robustness import default_plants
+    from .robustness.atlas import CONTROLLERS, atlas, make_controller
+
+    sets = {"tuned": ["sta", "pd", "sta+zvd"]} if quick else {g: list(CONTROLLERS) for g in ("untuned", "tuned")}
+    written: dict[str, Any] = {}
+    for gain_set, keys in sets.items():
+        missing = {}
+        for k in keys:
+            try:
+                make_controller(k, gain_set)
+            except ValueError as exc:
+                missing[k] = str(exc)
+        keys = [k for k in keys if k not in missing]
+        res = atlas(keys, gain_set, plants=default_plants(3 if quick else 5), sigmas=(0.0,), seeds=1,
+                    out=out / gain_set / "runs.jsonl", progress=False)
+        written[gain_set] = {"paths": {"runs": res.path, **res.write(out / gain_set)}, "missing": missing,
+                             "result": res}
+    return written
+
+
+def _atlas_index(atlas: dict[str, Any], outdir: Path) -> str:
+    rel = lambda p: p.relative_to(outdir).as_posix()  # noqa: E731
+    what = {"summary": "per controller: runs, diverged and who failed (controller / actuator / model), runs "
+                       "meeting the targets (precision <= 1e-3 rad, residual tip <= 3 mm), precision [rad], "
+                       "residual tip [mm], peak torque [N m]",
+            "summary_csv": "the same summary as CSV",
+            "heatmaps": "heat maps payload x EI (both links) per controller: precision and residual tip, "
+                        "diverged cells hatched with the letter of who failed",
+            "csv": "every run: plant coordinates (payload, EI0, EI1, hubs, friction factors), sigma, seed, "
+                   "diverged, who_failed, stop (the engine's message), t_diverged, precision [rad], "
+                   "residual_tip [m], peak_tip [m], peak_torque [N m], saturation, meets_targets",
+            "runs": "the resumable JSON-lines file of the runs (one line per run)"}
+    lines = ["", "## Robustness atlas (flexctl.robustness; the full atlas: flexctl atlas)", "",
+             "sigma = 0, 10 s at 1 kHz, payload x EI of both links over the uncertainty box (hub inertias at "
+             "nominal, joint friction at its reference: see docs/robustness.md); the controller keeps its "
+             "nominal model.", ""]
+    for gain_set, entry in atlas.items():
+        lines.append(f"Gain set `{gain_set}`: {entry['result']!r}".replace(str(entry["result"].path), "runs.jsonl"))
+        lines.append("")
+        lines += [f"- [{rel(p)}]({rel(p)}): {what[k]}" for k, p in entry["paths"].items() if k in what]
+        lines += [f"- left out: `{k}` ({why})" for k, why in entry["missing"].items()]
+        lines.append("")
+    return "\n".join(lines)
 
 
 def _comparison_index(paths: dict[str, Path], outdir: Path) -> str:

@@ -28,7 +28,7 @@ import numpy as np
 from .progress import Progress
 
 __all__ = ["SweepGrid", "SweepResult", "sweep", "read_rows", "summarize", "point_key", "plot_robustness",
-           "stream_rows", "truncate_partial_line", "append_row"]
+           "stream_rows", "truncate_partial_line", "append_row", "append_rows"]
 
 _AXES = ("controller", "sigma", "seed", "mp", "ei_scale")
 
@@ -167,7 +167,12 @@ def truncate_partial_line(path: Path) -> None:
 
 def append_row(fh, row: dict[str, Any]) -> None:
     """Append one row as a JSON line, flushed and fsync'ed (an interrupted run loses nothing)."""
-    fh.write(json.dumps(row, sort_keys=True) + "\n")
+    append_rows(fh, [row])
+
+
+def append_rows(fh, rows: Sequence[dict[str, Any]]) -> None:
+    """Append rows as JSON lines, then flush and fsync once: every line is on disk when this returns."""
+    fh.write("".join(json.dumps(row, sort_keys=True) + "\n" for row in rows))
     fh.flush()
     os.fsync(fh.fileno())
 
@@ -325,8 +330,8 @@ def stream_rows(points: Sequence[dict[str, Any]], run_chunk: Callable[[list[dict
                 futures = [executor.submit(run_chunk, c) for c in chunks]
                 results = (f.result() for f in as_completed(futures))
             for result in results:
+                append_rows(fh, result)             # a chunk's rows arrive together: one fsync for them
                 for row in result:
-                    append_row(fh, row)
                     done[row["key"]] = row
                     bar.advance(note=note(row) if note else "")
     finally:

@@ -249,7 +249,12 @@ def _simulate(points: list[dict[str, Any]], threads: int | None):
     key = p0["controller"]
     ctrl = make_controller(key, p0["gain_set"])
     T = np.arange(0.0, p0["t_end"], _TS)
-    D = np.stack([disturbance(T, p["sigma"], seed=p["seed"], Tw=_TS, scaling="acceleration") for p in points])
+    cache: dict[tuple, np.ndarray] = {}         # a chunk's plants share their (sigma, seed)
+    for p in points:
+        k = (p["sigma"], p["seed"])
+        if k not in cache:
+            cache[k] = disturbance(T, p["sigma"], seed=p["seed"], Tw=_TS, scaling="acceleration")
+    D = np.stack([cache[(p["sigma"], p["seed"])] for p in points])
     arms = [ArmParameters.from_dict(p["params"]) for p in points]
     kind = CONTROLLERS[key][2]
     if kind is None:
