@@ -299,7 +299,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------- atlas command
-#: ``atlas --quick``: what it runs unless told otherwise (the demo's quick atlas).
+#: ``atlas`` without and with ``--quick`` (the demo's quick atlas): what it runs unless told otherwise.
+_ATLAS_DEFAULTS = {"controller": "all", "plants": "grid", "sigma": [0.0], "seeds": [0]}
 _ATLAS_QUICK = {"controller": ["sta", "pd", "sta+zvd"], "plants": "grid:3", "sigma": [0.0], "seeds": [0]}
 
 
@@ -323,7 +324,7 @@ def _atlas_plants(text: str) -> str:
     kind, _, n = text.partition(":")
     if kind == "corners" and not n:
         return text
-    if kind in ("grid", "sobol") and (kind == "grid" and not n or n.isdigit() and int(n) >= (2 if kind == "grid" else 1)):
+    if kind == "grid" and not n or kind in ("grid", "sobol") and n.isdigit() and int(n) >= (kind == "grid") + 1:
         return text
     raise argparse.ArgumentTypeError(f"expected grid, grid:N (N >= 2), sobol:N (N >= 1) or corners, got {text!r}")
 
@@ -378,10 +379,6 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     print(f"{res.ran} runs made, {res.skipped} found in {runs}; every row in {paths['csv']}, summary in "
           f"{paths['summary']}, heat maps in {', '.join(str(p) for k, p in paths.items() if k.startswith('heat'))}")
     return 0
-
-
-#: ``atlas`` without --quick.
-_ATLAS_DEFAULTS = {"controller": "all", "plants": "grid", "sigma": [0.0], "seeds": [0]}
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
