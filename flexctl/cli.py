@@ -305,10 +305,10 @@ _ATLAS_QUICK = {"controller": ["sta", "pd", "sta+zvd"], "plants": "grid:3", "sig
 
 
 def _atlas_controllers(text: str) -> list[str]:
-    from .robustness.atlas import CONTROLLERS
+    from .robustness.runs import CONTROLLERS
 
     if text.strip() == "all":
-        return list(CONTROLLERS)
+        return "all"
     names = [x.strip() for x in text.split(",")]
     bad = [n for n in names if n not in CONTROLLERS]
     if not text.strip() or bad:
@@ -343,11 +343,17 @@ def _plants_of(spec: str):
 def _cmd_atlas(args: argparse.Namespace) -> int:
     import shlex
 
-    from .robustness.atlas import atlas, check_atlas
+    from .robustness.runs import atlas, available, check_atlas
 
     given = {k: getattr(args, k) for k in _ATLAS_QUICK}
     opts = {k: (v if v is not None else (_ATLAS_QUICK[k] if args.quick else _ATLAS_DEFAULTS[k]))
             for k, v in given.items()}
+    if opts["controller"] == "all":             # every controller that has the gain set; say who is left out
+        opts["controller"], missing = available(args.gain_set)
+        if not opts["controller"]:
+            raise UserError(f"--gain-set {args.gain_set!r}: no controller has it ({next(iter(missing.values()))})")
+        for key, why in missing.items():
+            print(f"flexctl: note: --controller all leaves out {key}: {why}", file=sys.stderr)
     names = {"controllers": "--controller", "sigmas": "--sigma", "seeds": "--seeds", "t_end": "--t-end",
              "sensors": "--sensors"}
     try:
@@ -557,8 +563,9 @@ def build_parser() -> argparse.ArgumentParser:
                "vibration, peak torque. Runs are appended to --out/runs.jsonl (a rerun resumes); atlas.csv, "
                "summary.md and heat maps (payload x EI) are written at the end.")
     p.add_argument("--controller", type=_atlas_controllers, default=None,
-                   help="comma-separated from sta, nfsmc, smc, pd, composite, sta+zvd, sta+ei, or all "
-                   "(default: all; with --quick: sta,pd,sta+zvd)")
+                   help="comma-separated from sta, nfsmc, smc, pd, composite, sta+zvd, sta+ei, or all (every "
+                   "one that has the gain set; the others are named on standard error) (default: all; with "
+                   "--quick: sta,pd,sta+zvd)")
     p.add_argument("--gain-set", default="tuned",
                    help="gain set of every controller: untuned, tuned, or robust once it exists "
                    "(the composite SMC: untuned only until its sets exist)")

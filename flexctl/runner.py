@@ -330,18 +330,12 @@ def _atlas(out: Path, quick: bool) -> dict[str, Any]:
     The full atlas (sigma, seeds, the whole box) is ``flexctl atlas``.
     """
     from .robustness import default_plants
-    from .robustness.atlas import CONTROLLERS, atlas, make_controller
+    from .robustness.runs import CONTROLLERS, atlas, available
 
     sets = {"tuned": ["sta", "pd", "sta+zvd"]} if quick else {g: list(CONTROLLERS) for g in ("untuned", "tuned")}
     written: dict[str, Any] = {}
     for gain_set, keys in sets.items():
-        missing = {}
-        for k in keys:
-            try:
-                make_controller(k, gain_set)
-            except ValueError as exc:
-                missing[k] = str(exc)
-        keys = [k for k in keys if k not in missing]
+        keys, missing = available(gain_set, keys)
         res = atlas(keys, gain_set, plants=default_plants(3 if quick else 5), sigmas=(0.0,), seeds=1,
                     out=out / gain_set / "runs.jsonl", progress=False)
         written[gain_set] = {"paths": {"runs": res.path, **res.write(out / gain_set)}, "missing": missing,

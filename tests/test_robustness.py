@@ -257,6 +257,7 @@ def test_outputs_table_csv_and_heatmaps(tmp_path):
     (["--controller", "sta,sta"], "controllers must not repeat"),
     (["--gain-set", "robustest", "--controller", "sta"], "--gain-set 'robustest': gain set must be one of"),
     (["--controller", "composite"], "the composite SMC has no gain set 'tuned' yet"),
+    (["--gain-set", "paper"], "--gain-set 'paper': no controller has it"),
     (["--plants", "grid:1"], "argument --plants: expected grid, grid:N"),
     (["--plants", "sobol"], "argument --plants"),
     (["--sigma", "0,nan"], "argument --sigma"),
@@ -274,6 +275,24 @@ def test_atlas_command_refuses_bad_input(argv, match, tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("flexctl: error: ")
     assert pytest.importorskip("re").search(match, err[0]), err[0]
     assert not out.exists()
+
+
+def test_atlas_command_all_names_what_it_leaves_out(tmp_path, capsys, monkeypatch):
+    import flexctl.robustness.runs as runs_module
+    from flexctl.cli import main
+
+    seen = {}
+
+    def fake_atlas(controllers, gain_set, **kw):        # record what would run, run nothing
+        seen.update(controllers=list(controllers), gain_set=gain_set)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runs_module, "atlas", fake_atlas)
+    assert main(["atlas", "--gain-set", "tuned", "--out", str(tmp_path), "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert seen == {"controllers": ["sta", "nfsmc", "smc", "pd", "sta+zvd", "sta+ei"], "gain_set": "tuned"}
+    assert "--controller all leaves out composite: the composite SMC has no gain set 'tuned'" in err
+    assert f"Resume with: flexctl atlas --gain-set tuned --out {tmp_path} --quiet" in err
 
 
 def test_atlas_command_refuses_a_file_as_out(tmp_path, capsys):

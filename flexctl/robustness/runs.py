@@ -57,7 +57,8 @@ from .box import DEFAULT_BOX, Plants, UncertaintyBox
 from .result import AtlasResult
 
 __all__ = ["CONTROLLERS", "SENSORS", "TARGETS", "atlas", "AtlasResult", "make_controller", "who_failed",
-           "atlas_points", "run_chunk", "default_plants", "check_atlas", "min_t_end"]
+           "atlas_points", "run_chunk", "default_plants", "check_atlas", "min_t_end",
+           "available"]
 
 #: Atlas controllers: key -> (label, joint law or "composite", shaper kind or None). The one table.
 CONTROLLERS: dict[str, tuple[str, str, str | None]] = {
@@ -93,7 +94,7 @@ def make_controller(key: str, gain_set: str = "tuned"):
 
     Examples
     --------
-    >>> from flexctl.robustness.atlas import make_controller
+    >>> from flexctl.robustness.runs import make_controller
     >>> make_controller("sta+zvd", "untuned").name
     'sta'
     >>> make_controller("lqr")
@@ -121,6 +122,26 @@ def make_controller(key: str, gain_set: str = "tuned"):
     return composite_smc(dt=_TS, **g)
 
 
+def available(gain_set: str, keys: Sequence[str] | None = None) -> tuple[list[str], dict[str, str]]:
+    """The controllers (of `keys`, default all) that have `gain_set`, and why each other one has not.
+
+    Examples
+    --------
+    >>> from flexctl.robustness.runs import available
+    >>> keys, missing = available("tuned")
+    >>> "sta+zvd" in keys, sorted(missing)
+    (True, ['composite'])
+    """
+    ok, missing = [], {}
+    for k in (CONTROLLERS if keys is None else keys):
+        try:
+            make_controller(k, gain_set)
+            ok.append(k)
+        except ValueError as exc:
+            missing[k] = str(exc)
+    return ok, missing
+
+
 @functools.lru_cache(maxsize=8)
 def _shaper(kind: str):
     from ..shaping import modal_shaper
@@ -146,7 +167,7 @@ def default_plants(levels: int = 5) -> Plants:
 
     Examples
     --------
-    >>> from flexctl.robustness.atlas import default_plants
+    >>> from flexctl.robustness.runs import default_plants
     >>> len(default_plants(3).params)
     9
     """
@@ -206,7 +227,7 @@ def who_failed(message: str, t: np.ndarray, tau: np.ndarray, tau_max: Any, t_div
     Examples
     --------
     >>> import numpy as np
-    >>> from flexctl.robustness.atlas import who_failed
+    >>> from flexctl.robustness.runs import who_failed
     >>> t = np.arange(0, 2, 1e-3); tau = np.full((t.size, 2), 0.1)
     >>> msg = "FlexibleArm: B(q) is not positive definite at ..."
     >>> who_failed(msg, t, tau, (2.0, 0.8), 1.5)
@@ -332,7 +353,7 @@ def check_atlas(controllers: Any, gain_set: str, sigmas: Any, seeds: Any, sensor
 
     Examples
     --------
-    >>> from flexctl.robustness.atlas import check_atlas
+    >>> from flexctl.robustness.runs import check_atlas
     >>> check_atlas("all", "untuned", 0, 2, None, 10.0)[0][:2]
     ('sta', 'nfsmc')
     >>> check_atlas(["sta"], "tuned", (0, -1), 1, None, 10.0)
