@@ -60,6 +60,10 @@ class EngineUnavailable(RuntimeError):
     """The compiled engine cannot be built here (no C compiler, or compiling failed)."""
 
 
+class _EngineSensors(ctypes.Structure):
+    _fields_ = [("quantum", ctypes.c_double), ("delay", ctypes.c_int)]
+
+
 class _EngineLaw(ctypes.Structure):
     _fields_ = [("kind", ctypes.c_int), ("decoupling", ctypes.c_int), ("inputs", ctypes.c_int),
                 ("prediction", ctypes.c_double), ("tau_max", ctypes.c_double * 2),
@@ -140,6 +144,10 @@ def engine_library(n_modes: int = 2) -> ctypes.CDLL:
     lib.arm_engine_run.restype = ip
     lib.arm_engine_run_sampled.argtypes = [ip, ip, vp, dp, ip, vp] + [vp] * 17 + [ip]
     lib.arm_engine_run_sampled.restype = ip
+    lib.arm_engine_run_sensed.argtypes = [ip, ip, vp, dp, ip, vp] + [vp] * 20 + [ip]
+    lib.arm_engine_run_sensed.restype = ip
+    lib.engine_measure.argtypes = [vp] * 5
+    lib.engine_measure.restype = None
     lib.engine_plant_rhs.argtypes = [vp] * 5
     lib.engine_plant_rhs.restype = ip
     lib.engine_plant_outputs.argtypes = [vp] * 3
@@ -305,7 +313,8 @@ def default_threads() -> int:
 
 def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.ndarray, z0: np.ndarray,
         plants: Sequence[ArmParameters], ref: np.ndarray, substeps: int = 1, record: bool = True,
-        threads: int | None = None, r_samples: np.ndarray | None = None) -> EngineRun:
+        threads: int | None = None, r_samples: np.ndarray | None = None, sensors: Any = None,
+        noise: np.ndarray | None = None) -> EngineRun:
     """Run ``nb`` closed loops on the engine (arrays already validated).
 
     Parameters
@@ -335,6 +344,12 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
         at each sample time, shared by the runs (``arm_engine_run_sampled``,
         e.g. an input-shaped reference of `flexctl.shaping`); `ref` is then
         ignored.
+    sensors : flexctl.sensors.SensorModel, optional
+        What the controller measures (``arm_engine_run_sensed``); None: the
+        true state (ideal measurement).
+    noise : ndarray, shape (nb, nt, 2 n_delta), optional
+        The measurement noise of each run (`flexctl.sensors.sensor_noise`,
+        already scaled): added to delta, then to ddelta. None: no noise.
 
     Returns
     -------
@@ -359,12 +374,26 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
         r_samples = c(r_samples, dtype=float)
         if r_samples.shape != (nt, 6) or not np.all(np.isfinite(r_samples)):
             raise ValueError(f"r_samples must be finite with shape ({nt}, 6), got shape {r_samples.shape}")
-    entry, reference_arg = ((lib.arm_engine_run, ref) if r_samples is None
-                            else (lib.arm_engine_run_sampled, r_samples))
-    entry(nb, nt, _ptr(t), float(t[1] - t[0]), substeps, ctypes.addressof(spec.law),
-          _ptr(data), _ptr(pp), _ptr(spec.model_data), _ptr(spec.model_p), _ptr(gains), _ptr(reference_arg),
-          _ptr(x0), _ptr(z0), _ptr(d), _ptr(q), _ptr(dq), _ptr(tau), _ptr(s), _ptr(z),
-          _ptr(status), _ptr(k_fail), _ptr(x_fail), min(nb, threads or default_threads()))
+    n_threads = min(nb, threads or default_threads())
+    outs = (_ptr(q), _ptr(dq), _ptr(tau), _ptr(s), _ptr(z), _ptr(status), _ptr(k_fail), _ptr(x_fail), n_threads)
+    head = (nb, nt, _ptr(t), float(t[1] - t[0]), substeps, ctypes.addressof(spec.law),
+            _ptr(data), _ptr(pp), _ptr(spec.model_data), _ptr(spec.model_p), _ptr(gains))
+    if sensors is None and noise is None:       # the ideal measurement: the entry points of before
+        entry, reference_arg = ((lib.arm_engine_run, ref) if r_samples is None
+                                else (lib.arm_engine_run_sampled, r_samples))
+        entry(*head, _ptr(reference_arg), _ptr(x0), _ptr(z0), _ptr(d), *outs)
+    else:
+        sens = None
+        if sensors is not None:
+            sens = _EngineSensors(float(sensors.quantum), int(bool(sensors.delay)))
+        if noise is not None:
+            noise = c(noise, dtype=float)
+            nd = nq - 2
+            if noise.shape != (nb, nt, 2 * nd) or not np.all(np.isfinite(noise)):
+                raise ValueError(f"noise must be finite with shape ({nb}, {nt}, {2 * nd}), got shape {noise.shape}")
+        lib.arm_engine_run_sensed(*head, _ptr(ref), _ptr(r_samples),
+                                  None if sens is None else ctypes.addressof(sens), _ptr(noise),
+                                  _ptr(x0), _ptr(z0), _ptr(d), *outs)
     return EngineRun(q, dq, tau, s, z, status.astype(int), k_fail.astype(int), x_fail)
 
 

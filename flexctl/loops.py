@@ -32,7 +32,8 @@ or goes non-finite is returned flagged ``diverged``, never raised.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
+import copy
 
 import numpy as np
 import control as ct
@@ -44,6 +45,10 @@ from .params import ArmParameters
 from .plant import arm_plant, plant_signals
 from .reference import reference as reference_block
 from .reference import trajectory
+from .sensors import SensorModel, delay_block, measured_names, sensor_block, sensor_noise, MEASURED_SUFFIX
+
+#: Exact measurement (no quantisation, no noise): noise alone on `SensorModel`'s rule.
+_EXACT = SensorModel(encoder_counts=None)
 
 __all__ = ["zoh_plant", "closed_loop", "simulate", "LoopResult", "simulate_batch", "BatchResult",
            "loop_outputs"]
@@ -164,7 +169,8 @@ def loop_outputs(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem,
 
 def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | None = None,
                 reference: ct.NonlinearIOSystem | None = None, substeps: int = 1,
-                name: str = "loop") -> ct.InterconnectedSystem:
+                name: str = "loop", sensors: SensorModel | None = None,
+                noise_seed: int = 0) -> ct.InterconnectedSystem:
     """Reference, controller and plant, wired by signal name with `ct.interconnect`.
 
     Parameters
@@ -180,27 +186,59 @@ def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | 
         RK4 substeps of the ZOH plant.
     name : str
         Name of the interconnect.
+    sensors : flexctl.sensors.SensorModel, optional
+        Measurement between the plant and a sampled-data controller: a
+        `flexctl.sensors.sensor_block` named ``"sensors"`` reads the plant's
+        outputs and feeds the controller ``theta_m[i], dtheta_m[i], delta_m[j],
+        ddelta_m[j]``; with ``sensors.delay`` a `flexctl.sensors.delay_block`
+        named ``"delay"`` turns the controller's command ``tau_c[i]`` into the
+        applied ``tau[i]``. None (default): the controller reads the plant.
+    noise_seed : int
+        Seed of the measurement noise (as one run of `simulate_batch`).
 
     Returns
     -------
     control.InterconnectedSystem
         Inputs ``d[0..1]``; outputs from `loop_outputs` (plant outputs,
-        ``theta_d``, ``dtheta_d``, ``ddtheta_d``, ``tau``, ``s``).
+        ``theta_d``, ``dtheta_d``, ``ddtheta_d``, ``tau``, ``s``; with
+        sensors also the measured signals, and ``tau_c`` with a delay).
 
     Examples
     --------
     >>> from flexctl.controllers import smc
     >>> from flexctl.loops import closed_loop
+    >>> from flexctl.sensors import SensorModel
     >>> loop = closed_loop(smc(dt=1e-3))
     >>> loop.input_labels, loop.dt
     (['d[0]', 'd[1]'], 0.001)
+    >>> sensed = closed_loop(smc(dt=1e-3), sensors=SensorModel(delay=True))
+    >>> [s.name for s in sensed.syslist], "tau_c[0]" in sensed.output_labels
+    (['ref', 'smc', 'arm', 'sensors', 'delay'], True)
     """
     plant = arm_plant() if plant is None else plant
     reference = reference_block() if reference is None else reference
+    if sensors is not None and not (isinstance(sensors, SensorModel) and controller.isdtime(strict=True)):
+        raise ValueError("sensors must be a SensorModel, with a sampled-data controller (dt > 0); got "
+                         f"{type(sensors).__name__} and dt = {controller.dt!r}")
     if controller.isdtime(strict=True) and plant.isctime(strict=True):
         plant = zoh_plant(plant, controller.dt, substeps)
-    return ct.interconnect([reference, controller, plant], inputs=["d[0]", "d[1]"],
-                           outputs=loop_outputs(controller, plant, reference), name=name)
+    if sensors is None:
+        return ct.interconnect([reference, controller, plant], inputs=["d[0]", "d[1]"],
+                               outputs=loop_outputs(controller, plant, reference), name=name)
+    n_modes = controller.law.model.n_delta // 2
+    blocks = [sensor_block(sensors, controller.dt, n_modes, noise_seed)]
+    wired = copy.copy(controller)           # the same block, reading the measured signals
+    plant_side = measured_names(n_modes)
+    rename = dict(zip(plant_side, measured_names(n_modes, MEASURED_SUFFIX)))
+    wired.update_names(inputs=[rename.get(n, n) for n in controller.input_labels])
+    if sensors.delay:
+        wired.update_names(outputs=[{"tau[0]": "tau_c[0]", "tau[1]": "tau_c[1]"}.get(n, n)
+                                    for n in controller.output_labels])
+        blocks.append(delay_block(controller.dt))
+    outputs = loop_outputs(wired, plant, reference)
+    outputs += [n for b in blocks for n in b.output_labels if n not in outputs]
+    return ct.interconnect([reference, wired, plant, *blocks], inputs=["d[0]", "d[1]"], outputs=outputs,
+                           name=name)
 
 
 class _ResultAPI:
@@ -432,7 +470,8 @@ def _per_run(name: str, value: Any, nb: int, single: type | tuple) -> list:
 def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarray,
                    arm: Any = None, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,
                    params: Any = None, substeps: int = 1, x0: np.ndarray | None = None,
-                   backend: str = "c", threads: int | None = None, reference: Any = None) -> BatchResult:
+                   backend: str = "c", threads: int | None = None, reference: Any = None,
+                   sensors: SensorModel | None = None, noise_seed: int | Sequence[int] = 0) -> BatchResult:
     """Fast path: many sampled-data closed-loop runs at once, on the compiled engine.
 
     Runs the equations of ``closed_loop(controller, arm_plant(arm),
@@ -471,6 +510,15 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         A sampled reference ``(theta_d, dtheta_d, ddtheta_d)`` in place of eq. 41
         (e.g. `flexctl.shaping.shaped_trajectory`); the plant starts at rest at
         its first sample. `theta0`, `thetaF`, `tf` are then not used.
+    sensors : flexctl.sensors.SensorModel, optional
+        What the controller measures: encoder quantisation, noise on the
+        modal coordinates and rates, a one-sample torque delay. The plant
+        integrates the true state and the records (``theta``, ...) are true;
+        ``tau`` is the torque applied to the plant. None: ideal measurement.
+    noise_seed : int or sequence of nb ints
+        Seed of the measurement noise (`flexctl.sensors.sensor_noise`): one
+        int gives every run the same noise (common random numbers across
+        plants), a sequence one seed per run. Unused without noise.
 
     Returns
     -------
@@ -536,10 +584,11 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
             raise ValueError(f"x0 must be finite with shape ({2 * nq},) or ({nb}, {2 * nq}), "
                              f"got shape {X0.shape}")
         X0 = np.broadcast_to(X0, (nb, 2 * nq)).copy()
+    noise = sensor_noise(sensors, nb, nt, nq - 2, noise_seed)
     if backend == "c":
         return _batch_engine(law, [g for _, g in gains], T, D, plants, X0, (theta0, thetaF, tf), ref, substeps,
-                             threads, sampled=reference is not None)
-    return _batch_numpy(law, [g for _, g in gains], T, D, plants, X0, ref, substeps)
+                             threads, sampled=reference is not None, sensors=sensors, noise=noise)
+    return _batch_numpy(law, [g for _, g in gains], T, D, plants, X0, ref, substeps, sensors, noise)
 
 
 def _true_arm(arm: Any) -> FlexibleArm:
@@ -561,7 +610,8 @@ def _tips(plants: list[FlexibleArm], q: np.ndarray) -> np.ndarray:
 
 def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarray, plants: list[FlexibleArm],
                   X0: np.ndarray, move: tuple, ref: tuple, substeps: int, threads: int | None,
-                  sampled: bool = False) -> BatchResult:
+                  sampled: bool = False, sensors: SensorModel | None = None,
+                  noise: np.ndarray | None = None) -> BatchResult:
     from . import engine
     from .reference import per_joint
 
@@ -574,7 +624,7 @@ def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarr
         th0, thF = per_joint("theta0", move[0]), per_joint("thetaF", move[1])
         r6, r_samples = np.concatenate((th0, thF, per_joint("tf", move[2], positive=True))), None
     out = engine.run(spec, T, G, D, X0, z0, [p.params for p in plants], r6, substeps, threads=threads,
-                     r_samples=r_samples)
+                     r_samples=r_samples, sensors=sensors, noise=noise)
     diverged = out.status != 0
     t_div = np.where(diverged, T[np.clip(out.k_fail, 0, T.size - 1)], np.nan)
     msgs = [engine.failure_message(int(c), xf, p) if c else "" for c, xf, p in zip(out.status, out.x_fail, plants)]
@@ -583,14 +633,16 @@ def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarr
 
 
 def _batch_numpy(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarray, plants: list[FlexibleArm],
-                 X0: np.ndarray, ref: tuple, substeps: int) -> BatchResult:
+                 X0: np.ndarray, ref: tuple, substeps: int, sensors: SensorModel | None = None,
+                 noise: np.ndarray | None = None) -> BatchResult:
     """The documented fallback: the batched Python law; one numpy batch per (plant, gains) group."""
     groups: dict[tuple, list[int]] = {}
     for b, (p, g) in enumerate(zip(plants, gains)):
         groups.setdefault((id(p), id(g)), []).append(b)
     parts = {}
     for idx in groups.values():
-        parts[tuple(idx)] = _numpy_group(law, gains[idx[0]], T, D[idx], plants[idx[0]], X0[idx], ref, substeps)
+        parts[tuple(idx)] = _numpy_group(law, gains[idx[0]], T, D[idx], plants[idx[0]], X0[idx], ref, substeps,
+                                         sensors, None if noise is None else noise[idx])
     nb = D.shape[0]
     first = next(iter(parts.values()))
     res = {k: np.empty((nb,) + v.shape[1:]) for k, v in first.items() if k != "msg"}
@@ -608,7 +660,8 @@ def _batch_numpy(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarra
 
 
 def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: FlexibleArm, X0: np.ndarray,
-                 ref: tuple, substeps: int) -> dict[str, Any]:
+                 ref: tuple, substeps: int, sensors: SensorModel | None = None,
+                 noise: np.ndarray | None = None) -> dict[str, Any]:
     from .engine import failure_message
 
     plant = BatchedArm(arm)
@@ -620,6 +673,8 @@ def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: Fl
     out = {k: np.full((nb, nt, n), np.nan) for k, n in
            (("theta", 2), ("dtheta", 2), ("delta", nd), ("ddelta", nd), ("tip", 2), ("tau", 2), ("s", 2))}
     alive = np.ones(nb, dtype=bool)
+    delay = sensors is not None and sensors.delay
+    held = np.zeros((nb, 2))            # the torque of the previous sample (one-sample delay)
     t_div, msgs = np.full(nb, np.nan), [""] * nb
     h = Ts / substeps
     with np.errstate(all="ignore"):
@@ -628,14 +683,21 @@ def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: Fl
             if idx.size == 0:
                 break
             qa, dqa, za = q[idx], dq[idx], z[idx]
-            sig = Signals(qa, dqa, *[np.broadcast_to(x[:, k], (idx.size, 2)) for x in (pos, vel, acc)])
+            qm, dqm = qa, dqa
+            if sensors is not None or noise is not None:     # the controller reads the measurement
+                qm, dqm = (sensors or _EXACT).measure(qa, dqa, None if noise is None else noise[idx, k])
+            sig = Signals(qm, dqm, *[np.broadcast_to(x[:, k], (idx.size, 2)) for x in (pos, vel, acc)])
             tau, s, rate = law.evaluate(za, sig, g)
+            computed_ok = np.isfinite(tau).all(axis=1)
+            if delay:                   # apply the previous sample's torque, keep this one
+                tau, held[idx] = held[idx], tau
+                tau = np.where(computed_ok[:, None], tau, np.nan)
             for key, val in (("theta", qa[:, :2]), ("dtheta", dqa[:, :2]), ("delta", qa[:, 2:]),
                              ("ddelta", dqa[:, 2:]), ("tip", qa @ plant.tip_phi.T), ("tau", tau),
                              ("s", s)):
                 out[key][idx, k] = val
             qn, dqn, code, where = _rk4(plant, qa, dqa, tau + D[idx, :, k], h, substeps)
-            code[(code == 0) & ~np.isfinite(tau).all(axis=1)] = 19      # controller: non-finite torque
+            code[(code == 0) & ~computed_ok] = 19      # controller: non-finite torque
             q[idx], dq[idx], z[idx] = qn, dqn, za + Ts * rate
             bad = code != 0
             for i, c, w in zip(idx[bad], code[bad], where[bad]):

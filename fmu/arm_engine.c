@@ -82,8 +82,9 @@ static void fill_nan(double *a, long n)
 typedef struct {
     int nt, substeps, ng, nz;
     double Ts;
-    const double *t, *plant_data, *plant_p, *gains, *ref, *r_samples, *x0, *z0, *d;
+    const double *t, *plant_data, *plant_p, *gains, *ref, *r_samples, *x0, *z0, *d, *noise;
     const EngineLaw *law;
+    const EngineSensors *sensors;
     const ArmData *model;
     const double *model_p;
     double *q_out, *dq_out, *tau_out, *s_out, *z_out, *x_fail;
@@ -93,16 +94,36 @@ typedef struct {
     int next, nb;
 } EngineBatch;
 
+void engine_measure(const EngineSensors *s, const double x[NX], const double *noise, double qm[NQ],
+                    double dqm[NQ])
+{
+    int i;
+    for (i = 0; i < NQ; i++) {
+        qm[i] = x[i];
+        dqm[i] = x[NQ + i];
+    }
+    if (s && s->quantum > 0.0)
+        for (i = 0; i < 2; i++) qm[i] = s->quantum * rint(x[i] / s->quantum);
+    if (noise)
+        for (i = 0; i < ARM_ND; i++) {
+            qm[2 + i] = x[2 + i] + noise[i];
+            dqm[2 + i] = x[NQ + 2 + i] + noise[ARM_ND + i];
+        }
+}
+
 /* Run b of the batch: the reference at t[k] is r_samples[k] if given (nt x 6, shared by
- * the runs), else eq. 41 of ref. */
+ * the runs), else eq. 41 of ref. With sensors or noise, the controller reads the measurement
+ * (engine_measure) and, with a delay, the torque is applied one sample late. */
 static void engine_run_one(const EngineBatch *a, int b)
 {
     int k, i, nt = a->nt, nz = a->nz;
     ArmData data;
     ArmModel plant;
     ArmController c;
-    double x[NX], z[CTRL_MAX_STATES], u[ARM_NU], r[6], tau[2], s[2];
+    double x[NX], z[CTRL_MAX_STATES], u[ARM_NU], r[6], tau[2], s[2], qm[NQ], dqm[NQ], held[2] = {0.0, 0.0};
     const double *db = a->d + (long)b * 2 * nt;
+    const double *noise_b = a->noise ? a->noise + (long)b * nt * 2 * ARM_ND : NULL;
+    int sensed = a->sensors != NULL || a->noise != NULL, delay = a->sensors != NULL && a->sensors->delay;
     memcpy(&data, a->plant_data + (long)b * ARM_DATA_SIZE, sizeof data);
     arm_model_init_data(&plant, &data, a->plant_p + (long)b * ARM_NP);
     controller_init(&c, a->law, a->model, a->model_p, a->gains + (long)b * a->ng);
@@ -116,7 +137,12 @@ static void engine_run_one(const EngineBatch *a, int b)
         ArmResult res;
         if (a->r_samples) memcpy(r, a->r_samples + (long)k * 6, sizeof r);
         else ctrl_reference(a->t[k], a->ref, a->ref + 2, a->ref + 4, r);
-        res = ctrl_step(&c, z, x, x + NQ, r, a->Ts, tau, s);
+        if (sensed) {
+            engine_measure(a->sensors, x, noise_b ? noise_b + (long)k * 2 * ARM_ND : NULL, qm, dqm);
+            res = ctrl_step(&c, z, qm, dqm, r, a->Ts, tau, s);
+        } else {
+            res = ctrl_step(&c, z, x, x + NQ, r, a->Ts, tau, s);
+        }
         if (a->q_out) memcpy(a->q_out + rec * NQ, x, NQ * sizeof(double));
         if (a->dq_out) memcpy(a->dq_out + rec * NQ, x + NQ, NQ * sizeof(double));
         if (res != ARM_OK) {
@@ -124,6 +150,13 @@ static void engine_run_one(const EngineBatch *a, int b)
             a->k_fail[b] = k;
             memcpy(a->x_fail + (long)b * NX, x, sizeof x);
             break;
+        }
+        if (delay) {            /* apply the torque of the previous sample, keep this one */
+            double t0 = tau[0], t1 = tau[1];
+            tau[0] = held[0];
+            tau[1] = held[1];
+            held[0] = t0;
+            held[1] = t1;
         }
         if (a->tau_out) memcpy(a->tau_out + rec * 2, tau, sizeof tau);
         if (a->s_out) memcpy(a->s_out + rec * 2, s, sizeof s);
@@ -162,6 +195,7 @@ static void *engine_worker(void *arg)
 static int engine_run(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
                       const double *plant_data, const double *plant_p, const double *model_data,
                       const double *model_p, const double *gains, const double *ref, const double *r_samples,
+                      const EngineSensors *sensors, const double *noise,
                       const double *x0, const double *z0, const double *d, double *q_out, double *dq_out,
                       double *tau_out, double *s_out, double *z_out, int *status, int *k_fail, double *x_fail,
                       int n_threads)
@@ -177,7 +211,7 @@ static int engine_run(int nb, int nt, const double *t, double Ts, int substeps, 
     fill_nan(s_out, (long)nb * nt * 2);
     a.nt = nt; a.substeps = substeps; a.ng = ctrl_n_gains(law->kind); a.nz = ctrl_n_states(law->kind);
     a.Ts = Ts; a.t = t; a.plant_data = plant_data; a.plant_p = plant_p; a.gains = gains; a.ref = ref;
-    a.r_samples = r_samples; a.x0 = x0; a.z0 = z0; a.d = d; a.law = law; a.model = &model;
+    a.r_samples = r_samples; a.sensors = sensors; a.noise = noise; a.x0 = x0; a.z0 = z0; a.d = d; a.law = law; a.model = &model;
     a.model_p = model_p; a.q_out = q_out; a.dq_out = dq_out; a.tau_out = tau_out; a.s_out = s_out;
     a.z_out = z_out; a.x_fail = x_fail; a.status = status; a.k_fail = k_fail; a.next = 0; a.nb = nb;
     n = n_threads < 1 ? 1 : (n_threads > ENGINE_MAX_THREADS ? ENGINE_MAX_THREADS : n_threads);
@@ -200,7 +234,7 @@ int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, con
                    double *s_out, double *z_out, int *status, int *k_fail, double *x_fail, int n_threads)
 {
     return engine_run(nb, nt, t, Ts, substeps, law, plant_data, plant_p, model_data, model_p, gains, ref, NULL,
-                      x0, z0, d, q_out, dq_out, tau_out, s_out, z_out, status, k_fail, x_fail, n_threads);
+                      NULL, NULL, x0, z0, d, q_out, dq_out, tau_out, s_out, z_out, status, k_fail, x_fail, n_threads);
 }
 
 int arm_engine_run_sampled(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
@@ -211,8 +245,21 @@ int arm_engine_run_sampled(int nb, int nt, const double *t, double Ts, int subst
                            int *k_fail, double *x_fail, int n_threads)
 {
     return engine_run(nb, nt, t, Ts, substeps, law, plant_data, plant_p, model_data, model_p, gains, NULL,
-                      r_samples, x0, z0, d, q_out, dq_out, tau_out, s_out, z_out, status, k_fail, x_fail,
+                      r_samples, NULL, NULL, x0, z0, d, q_out, dq_out, tau_out, s_out, z_out, status, k_fail, x_fail,
                       n_threads);
+}
+
+int arm_engine_run_sensed(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
+                          const double *plant_data, const double *plant_p, const double *model_data,
+                          const double *model_p, const double *gains, const double *ref,
+                          const double *r_samples, const EngineSensors *sensors, const double *noise,
+                          const double *x0, const double *z0, const double *d, double *q_out,
+                          double *dq_out, double *tau_out, double *s_out, double *z_out, int *status,
+                          int *k_fail, double *x_fail, int n_threads)
+{
+    return engine_run(nb, nt, t, Ts, substeps, law, plant_data, plant_p, model_data, model_p, gains,
+                      r_samples ? NULL : ref, r_samples, sensors, noise, x0, z0, d, q_out, dq_out, tau_out,
+                      s_out, z_out, status, k_fail, x_fail, n_threads);
 }
 
 /* ------------------------------------------------------------ binding helpers */

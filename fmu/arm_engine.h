@@ -72,6 +72,33 @@ int arm_engine_run_sampled(int nb, int nt, const double *t, double Ts, int subst
                            double *dq_out, double *tau_out, double *s_out, double *z_out, int *status,
                            int *k_fail, double *x_fail, int n_threads);
 
+/* Sensor and actuator models (flexctl.sensors.SensorModel); NULL = ideal measurement.
+ *   quantum  encoder resolution Delta [rad]: theta_m = Delta rint(theta / Delta); 0 = exact
+ *   delay    non-zero: the torque computed at t_k is applied over [t_k+1, t_k+2), zero over [t_0, t_1)
+ * The noise of arm_engine_run_sensed (nb x nt x 2 ARM_ND, NULL = none) is added to the measured
+ * delta (first ARM_ND entries of a row) and ddelta (the next ARM_ND). The joint rates are exact.
+ * The controller reads the measured state; the plant integrates the true one. */
+typedef struct {
+    double quantum;
+    int delay;
+} EngineSensors;
+
+/* arm_engine_run (r_samples == NULL: eq. 41 of ref) or arm_engine_run_sampled (r_samples given,
+ * ref unused) with the sensor model `sensors` and the noise array `noise` (each may be NULL).
+ * tau_out records the torque applied over [t_k, t_k+1) (with a delay, the one computed at t_k-1). */
+int arm_engine_run_sensed(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
+                          const double *plant_data, const double *plant_p, const double *model_data,
+                          const double *model_p, const double *gains, const double *ref,
+                          const double *r_samples, const EngineSensors *sensors, const double *noise,
+                          const double *x0, const double *z0, const double *d, double *q_out,
+                          double *dq_out, double *tau_out, double *s_out, double *z_out, int *status,
+                          int *k_fail, double *x_fail, int n_threads);
+
+/* The measurement (flexctl.sensors.SensorModel.measure) of x = [q, dq] with one noise row
+ * (2 ARM_ND entries, or NULL): qm, dqm. */
+void engine_measure(const EngineSensors *s, const double x[ARM_NX], const double *noise, double qm[ARM_NQ],
+                    double dqm[ARM_NQ]);
+
 /* One zero-order-hold plant step: x <- x after Ts with u = [tau, d] held (substeps RK4 steps).
  * Returns ARM_OK or the model failure (at an RK4 stage, or an end state out of range); on
  * failure x is unchanged and the offending state is copied to x_bad (if not NULL). */
