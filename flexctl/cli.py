@@ -371,8 +371,8 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
         raise UserError(f"--out {args.out!r}: {str(runs)!r} is not a file")
     plants = _plants_of(opts["plants"])
     try:
-        res = atlas(controllers, args.gain_set, plants=plants, sigmas=sigmas, seeds=seeds, t_end=args.t_end,
-                    out=runs, max_workers=args.workers, progress=not args.quiet)
+        res = atlas(controllers, args.gain_set, plants=plants, sigmas=sigmas, seeds=seeds, sensors=args.sensors,
+                    t_end=args.t_end, out=runs, max_workers=args.workers, progress=not args.quiet)
     except KeyboardInterrupt:
         from .sweep import read_rows
 
@@ -576,7 +576,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated disturbance levels [rad/s^2] (default: 0)")
     p.add_argument("--seeds", type=_seeds, default=None,
                    help="a count (5 means seeds 0..4) or a comma-separated list (default: 1)")
-    p.add_argument("--sensors", choices=("ideal",), default="ideal", help="sensor model")
+    p.add_argument("--sensors", choices=("ideal", "encoder", "noisy"), default="ideal",
+                   help="what the controller measures: the true state; a 2^16-count encoder; the encoder, "
+                   "noisy deflections (2 mm on the tip) and rates, and the torque one sample late")
     p.add_argument("--t-end", type=_type("> 0"), default=10.0,
                    help="simulated time per run [s] (>= 7; >= 8.79 with a shaped STA)")
     p.add_argument("--workers", type=_type(">= 1", integer=True), default=None,

@@ -220,7 +220,7 @@ def test_controller_table_and_gain_sets():
     (dict(sigmas=(0.0, float("nan"))), "sigmas must hold finite numbers >= 0"),
     (dict(seeds=0), "seeds must be a count >= 1"),
     (dict(seeds=(1, 1)), "seeds must not repeat"),
-    (dict(sensors="encoder"), "sensors must be one of ideal"),
+    (dict(sensors="tachometer"), "sensors must be one of ideal, encoder, noisy"),
     (dict(controllers=["sta+zvd"], t_end=8.0), r"t_end must be >= 8.79 s for 'sta\+zvd'"),
     (dict(plants=[1.0]), "plants must be an UncertaintyBox"),
     (dict(executor=object()), "executor must be a concurrent.futures.Executor"),
@@ -262,7 +262,7 @@ def test_outputs_table_csv_and_heatmaps(tmp_path):
     (["--plants", "sobol"], "argument --plants"),
     (["--sigma", "0,nan"], "argument --sigma"),
     (["--seeds", "1,1"], "seeds must not repeat"),
-    (["--sensors", "noisy"], "argument --sensors: invalid choice: 'noisy'"),
+    (["--sensors", "strain"], "argument --sensors: invalid choice: 'strain'"),
     (["--controller", "sta+ei", "--t-end", "8"], r"--t-end must be >= 8.79 s for 'sta\+ei'"),
     (["--workers", "0"], "argument --workers: must be an integer >= 1"),
 ])
@@ -316,3 +316,27 @@ def test_atlas_command_runs_and_resumes(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 100, name
     assert main(argv) == 0
     assert "0 runs made, 8 found" in capsys.readouterr().out
+
+
+def test_sensors_are_those_of_simulate_batch_seeded_per_run(tmp_path):
+    from flexctl.gain_sets import controller
+    from flexctl.loops import simulate_batch
+    from flexctl.robustness.runs import SENSORS, noise_seed
+
+    nominal = [ArmParameters()]
+    rows = {}
+    for label in ("ideal", "encoder", "noisy"):
+        res = atlas(["sta"], "tuned", plants=nominal, seeds=(0, 1), sensors=label, t_end=8.0,
+                    out=tmp_path / f"{label}.jsonl", progress=False)
+        rows[label] = res.rows
+        assert [r["sensors"] for r in res.rows] == [label, label]
+    # sigma = 0: the seed matters only through the measurement noise
+    assert rows["ideal"][0]["precision"] == rows["ideal"][1]["precision"]
+    assert rows["encoder"][0]["precision"] == rows["encoder"][1]["precision"] != rows["ideal"][0]["precision"]
+    assert rows["noisy"][0]["precision"] != rows["noisy"][1]["precision"]
+    T = np.arange(0, 8, 1e-3)
+    for r in rows["noisy"]:
+        b = simulate_batch(controller("sta", "tuned"), T, np.zeros((2, T.size)), arm=nominal[0],
+                           sensors=SENSORS["noisy"], noise_seed=noise_seed(r["seed"]))
+        assert r["diverged"] == bool(b.diverged[0]) and r["peak_torque"] == np.nanmax(np.abs(b.tau[0]))
+    assert SENSORS["noisy"].delay and SENSORS["noisy"].tip_noise().max() == pytest.approx(2e-3)

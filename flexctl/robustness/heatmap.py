@@ -103,8 +103,9 @@ def plot_heatmaps(rows: Sequence[dict[str, Any]], path: str | os.PathLike, sigma
                bbox_to_anchor=(0.5, -0.06))
     sig = sorted({r["sigma"] for r in rows})
     gsets = ", ".join(sorted({r["gain_set"] for r in rows}))
+    sensors = ", ".join(sorted({r["sensors"] for r in rows}))
     runs = len(rows) // max(1, len({(r["controller"], r["plant"]) for r in rows}))
-    fig.suptitle(f"Robustness atlas, gain set {gsets}, sigma = {', '.join(f'{s:g}' for s in sig)} rad/s$^2$, "
+    fig.suptitle(f"Robustness atlas, gain set {gsets}, sensors {sensors}, sigma = {', '.join(f'{s:g}' for s in sig)} rad/s$^2$, "
                  f"{runs} run(s) per cell; colour: worst run that did not diverge; the controller keeps its "
                  f"nominal model", fontsize=9)
     fig.savefig(path, dpi=110, bbox_inches="tight")

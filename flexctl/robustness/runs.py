@@ -58,7 +58,7 @@ from .result import AtlasResult
 
 __all__ = ["CONTROLLERS", "SENSORS", "TARGETS", "atlas", "AtlasResult", "make_controller", "who_failed",
            "atlas_points", "run_chunk", "default_plants", "check_atlas", "min_t_end",
-           "available"]
+           "available", "noise_seed"]
 
 #: Atlas controllers: key -> (label, joint law or "composite", shaper kind or None). The one table.
 CONTROLLERS: dict[str, tuple[str, str, str | None]] = {
@@ -71,8 +71,26 @@ CONTROLLERS: dict[str, tuple[str, str, str | None]] = {
     "sta+ei": ("STA + EI", "sta", "EI"),
 }
 
-#: Sensor models of the atlas (label -> None: ideal measurements).
-SENSORS: dict[str, None] = {"ideal": None}
+def _sensor_models() -> dict[str, Any]:
+    from ..sensors import SensorModel
+
+    noisy = SensorModel.from_tip_noise(_TIP_NOISE, delay=True)
+    return {"ideal": None, "encoder": SensorModel(),
+            "noisy": SensorModel(encoder_counts=2 ** 16, delta_noise=noisy.delta_noise,
+                                 ddelta_noise=noisy.delta_noise * _RATE_BANDWIDTH, delay=True)}
+
+
+#: Tip-deflection noise [m] of ``"noisy"`` (2 % of the model's 0.1 m range on link 0's tip).
+_TIP_NOISE = 2e-3
+#: Bandwidth [rad/s] of the differentiating observer behind the modal rates of ``"noisy"`` (20 Hz).
+_RATE_BANDWIDTH = 2 * math.pi * 20.0
+
+#: The atlas's sensor models (`flexctl.sensors.SensorModel`) by label:
+#: ``ideal`` (None: the controller reads the true state); ``encoder`` (2**16 counts per revolution,
+#: 9.6e-5 rad, deflections exact); ``noisy`` (the encoder, white noise on the modal coordinates worth
+#: 2 mm std on the tip where it is largest, on the modal rates that std times a 20 Hz differentiating
+#: observer's bandwidth 2 pi 20 rad/s, and the torque applied one sample late).
+SENSORS: dict[str, Any] = _sensor_models()
 
 #: Targets of issue 15: precision [rad] and residual tip vibration [m].
 TARGETS = {"precision": 1e-3, "residual_tip": 3e-3}
@@ -274,10 +292,27 @@ def _simulate(points: list[dict[str, Any]], threads: int | None):
     D = np.stack([cache[(p["sigma"], p["seed"])] for p in points])
     arms = [ArmParameters.from_dict(p["params"]) for p in points]
     kind = CONTROLLERS[key][2]
+    sensors = SENSORS[p0["sensors"]]
+    sensed = {} if sensors is None else {"sensors": sensors, "noise_seed": [noise_seed(p["seed"]) for p in points]}
     if kind is None:
-        return simulate_batch(ctrl, T, D, arm=arms, threads=threads, **_MOVE)
+        return simulate_batch(ctrl, T, D, arm=arms, threads=threads, **_MOVE, **sensed)
     ref = shaped_trajectory(T, _shaper(kind), _MOVE["theta0"], _MOVE["thetaF"], _MOVE["tf"])
-    return simulate_batch(ctrl, T, D, arm=arms, threads=threads, reference=ref)
+    return simulate_batch(ctrl, T, D, arm=arms, threads=threads, reference=ref, **sensed)
+
+
+def noise_seed(seed: int) -> int:
+    """The measurement-noise seed of a run with disturbance seed `seed`.
+
+    Derived from the seed (``numpy.random.SeedSequence([seed, 1])``) rather than equal to it: with
+    the same seed, the noise and the disturbance would start from the same normal draws.
+
+    Examples
+    --------
+    >>> from flexctl.robustness.runs import noise_seed
+    >>> noise_seed(0) == noise_seed(0) != noise_seed(1)
+    True
+    """
+    return int(np.random.SeedSequence([int(seed), 1]).generate_state(1)[0])
 
 
 def _finite(v: float) -> float | None:
@@ -410,8 +445,9 @@ def atlas(controllers: Sequence[str] | str = "all", gain_set: str = "tuned", pla
         Disturbance levels [rad/s^2] (acceleration scaling).
     seeds : int or sequence of int
         A count (seeds 0..n-1) or the seeds.
-    sensors : None
-        Ideal measurements (label ``"ideal"``), for now the only model.
+    sensors : {None, "ideal", "encoder", "noisy"}
+        What the controller measures (`SENSORS`; None = ``"ideal"``). The
+        measurement noise of a run is seeded by `noise_seed` of its seed.
     t_end : float
         Simulated time per run [s].
     out : path, optional
