@@ -299,15 +299,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------- atlas command
-#: ``atlas --quick``: what it runs unless told otherwise (the demo's quick atlas).
+#: ``atlas`` without and with ``--quick`` (the demo's quick atlas): what it runs unless told otherwise.
+_ATLAS_DEFAULTS = {"controller": "all", "plants": "grid", "sigma": [0.0], "seeds": [0]}
 _ATLAS_QUICK = {"controller": ["sta", "pd", "sta+zvd"], "plants": "grid:3", "sigma": [0.0], "seeds": [0]}
 
 
 def _atlas_controllers(text: str) -> list[str]:
-    from .robustness.atlas import CONTROLLERS
+    from .robustness.runs import CONTROLLERS
 
     if text.strip() == "all":
-        return list(CONTROLLERS)
+        return "all"
     names = [x.strip() for x in text.split(",")]
     bad = [n for n in names if n not in CONTROLLERS]
     if not text.strip() or bad:
@@ -323,7 +324,7 @@ def _atlas_plants(text: str) -> str:
     kind, _, n = text.partition(":")
     if kind == "corners" and not n:
         return text
-    if kind in ("grid", "sobol") and (kind == "grid" and not n or n.isdigit() and int(n) >= (2 if kind == "grid" else 1)):
+    if kind == "grid" and not n or kind in ("grid", "sobol") and n.isdigit() and int(n) >= (kind == "grid") + 1:
         return text
     raise argparse.ArgumentTypeError(f"expected grid, grid:N (N >= 2), sobol:N (N >= 1) or corners, got {text!r}")
 
@@ -342,11 +343,17 @@ def _plants_of(spec: str):
 def _cmd_atlas(args: argparse.Namespace) -> int:
     import shlex
 
-    from .robustness.atlas import atlas, check_atlas
+    from .robustness.runs import atlas, available, check_atlas
 
     given = {k: getattr(args, k) for k in _ATLAS_QUICK}
     opts = {k: (v if v is not None else (_ATLAS_QUICK[k] if args.quick else _ATLAS_DEFAULTS[k]))
             for k, v in given.items()}
+    if opts["controller"] == "all":             # every controller that has the gain set; say who is left out
+        opts["controller"], missing = available(args.gain_set)
+        if not opts["controller"]:
+            raise UserError(f"--gain-set {args.gain_set!r}: no controller has it ({next(iter(missing.values()))})")
+        for key, why in missing.items():
+            print(f"flexctl: note: --controller all leaves out {key}: {why}", file=sys.stderr)
     names = {"controllers": "--controller", "sigmas": "--sigma", "seeds": "--seeds", "t_end": "--t-end",
              "sensors": "--sensors"}
     try:
@@ -364,8 +371,8 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
         raise UserError(f"--out {args.out!r}: {str(runs)!r} is not a file")
     plants = _plants_of(opts["plants"])
     try:
-        res = atlas(controllers, args.gain_set, plants=plants, sigmas=sigmas, seeds=seeds, t_end=args.t_end,
-                    out=runs, max_workers=args.workers, progress=not args.quiet)
+        res = atlas(controllers, args.gain_set, plants=plants, sigmas=sigmas, seeds=seeds, sensors=args.sensors,
+                    t_end=args.t_end, out=runs, max_workers=args.workers, progress=not args.quiet)
     except KeyboardInterrupt:
         from .sweep import read_rows
 
@@ -378,10 +385,6 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     print(f"{res.ran} runs made, {res.skipped} found in {runs}; every row in {paths['csv']}, summary in "
           f"{paths['summary']}, heat maps in {', '.join(str(p) for k, p in paths.items() if k.startswith('heat'))}")
     return 0
-
-
-#: ``atlas`` without --quick.
-_ATLAS_DEFAULTS = {"controller": "all", "plants": "grid", "sigma": [0.0], "seeds": [0]}
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -570,8 +573,9 @@ def build_parser() -> argparse.ArgumentParser:
                "vibration, peak torque. Runs are appended to --out/runs.jsonl (a rerun resumes); atlas.csv, "
                "summary.md and heat maps (payload x EI) are written at the end.")
     p.add_argument("--controller", type=_atlas_controllers, default=None,
-                   help="comma-separated from sta, nfsmc, smc, pd, composite, sta+zvd, sta+ei, or all "
-                   "(default: all; with --quick: sta,pd,sta+zvd)")
+                   help="comma-separated from sta, nfsmc, smc, pd, composite, sta+zvd, sta+ei, or all (every "
+                   "one that has the gain set; the others are named on standard error) (default: all; with "
+                   "--quick: sta,pd,sta+zvd)")
     p.add_argument("--gain-set", default="tuned",
                    help="gain set of every controller: untuned, tuned, or robust once it exists "
                    "(the composite SMC: untuned only until its sets exist)")
@@ -582,7 +586,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated disturbance levels [rad/s^2] (default: 0)")
     p.add_argument("--seeds", type=_seeds, default=None,
                    help="a count (5 means seeds 0..4) or a comma-separated list (default: 1)")
-    p.add_argument("--sensors", choices=("ideal",), default="ideal", help="sensor model")
+    p.add_argument("--sensors", choices=("ideal", "encoder", "noisy"), default="ideal",
+                   help="what the controller measures: the true state; a 2^16-count encoder; the encoder, "
+                   "noisy deflections (2 mm on the tip) and rates, and the torque one sample late")
     p.add_argument("--t-end", type=_type("> 0"), default=10.0,
                    help="simulated time per run [s] (>= 7; >= 8.79 with a shaped STA)")
     p.add_argument("--workers", type=_type(">= 1", integer=True), default=None,
