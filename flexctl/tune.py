@@ -211,7 +211,7 @@ def _evaluate_robust(controller: str, gains: dict[str, float], axis: Sequence[fl
     counts: dict[int, int] = {}
 
     def broken(j: int) -> bool:
-        counts[j] = worst_corner_count(ctrl, protocol, axis[j], threads)
+        counts[j] = worst_corner_count(controller, ctrl, protocol, axis[j], threads)
         return 2 * counts[j] >= protocol.seeds
 
     _, hi = bisect_first(len(axis), broken)

@@ -36,7 +36,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
-import numpy as np
 
 from .params import ArmParameters
 
@@ -143,54 +142,28 @@ class RobustVerdict:
     per_plant: list = field(default_factory=list, repr=False)
 
 
-def _horizon(protocol: RobustProtocol):
-    from .paper import PaperSetup
+def _rows(key: str, block: Any, protocol: RobustProtocol, plants: Sequence[ArmParameters], sigma: float,
+          seeds: Sequence[int], threads: int | None) -> list[dict[str, Any]]:
+    """Atlas rows (`flexctl.robustness.runs.run_chunk`) of `block` on `plants` x `seeds` at `sigma`."""
+    from .robustness import DEFAULT_BOX, Plants
+    from .robustness.runs import atlas_points, run_chunk
 
-    return PaperSetup(horizon=protocol.t_end)
-
-
-def _run(block: Any, protocol: RobustProtocol, plants: Sequence[ArmParameters], d: np.ndarray,
-         shaper: str | None, threads: int | None):
-    """One engine batch of `block` on `plants` (eq. 41, or the shaped move); (batch, end of move)."""
-    from .loops import simulate_batch
-
-    s = _horizon(protocol)
-    if shaper is None:
-        b = simulate_batch(block, s.T, d, arm=list(plants), theta0=s.theta0, thetaF=s.thetaF, tf=s.tf,
-                           threads=threads)
-        return b, s.tf
-    from .shaping import modal_shaper, simulate_shaped
-
-    sh = modal_shaper(shaper, modes=(0, 1))
-    b = simulate_shaped(block, sh, s.T, d, arm=list(plants), theta0=s.theta0, thetaF=s.thetaF, tf=s.tf,
-                        threads=threads)
-    return b, s.tf + sh.duration
+    box = Plants(list(plants), [DEFAULT_BOX.coordinates(p) for p in plants])
+    points = atlas_points([key], "candidate", box, [sigma], seeds, "ideal", protocol.t_end, PRECISION_FROM)
+    return run_chunk(points, threads, block)
 
 
-def _plant_failures(b: Any, t_move_end: float, protocol: RobustProtocol, residual: bool) -> list[dict[str, Any]]:
-    """Per run: precision, saturation, residual and the first violated constraint ('' if none)."""
-    from .metrics import residual_tip_vibration, saturation_fraction
-
-    t = b.t
-    after = t >= PRECISION_FROM - 1e-9
-    out = []
-    for i in range(b.theta.shape[0]):
-        if b.diverged[i]:
-            out.append(dict(precision=math.inf, saturation=math.nan, residual=math.inf,
-                            why=f"diverged at {b.t_diverged[i]:.2f} s ({b.message[i]})"))
-            continue
-        prec = float(np.max(np.abs(b.theta[i][after] - b.theta_d[-1])))
-        sat = max(saturation_fraction(b.tau[i][:, k], float(b.tau_max[k])) for k in range(2))
-        res = math.nan
-        if residual:
-            res = max(residual_tip_vibration(t, b.tip_deflection[i], t_move_end,
-                                             window=(1.0, float(t[-1]) - t_move_end)))
-        why = (f"precision {prec:.3g} rad > {protocol.precision_limit:g}" if not prec <= protocol.precision_limit
-               else f"torque at the limit on {sat:.1%} of samples" if sat > 0
-               else f"residual tip {res * 1e3:.3g} mm > {RESIDUAL_LIMIT * 1e3:g}" if residual and not res <= RESIDUAL_LIMIT
-               else "")
-        out.append(dict(precision=prec, saturation=sat, residual=res, why=why))
-    return out
+def _violation(row: dict[str, Any], protocol: RobustProtocol, residual: bool) -> str:
+    """The first constraint a sigma = 0 row violates ('' if none)."""
+    if row["diverged"]:
+        return f"diverged at {row['t_diverged']:.2f} s ({row['who_failed']} failed: {row['stop']})"
+    if not row["precision"] <= protocol.precision_limit:
+        return f"precision {row['precision']:.3g} rad > {protocol.precision_limit:g}"
+    if row["saturation"]:
+        return f"torque at the limit on {row['saturation']:.1%} of samples"
+    if residual and not row["residual_tip"] <= RESIDUAL_LIMIT:
+        return f"residual tip {row['residual_tip'] * 1e3:.3g} mm > {RESIDUAL_LIMIT * 1e3:g}"
+    return ""
 
 
 def check_plants(controller: str, block: Any, protocol: RobustProtocol, threads: int | None = 1,
@@ -215,39 +188,38 @@ def check_plants(controller: str, block: Any, protocol: RobustProtocol, threads:
     >>> from flexctl.params import ArmParameters
     >>> from flexctl.tune import make_tuned_controller
     >>> from flexctl.tune_robust import RobustProtocol, check_plants
-    >>> p = RobustProtocol((ArmParameters(),), (ArmParameters(),), ("nominal",), t_end=6.5)
+    >>> p = RobustProtocol((ArmParameters(),), (ArmParameters(),), ("nominal",), t_end=7.0)
     >>> v = check_plants("pd", make_tuned_controller("pd", {"lam": 20.0, "K": 50.0}), p)
     >>> v.feasible, v.passed
     (True, 1.0)
     """
-    s = _horizon(protocol)
     plants = list(protocol.plants)
-    d = np.zeros((len(plants), 2, s.T.size))
     shaper = VIBRATION_CONTROLLERS.get(controller, "none")
-    b, t_move = _run(block, protocol, plants, d, None, threads)
-    rows = _plant_failures(b, t_move, protocol, residual=controller in VIBRATION_CONTROLLERS and shaper is None)
+    vibration = controller in VIBRATION_CONTROLLERS
+    rows = _rows(controller, block, protocol, plants, 0.0, [0], threads)
+    whys = [_violation(r, protocol, residual=vibration and shaper is None) for r in rows]
+    residual = [r["residual_tip"] for r in rows] if vibration and shaper is None else [math.nan] * len(rows)
     runs = len(plants)
-    if controller in VIBRATION_CONTROLLERS and shaper is not None:
-        bs, t_sh = _run(shaped_block or block, protocol, plants, d, shaper, threads)
-        shaped = _plant_failures(bs, t_sh, protocol, residual=True)
+    if vibration and shaper is not None:
+        shaped = _rows(f"{controller}+{shaper.lower()}", shaped_block or block, protocol, plants, 0.0, [0], threads)
         runs += len(plants)
-        for r, rs in zip(rows, shaped):
-            r["residual"] = rs["residual"]
-            if not r["why"] and rs["why"]:
-                r["why"] = f"with the {shaper} shaper: {rs['why']}"
-    bad = [i for i, r in enumerate(rows) if r["why"]]
-    worst = max(rows, key=lambda r: r["precision"])
-    why = ""
-    if bad:
-        i = bad[0]
-        why = f"{rows[i]['why']} on plant {protocol.labels[i]} ({len(bad)} of {len(rows)} plants fail)"
-    fin = [r["residual"] for r in rows if not math.isnan(r["residual"])]
-    return RobustVerdict(not bad, round(1.0 - len(bad) / len(rows), 6), worst["precision"],
-                         max((r["saturation"] for r in rows if not math.isnan(r["saturation"])), default=math.nan),
-                         max(fin) if fin else math.nan, runs, why, rows)
+        for i, rs in enumerate(shaped):
+            residual[i] = rs["residual_tip"] if rs["residual_tip"] is not None else math.inf
+            w = _violation(rs, protocol, residual=True)
+            if not whys[i] and w:
+                whys[i] = f"with the {shaper} shaper: {w}"
+    bad = [i for i, w in enumerate(whys) if w]
+    why = f"{whys[bad[0]]} on plant {protocol.labels[bad[0]]} ({len(bad)} of {len(rows)} plants fail)" if bad else ""
+    prec = [math.inf if r["precision"] is None else r["precision"] for r in rows]
+    sat = [r["saturation"] for r in rows if r["saturation"] is not None]
+    fin = [v for v in residual if v is not None and not math.isnan(v)]
+    per_plant = [dict(precision=p, residual=v, why=w) for p, v, w in zip(prec, residual, whys)]
+    return RobustVerdict(not bad, round(1.0 - len(bad) / len(rows), 6), max(prec), max(sat, default=math.nan),
+                         max(fin) if fin else math.nan, runs, why, per_plant)
 
 
-def worst_corner_count(block: Any, protocol: RobustProtocol, sigma: float, threads: int | None = 1) -> int:
+def worst_corner_count(controller: str, block: Any, protocol: RobustProtocol, sigma: float,
+                       threads: int | None = 1) -> int:
     """The largest number of diverging seeds (of ``protocol.seeds``) over the corners at `sigma` [rad/s^2].
 
     Examples
@@ -255,16 +227,13 @@ def worst_corner_count(block: Any, protocol: RobustProtocol, sigma: float, threa
     >>> from flexctl.params import ArmParameters
     >>> from flexctl.tune import make_tuned_controller
     >>> from flexctl.tune_robust import RobustProtocol, worst_corner_count
-    >>> p = RobustProtocol((ArmParameters(),), (ArmParameters(),), ("nominal",), seeds=2, t_end=6.5)
-    >>> worst_corner_count(make_tuned_controller("pd", {"lam": 20.0, "K": 50.0}), p, 0.0)
+    >>> p = RobustProtocol((ArmParameters(),), (ArmParameters(),), ("nominal",), seeds=2, t_end=7.0)
+    >>> worst_corner_count("pd", make_tuned_controller("pd", {"lam": 20.0, "K": 50.0}), p, 0.0)
     0
     """
-    from .reference import disturbance
-
-    s = _horizon(protocol)
-    n, corners = protocol.seeds, list(protocol.corners)
-    d = np.stack([disturbance(s.T, sigma, seed=k, Tw=s.Tw, scaling="acceleration")
-                  for _ in corners for k in range(n)])
-    arms = [p for p in corners for _ in range(n)]
-    b, _ = _run(block, protocol, arms, d, None, threads)
-    return int(b.diverged.reshape(len(corners), n).sum(axis=1).max())
+    corners = list(protocol.corners)
+    rows = _rows(controller, block, protocol, corners, float(sigma), list(range(protocol.seeds)), threads)
+    per_corner: dict[int, int] = {}
+    for r in rows:
+        per_corner[r["plant"]] = per_corner.get(r["plant"], 0) + int(r["diverged"])
+    return max(per_corner.values())

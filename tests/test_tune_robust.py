@@ -21,7 +21,7 @@ GOOD_PD = {"lam": 20.0, "K": 50.0}         # survives the two mild plants below,
 MILD = (ArmParameters(), ArmParameters(mp=0.1005))
 
 
-def _protocol(plants=MILD, seeds=2, t_end=6.5):
+def _protocol(plants=MILD, seeds=2, t_end=7.0):
     return RobustProtocol(tuple(plants), tuple(plants), tuple(f"p{i}" for i in range(len(plants))), seeds, t_end)
 
 
@@ -56,7 +56,7 @@ def test_constraints_are_what_an_independent_measurement_says():
     p = _protocol()
     ctrl = make_tuned_controller("pd", GOOD_PD)
     v = check_plants("pd", ctrl, p)
-    s = PaperSetup(horizon=p.t_end)
+    s = PaperSetup(horizon=p.t_end)  # measured here with simulate_batch, not with the atlas rows check_plants reads
     b = simulate_batch(ctrl, s.T, np.zeros((2, 2, s.T.size)), arm=list(MILD))
     after = s.T >= PRECISION_FROM
     prec = np.max(np.abs(b.theta[:, after, :] - 0.5))
@@ -89,7 +89,7 @@ def test_breaking_sigma_is_the_first_level_where_a_corner_breaks():
         b = simulate_batch(ctrl, s.T, d, arm=[q for q in MILD for _ in range(2)])
         return b.diverged.reshape(2, 2).sum(axis=1).max()
 
-    assert 2 * worst(AXIS[j]) >= p.seeds and worst(AXIS[j]) == worst_corner_count(ctrl, p, AXIS[j])
+    assert 2 * worst(AXIS[j]) >= p.seeds and worst(AXIS[j]) == worst_corner_count("pd", ctrl, p, AXIS[j])
     if j > 0:
         assert 2 * worst(AXIS[j - 1]) < p.seeds
 

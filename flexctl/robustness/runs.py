@@ -275,14 +275,14 @@ def who_failed(message: str, t: np.ndarray, tau: np.ndarray, tau_max: Any, t_div
     return "model"
 
 
-def _simulate(points: list[dict[str, Any]], threads: int | None):
+def _simulate(points: list[dict[str, Any]], threads: int | None, block: Any = None):
     from ..loops import simulate_batch
     from ..reference import disturbance
     from ..shaping import shaped_trajectory
 
     p0 = points[0]
     key = p0["controller"]
-    ctrl = make_controller(key, p0["gain_set"])
+    ctrl = make_controller(key, p0["gain_set"]) if block is None else block
     T = np.arange(0.0, p0["t_end"], _TS)
     cache: dict[tuple, np.ndarray] = {}         # a chunk's plants share their (sigma, seed)
     for p in points:
@@ -344,15 +344,17 @@ def _metrics(b, i: int, point: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-def run_chunk(points: list[dict[str, Any]], threads: int | None = 1) -> list[dict[str, Any]]:
+def run_chunk(points: list[dict[str, Any]], threads: int | None = 1, block: Any = None) -> list[dict[str, Any]]:
     """Rows of a chunk of atlas points that share a controller, gain set, sensors and horizon.
 
     One engine batch (`flexctl.loops.simulate_batch`, per-run true plants and
     disturbances); each run is independent in the engine, so a row does not
     depend on its chunk. The trajectories are dropped once the metrics are
-    computed. `threads`: engine threads (1 inside a pool's worker).
+    computed. `threads`: engine threads (1 inside a pool's worker). `block`:
+    the controller block to run instead of the points' gain set (the robust
+    tuner's candidates, `flexctl.tune_robust`), with the points' shaper.
     """
-    b = _simulate(points, threads)
+    b = _simulate(points, threads, block)
     rows = []
     for i, p in enumerate(points):
         row = {"controller": p["controller"], "label": CONTROLLERS[p["controller"]][0], "gain_set": p["gain_set"],

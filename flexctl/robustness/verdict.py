@@ -25,7 +25,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .atlas import CONTROLLERS, TARGETS, atlas, make_controller
+from .runs import CONTROLLERS, TARGETS, atlas, make_controller
 from .box import DEFAULT_BOX, Plants, UncertaintyBox
 
 __all__ = ["VerdictRow", "VIBRATION_KEYS", "box_sample", "two_axis_rows", "two_axis_markdown", "two_axis_summary"]
