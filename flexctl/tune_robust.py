@@ -198,7 +198,8 @@ def check_plants(controller: str, block: Any, protocol: RobustProtocol, threads:
     vibration = controller in VIBRATION_CONTROLLERS
     rows = _rows(controller, block, protocol, plants, 0.0, [0], threads)
     whys = [_violation(r, protocol, residual=vibration and shaper is None) for r in rows]
-    residual = [r["residual_tip"] for r in rows] if vibration and shaper is None else [math.nan] * len(rows)
+    residual = ([math.inf if r["residual_tip"] is None else r["residual_tip"] for r in rows]
+                if vibration and shaper is None else [math.nan] * len(rows))
     runs = len(plants)
     if vibration and shaper is not None:
         shaped = _rows(f"{controller}+{shaper.lower()}", shaped_block or block, protocol, plants, 0.0, [0], threads)
