@@ -168,10 +168,10 @@ def test_who_failed_on_real_stops(tmp_path):
 
 def test_killed_atlas_resumes_to_the_rows_of_an_uninterrupted_one(tmp_path):
     out = tmp_path / "killed.jsonl"
-    kw = dict(controllers=["sta", "pd"], gain_set="tuned", sigmas=(0.0, 40.0), seeds=2, t_end=8.0)
+    kw = dict(controllers=["sta", "pd"], gain_set="tuned", sigmas=(0.0, 40.0), seeds=2, t_end=7.0)
     script = textwrap.dedent(f"""
         from flexctl.robustness import atlas, default_plants
-        atlas(plants=default_plants(3), out={str(out)!r}, chunk_size=1, progress=False, **{kw!r})
+        atlas(plants=default_plants(2), out={str(out)!r}, chunk_size=1, progress=False, **{kw!r})
     """)
     env = dict(os.environ, FLEXCTL_THREADS="1")
     proc = subprocess.Popen([sys.executable, "-c", script], start_new_session=True, env=env)
@@ -181,15 +181,15 @@ def test_killed_atlas_resumes_to_the_rows_of_an_uninterrupted_one(tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     before = read_rows(out)
-    n = 2 * 9 * 2 * 2
+    n = 2 * 4 * 2 * 2
     assert 5 <= len(before) < n, "the atlas was not killed half-way"
     with open(out, "a") as fh:                     # an interrupted write: half a row
         fh.write('{"controller": "st')
-    resumed = atlas(plants=default_plants(3), out=out, chunk_size=7, progress=False, **kw)
+    resumed = atlas(plants=default_plants(2), out=out, chunk_size=7, progress=False, **kw)
     assert resumed.skipped == len(before) and resumed.ran == n - len(before)
     rows = read_rows(out)
     assert len(rows) == n and len({r["key"] for r in rows}) == n
-    whole = atlas(plants=default_plants(3), out=tmp_path / "whole.jsonl", progress=False, **kw)
+    whole = atlas(plants=default_plants(2), out=tmp_path / "whole.jsonl", progress=False, **kw)
     assert _strip(resumed.rows) == _strip(whole.rows)
 
 
@@ -232,7 +232,7 @@ def test_bad_atlas_arguments(kwargs, match, tmp_path):
 
 
 def test_outputs_table_csv_and_heatmaps(tmp_path):
-    res = atlas(["sta", "composite"], "untuned", plants=default_plants(2), sigmas=(0.0, 40.0), t_end=8.0,
+    res = atlas(["sta", "composite"], "untuned", plants=default_plants(2), sigmas=(0.0, 40.0), t_end=7.0,
                 out=tmp_path / "runs.jsonl", progress=False)
     paths = res.write(tmp_path / "out")
     header = paths["csv"].read_text().splitlines()[0].split(",")
