@@ -90,15 +90,16 @@ def plot_heatmaps(rows: Sequence[dict[str, Any]], path: str | os.PathLike, sigma
             ax.set_title(f"{labels[c]}\n{title}", fontsize=9)
             ax.set_xlabel("payload factor (x 0.1 kg)", fontsize=8)
             if k == 0:
-                ax.set_ylabel("EI factor, both links (x 1 N m$^2$)", fontsize=8)
+                ax.set_ylabel("EI factor, both links (x 1 N m$^2$)" if plane else
+                              "EI factor, mean of the links (x 1 N m$^2$)", fontsize=8)
         sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap)
         cb = fig.colorbar(sm, ax=list(axes[m]), shrink=0.9, pad=0.01)
         cb.set_label(f"{title}, worst run", fontsize=8)
         cb.ax.axhline(target, color="red", lw=1.5)
     handles = [Patch(facecolor="0.85", hatch="///", edgecolor="0.4",
                      label="diverged; letter: who failed (C controller, A actuator, M model; n/N: n of N runs)"),
-               Patch(facecolor="white", edgecolor="white", label="\u2713: worst run within the target "
-                     "(1e-3 rad, 3 mm; red line on the colour bars)")]
+               Patch(facecolor="white", edgecolor="white", label=("\u2713" if plane else "star") +
+                     ": worst run within the target (1e-3 rad, 3 mm; red line on the colour bars)")]
     fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=8, frameon=False,
                bbox_to_anchor=(0.5, -0.06))
     sig = sorted({r["sigma"] for r in rows})
@@ -156,6 +157,10 @@ def _draw(ax, cells: dict[tuple, dict[str, Any]], cmap, norm, scale: float, targ
                 ax.scatter([x], [y], c=[cmap(norm(max(v, norm.vmin)))], s=60,
                            marker="o" if v > target else "*", edgecolors="none")
             if cell["diverged"]:
-                ax.text(x, y, cell["who"], ha="center", va="center", fontsize=8, fontweight="bold")
+                ax.scatter([x], [y], s=110, marker="s", facecolor="0.85", edgecolor="0.35", hatch="///", lw=0.5)
+                ax.text(x, y, cell["who"], ha="center", va="center", fontsize=7, fontweight="bold")
+        pad_x, pad_y = 0.05 * (max(xs) - min(xs) or 1.0), 0.05 * (max(ys) - min(ys) or 1.0)
+        ax.set_xlim(min(xs) - pad_x, max(xs) + pad_x)
+        ax.set_ylim(min(ys) - pad_y, max(ys) + pad_y)
         ax.tick_params(labelsize=7)
         ax.grid(True, alpha=0.3)
