@@ -71,19 +71,19 @@ CONTROLLERS: dict[str, tuple[str, str, str | None]] = {
     "sta+ei": ("STA + EI", "sta", "EI"),
 }
 
-def _sensor_models() -> dict[str, Any]:
-    from ..sensors import SensorModel
-
-    noisy = SensorModel.from_tip_noise(_TIP_NOISE, delay=True)
-    return {"ideal": None, "encoder": SensorModel(),
-            "noisy": SensorModel(encoder_counts=2 ** 16, delta_noise=noisy.delta_noise,
-                                 ddelta_noise=noisy.delta_noise * _RATE_BANDWIDTH, delay=True)}
-
-
-#: Tip-deflection noise [m] of ``"noisy"`` (2 % of the model's 0.1 m range on link 0's tip).
+#: Tip-deflection noise [m] of ``"noisy"``, on the tip where it is largest (link 1): 2 % of the model's range.
 _TIP_NOISE = 2e-3
 #: Bandwidth [rad/s] of the differentiating observer behind the modal rates of ``"noisy"`` (20 Hz).
 _RATE_BANDWIDTH = 2 * math.pi * 20.0
+
+
+def _sensor_models() -> dict[str, Any]:
+    from ..sensors import SensorModel
+
+    delta = SensorModel.from_tip_noise(_TIP_NOISE).delta_noise
+    return {"ideal": None, "encoder": SensorModel(),
+            "noisy": SensorModel(delta_noise=delta, ddelta_noise=delta * _RATE_BANDWIDTH, delay=True)}
+
 
 #: The atlas's sensor models (`flexctl.sensors.SensorModel`) by label:
 #: ``ideal`` (None: the controller reads the true state); ``encoder`` (2**16 counts per revolution,
