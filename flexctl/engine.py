@@ -49,7 +49,7 @@ _DECOUPLING = {"reduced": 0, "rigid": 1}
 _INPUTS = {"s": 0, "e": 1, "de": 2}
 _SOURCES = ("arm_model.h", "arm_model.c", "arm_control.h", "arm_control.c", "arm_engine.h", "arm_engine.c")
 _C_SOURCES = ("arm_model.c", "arm_control.c", "arm_engine.c")
-_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-O2", "-D_DEFAULT_SOURCE", "-pthread")
+_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-O3", "-D_DEFAULT_SOURCE", "-pthread")
 #: status codes of the engine (ArmResult, and ENGINE_CONTROLLER_FAILED + ArmResult)
 _CONTROLLER_FAILED = 16
 _REASONS = {1: "tip deflection beyond the model's range", 2: "B(q) is not positive definite",

@@ -69,25 +69,39 @@ double arm_param_default(int k)
     return (k >= 0 && k < ARM_NP) ? arm_param_start[k] : NAN;
 }
 
+/* Entry i of B(q) with c2 = cos(theta2), s2 = sin(theta2). */
+#define MASS_ENTRY(m, q, c2, s2, i, out)                                        \
+    do {                                                                        \
+        double g_ = 0.0;                                                        \
+        int k_;                                                                 \
+        for (k_ = 0; k_ < ND; k_++) g_ += (q)[2 + k_] * (m)->d->G[k_ * NQ * NQ + (i)]; \
+        (out) = (m)->d->A0[i] + (c2) * (m)->d->A1[i] + (s2) * g_;              \
+    } while (0)
+
 void arm_mass_matrix(const ArmModel *m, const double q[NQ], double B[NQ * NQ])
 {
     /* A0 + cos(theta2) A1 + sin(theta2) (sum_k delta_k G_k) */
     double c2 = cos(q[1]), s2 = sin(q[1]);
-    int i, k;
-    for (i = 0; i < NQ * NQ; i++) {
-        double g = 0.0;
-        for (k = 0; k < ND; k++) g += q[2 + k] * m->d->G[k * NQ * NQ + i];
-        B[i] = m->d->A0[i] + c2 * m->d->A1[i] + s2 * g;
-    }
+    int i;
+    for (i = 0; i < NQ * NQ; i++) MASS_ENTRY(m, q, c2, s2, i, B[i]);
 }
 
-void arm_bias_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], double h[NQ])
+/* The lower triangle (with the diagonal) of B(q), the part the Cholesky factor reads. */
+static void mass_matrix_lower(const ArmModel *m, const double q[NQ], double c2, double s2, double B[NQ * NQ])
+{
+    int r, c;
+    for (r = 0; r < NQ; r++)
+        for (c = 0; c <= r; c++) MASS_ENTRY(m, q, c2, s2, r * NQ + c, B[r * NQ + c]);
+}
+
+/* arm_bias_forces with c2 = cos(theta2), s2 = sin(theta2) given. */
+static void bias_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], double c2, double s2,
+                        double h[NQ])
 {
     /* FlexibleArm._bias. Rows of P: A1 dq, G_1 dq, ..., G_nd dq. With them
      *   B' dq              = -s2 th2' A1 dq + sum_k (c2 th2' delta_k + s2 delta_k') G_k dq
      *   d(dq^T B dq)/dth2  = dq^T (-s2 A1 + c2 sum_k delta_k G_k) dq
      *   d(dq^T B dq)/dd_k  = s2 dq^T G_k dq */
-    double c2 = cos(q[1]), s2 = sin(q[1]);
     double P[ND + 1][NQ], w[ND + 1], Pd[ND + 1], s;
     int i, j, k;
     for (j = 0; j < NQ; j++) {
@@ -120,17 +134,24 @@ void arm_bias_forces(const ArmModel *m, const double q[NQ], const double dq[NQ],
     for (k = 0; k < ND; k++) h[2 + k] -= (0.5 * s2) * Pd[k + 1];
 }
 
+void arm_bias_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], double h[NQ])
+{
+    bias_forces(m, q, dq, cos(q[1]), sin(q[1]), h);
+}
+
 void arm_friction(const ArmModel *m, const double dq[NQ], double f[2])
 {
     f[0] = m->p[ARM_P_viscous1] * dq[0] + m->p[ARM_P_coulomb1] * tanh(dq[0] / m->p[ARM_P_coulomb_velocity]);
     f[1] = m->p[ARM_P_viscous2] * dq[1] + m->p[ARM_P_coulomb2] * tanh(dq[1] / m->p[ARM_P_coulomb_velocity]);
 }
 
-void arm_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], const double u[2], double rhs[NQ])
+/* arm_forces with c2 = cos(theta2), s2 = sin(theta2) given. */
+static void forces(const ArmModel *m, const double q[NQ], const double dq[NQ], const double u[2], double c2,
+                   double s2, double rhs[NQ])
 {
     double h[NQ], f[2];
     int i;
-    arm_bias_forces(m, q, dq, h);
+    bias_forces(m, q, dq, c2, s2, h);
     for (i = 0; i < NQ; i++) rhs[i] = -h[i] - m->Dd[i] * dq[i] - m->d->Kd[i] * q[i];
     rhs[0] += u[0];
     rhs[1] += u[1];
@@ -141,57 +162,90 @@ void arm_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], cons
     }
 }
 
+/* The Cholesky factor and solve, written once as macros so that the sizes the model uses
+ * (ARM_NQ for B(q), ARM_ND for the controller's B_dd) get copies with constant bounds, which the
+ * compiler unrolls; every copy performs the same operations in the same order. */
+#define CHOLESKY_FACTOR(A, n)                                           \
+    do {                                                                \
+        int i_, j_, k_;                                                 \
+        for (j_ = 0; j_ < (n); j_++) {                                  \
+            double d_ = (A)[j_ * (n) + j_];                             \
+            for (k_ = 0; k_ < j_; k_++) d_ -= (A)[j_ * (n) + k_] * (A)[j_ * (n) + k_]; \
+            if (!(d_ > 0.0)) return 0;                                  \
+            d_ = sqrt(d_);                                              \
+            (A)[j_ * (n) + j_] = d_;                                    \
+            for (i_ = j_ + 1; i_ < (n); i_++) {                         \
+                double s_ = (A)[i_ * (n) + j_];                         \
+                for (k_ = 0; k_ < j_; k_++) s_ -= (A)[i_ * (n) + k_] * (A)[j_ * (n) + k_]; \
+                (A)[i_ * (n) + j_] = s_ / d_;                           \
+            }                                                           \
+        }                                                               \
+        return 1;                                                       \
+    } while (0)
+
+#define CHOLESKY_SOLVE(L, b, n)                                         \
+    do {                                                                \
+        int i_, k_;                                                     \
+        for (i_ = 0; i_ < (n); i_++) {          /* L y = b */           \
+            double s_ = (b)[i_];                                        \
+            for (k_ = 0; k_ < i_; k_++) s_ -= (L)[i_ * (n) + k_] * (b)[k_]; \
+            (b)[i_] = s_ / (L)[i_ * (n) + i_];                          \
+        }                                                               \
+        for (i_ = (n) - 1; i_ >= 0; i_--) {     /* L^T x = y */         \
+            double s_ = (b)[i_];                                        \
+            for (k_ = i_ + 1; k_ < (n); k_++) s_ -= (L)[k_ * (n) + i_] * (b)[k_]; \
+            (b)[i_] = s_ / (L)[i_ * (n) + i_];                          \
+        }                                                               \
+    } while (0)
+
+static int cholesky_factor_nq(double *A) { CHOLESKY_FACTOR(A, NQ); }
+static int cholesky_factor_nd(double *A) { CHOLESKY_FACTOR(A, ND); }
+static int cholesky_factor_any(double *A, int n) { CHOLESKY_FACTOR(A, n); }
+static void cholesky_solve_nq(const double *L, double *b) { CHOLESKY_SOLVE(L, b, NQ); }
+static void cholesky_solve_nd(const double *L, double *b) { CHOLESKY_SOLVE(L, b, ND); }
+static void cholesky_solve_any(const double *L, double *b, int n) { CHOLESKY_SOLVE(L, b, n); }
+
+void arm_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], const double u[2], double rhs[NQ])
+{
+    forces(m, q, dq, u, cos(q[1]), sin(q[1]), rhs);
+}
+
 int arm_cholesky_factor(double *A, int n)
 {
-    int i, j, k;
-    for (j = 0; j < n; j++) {
-        double d = A[j * n + j];
-        for (k = 0; k < j; k++) d -= A[j * n + k] * A[j * n + k];
-        if (!(d > 0.0)) return 0;
-        d = sqrt(d);
-        A[j * n + j] = d;
-        for (i = j + 1; i < n; i++) {
-            double s = A[i * n + j];
-            for (k = 0; k < j; k++) s -= A[i * n + k] * A[j * n + k];
-            A[i * n + j] = s / d;
-        }
-    }
-    return 1;
+    if (n == NQ) return cholesky_factor_nq(A);
+    if (n == ND) return cholesky_factor_nd(A);
+    return cholesky_factor_any(A, n);
 }
 
 void arm_cholesky_solve(const double *L, double *b, int n)
 {
-    int i, k;
-    for (i = 0; i < n; i++) {          /* L y = b */
-        double s = b[i];
-        for (k = 0; k < i; k++) s -= L[i * n + k] * b[k];
-        b[i] = s / L[i * n + i];
-    }
-    for (i = n - 1; i >= 0; i--) {     /* L^T x = y */
-        double s = b[i];
-        for (k = i + 1; k < n; k++) s -= L[k * n + i] * b[k];
-        b[i] = s / L[i * n + i];
-    }
+    if (n == NQ) cholesky_solve_nq(L, b);
+    else if (n == ND) cholesky_solve_nd(L, b);
+    else cholesky_solve_any(L, b, n);
 }
 
 /* Solve A x = b for symmetric positive definite A (NQ x NQ, overwritten by its
  * Cholesky factor); b is overwritten by x. Returns 0 if A is not positive definite. */
 static int cholesky_solve(double A[NQ * NQ], double b[NQ])
 {
-    if (!arm_cholesky_factor(A, NQ)) return 0;
-    arm_cholesky_solve(A, b, NQ);
+    if (!cholesky_factor_nq(A)) return 0;
+    cholesky_solve_nq(A, b);
     return 1;
 }
 
 ArmResult arm_forward_dynamics(const ArmModel *m, const double q[NQ], const double dq[NQ],
                                const double u[2], double ddq[NQ])
 {
-    double B[NQ * NQ], x[NQ];
+    /* theta2's sine and cosine once for B and h; only the lower triangle of B, which is all
+     * that the Cholesky factor reads (the same numbers as arm_mass_matrix and arm_forces) */
+    double B[NQ * NQ], x[NQ], c2, s2;
     int i;
     ArmResult r = arm_check_validity(m, q);
     if (r != ARM_OK) return r;
-    arm_mass_matrix(m, q, B);
-    arm_forces(m, q, dq, u, x);
+    c2 = cos(q[1]);
+    s2 = sin(q[1]);
+    mass_matrix_lower(m, q, c2, s2, B);
+    forces(m, q, dq, u, c2, s2, x);
     if (!cholesky_solve(B, x)) {
         for (i = 0; i < NQ; i++)
             if (!isfinite(q[i]) || !isfinite(dq[i])) return ARM_NOT_FINITE;

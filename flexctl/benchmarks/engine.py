@@ -1,7 +1,9 @@
 """Engine benchmarks: the compiled closed loop beside the python-control loop, measured in one run.
 
 Figures of the engine issue: one 10 s NF-SMC run on the engine and its ratio
-to the interconnect loop; the Table 1 grid and a 1000-run ``flexctl sweep``
+to the interconnect loop; the throughput of a batch of 64 such runs on one
+thread (runs per second per core, Python-side packing and result assembly
+included); the Table 1 grid and a 1000-run ``flexctl sweep``
 as whole processes (start-up included); the interconnect loop with Python
 and with C-backed blocks; the sweep on 2 workers vs 1. Every row notes the
 machine's load average at the time it was taken.
@@ -17,7 +19,10 @@ import time
 
 from ..bench import Row, median_time
 
-__all__ = ["run"]
+__all__ = ["run", "batch_throughput"]
+
+#: runs in the one-thread batch of the throughput figure
+BATCH = 64
 
 _TABLE1 = ("from flexctl.paper import PaperSetup, run_grid; "
            "g = run_grid(PaperSetup(), processes=1); assert sum(len(m) for m, _ in g.values()) == 100")
@@ -38,6 +43,25 @@ def _wall(cmd: list[str]) -> float:
 
 def _flexctl(*args: str) -> list[str]:
     return [sys.executable, "-m", "flexctl", *args]
+
+
+def batch_throughput(repeats: int, nb: int = BATCH, name: str = "NF-SMC") -> float:
+    """Median runs per second of one thread on a batch of `nb` 10 s runs (distinct disturbances).
+
+    Everything `simulate_batch` does is inside the timing: validation, packing,
+    the engine, the `BatchResult` (tip deflections, failure messages).
+    """
+    import numpy as np
+
+    from ..loops import simulate_batch
+    from ..paper import PaperSetup, make_controller
+    from ..reference import disturbance
+
+    setup = PaperSetup()
+    T = setup.T
+    d = np.stack([disturbance(T, 6.0, seed=s, scaling="acceleration") for s in range(nb)])
+    ctrl = make_controller(name, setup)
+    return nb / median_time(lambda: simulate_batch(ctrl, T, d, threads=1), max(repeats, 3))
 
 
 def run(repeats: int) -> list[Row]:
@@ -65,6 +89,10 @@ def run(repeats: int) -> list[Row]:
     rows.append(Row("one 10 s NF-SMC run, engine", 1e3 * eng, "ms", 40.0, note=_load()))
     rows.append(Row("  speed-up vs 10 s NF-SMC interconnect (same run)", ic / eng, "x", 60.0,
                     higher_is_better=True, note=f"interconnect {ic:.2f} s"))
+    per_core = batch_throughput(repeats)
+    rows.append(Row(f"batch of {BATCH} x 10 s NF-SMC runs on 1 thread: runs per second per core", per_core,
+                    "runs/s", 111.0 / 2, higher_is_better=True,
+                    note=f"{1e3 / per_core:.1f} ms per run, Python overhead included; {_load()}"))
     for name, (py, cb) in loops.items():
         rows.append(Row(f"10 s interconnect {name}, Python blocks", py, "s", 3.0, note=_load()))
         rows.append(Row(f"10 s interconnect {name}, C-backed plant + controller", cb, "s", 1.5,
