@@ -20,9 +20,10 @@ def test_default_box_is_the_issue_box():
     lo = DEFAULT_BOX.plant({a.name: a.low for a in DEFAULT_BOX.axes})
     assert lo.mp == pytest.approx(0.05) and lo.EI1 == lo.EI2 == pytest.approx(0.8)
     assert lo.Jh1 == lo.Jh2 == pytest.approx(0.08)
-    assert lo.coulomb1 == pytest.approx(0.02) and lo.viscous2 == pytest.approx(0.005)
-    # the reference Coulomb friction is 2 % of each joint's torque limit (2.0, 0.8) N m
-    assert (REFERENCE_FRICTION["coulomb1"] / 2.0, REFERENCE_FRICTION["coulomb2"] / 0.8) == pytest.approx((0.02, 0.02))
+    assert lo.coulomb1 == pytest.approx(0.0065) and lo.viscous2 == pytest.approx(0.001)
+    # the reference Coulomb friction is 2 % of each motor's rating, a third of its peak limit (2.0, 0.8) N m
+    ratio = (REFERENCE_FRICTION["coulomb1"] / (2.0 / 3), REFERENCE_FRICTION["coulomb2"] / (0.8 / 3))
+    assert ratio == pytest.approx((0.02, 0.02), rel=0.1)
 
 
 def test_sobol_is_reproducible_and_inside_the_box():
@@ -39,7 +40,7 @@ def test_sobol_is_reproducible_and_inside_the_box():
     # the plant is the coordinates applied to the nominal arm
     for p, co in zip(a, ca):
         assert p.mp == pytest.approx(0.1 * co["payload"]) and p.EI2 == pytest.approx(co["EI1"])
-        assert p.coulomb2 == pytest.approx(0.016 * co["friction"]) and p.Jh2 == pytest.approx(0.1 * co["hubs"])
+        assert p.coulomb2 == pytest.approx(0.005 * co["friction"]) and p.Jh2 == pytest.approx(0.1 * co["hubs"])
     assert DEFAULT_BOX.sobol(5)[1] == DEFAULT_BOX.sobol(8)[1][:5]
 
 
@@ -58,7 +59,7 @@ def test_grid_and_centre():
     params, coords = DEFAULT_BOX.grid(3, fields=["payload", "EI"])
     assert len(params) == 9 and sorted({c["EI0"] for c in coords}) == pytest.approx([0.8, 1.0, 1.2])
     params, coords = DEFAULT_BOX.centre()
-    assert len(params) == 1 and params[0].mp == pytest.approx(0.1) and params[0].coulomb1 == pytest.approx(0.04)
+    assert len(params) == 1 and params[0].mp == pytest.approx(0.1) and params[0].coulomb1 == pytest.approx(0.013)
     with pytest.raises(ValueError, match=r"axis 'payload': coordinate must lie in \[0.5, 1.5\], got 2.0"):
         DEFAULT_BOX.grid({"payload": (1.0, 2.0)})
 

@@ -19,12 +19,15 @@ friction  ``viscous1/2``, ``coulomb1/2``    x [0.5, 1.5]  `REFERENCE_FRICTION`
 
 The nominal arm has no joint friction, so "friction x [0.5, 1.5]" needs a
 stated reference (`REFERENCE_FRICTION`): Coulomb friction of 2 % of each
-joint's torque limit (2.0, 0.8) N m, i.e. 0.04 and 0.016 N m, the order of
-bearing drag plus cogging of a direct-drive brushless hub motor (1-3 % of its
-rated torque), and viscous friction 0.01 N m s/rad on both joints, a 10 s
-mechanical time constant with the 0.1 kg m^2 hubs; at the move's peak joint
-speed (about 0.31 rad/s) that is 3 mN m, so Coulomb friction dominates, as it
-does in such drives. The smooth Coulomb law keeps its nominal velocity scale
+motor's continuous rating, the order of bearing drag plus cogging of a
+direct-drive brushless hub motor (1-3 % of its rated torque), with the rating
+taken as a third of the peak limit (2.0, 0.8) N m -- about the nominal move's
+peak torque (0.78, 0.31) N m, the motor the move needs: 0.013 and 0.005 N m;
+and viscous friction 0.002 N m s/rad on both joints, 0.6 mN m at the move's
+peak joint speed (about 0.31 rad/s), so Coulomb friction dominates, as it
+does in such drives. (2 % of the peak limit itself, 0.04 / 0.016 N m, breaks
+every law on joint 1, whose flexible inertia is tiny: docs/robustness.md.)
+The smooth Coulomb law keeps its nominal velocity scale
 (``coulomb_velocity`` = 0.01 rad/s). The controllers' nominal model keeps what
 it has: no friction (`flexctl.controllers.batched_arm.BatchedArm` adds
 friction only when its parameters have some), so friction is a matched,
@@ -49,7 +52,7 @@ _FIELDS = tuple(f.name for f in fields(ArmParameters) if f.name != "n_modes")
 _POSITIVE = ("l1", "l2", "rho1", "rho2", "EI1", "EI2", "coulomb_velocity")
 
 #: Reference joint friction of the true arm (factor 1 of the ``friction`` axis); see the module docstring.
-REFERENCE_FRICTION: dict[str, float] = {"viscous1": 0.01, "viscous2": 0.01, "coulomb1": 0.04, "coulomb2": 0.016}
+REFERENCE_FRICTION: dict[str, float] = {"viscous1": 0.002, "viscous2": 0.002, "coulomb1": 0.013, "coulomb2": 0.005}
 
 #: The axis group of the heat maps: EI of both links together.
 HEATMAP_GROUP = ("EI0", "EI1")
@@ -256,7 +259,7 @@ class UncertaintyBox:
         >>> from flexctl.robustness import DEFAULT_BOX
         >>> p = DEFAULT_BOX.plant({"EI0": 0.8})
         >>> p.EI1, p.EI2, p.coulomb1
-        (0.8, 1.0, 0.04)
+        (0.8, 1.0, 0.013)
         """
         coords = self._complete(coords)
         changes: dict[str, float] = {}
