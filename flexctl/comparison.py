@@ -36,7 +36,7 @@ from .stats import BreakingSigma, bisect_first, breaking_sigma, sigma_axis, wils
 
 __all__ = ["SigmaRunner", "bracket", "CONFIGS", "VARIANTS", "COMPARISON_AXIS", "TABLE1_SIGMAS", "Variant", "variants", "BreakRow",
            "Table1Row", "breaking_markdown", "table1_markdown", "verdict", "run_comparison", "gain_sets_markdown",
-           "plot_breaking", "write_comparison", "update_docs", "generated_block", "summary_markdown"]
+           "plot_breaking", "write_comparison", "update_docs", "generated_block", "summary_markdown", "write_texts"]
 
 CONFIGS = ("untuned", "tuned", "tuned+limit")
 #: The comparison's sigma axis [rad/s^2]: ratio 1.5 from 2.
@@ -490,7 +490,6 @@ def write_comparison(out: str | Path, breaks: Sequence[BreakRow], t1: Sequence[T
     """
     import csv
     import io
-    import os
 
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
@@ -514,13 +513,32 @@ def write_comparison(out: str | Path, breaks: Sequence[BreakRow], t1: Sequence[T
     for r in t1:
         w.writerow([r.variant, r.config, r.sigma, r.diverged, r.n, r.precision, r.peak_torque, r.saturation])
     texts["table1.csv"] = buf.getvalue()
+    paths = write_texts(d, texts)
+    paths["breaking_sigma.png"] = plot_breaking(breaks, d / "breaking_sigma.png")
+    return paths
+
+
+def write_texts(folder: str | Path, texts: dict[str, str]) -> dict[str, Path]:
+    """Write each ``{name: text}`` into `folder` through a temporary name and a rename (an interrupted
+    write leaves the previous file); returns ``{name: path}``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from flexctl.comparison import write_texts
+    >>> write_texts(tempfile.mkdtemp(), {"a.md": "x"})["a.md"].read_text()
+    'x'
+    """
+    import os
+
+    d = Path(folder)
+    d.mkdir(parents=True, exist_ok=True)
     paths = {}
     for name, text in texts.items():
         tmp = d / (name + ".tmp")
         tmp.write_text(text)
         os.replace(tmp, d / name)
         paths[name] = d / name
-    paths["breaking_sigma.png"] = plot_breaking(breaks, d / "breaking_sigma.png")
     return paths
 
 

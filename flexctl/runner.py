@@ -274,7 +274,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         raise ValueError(f"out {str(outdir)!r} is a file, not a folder")
     fmu.require_compiler()
     outdir.mkdir(parents=True, exist_ok=True)
-    with Progress(len(REPRODUCE_STAGES) + 5, "demo", enabled=progress) as bar:
+    with Progress(len(REPRODUCE_STAGES) + 6, "demo", enabled=progress) as bar:
         step = lambda stage: bar.advance(note=stage)  # noqa: E731
         if quick:
             setup = PaperSetup(horizon=4.5, seeds=2)
@@ -295,6 +295,8 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         step("controller comparison")
         atlas = _atlas(outdir / "atlas", quick)
         step("robustness atlas")
+        comparison.update(_two_axes(outdir / "comparison", quick))
+        step("verdict on both axes")
     from .paper import write_index
 
     write_index(outdir, rep, modal_dir=outdir / "modal", fmu_path=outdir / "arm.fmu")
@@ -320,6 +322,19 @@ def _comparison(out: Path, quick: bool) -> dict[str, Path]:
     else:
         breaks, t1 = run_comparison(processes=2)
     return write_comparison(out, breaks, t1)
+
+
+def _two_axes(out: Path, quick: bool) -> dict[str, Path]:
+    """The verdict on both axes (`flexctl.robustness.verdict`): breaking sigma at the nominal and the worst
+    box plant, and the fraction of the box meeting the targets; ``quick``: STA and CT-PD, tuned, 2 seeds."""
+    from .robustness.verdict import box_sample, two_axis_rows, write_two_axes
+
+    if quick:
+        rows = two_axis_rows(["sta", "pd"], ["tuned"], seeds=2, t_end=7.0, axis=(20.0, 120.0, 720.0),
+                             plants=box_sample(sobol=4), processes=1)
+    else:
+        rows = two_axis_rows(plants=box_sample(sobol=32), processes=2)
+    return write_two_axes(out, rows)
 
 
 def _atlas(out: Path, quick: bool) -> dict[str, Any]:
@@ -380,11 +395,15 @@ def _comparison_index(paths: dict[str, Path], outdir: Path) -> str:
         "gain_sets.md": "the gain sets (paper, untuned, tuned) of every controller with their provenance",
         "summary.md": "the short summary of the README's honest-summary section, with its numbers",
         "breaking_sigma.png": "the breaking-sigma table as a figure (log axis, interval bars)",
+        "two_axes.md": "robustness on both axes: per controller and gain set, the breaking sigma [rad/s^2] at the "
+                       "nominal plant and at the worst payload x EI corner of the box, the fraction of a box sample "
+                       "meeting the targets at sigma = 0, and who failed where runs diverged",
+        "two_axes_summary.md": "what holds on both axes, the README's reading",
     }
     lines = ["", "## Controller comparison (gain sets, baselines, ablations)", ""]
     lines += [f"- [{rel(paths[k])}]({rel(paths[k])}): {v}" for k, v in what.items() if k in paths]
-    lines += [f"- {rel(paths[k])}: the same numbers as CSV" for k in ("breaking_sigma.csv", "table1.csv")
-              if k in paths]
+    lines += [f"- {rel(paths[k])}: the same numbers as CSV" for k in ("breaking_sigma.csv", "table1.csv",
+                                                                   "two_axes.csv") if k in paths]
     return "\n".join(lines) + "\n"
 
 

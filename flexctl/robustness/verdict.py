@@ -28,7 +28,8 @@ import numpy as np
 from .runs import CONTROLLERS, TARGETS, atlas, make_controller
 from .box import DEFAULT_BOX, Plants, UncertaintyBox
 
-__all__ = ["VerdictRow", "VIBRATION_KEYS", "box_sample", "two_axis_rows", "two_axis_markdown", "two_axis_summary"]
+__all__ = ["VerdictRow", "VIBRATION_KEYS", "box_sample", "two_axis_rows", "two_axis_markdown", "two_axis_summary",
+           "write_two_axes"]
 
 #: Controllers whose residual tip vibration is part of their targets.
 VIBRATION_KEYS = ("composite", "sta+ei", "sta+zvd")
@@ -230,3 +231,42 @@ def two_axis_summary(rows: Sequence[VerdictRow]) -> list[str]:
                    f"{np.round(100 * f):.0f} % of the nominal one for {r.label} ({r.gain_set}), "
                    f"{r.worst.label()} against {r.nominal.label()} rad/s^2.")
     return out
+
+
+def write_two_axes(out: Any, rows: Sequence[VerdictRow]) -> dict[str, Any]:
+    """Write ``two_axes.md`` (the table and what holds), ``two_axes_summary.md`` (for the README) and ``.csv``.
+
+    Each file is written through `flexctl.comparison.write_texts` (an
+    interrupted write leaves the previous one).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from flexctl.robustness.verdict import write_two_axes
+    >>> sorted(write_two_axes(tempfile.mkdtemp(), []))
+    ['two_axes.csv', 'two_axes.md', 'two_axes_summary.md']
+    """
+    import csv
+    import io
+
+    said = two_axis_summary(rows)
+    page = ["# Robustness on both axes: disturbance and model error", "",
+            "Default torque limit, the controller's nominal model; breaking sigma [rad/s^2] with its 95 % interval "
+            "(half of the seeds diverge); the box: `flexctl.robustness.DEFAULT_BOX` (payload x [0.5, 1.5], EI of "
+            "each link x [0.8, 1.2], hubs x [0.8, 1.2], friction x [0.5, 1.5] of the reference); targets at "
+            "sigma = 0: no divergence, precision over t >= 6 s <= 1e-3 rad, residual tip <= 3 mm for the "
+            "composite SMC.", "", two_axis_markdown(rows), "", *[f"- {s}" for s in said], ""]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["controller", "gain_set", "breaking_sigma_nominal", "low", "high", "breaking_sigma_worst", "low",
+                "high", "worst_plant", "box_fraction", "box_runs", "diverged_controller", "diverged_actuator",
+                "diverged_model", "missing"])
+    for r in rows:
+        b = [(x.value, x.low, x.high) if x is not None else ("", "", "") for x in (r.nominal, r.worst)]
+        w.writerow([r.controller, r.gain_set, *b[0], *b[1], r.worst_plant, r.box_fraction, r.box_runs,
+                    *(r.failed.get(k, 0) for k in ("controller", "actuator", "model")), r.missing])
+    from ..comparison import write_texts
+
+    return write_texts(out, {"two_axes.md": "\n".join(page),
+                             "two_axes_summary.md": "\n".join(f"- {s}" for s in said) + "\n",
+                             "two_axes.csv": buf.getvalue()})
