@@ -45,7 +45,7 @@ __all__ = ["EngineUnavailable", "EngineRun", "engine_library", "cache_dir", "pac
 
 #: Law class name -> C kind (CtrlKind in fmu/arm_control.h).
 KINDS = {"SMCLaw": 0, "STALaw": 1, "SaturatedSTALaw": 2, "NFSMCLaw": 3, "CompositeLaw": 4}
-_DECOUPLING = {"reduced": 0, "rigid": 1}
+_DECOUPLING = {"reduced": 0, "rigid": 1, "collocated": 2}
 _INPUTS = {"s": 0, "e": 1, "de": 2}
 _SOURCES = ("arm_model.h", "arm_model.c", "arm_control.h", "arm_control.c", "arm_engine.h", "arm_engine.c")
 _C_SOURCES = ("arm_model.c", "arm_control.c", "arm_engine.c")

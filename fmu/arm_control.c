@@ -153,10 +153,20 @@ static ArmResult ctrl_equivalent_control(const ArmController *c, const double q[
         h[0] = n[0];
         h[1] = n[1];
     } else {
-        /* Schur complement: X = B_dd^-1 [B_dt, n_d], M = B_tt - B_td X[:, :2], h = n_t - B_td X[:, 2] */
-        double L[ND * ND], X[3][ND];
-        arm_mass_matrix(m, q, B);
-        ctrl_nonlinear_forces(m, q, dq, n);
+        /* Schur complement: X = B_dd^-1 [B_dt, n_d], M = B_tt - B_td X[:, :2], h = n_t - B_td X[:, 2];
+         * collocated: the same M at delta = delta' = 0, and h = n_t there (no elastic force cancelled) */
+        double L[ND * ND], X[3][ND], qc[NQ], dqc[NQ];
+        const double *qe = q, *dqe = dq;
+        if (c->decoupling == CTRL_COLLOCATED) {
+            for (i = 0; i < NQ; i++) {
+                qc[i] = i < 2 ? q[i] : 0.0;
+                dqc[i] = i < 2 ? dq[i] : 0.0;
+            }
+            qe = qc;
+            dqe = dqc;
+        }
+        arm_mass_matrix(m, qe, B);
+        ctrl_nonlinear_forces(m, qe, dqe, n);
         for (i = 0; i < ND; i++)
             for (j = 0; j < ND; j++) L[i * ND + j] = B[(2 + i) * NQ + 2 + j];
         if (!arm_cholesky_factor(L, ND)) {
@@ -179,7 +189,7 @@ static ArmResult ctrl_equivalent_control(const ArmController *c, const double q[
             }
             M[2 * i] = B[i * NQ] - y[0];
             M[2 * i + 1] = B[i * NQ + 1] - y[1];
-            h[i] = n[i] - y[2];
+            h[i] = c->decoupling == CTRL_COLLOCATED ? n[i] : n[i] - y[2];
         }
     }
     for (i = 0; i < 4; i++)

@@ -6,7 +6,7 @@
  *   sliding_surface.sliding_surface ctrl_surface
  *   sliding_surface.switch          ctrl_switch
  *   equivalent_control (reduced,    ctrl_equivalent_control
- *     rigid)
+ *     rigid, collocated)
  *   super_twisting.STALaw           ctrl_law, CTRL_STA
  *   super_twisting.SaturatedSTALaw  ctrl_law, CTRL_STA_SATURATED
  *   smc.SMCLaw                      ctrl_law, CTRL_SMC
@@ -40,7 +40,9 @@ typedef enum {
 } CtrlKind;
 #define CTRL_N_KINDS 5
 
-typedef enum { CTRL_REDUCED = 0, CTRL_RIGID = 1 } CtrlDecoupling;
+/* equivalent_control.VARIANTS: reduced (Schur complement, nominal elastic forces), rigid joint block,
+ * collocated (Schur complement of the undeformed arm, rigid-body forces only) */
+typedef enum { CTRL_REDUCED = 0, CTRL_RIGID = 1, CTRL_COLLOCATED = 2 } CtrlDecoupling;
 typedef enum { CTRL_INPUT_S = 0, CTRL_INPUT_E = 1, CTRL_INPUT_DE = 2 } CtrlNetworkInput;
 
 #define CTRL_N_RULES 9

@@ -15,6 +15,20 @@ theta', 0)``: no deflection measurement, but the joint-2 inertia it assumes
 (~0.13 kg m^2) is ~600 times the instantaneous one (~2e-4 kg m^2), so at
 frequencies above the flexible modes it multiplies the joint-2 loop gain
 accordingly. Both use a *nominal* model, so mismatch can be studied.
+
+The ``"collocated"`` variant keeps the reduced inertia but of the undeformed
+arm, and cancels no elastic force::
+
+    tau = M_r(theta, delta = 0) a + n_t(theta, theta'; delta = 0, delta' = 0)
+
+Linearized at rest it is ``tau = M_r a``: for the sliding and PD laws, whose
+``a`` is ``-(lam + K) e' - lam K e`` at rest, a collocated PD on the joints
+(joint torque from joint angle and rate only), which is passive for any
+stiffness and payload. The reduced variant is not: a stiffness error feeds
+``B_td B_dd^-1 (K_nom - K_true) delta`` into the joint with the gain
+``M_r^-1`` (~4300 on joint 1), which turns a softer link into a negative
+spring (docs/controllers.md, "Why the tuned laws break on a stiffness
+error"). It needs no deflection measurement.
 """
 
 from __future__ import annotations
@@ -27,7 +41,7 @@ from .batched_arm import BatchedArm
 
 __all__ = ["EquivalentControl", "VARIANTS"]
 
-VARIANTS = ("reduced", "rigid")
+VARIANTS = ("reduced", "rigid", "collocated")
 
 
 class EquivalentControl:
@@ -37,8 +51,10 @@ class EquivalentControl:
     ----------
     nominal : ArmParameters, optional
         The controller's model of the arm (default arm if None).
-    variant : {"reduced", "rigid"}
-        Reduced joint inertia (Schur complement) or rigid joint block.
+    variant : {"reduced", "rigid", "collocated"}
+        Reduced joint inertia (Schur complement) with the nominal elastic
+        forces, rigid joint block, or the reduced inertia of the undeformed
+        arm with the rigid-body forces only (no elastic-force cancellation).
 
     Examples
     --------
@@ -49,6 +65,10 @@ class EquivalentControl:
     >>> Mb = EquivalentControl(variant="rigid").inertia(q, dq)[0]
     >>> round(float(Mr[1, 1]), 6), round(float(Mb[1, 1]), 4)
     (0.000233, 0.1338)
+    >>> q[0, 2] = 1e-3                      # a deflection: only "reduced" cancels its elastic force
+    >>> [round(float(EquivalentControl(variant=v).torque(q, dq, np.zeros((1, 2)))[0, 0]), 5)
+    ...  for v in ("reduced", "collocated")]
+    [-0.00183, 0.0]
     """
 
     def __init__(self, nominal: ArmParameters | None = None, variant: str = "reduced") -> None:
@@ -72,6 +92,8 @@ class EquivalentControl:
         return M, h
 
     def _compute(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.variant == "collocated":
+            return self._collocated(q, dq)
         if q.shape[0] == 1 and self.variant == "reduced":
             M, h = self._reduced_single(q[0], dq[0])
             return M[None], h[None]
@@ -89,6 +111,18 @@ class EquivalentControl:
         M = B[:, :2, :2] - Btd @ X[:, :, :2]
         h = n[:, :2] - (Btd @ X[:, :, 2:])[..., 0]
         return M, h
+
+    def _collocated(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Reduced inertia and rigid-body joint forces of the undeformed arm (delta = delta' = 0)."""
+        q, dq = q.copy(), dq.copy()
+        q[:, 2:] = 0.0
+        dq[:, 2:] = 0.0
+        if q.shape[0] == 1:
+            M = self._reduced_single(q[0], dq[0])[0][None]
+        else:
+            B = self.model.mass(q)
+            M = B[:, :2, :2] - B[:, :2, 2:] @ np.linalg.solve(B[:, 2:, 2:], B[:, 2:, :2])
+        return M, self.model.nonlinear_forces(q, dq)[:, :2]
 
     def _reduced_single(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The reduced terms for one state (same equations, without the batch axis)."""
