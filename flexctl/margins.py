@@ -112,8 +112,8 @@ def sampled_loop(controller: ct.NonlinearIOSystem, arm: ArmParameters | Flexible
     control.InterconnectedSystem
         ``dt = Ts``; inputs `REFERENCE_INPUTS` (the reference is an input,
         held constant at the end of the move); outputs the plant outputs and
-        ``tau[0..1]``; states the plant's (``arm_theta[0]``, ...) then the
-        controller's.
+        ``tau[0..1]``; states the controller's (``<name>_z[0]``, ...), then
+        the plant's (``arm_theta[0]``, ...).
 
     Examples
     --------
@@ -162,8 +162,8 @@ def end_equilibrium(loop: ct.InterconnectedSystem, thetaF: Any = 0.5) -> tuple[n
     >>> from flexctl.margins import sampled_loop, end_equilibrium
     >>> loop = sampled_loop(super_twisting(phi=0.01))
     >>> x, u = end_equilibrium(loop, 0.5)
-    >>> x[:2].tolist(), x[12:].tolist(), u[:2].tolist()
-    ([0.5, 0.5], [0.0, 0.0], [0.5, 0.5])
+    >>> dict(zip(loop.state_labels, x.tolist()))["arm_theta[1]"], loop.state_labels[:2], x[:2].tolist()
+    (0.5, ['sta_z[0]', 'sta_z[1]'], [0.0, 0.0])
     """
     th = _check_theta(thetaF)
     labels = loop.state_labels
@@ -464,7 +464,7 @@ def _factors(name: str, values: Any) -> np.ndarray:
         raise ValueError(f"{name} must be a non-empty 1-D sequence, got shape {arr.shape}")
     bad = ~np.isfinite(arr) | (arr <= 0)
     if bad.any():
-        raise ValueError(f"{name} must be finite and > 0, got {arr[bad][0]!r}")
+        raise ValueError(f"{name} must be finite and > 0, got {float(arr[bad][0])!r}")
     return arr
 
 
