@@ -442,15 +442,23 @@ class MarginMap:
         if lo < 1.0 < hi and min(self.rho.shape) >= 2:
             ax.contour(self.ei_factors, self.payload_factors, self.rho, levels=[1.0], colors="k", linewidths=2)
         bar = fig.colorbar(mesh, ax=ax)
+        bar.formatter.set_useOffset(False)
+        bar.update_ticks()
         bar.set_label(r"spectral radius $\rho$ [-] (1 = stability limit)")
-        for i, pf in enumerate(self.payload_factors):
-            for j, ef in enumerate(self.ei_factors):
-                if self.rho[i, j] >= 1.0:
-                    ax.text(ef, pf, f"{self.frequency_hz[i, j]:.2g} Hz", ha="center", va="center", fontsize=7)
+        pw, ew, rw = self.worst()
+        i, j = np.unravel_index(np.argmax(self.rho), self.rho.shape)
+        what = "no elastic part" if self.mode[i, j] < 0 else f"mode {self.mode[i, j]} ({self.mode_hz[i, j]:.2g} Hz)"
+        ax.plot([ew], [pw], "kx")
+        low = pw <= float(np.median(self.payload_factors))
+        right = ew > float(np.median(self.ei_factors))
+        ax.annotate(f"max: {self.growth[i, j]:+.3g} 1/s at {self.frequency_hz[i, j]:.2g} Hz,\n{what}",
+                    (ew, pw), textcoords="offset points", xytext=(-6 if right else 6, 8 if low else -22),
+                    ha="right" if right else "left", fontsize=7,
+                    bbox={"boxstyle": "round", "fc": "white", "alpha": 0.7, "lw": 0})
         ax.set_xlabel("EI factor, both links (EI / EI$_{nom}$) [-]")
         ax.set_ylabel("payload factor (m$_p$ / m$_{p,nom}$) [-]")
         ax.set_title(title or f"{self.controller}: end-of-move loop, Ts = {1e3 * self.Ts:g} ms "
-                     f"(black: $\\rho$ = 1; labels: unstable eigenvalue)", fontsize=9)
+                     f"(black line: $\\rho$ = 1)", fontsize=9)
         fig.tight_layout()
         return fig
 

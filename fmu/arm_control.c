@@ -19,7 +19,7 @@ int ctrl_n_gains(int kind)
     case CTRL_STA: return 10;            /* lam, k1, k2, phi, kappa */
     case CTRL_STA_SATURATED: return 16;  /* lam, W, lam_u, rho, s0, v_max, phi, kappa */
     case CTRL_NFSMC: return 16;          /* lam, K, gamma, nu, spread, kf, phi_f, kappa */
-    case CTRL_COMPOSITE: return 10 + 2 * ND;  /* lam, k1, k2, phi, kappa, G0..G{ND-1} */
+    case CTRL_COMPOSITE: return 12 + 2 * ND;  /* lam, k1, k2, phi, kappa, G0..G{ND-1}, K */
     }
     return -1;
 }
@@ -251,7 +251,8 @@ static void law_nfsmc(const ArmController *c, const double *z, const double e[2]
 }
 
 /* composite.CompositeLaw: the surface moves to theta_d + theta_f (states z[2..3]), with
- * theta_f' = G (delta - delta_c), delta_c[k] = sin(theta2) dq^T G_k dq / (2 K_k); then the simplified STA. */
+ * theta_f' = G (delta - delta_c), delta_c[k] = sin(theta2) dq^T G_k dq / (2 K_k); then the simplified STA
+ * with the linear reaching term -K s. */
 static void law_composite(const ArmController *c, const double *z, const double q[NQ], const double dq[NQ],
                           double s[2], double a_r[2], double v[2], double *rate)
 {
@@ -282,7 +283,7 @@ static void law_composite(const ArmController *c, const double *z, const double 
         s[i] = s[i] - gd[i] - g[CTRL_G_LAM + i] * z[2 + i];
         a_r[i] = a_r[i] + gdd[i] + g[CTRL_G_LAM + i] * gd[i];
         sw = ctrl_switch(s[i], g[CTRL_G_COMP_PHI + i]);
-        v[i] = -g[CTRL_G_COMP_K1 + i] * sqrt(fabs(s[i])) * sw + z[i];
+        v[i] = -g[CTRL_G_COMP_K1 + i] * sqrt(fabs(s[i])) * sw + z[i] - g[CTRL_G_COMP_K + i] * s[i];
         rate[i] = -g[CTRL_G_COMP_K2 + i] * sw;
         rate[2 + i] = gd[i];
     }

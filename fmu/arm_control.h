@@ -47,7 +47,7 @@ typedef enum { CTRL_INPUT_S = 0, CTRL_INPUT_E = 1, CTRL_INPUT_DE = 2 } CtrlNetwo
 
 #define CTRL_N_RULES 9
 #define CTRL_MAX_STATES (2 * CTRL_N_RULES)
-#define CTRL_MAX_GAINS 32      /* CTRL_COMPOSITE: 10 + 2 ARM_ND (26 for 4 modes per link) */
+#define CTRL_MAX_GAINS 32      /* CTRL_COMPOSITE: 12 + 2 ARM_ND (28 for 4 modes per link) */
 
 /* Gain offsets (two entries each: joint 0, joint 1). */
 #define CTRL_G_LAM 0             /* every law: surface slope lambda [1/s] */
@@ -78,12 +78,13 @@ typedef enum { CTRL_INPUT_S = 0, CTRL_INPUT_E = 1, CTRL_INPUT_DE = 2 } CtrlNetwo
 #define CTRL_G_NF_PHI_F 12
 #define CTRL_G_NF_KAPPA 14
 /* CTRL_COMPOSITE: lam, k1, k2, phi, kappa, then the fast gain G (2 x ARM_ND) by columns:
- * G[i][j] (joint i, delta[j]) is g[CTRL_G_COMP_G + 2 j + i] */
+ * G[i][j] (joint i, delta[j]) is g[CTRL_G_COMP_G + 2 j + i]; then K (linear reaching gain) */
 #define CTRL_G_COMP_K1 2
 #define CTRL_G_COMP_K2 4
 #define CTRL_G_COMP_PHI 6
 #define CTRL_G_COMP_KAPPA 8
 #define CTRL_G_COMP_G 10
+#define CTRL_G_COMP_K (CTRL_G_COMP_G + 2 * ARM_ND)
 
 typedef struct {
     CtrlKind kind;

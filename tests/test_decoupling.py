@@ -1,9 +1,10 @@
-"""The collocated decoupling variant: its physics, and its C twin held to the Python law.
+"""The law changes against a stiffness error: their physics, and their C twins held to Python.
 
-``decoupling="collocated"`` is the reduced inertia of the undeformed arm with
-the rigid-body joint forces only (`flexctl.controllers.equivalent_control`):
-no elastic force is cancelled, so the torque does not depend on the
-deflections, and at rest the loop is a collocated PD on the joints.
+- ``decoupling="collocated"``: the reduced inertia of the undeformed arm with
+  the rigid-body joint forces only (`flexctl.controllers.equivalent_control`):
+  no elastic force is cancelled, so the torque does not depend on the
+  deflections, and at rest the loop is a collocated PD on the joints;
+- the composite SMC's linear reaching gain ``K`` (`flexctl.controllers.composite`).
 """
 
 import numpy as np
@@ -28,6 +29,7 @@ def _blocks():
     yield super_twisting(form="saturated", rho=[0.5, 0.7], decoupling="collocated", midpoint=False)
     yield nf_smc(inputs="e", decoupling="collocated", nominal=NOMINAL, tau_max=1.0)
     yield composite_smc(phi=0.01, decoupling="collocated")
+    yield composite_smc(phi=[0.01, 0.0], K=[1000.0, 300.0], lam=100.0)
 
 
 @pytest.mark.parametrize("block", list(_blocks()), ids=lambda b: f"{type(b.law).__name__}")
@@ -98,3 +100,40 @@ def test_collocated_torque_at_rest_is_a_joint_pd_that_absorbs_energy():
         ref = np.array([[0.5, 0.5]])
         tau = law.evaluate(np.zeros((1, 0)), Signals(q, dq, ref, 0 * ref, 0 * ref), law.defaults)[0][0]
         assert tau @ dq[0, :2] < 0        # the joint loop only takes energy out of the arm
+
+
+def test_collocated_loop_is_stable_over_the_payload_and_stiffness_box_where_reduced_is_not():
+    """Passivity, seen by the margin map: tuned CT-PD gains, payload x [0.5, 1.5], EI x [0.8, 1.2]."""
+    from flexctl.margins import margin_map
+
+    pf, ef = [0.5, 1.5], [0.8, 1.2]
+    reduced = margin_map(computed_torque(lam=10.62, K=359.8), pf, ef)
+    collocated = margin_map(computed_torque(lam=10.62, K=359.8, decoupling="collocated"), pf, ef)
+    assert not reduced.stable[:, 0].any()                       # EI x 0.8: the negative spring
+    assert collocated.stable.all()
+
+
+def test_composite_linear_reaching_gain_holds_the_joints_against_the_negative_spring():
+    """Without K the boundary-layer composite has no linear joint stiffness; with K = 1000 it is stable."""
+    from flexctl.margins import linearized_loop, loop_eigen
+
+    worst = ArmParameters(EI1=0.8, EI2=0.8, mp=0.15)
+    plain = loop_eigen(linearized_loop(composite_smc(lam=100.0, k1=0.0, k2=0.0, phi=0.01), worst), worst)
+    held = loop_eigen(linearized_loop(composite_smc(lam=100.0, K=1000.0, k1=0.0, k2=0.0, phi=0.01), worst),
+                      worst)
+    assert plain.rho > 1
+    assert held.rho < 1 and held.growth < -0.5
+
+
+def test_composite_K_zero_is_the_law_without_it():
+    law_k = composite_smc(K=0.0).law
+    law = composite_smc().law
+    rng = np.random.default_rng(2)
+    q, dq = rng.normal(0, 1e-2, (3, 6)), rng.normal(0, 1e-1, (3, 6))
+    r = rng.normal(0, 0.3, (3, 6))
+    z = rng.normal(0, 0.1, (3, 4))
+    sig = Signals(q, dq, r[:, :2], r[:, 2:4], r[:, 4:])
+    for a, b in zip(law_k.evaluate(z, sig, law_k.defaults), law.evaluate(z, sig, law.defaults)):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="K must be >= 0"):
+        composite_smc(K=-1.0)

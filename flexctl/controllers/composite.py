@@ -35,13 +35,19 @@ order; the centrifugal terms leave a small remainder). The surface and law::
 
     e_f = theta - theta_d - theta_f,   e_f' = theta' - theta_d' - G delta
     s = e_f' + lambda e_f (- kappa w/l),   a_r = theta_d'' + G delta' - lambda e_f' (+ kappa w'/l)
-    v = -k1 |s|^(1/2) sw(s) + z,   z' = -k2 sw(s),   theta_f' = G delta
+    v = -k1 |s|^(1/2) sw(s) + z (- K s),   z' = -k2 sw(s),   theta_f' = G delta
     tau = M_r (a_r + v) + h_r
 
-Gains: ``lam``, ``k1``, ``k2``, ``phi``, ``kappa`` as in the STA, and the
+Gains: ``lam``, ``k1``, ``k2``, ``phi``, ``kappa`` as in the STA, the
 columns ``G0 .. G{n_delta-1}`` of ``G`` (column ``j`` multiplies
 ``delta[j]``; row ``i`` acts on joint ``i``) [rad/s per unit of modal
-coordinate]. The time scales are *not* separated on this arm: the slowest
+coordinate], and ``K`` [1/s], a linear reaching term ``v = -K s - k1
+|s|^(1/2) sw(s) + z`` (0 by default: the law above). Inside a boundary layer
+the STA's ``|s|^(1/2)`` term has zero slope, so the slow loop has no linear
+stiffness, and a stiffness error in the reduced decoupling turns a softer
+link into a negative spring that grows at up to ~80 1/s (docs/controllers.md,
+"Why the tuned laws break on a stiffness error"); a joint loop much faster
+than that (e.g. ``lam = 100``, ``K = 1000``) holds the joints against it. The time scales are *not* separated on this arm: the slowest
 mode (2.75 rad/s) is slower than the joint loop (lambda = 5 1/s), so the
 design is checked by simulation, not by Tikhonov's theorem.
 """
@@ -134,9 +140,10 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: float = 0.0, zeta_f:
 class CompositeLaw(ControlLaw):
     """Composite SMC: slow simplified STA on ``theta_d + theta_f``, fast ``theta_f' = G delta``.
 
-    Gains: lam, k1, k2, phi, kappa (as `STALaw`) and G0..G{n_delta-1} (the
-    columns of the fast gain, per joint). States: z[0..1] (STA), thf[0..1]
-    (the fast loop's joint offset theta_f [rad]).
+    Gains: lam, k1, k2, phi, kappa (as `STALaw`), G0..G{n_delta-1} (the
+    columns of the fast gain, per joint) and K [1/s] (linear reaching term,
+    0 by default). States: z[0..1] (STA),
+    thf[0..1] (the fast loop's joint offset theta_f [rad]).
     """
 
     state_names = ("z[0]", "z[1]", "thf[0]", "thf[1]")
@@ -144,14 +151,15 @@ class CompositeLaw(ControlLaw):
     def __init__(self, nominal: ArmParameters | None = None, decoupling: str = "reduced", tau_max: Any = None,
                  **gains: Any) -> None:
         n_delta = 2 * (ArmParameters() if nominal is None else nominal).n_modes
-        self.gain_names = ("lam", "k1", "k2", "phi", "kappa") + tuple(f"G{j}" for j in range(n_delta))
+        self.gain_names = (("lam", "k1", "k2", "phi", "kappa") + tuple(f"G{j}" for j in range(n_delta))
+                           + ("K",))
         self._n_delta = n_delta
         self._nominal = nominal
         super().__init__(nominal, decoupling, tau_max, **gains)
         self._quad = np.ascontiguousarray(self.model.arm.G)     # G_k of B(q), (n_delta, n_q, n_q)
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
-        g = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0, **gains}
+        g = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0, "K": 0.0, **gains}
         missing = [f"G{j}" for j in range(self._n_delta) if f"G{j}" not in g]
         if len(missing) == self._n_delta:           # none given: the model-derived default
             G = fast_gain(self._nominal)["G"]
@@ -161,6 +169,7 @@ class CompositeLaw(ControlLaw):
         out = {k: check_gain(k, g[k], positive=(k == "lam")) for k in ("lam", "k1", "k2", "phi", "kappa")}
         for j in range(self._n_delta):          # fast gains may have either sign
             out[f"G{j}"] = _signed_gain(f"G{j}", g[f"G{j}"])
+        out["K"] = check_gain("K", g["K"])
         return out
 
     def fast_terms(self, sig: Signals, g: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -226,7 +235,7 @@ class CompositeLaw(ControlLaw):
         st = self.surface(sig, g) if st is None else st
         cs, gd = self.composite_surface(z, sig, g, st)
         sw = switch(cs.s, g["phi"])
-        v = -g["k1"] * np.sqrt(np.abs(cs.s)) * sw + z[:, 0:2]
+        v = -g["k1"] * np.sqrt(np.abs(cs.s)) * sw + z[:, 0:2] - g["K"] * cs.s
         rate = np.concatenate((-g["k2"] * sw, gd), axis=1)
         q = sig.q if self.prediction == 0 else sig.q + self.prediction * sig.dq
         tau = self.ec.torque(q, sig.dq, cs.a_r + v, rest=st.rest)
@@ -256,7 +265,7 @@ def composite_smc(nominal: ArmParameters | None = None, *, dt: float = 1e-3, the
     theta2, zeta_f, modes
         The fast-loop design (`fast_gain`): configuration [rad], target
         damping ratio, damped modes.
-    decoupling : {"reduced", "rigid"}
+    decoupling : {"reduced", "rigid", "collocated"}
         Equivalent control; the fast loop needs the modal state either way.
     midpoint : bool
         Mid-sample prediction of the equivalent control (sampled data).
@@ -269,7 +278,8 @@ def composite_smc(nominal: ArmParameters | None = None, *, dt: float = 1e-3, the
         The Python law (the specification) or its C twin.
     **gains
         ``lam`` [1/s] (5), ``k1`` (15), ``k2`` [rad/s^3] (110), ``phi`` [rad/s]
-        (0), ``kappa`` (0), and ``G0 .. G{n_delta-1}`` (default: `fast_gain`).
+        (0), ``kappa`` (0), ``G0 .. G{n_delta-1}`` (default: `fast_gain`)
+        and ``K`` [1/s] (0, the linear reaching term).
 
     Returns
     -------

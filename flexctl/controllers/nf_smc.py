@@ -104,7 +104,7 @@ def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decouplin
     inputs : {"s", "e", "de"}
         Network inputs x: sliding variables (default), joint errors, or joint
         velocity errors.
-    decoupling : {"reduced", "rigid"}
+    decoupling : {"reduced", "rigid", "collocated"}
         Equivalent control used for decoupling.
     singletons : sequence of 5 floats
         Fuzzy-gain rule outputs NB..PB in units of ``kf``.

@@ -63,7 +63,7 @@ def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, k
         Boundary layer [rad/s]; 0 = hard sign.
     kappa : float or array_like, shape (2,)
         Elastic surface weight [-] (0 = the paper's joint surface).
-    decoupling : {"reduced", "rigid"}
+    decoupling : {"reduced", "rigid", "collocated"}
         Equivalent control (see `flexctl.controllers.equivalent_control`).
     dt : float
         The sample time Ts [s] of the sampled-data controller (default 1 ms,

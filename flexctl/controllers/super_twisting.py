@@ -91,7 +91,7 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
         The controller's model of the arm (its equivalent control).
     form : {"simplified", "saturated"}
         Eqs. 14-15 (states ``z[0..1]``) or eqs. 7-11 (states ``u1[0..1]``).
-    decoupling : {"reduced", "rigid"}
+    decoupling : {"reduced", "rigid", "collocated"}
         Equivalent control used for decoupling.
     dt : float
         The sample time Ts [s] of the sampled-data controller (default 1 ms,
