@@ -48,7 +48,7 @@ def test_real_unstable_eigenvalue_is_the_growth_rate_of_the_engine():
     norm = np.linalg.norm(dev, axis=1)
     win = (T >= 0.3) & (T <= 0.59)
     slope = np.polyfit(T[win], np.log(norm[win]), 1)[0]
-    assert slope == pytest.approx(e.growth, rel=2e-3)          # 31.18 1/s
+    assert slope == pytest.approx(e.growth, rel=1e-4)          # 31.18 1/s (measured: 3e-6)
     assert norm[-1] < 1e-3                                      # still small: the linear regime
 
 
