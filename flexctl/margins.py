@@ -183,7 +183,7 @@ def end_equilibrium(loop: ct.InterconnectedSystem, thetaF: Any = 0.5) -> tuple[n
 
 
 def _step_error(loop: ct.InterconnectedSystem, x: np.ndarray, u: np.ndarray) -> float:
-    return float(np.abs(loop._rhs(0.0, x, u) - x).max())
+    return float(np.abs(loop.dynamics(0.0, x, u) - x).max())
 
 
 def linearized_loop(controller: ct.NonlinearIOSystem, arm: ArmParameters | FlexibleArm | None = None,

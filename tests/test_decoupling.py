@@ -137,3 +137,16 @@ def test_composite_K_zero_is_the_law_without_it():
         np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match="K must be >= 0"):
         composite_smc(K=-1.0)
+
+
+def test_engine_equals_python_path_for_the_composite_with_K_on_the_worst_corner():
+    """2 s of the move, composite with K = 1000 on hubs x 0.8, payload x 1.5, EI x 0.8: to 1e-12."""
+    T = np.arange(0.0, 2.0, 1e-3)
+    ctrl = composite_smc(lam=100.0, K=1000.0, k1=3.0, k2=5.0, phi=0.01, modes=[0, 1])
+    arm = ArmParameters(Jh1=0.08, Jh2=0.08, mp=0.15, EI1=0.8, EI2=0.8)
+    c = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=arm)
+    p = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=arm, backend="numpy")
+    assert c.diverged.tolist() == p.diverged.tolist() == [False]
+    np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c.tip_deflection, p.tip_deflection, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c.controller_states, p.controller_states, rtol=1e-9, atol=1e-12)

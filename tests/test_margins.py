@@ -97,7 +97,7 @@ def test_untuned_ctpd_is_stable_at_the_nominal_plant_and_the_mode_is_the_fundame
 def test_equilibrium_is_checked_by_one_step_and_the_composite_family_is_set_aside():
     loop = sampled_loop(composite_smc(phi=0.05))
     x, u = end_equilibrium(loop, [0.5, 0.3])
-    np.testing.assert_allclose(loop._rhs(0.0, x, u), x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(loop.dynamics(0.0, x, u), x, rtol=0, atol=1e-12)
     assert x[loop.state_labels.index("arm_theta[1]")] == 0.3
     e = loop_eigen(linearized_loop(composite_smc(phi=0.05), thetaF=[0.5, 0.3]), thetaF=[0.5, 0.3])
     assert e.n_neutral == 2                                     # theta = theta_F + c, theta_f = c
