@@ -19,7 +19,7 @@ int ctrl_n_gains(int kind)
     case CTRL_STA: return 10;            /* lam, k1, k2, phi, kappa */
     case CTRL_STA_SATURATED: return 16;  /* lam, W, lam_u, rho, s0, v_max, phi, kappa */
     case CTRL_NFSMC: return 16;          /* lam, K, gamma, nu, spread, kf, phi_f, kappa */
-    case CTRL_COMPOSITE: return 10 + 2 * ND;  /* lam, k1, k2, phi, kappa, G0..G{ND-1} */
+    case CTRL_COMPOSITE: return 12 + 2 * ND;  /* lam, k1, k2, phi, kappa, G0..G{ND-1}, K */
     }
     return -1;
 }
@@ -153,10 +153,20 @@ static ArmResult ctrl_equivalent_control(const ArmController *c, const double q[
         h[0] = n[0];
         h[1] = n[1];
     } else {
-        /* Schur complement: X = B_dd^-1 [B_dt, n_d], M = B_tt - B_td X[:, :2], h = n_t - B_td X[:, 2] */
-        double L[ND * ND], X[3][ND];
-        arm_mass_matrix(m, q, B);
-        ctrl_nonlinear_forces(m, q, dq, n);
+        /* Schur complement: X = B_dd^-1 [B_dt, n_d], M = B_tt - B_td X[:, :2], h = n_t - B_td X[:, 2];
+         * collocated: the same M at delta = delta' = 0, and h = n_t there (no elastic force cancelled) */
+        double L[ND * ND], X[3][ND], qc[NQ], dqc[NQ];
+        const double *qe = q, *dqe = dq;
+        if (c->decoupling == CTRL_COLLOCATED) {
+            for (i = 0; i < NQ; i++) {
+                qc[i] = i < 2 ? q[i] : 0.0;
+                dqc[i] = i < 2 ? dq[i] : 0.0;
+            }
+            qe = qc;
+            dqe = dqc;
+        }
+        arm_mass_matrix(m, qe, B);
+        ctrl_nonlinear_forces(m, qe, dqe, n);
         for (i = 0; i < ND; i++)
             for (j = 0; j < ND; j++) L[i * ND + j] = B[(2 + i) * NQ + 2 + j];
         if (!arm_cholesky_factor(L, ND)) {
@@ -179,7 +189,7 @@ static ArmResult ctrl_equivalent_control(const ArmController *c, const double q[
             }
             M[2 * i] = B[i * NQ] - y[0];
             M[2 * i + 1] = B[i * NQ + 1] - y[1];
-            h[i] = n[i] - y[2];
+            h[i] = c->decoupling == CTRL_COLLOCATED ? n[i] : n[i] - y[2];
         }
     }
     for (i = 0; i < 4; i++)
@@ -241,7 +251,8 @@ static void law_nfsmc(const ArmController *c, const double *z, const double e[2]
 }
 
 /* composite.CompositeLaw: the surface moves to theta_d + theta_f (states z[2..3]), with
- * theta_f' = G (delta - delta_c), delta_c[k] = sin(theta2) dq^T G_k dq / (2 K_k); then the simplified STA. */
+ * theta_f' = G (delta - delta_c), delta_c[k] = sin(theta2) dq^T G_k dq / (2 K_k); then the simplified STA
+ * with the linear reaching term -K s. */
 static void law_composite(const ArmController *c, const double *z, const double q[NQ], const double dq[NQ],
                           double s[2], double a_r[2], double v[2], double *rate)
 {
@@ -272,7 +283,7 @@ static void law_composite(const ArmController *c, const double *z, const double 
         s[i] = s[i] - gd[i] - g[CTRL_G_LAM + i] * z[2 + i];
         a_r[i] = a_r[i] + gdd[i] + g[CTRL_G_LAM + i] * gd[i];
         sw = ctrl_switch(s[i], g[CTRL_G_COMP_PHI + i]);
-        v[i] = -g[CTRL_G_COMP_K1 + i] * sqrt(fabs(s[i])) * sw + z[i];
+        v[i] = -g[CTRL_G_COMP_K1 + i] * sqrt(fabs(s[i])) * sw + z[i] - g[CTRL_G_COMP_K + i] * s[i];
         rate[i] = -g[CTRL_G_COMP_K2 + i] * sw;
         rate[2 + i] = gd[i];
     }
