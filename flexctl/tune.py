@@ -77,17 +77,21 @@ _FACTORIES: dict[str, Callable[..., Any]] = {"sta": super_twisting, "nfsmc": nf_
 #: The objectives: ``"sigma"`` (breaking sigma on the nominal plant, the module docstring) and
 #: ``"robust"`` (breaking sigma at the worst plant of an uncertainty box, `flexctl.tune_robust`).
 OBJECTIVES = ("sigma", "robust")
-#: Gain boxes of the robust objective: those of `SPACES`, plus the composite SMC (its slow STA by
-#: Levant's rule on L, and the fast loop's target damping zeta_f of `flexctl.controllers.fast_gain`).
+#: Gain boxes of the robust objective: those of `SPACES`, plus the composite SMC: its slow STA by
+#: Levant's rule on L, its linear reaching gain K (the sampled-data bound K Ts <= 0.5 of `SPACES`) and
+#: the fast loop's target damping zeta_f of `flexctl.controllers.fast_gain`.
 ROBUST_SPACES: dict[str, dict[str, tuple[float, float]]] = {
     **SPACES,
-    "composite": {"lam": (1.0, 100.0), "L": (10.0, 1e4), "zeta_f": (0.2, 1.0)},
+    "composite": {"lam": (1.0, 100.0), "K": (1.0, 500.0), "L": (1.0, 1e4), "zeta_f": (0.3, 1.0)},
 }
 #: The first candidate of the robust search: the untuned gains (composite: its factory defaults).
-ROBUST_UNTUNED: dict[str, dict[str, float]] = {**UNTUNED, "composite": {"lam": 5.0, "L": 100.0, "zeta_f": 2 ** -0.5}}
-#: Fixed factory options of the robust objective, per controller (the law variant the analysis of
-#: docs/controllers.md chose; see "Why the tuned laws break on a stiffness error").
-ROBUST_OPTIONS: dict[str, dict[str, Any]] = {"sta": {}, "nfsmc": {}, "smc": {}, "pd": {}, "composite": {}}
+ROBUST_UNTUNED: dict[str, dict[str, float]] = {
+    **UNTUNED, "composite": {"lam": 5.0, "K": 0.0, "L": 100.0, "zeta_f": 2 ** -0.5}}
+#: Fixed factory options of the robust objective, per controller. The composite damps the two lowest
+#: locked-joint modes only (the margin map of docs/controllers.md: damping the 2.67 Hz mode through the
+#: joints is fragile) and its slow STA has the boundary layer phi = 0.01 rad/s (smooth at the end point).
+ROBUST_OPTIONS: dict[str, dict[str, Any]] = {"sta": {}, "nfsmc": {}, "smc": {}, "pd": {},
+                                             "composite": {"modes": [0, 1], "phi": 0.01}}
 
 
 def _block_gains(controller: str, g: dict[str, float]) -> dict[str, Any]:

@@ -157,16 +157,23 @@ def test_c_backed_blocks_in_closed_loop_equal_python_blocks():
 
 
 def test_c_backed_plant_follows_params_overrides():
+    # The right-hand side itself, at states along a driven run: an adaptive solver's step choice
+    # turns 1e-16 differences into 1e-11 ones, so trajectories are not the place for 1e-12.
+    import control as ct
+
     plant = flexctl.arm_plant(backend="c")
     ref = flexctl.arm_plant()
     T = np.linspace(0, 0.5, 51)
     U = np.zeros((4, T.size))
     U[0] = 0.1
-    import control as ct
-
-    a = ct.input_output_response(plant, T, U, params={"arm_mp": 0.2})
-    b = ct.input_output_response(ref, T, U, params={"arm_mp": 0.2})
-    np.testing.assert_allclose(a.outputs, b.outputs, rtol=1e-9, atol=1e-12)
+    states = ct.input_output_response(ref, T, U, params={"arm_mp": 0.2}).states
+    for k in range(0, T.size, 5):
+        x, u = states[:, k], U[:, k]
+        a = plant.dynamics(T[k], x, u, params={"arm_mp": 0.2})
+        b = ref.dynamics(T[k], x, u, params={"arm_mp": 0.2})
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+        if k:                                   # the override is used: the default payload differs
+            assert np.max(np.abs(plant.dynamics(T[k], x, u, params={}) - a)) > 1e-6
 
 
 # ----------------------------------------------- batches of different runs
