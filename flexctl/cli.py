@@ -419,7 +419,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     names = list(spaces) if args.controller == "all" else [args.controller]
     out = _out_dir(args.out, "--out")
     target = _out_file(args.write_gain_sets, "--write-gain-sets", (".json",)) if args.write_gain_sets else None
-    command = "flexctl " + " ".join(sys.argv[1:]) if sys.argv and sys.argv[0].endswith("flexctl") else None
+    command = "flexctl " + " ".join(sys.argv[1:]) if sys.argv and sys.argv[0].endswith(("flexctl", "__main__.py")) else None
     results = []
     for name in names:
         tag = "" if args.objective == "sigma" else "_robust"
