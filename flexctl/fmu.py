@@ -1299,10 +1299,17 @@ _OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
 def _system_structure(controller: str, plant_md: bytes, ctrl_md: bytes, plant_src: str, ctrl_src: str,
                       Ts: float, stop: float) -> bytes:
-    def connectors(parent: ET.Element, md: bytes) -> None:
+    n_modes = sum(1 for v in ET.fromstring(ctrl_md).iter() if v.get("causality") == "input"
+                  and v.get("name", "").startswith("delta[")) // 2
+    fed = {"arm": {"tau[0]", "tau[1]"}, "controller": set(controller_inputs(n_modes))}  # inputs connected
+
+    def connectors(parent: ET.Element, md: bytes, element: str) -> None:
+        # Every output (to observe), but only the inputs that a connection feeds: fmpy's
+        # simulate_ssp drives an unconnected input connector (the plant's d[0], d[1]) with
+        # another connector's value (tau[1]).
         cs = ET.SubElement(parent, "ssd:Connectors")
         for v in ET.fromstring(md).iter():
-            if v.get("causality") in ("input", "output"):
+            if v.get("causality") == "output" or (v.get("causality") == "input" and v.get("name") in fed[element]):
                 c = ET.SubElement(cs, "ssd:Connector", name=v.get("name"), kind=v.get("causality"))
                 ET.SubElement(c, "ssc:Real")
 
@@ -1314,10 +1321,8 @@ def _system_structure(controller: str, plant_md: bytes, ctrl_md: bytes, plant_sr
     elements = ET.SubElement(system, "ssd:Elements")
     for name, src, md in (("arm", plant_src, plant_md), ("controller", ctrl_src, ctrl_md)):
         comp = ET.SubElement(elements, "ssd:Component", name=name, source=src, type="application/x-fmu-sharedlibrary")
-        connectors(comp, md)
+        connectors(comp, md, name)
     conns = ET.SubElement(system, "ssd:Connections")
-    n_modes = sum(1 for v in ET.fromstring(ctrl_md).iter() if v.get("causality") == "input"
-                  and v.get("name", "").startswith("delta[")) // 2
     for n in controller_inputs(n_modes):
         ET.SubElement(conns, "ssd:Connection", startElement="arm", startConnector=n, endElement="controller",
                       endConnector=n)

@@ -25,12 +25,16 @@ from flexctl.fmu import build, build_controller, build_ssp, controller_inputs
 
 from test_fmu_controllers import Slave, cosimulate
 
-libcosimpy = pytest.importorskip("libcosimpy", reason="libcosimpy (pip install libcosimpy) is not installed")
-from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
-from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
-from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
-from libcosimpy.CosimSlave import CosimLocalSlave  # noqa: E402
+try:
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+except ImportError:             # the fmpy test below runs without it
+    CosimExecution = None
 
+needs_libcosim = pytest.mark.skipif(CosimExecution is None,
+                                    reason="libcosimpy (pip install libcosimpy) is not installed")
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
                                 reason="needs a C compiler")
 
@@ -41,7 +45,8 @@ INPUTS = controller_inputs(2)
 
 @pytest.fixture(scope="module", autouse=True)
 def quiet():
-    log_output_level(CosimLogLevel.ERROR)
+    if CosimExecution is not None:
+        log_output_level(CosimLogLevel.ERROR)
 
 
 @pytest.fixture(scope="module")
@@ -83,6 +88,7 @@ def connected(fmus, controller: str) -> tuple[CosimExecution, int]:
 
 # NF-SMC at its default gains does not survive the extra sample of delay: the arm leaves the
 # model's range between 6 and 8 s in both masters, so its comparison stops at 3 s.
+@needs_libcosim
 @pytest.mark.parametrize("controller, stop", [("sta", STOP), ("smc", STOP), ("nfsmc", 3.0)])
 def test_libcosimpy_connect_real_variables_matches_the_jacobi_master(fmus, tmp_path, controller, stop):
     ex, p = connected(fmus, controller)
@@ -94,6 +100,7 @@ def test_libcosimpy_connect_real_variables_matches_the_jacobi_master(fmus, tmp_p
     assert np.abs(got[:, 0]).max() > 0.2            # the arm moved
 
 
+@needs_libcosim
 def test_ssp_package_loads_in_libcosimpy_and_gives_the_same_result(fmus, tmp_path):
     ssp = build_ssp(tmp_path / "loop.ssp", "sta")
     with zipfile.ZipFile(ssp) as z:
@@ -118,3 +125,44 @@ def test_build_ssp_checks_its_arguments(tmp_path):
         build_ssp(tmp_path / "loop.ssp", stop_time=0.0)
     with pytest.raises(ValueError, match="controller"):
         build_ssp(tmp_path / "loop.ssp", "pid")
+
+
+def test_ssp_declares_only_connected_inputs(tmp_path):
+    """An input connector with no connection is not declared (fmpy would feed it another value)."""
+    ssp = build_ssp(tmp_path / "loop.ssp", "sta")
+    with zipfile.ZipFile(ssp) as z:
+        ssd = ET.fromstring(z.read("SystemStructure.ssd"))
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    ends = {(c.get("endElement"), c.get("endConnector")) for c in ssd.iterfind(".//ssd:Connection", ns)}
+    for comp in ssd.iterfind(".//ssd:Component", ns):
+        inputs = {c.get("name") for c in comp.iterfind(".//ssd:Connector", ns) if c.get("kind") == "input"}
+        assert inputs == {n for e, n in ends if e == comp.get("name")}
+    arm_outputs = {c.get("name") for c in ssd.iterfind(".//ssd:Component[@name='arm']//ssd:Connector", ns)
+                   if c.get("kind") == "output"}
+    assert {"tip_deflection[0]", "tip_deflection[1]"} <= arm_outputs      # outputs stay observable
+
+
+def test_ssp_runs_in_fmpy_simulate_ssp_and_matches_the_jacobi_master(fmus, tmp_path):
+    """fmpy's SSP master (step every FMU, then exchange: Jacobi) runs the package of build_ssp for the
+    whole 10 s and gives the documented Jacobi result: 2.3e-5 rad from simulate_batch (docs/fmu.md), and
+    the fmpy Jacobi master of test_fmu_controllers to 1e-12 rad until fmpy's accumulated time
+    (``time += step_size``) drifts past the controller's sample tolerance, 1e-9 Ts, at t = 7.98 s."""
+    from fmpy.ssp.simulation import simulate_ssp
+
+    from flexctl.controllers import super_twisting
+    from flexctl.loops import simulate_batch
+
+    ssp = build_ssp(tmp_path / "loop.ssp", "sta")
+    rows = simulate_ssp(str(ssp), stop_time=STOP, step_size=TS)
+    n = int(round(STOP / TS))
+    assert len(rows) >= n                                                  # no fmi2DoStep error
+    got = np.column_stack([rows["arm.theta[0]"], rows["arm.theta[1]"]])[:n]  # row k: after step k + 1
+    T = np.arange(n + 1) * TS
+    batch = simulate_batch(super_twisting(dt=TS), T, np.zeros((2, T.size)), substeps=20).theta[0]
+    err = np.abs(got - batch[1:]).max()
+    assert 2.0e-5 < err < 2.6e-5, err                                      # docs/fmu.md: STA, 2.3e-5 rad
+    unz = {k: Path(extract(fmus[k], unzipdir=tmp_path / k)) for k in ("arm", "sta")}
+    ref = cosimulate(Slave(unz["arm"], "arm", tolerance=None), Slave(unz["sta"], "c", tolerance=None),
+                     stop=7.9, jacobi=True, atol=None)["theta"]
+    assert np.abs(got[:len(ref) - 1] - ref[1:]).max() < 1e-12
+    assert abs(got[-1, 0] - 0.5) < 1e-3                                    # the move was made
