@@ -100,7 +100,7 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
         if nt < 1:
             raise ValueError("the run has no finite sample to draw")
     frames = frame_indices(nt, t, fps, speed)
-    tip = tip_path(a, theta[:nt], delta[:nt])
+    tip = tip_path(a, theta[:nt], scale * delta[:nt])      # the drawn tip: deflections magnified like the links
     reach = a.params.l1 + a.params.l2
     fig, ax = plt.subplots(figsize=(5, 5))
     ax.set_xlim(-0.3 * reach, 1.15 * reach)
@@ -111,7 +111,7 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
     ax.grid(True, alpha=0.3)
     (l0,) = ax.plot([], [], "C0-", lw=3, label="link 0")
     (l1,) = ax.plot([], [], "C1-", lw=3, label="link 1")
-    (trace,) = ax.plot([], [], "k:", lw=1, label="tip path")
+    (trace,) = ax.plot([], [], "k:", lw=1, label=f"tip path (deflection x{scale:g})" if scale != 1 else "tip path")
     ax.plot([0], [0], "ko")
     ax.legend(loc="lower right", fontsize=8)
     writer = PillowWriter(fps=fps)
@@ -157,16 +157,7 @@ def animate_result(run: str | Path, out: str | Path | None = None, index: int = 
         res = load_result(src)
     except Exception as exc:            # not an npz of flexctl, truncated, ...
         raise ValueError(f"RUN {str(run)!r} is not a result saved by flexctl: {exc}") from None
-    meta = getattr(res, "metadata", None) or {}
-    arm = None
-    if isinstance(meta, dict) and ("mp" in meta or "ei_scale" in meta):
-        import dataclasses
-
-        from .params import ArmParameters
-
-        p0 = ArmParameters()
-        ei = float(meta.get("ei_scale", 1.0))
-        arm = dataclasses.replace(p0, mp=float(meta.get("mp", p0.mp)), EI1=p0.EI1 * ei, EI2=p0.EI2 * ei)
+    arm = _saved_arm(getattr(res, "metadata", None) or {}, run)
     if isinstance(res, BatchResult):
         t, theta, delta = res.t, res.theta[index], res.delta[index]
     else:
@@ -177,3 +168,17 @@ def animate_result(run: str | Path, out: str | Path | None = None, index: int = 
         delta = np.column_stack([r.outputs[f"delta[{j}]"] for j in range(nd)])
     gif = Path(out) if out is not None else src.with_suffix(".gif")
     return gif, animate_run(gif, t, theta, delta, arm, title=src.stem, **kwargs)
+
+
+def _saved_arm(meta: dict[str, Any], run: str | Path) -> Any:
+    """The true plant of a saved run: its ``mp`` and ``ei_scale`` metadata (None or absent: nominal)."""
+    from .runner import true_arm
+
+    if not isinstance(meta, dict) or (meta.get("mp") is None and meta.get("ei_scale") is None):
+        return None
+    mp, ei = meta.get("mp"), meta.get("ei_scale")
+    try:
+        return true_arm(None if mp is None else float(mp), 1.0 if ei is None else float(ei))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"RUN {str(run)!r}: bad mp/ei_scale metadata (mp = {mp!r}, ei_scale = {ei!r}): {exc}"
+                         ) from None

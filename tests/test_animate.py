@@ -57,3 +57,35 @@ def test_bad_arguments_name_the_field(tmp_path):
         animate_run(tmp_path / "a.gif", t, np.zeros((10, 2)), np.zeros((10, 3)))
     with pytest.raises(ValueError, match="scale"):
         animate_run(tmp_path / "a.gif", t, np.zeros((10, 2)), np.zeros((10, 4)), scale=0.5)
+
+
+def test_documented_workflow_simulate_then_animate(tmp_path, capsys):
+    """``flexctl simulate --controller sta --out r && flexctl animate r/<file>.npz``: a run saved without
+    --mp stores mp = None, which must mean the nominal payload."""
+    out = tmp_path / "r"
+    assert main(["simulate", "--controller", "sta", "--t-end", "4.5", "--out", str(out)]) == 0
+    (npz,) = out.glob("*.npz")
+    capsys.readouterr()
+    assert main(["animate", str(npz), "--fps", "2"]) == 0, capsys.readouterr().err
+    assert _frames(npz.with_suffix(".gif")) == 9
+
+
+def test_tip_path_is_drawn_at_the_scale_of_the_links(tmp_path, monkeypatch):
+    """The traced tip path ends where the drawn (magnified) link 1 ends, in every frame."""
+    from matplotlib.animation import PillowWriter
+
+    T = np.arange(0, 1.0, 1e-3)
+    b = simulate_batch(super_twisting(), T, np.zeros((1, 2, T.size)))
+    seen = []
+
+    def grab(self, **kw):
+        ax = self.fig.axes[0]
+        lines = {ln.get_label(): np.asarray(ln.get_xydata()) for ln in ax.lines}
+        tip = [v for k, v in lines.items() if k.startswith("tip path")][0]
+        seen.append(np.abs(tip[-1] - lines["link 1"][-1]).max())
+
+    monkeypatch.setattr(PillowWriter, "grab_frame", grab)
+    monkeypatch.setattr(PillowWriter, "finish", lambda self: None)
+    animate_run(tmp_path / "a.gif", T, b.theta[0], b.delta[0], fps=5, scale=3.0)
+    assert len(seen) == 5 and max(seen) < 1e-12
+    assert np.abs(b.delta[0]).max() > 1e-3          # the deflection is not negligible, so scale matters
