@@ -6,7 +6,7 @@ t_f = 3 s) with the super-twisting controller and the NF-SMC, sampled at
 seeds each, through the fast path (`flexctl.loops.simulate_batch`, the same
 equations as the interconnect). It writes into `out_dir`:
 
-- ``fig02_link1_modes.png`` ... ``fig11_position_error_sigma180.png``
+- ``fig02_link0_modes.png`` ... ``fig11_position_error_sigma180.png``
   (the paper's Figures 2-11), ``fig_vibration_surfaces.png`` (tip
   deflection with the joint and the elastic sliding surface);
 - ``table1.md`` / ``table1.csv``: Table 1 with our numbers beside the paper's;
@@ -358,36 +358,56 @@ def _style(name: str, k: int) -> dict[str, Any]:
     return dict(_STYLE.get(name, dict(color=f"C{k + 3}", ls="-.", lw=1.2)))
 
 
+def _unit(ylabel: str) -> str:
+    """The unit of an axis label ``"... [unit]"`` (``""`` without one)."""
+    import re
+
+    m = re.search(r"\[([^\]]+)\]\s*$", ylabel)
+    return m.group(1) if m else ""
+
+
 def _compare(fig, rows: int, t: np.ndarray, curves: dict[str, list[np.ndarray]], ylabels: list[str],
              reasons: dict[str, str] | None = None, chatter_ok: bool = False) -> None:
     """Row r: left, every controller's curve r (distinct colour, line style and width, so that coinciding
-    curves both show); right, each controller's difference from the first. A diverged controller is
-    marked where it stops, with the reason."""
+    curves both show; a chattering one as its min-max band and window mean, one legend entry per
+    controller); right, each controller's difference from the first, in the same unit, over the time
+    where both exist. A diverged controller is marked where it stops, with the reason."""
     from .results import draw_signal, mark_divergence
 
     names = list(curves)
-    axes = fig.subplots(rows, 2, sharex=True, squeeze=False, gridspec_kw={"width_ratios": [3, 2]})
+    axes = fig.subplots(rows, 2, sharex="col", squeeze=False, gridspec_kw={"width_ratios": [3, 2]})
+    span = [math.inf, -math.inf]
     for r in range(rows):
         ax, dax = axes[r]
         for k, n in enumerate(names):
             st = _style(n, k)
             if chatter_ok:
-                draw_signal(ax, t, curves[n][r], st["color"], n)
+                color = st.pop("color")
+                draw_signal(ax, t, curves[n][r], color, n, compact=True, **st)
             else:
                 ax.plot(t, curves[n][r], label=n, **st)
             if reasons and reasons.get(n):
-                mark_divergence(ax, t, curves[n][r], reasons[n], color=st["color"], label=r == 0,
+                mark_divergence(ax, t, curves[n][r], reasons[n], color=_style(n, k)["color"], label=r == 0,
                                 slot=k, who=n)
+        unit = _unit(ylabels[r])
         for k, n in enumerate(names[1:], start=1):
             diff = curves[n][r] - curves[names[0]][r]
             if chatter_ok:
-                draw_signal(dax, t, diff, "C3", f"{n} - {names[0]}")
+                draw_signal(dax, t, diff, "C3", f"{n} - {names[0]}", compact=True, lw=1.0)
             else:
                 dax.plot(t, diff, color="C3", lw=1.0, label=f"{n} - {names[0]}")
+            ok = np.flatnonzero(np.isfinite(diff))
+            if ok.size:
+                span = [min(span[0], t[ok[0]]), max(span[1], t[ok[-1]])]
         ax.set_ylabel(ylabels[r])
-        dax.set_ylabel("difference")
+        dax.set_ylabel(" - ".join(names[1:2] + names[:1]) + (f" [{unit}]" if unit else "") if len(names) > 1
+                       else "difference")
         for a in (ax, dax):
             a.grid(True, alpha=0.3)
+    if span[1] > span[0]:
+        axes[0, 1].set_xlim(*span)                  # shared by the column: where the difference exists
+        if span[1] < t[-1] - 1e-9:
+            axes[0, 1].set_title(f"until the first run stops (t = {span[1]:.3g} s)", fontsize=8)
     axes[-1, 0].set_xlabel("$t$ [s]")
     axes[-1, 1].set_xlabel("$t$ [s]")
     handles, labels = {}, {}
@@ -433,11 +453,12 @@ def _figures(out: Path, grid: dict[str, tuple], setup: PaperSetup, sigmas: Seque
                                       f"delta[{k}] at the tip [mm]" for m, k in enumerate(ks)])
         fig.suptitle(f"Fig. {fig_no}: link {link}'s modal coordinates delta[{ks[0]}..{ks[-1]}] "
                      f"(sigma = 0), each as the tip deflection it causes", fontsize=10)
-        save(fig, f"fig0{fig_no}_link{link + 1}_modes.png")
+        save(fig, f"fig0{fig_no}_link{link}_modes.png")
     fig = figure()
     _compare(fig, 2, t, {n: [tr[n]["tau"][i0, :, j] for j in range(2)] for n in names},
              [f"$\\tau_{j}$ = tau[{j}] [N m]" for j in range(2)], chatter_ok=True)
-    fig.suptitle("Fig. 4: control torques (sigma = 0)", fontsize=10)
+    fig.suptitle("Fig. 4: control torques (sigma = 0); where a torque chatters, its min-max band over 400 "
+                 "windows and the window mean", fontsize=10)
     save(fig, "fig04_torques.png")
 
     def error_figure(sigma, fig_name, title, velocity=False, only=None):
@@ -661,9 +682,9 @@ FILES: dict[str, str] = {
     "paper/breaking_sigma.md": "the sigma at which each controller breaks, on the paper's axis and in N m (also .csv)",
     "paper/vibration.md": "tip deflection with the joint and the elastic sliding surfaces (also .csv)",
     "paper/decoupling.md": "reduced-inertia vs rigid-block equivalent control, sigma = 0 (also .csv)",
-    "paper/fig02_link1_modes.png": "Fig. 2: link 0's modal coordinates delta[0], delta[1], each drawn as the tip "
+    "paper/fig02_link0_modes.png": "Fig. 2: link 0's modal coordinates delta[0], delta[1], each drawn as the tip "
                                    "deflection it causes [mm], STA and NF-SMC, and their difference",
-    "paper/fig03_link2_modes.png": "Fig. 3: the same for link 1 (delta[2], delta[3])",
+    "paper/fig03_link1_modes.png": "Fig. 3: the same for link 1 (delta[2], delta[3])",
     "paper/fig04_torques.png": "Fig. 4: control torques tau[0], tau[1] at sigma = 0 and their difference",
     "paper/fig05_position_error_sigma0.png": "Fig. 5: position errors theta[i] - theta_d[i] at sigma = 0",
     "paper/fig06_velocity_error_sta.png": "Fig. 6: STA velocity errors, min-max band where they chatter",

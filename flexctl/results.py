@@ -374,12 +374,19 @@ def chatters(x: np.ndarray) -> bool:
     return d.size > 200 and float(np.mean(np.sign(d[1:]) != np.sign(d[:-1]))) > 0.2
 
 
-def draw_signal(ax: Any, t: np.ndarray, x: np.ndarray, color: str, label: str, **kw: Any) -> None:
-    """A line, or, if it chatters (`chatters`), its min-max band and window mean."""
+def draw_signal(ax: Any, t: np.ndarray, x: np.ndarray, color: str, label: str, compact: bool = False,
+                **kw: Any) -> None:
+    """A line, or, if it chatters (`chatters`), its min-max band and window mean.
+
+    The band and the mean are labelled ``"<label> (min-max band)"`` and ``"<label> (window mean)"``;
+    with `compact`, the mean line alone carries `label` (one legend entry per signal, whether it
+    chatters or not; say in the caption what the band is). `kw` (``ls``, ``lw``, ...) styles the line.
+    """
     if chatters(x):
         tm, lo, mean, hi = envelope(t, x)
-        ax.fill_between(tm, lo, hi, color=color, alpha=0.25, lw=0, label=f"{label} (min-max band)")
-        ax.plot(tm, mean, color=color, lw=1.2, label=f"{label} (window mean)", **kw)
+        ax.fill_between(tm, lo, hi, color=color, alpha=0.25, lw=0,
+                        label=f"_{label} (min-max band)" if compact else f"{label} (min-max band)")
+        ax.plot(tm, mean, color=color, **{"lw": 1.2, **kw}, label=label if compact else f"{label} (window mean)")
     else:
         ax.plot(t, x, color=color, label=label, **kw)
 
@@ -404,22 +411,58 @@ def short_reason(message: str, limit: int = 60) -> str:
 
 def mark_divergence(ax: Any, t: np.ndarray, x: np.ndarray, reason: str, color: str = "C3",
                     label: bool = True, slot: int = 0, who: str = "") -> None:
-    """A dotted vertical line and a cross at the last finite sample of `x`, and (`label`) a note
-    ``"<who> diverged at t = ... s: <short_reason(reason)>"``; `slot` stacks the notes of several runs."""
+    """Mark where a run stops: a dotted vertical line, a cross on each curve of `x` at its last finite
+    sample, and (`label`) a note ``"<who> diverged at t = ... s: <short_reason(reason)>"``.
+
+    `x` is one curve (nt,) or several (nt, k) drawn against `t`. The note is wrapped to the width of
+    `ax` and placed inside it, in its top-left corner; the notes of several runs in the same axes
+    stack downwards (`slot` is accepted for compatibility, the stacking is automatic).
+
+    Examples
+    --------
+    >>> import numpy as np, matplotlib.pyplot as plt
+    >>> from flexctl.results import mark_divergence
+    >>> t = np.linspace(0, 1, 11); x = np.where(t <= 0.5, t, np.nan)
+    >>> fig, ax = plt.subplots(); _ = ax.plot(t, x)
+    >>> mark_divergence(ax, t, x, "FlexibleArm: tip deflection beyond the model's range: w = 0.1 m")
+    >>> ax.texts[0].get_text().replace("\\n", " ")              # wrapped to the axes' width
+    "diverged at t = 0.5 s: tip deflection beyond the model's range"
+    >>> [float(v) for v in ax.lines[-1].get_xydata()[0]]       # the cross sits on the curve's end
+    [0.5, 0.5]
+    >>> plt.close(fig)
+    """
+    t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
-    finite = np.flatnonzero(np.isfinite(x))
-    t_end = float(t[finite[-1]]) if finite.size else float(t[0])
+    cols = x.reshape(t.size, -1) if x.ndim > 1 else x[:, None]
+    alive = np.flatnonzero(np.isfinite(cols).any(axis=1))
+    t_end = float(t[alive[-1]]) if alive.size else float(t[0])
     ax.axvline(t_end, color=color, ls=":", lw=1.2)
-    if finite.size:
-        ax.plot([t_end], [x[finite[-1]]], "x", color=color, ms=8, mew=2)
+    for c in range(cols.shape[1]):
+        finite = np.flatnonzero(np.isfinite(cols[:, c]))
+        if finite.size:
+            ax.plot([t[finite[-1]]], [cols[finite[-1], c]], "x", color=color, ms=8, mew=2)
     if label:
-        span = float(t[-1] - t[0]) or 1.0
-        left = (t_end - t[0]) / span < 0.5
-        ann = ax.annotate(f"{who + ' ' if who else ''}diverged at t = {t_end:.3g} s: {short_reason(reason)}", xy=(t_end, 0.97 - 0.13 * slot),
-                          xycoords=("data", "axes fraction"), xytext=(4 if left else -4, 0),
-                          textcoords="offset points", ha="left" if left else "right", va="top", fontsize=7,
-                          color=color, bbox=dict(boxstyle="round", fc="white", ec=color, alpha=0.85))
-        ann.set_in_layout(False)
+        _note(ax, f"{who + ' ' if who else ''}diverged at t = {t_end:.3g} s: {short_reason(reason)}", color)
+
+
+_NOTE_FONT = 7.0
+
+
+def _note(ax: Any, text: str, color: str) -> None:
+    """A boxed note inside `ax`'s top-left corner, wrapped to its width, below the notes already there."""
+    import textwrap
+
+    fig = ax.figure
+    width_pt = fig.get_figwidth() * 72.0 * ax.get_position().width
+    chars = max(20, int(0.7 * width_pt / (0.6 * _NOTE_FONT)))     # DejaVu Sans: about 0.55 em per character
+    lines = textwrap.wrap(text, chars, break_on_hyphens=False) or [""]
+    offset = getattr(ax, "_flexctl_note_offset", 4.0)
+    ann = ax.annotate("\n".join(lines), xy=(0.0, 1.0), xycoords="axes fraction", xytext=(6.0, -offset),
+                      textcoords="offset points", ha="left", va="top", fontsize=_NOTE_FONT, color=color,
+                      bbox=dict(boxstyle="round", fc="white", ec=color, alpha=0.9), zorder=10,
+                      annotation_clip=False)
+    ann.set_in_layout(False)
+    ax._flexctl_note_offset = offset + len(lines) * 1.2 * _NOTE_FONT + 2 * 0.3 * _NOTE_FONT + 4.0
 
 
 def _signals(result: Any, run: int) -> dict[str, np.ndarray]:
@@ -437,6 +480,11 @@ def _signals(result: Any, run: int) -> dict[str, np.ndarray]:
             raise ValueError(f"the response has no {names[0]} output (it is not a closed_loop run)")
         out[b] = np.column_stack([np.asarray(r.outputs[n]) for n in names])
     return out
+
+
+def _drawn(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The columns of `x` as `draw_signal` draws them: NaN for a chattering one (drawn as a band, no curve end)."""
+    return np.column_stack([np.full(len(t), np.nan) if chatters(c) else c for c in np.asarray(x, float).T])
 
 
 def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | None = None, axes: Any = None):
@@ -499,9 +547,9 @@ def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | Non
             axes[1].plot(t, 1e3 * sig["tip_deflection"][:, i], color=c, ls=ls, label=f"tip_deflection[{i}]{suffix}")
             draw_signal(axes[2], t, sig["tau"][:, i], c, f"tau[{i}]{suffix}", ls=ls)
         reason = divergence_reason(result, run)
-        if reason:
-            for a, ax in enumerate(axes):
-                mark_divergence(ax, t, e[:, 0], reason, label=a == 0, slot=k)
+        if reason:          # a cross on each drawn curve, in its own panel's units
+            for a, (ax, x) in enumerate(zip(axes, (e, 1e3 * sig["tip_deflection"], _drawn(t, sig["tau"])))):
+                mark_divergence(ax, t, x, reason, label=a == 0, slot=k)
     axes[0].set_ylabel(r"$e = \theta - \theta_d$ [rad]")
     axes[1].set_ylabel(r"tip deflection $w$ [mm]")
     axes[2].set_ylabel(r"torque $\tau$ [N m]")

@@ -32,7 +32,7 @@ def test_demo_quick(tmp_path):
     proc = run("demo", "--quick", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     assert "Table 1" in proc.stdout and "demo [" in proc.stderr      # table printed, progress shown
-    for rel in ("paper/table1.md", "paper/table1.csv", "paper/fig02_link1_modes.png",
+    for rel in ("paper/table1.md", "paper/table1.csv", "paper/fig02_link0_modes.png",
                 "paper/fig11_position_error_sigma180.png", "modal/mode_shapes.png", "arm.fmu", "index.md"):
         assert (tmp_path / rel).stat().st_size > 100, rel
     index = (tmp_path / "index.md").read_text()

@@ -2,6 +2,7 @@
 
 import csv
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ def test_reproduce_writes_figures_and_tables(tmp_path):
     rep = reproduce(tmp_path, setup, processes=2, break_sigmas=(6.0, 200.0),
                     break_sigmas_torque=(0.001, 1.0), break_seeds=1, rigid_sample_times=(1e-3,))
     names = {p.name for p in rep.files}
-    for n in ("fig02_link1_modes.png", "fig03_link2_modes.png", "fig04_torques.png",
+    for n in ("fig02_link0_modes.png", "fig03_link1_modes.png", "fig04_torques.png",
               "fig05_position_error_sigma0.png", "fig06_velocity_error_sta.png",
               "fig07_velocity_error_nfsmc.png", "fig08_position_error_sigma6.png",
               "fig10_position_error_sigma120.png", "fig_vibration_surfaces.png",
@@ -134,3 +135,121 @@ def test_reproduce_refuses_bad_input_before_any_work(kwargs, match, tmp_path):
 def test_paper_setup_horizon_message_says_why():
     with pytest.raises(ValueError, match=r"horizon must exceed tf \+ 1 s = 4 s \(precision is measured"):
         PaperSetup(horizon=3.5)
+
+
+# ------------------------------------------------------------------ figures, inspected as drawn
+def _figure_set(tmp_path_factory):
+    """The paper figures of a small setup (both controllers diverge at sigma = 120), kept open."""
+    import matplotlib.pyplot as plt
+
+    from flexctl import paper
+    from flexctl.paper import _figures, _vibration_rows, run_grid
+
+    setup = PaperSetup(horizon=4.5, sigmas=(0.0, 120.0), seeds=1)
+    grid = run_grid(setup, processes=1)
+    _, vib = _vibration_rows(setup, {"joint, lam=5": {}}, 1)
+    figs, close = {}, plt.close
+    saved = {}
+
+    def keep(fig):
+        saved[fig] = True
+
+    plt.close = keep
+    try:
+        from matplotlib.figure import Figure
+
+        orig = Figure.savefig
+
+        def savefig(self, fname, *a, **kw):
+            orig(self, fname, *a, **kw)
+            figs[Path(fname).name] = self
+        Figure.savefig = savefig
+        try:
+            _figures(tmp_path_factory.mktemp("figs"), grid, setup, setup.sigmas, vib)
+        finally:
+            Figure.savefig = orig
+    finally:
+        plt.close = close
+    return figs, grid
+
+
+@pytest.fixture(scope="module")
+def paper_figures(tmp_path_factory):
+    import matplotlib.pyplot as plt
+
+    figs, grid = _figure_set(tmp_path_factory)
+    yield figs, grid
+    for f in figs.values():
+        plt.close(f)
+
+
+def _inside(inner, outer, tol=1.0):
+    return (inner.x0 >= outer.x0 - tol and inner.x1 <= outer.x1 + tol and inner.y0 >= outer.y0 - tol
+            and inner.y1 <= outer.y1 + tol)
+
+
+def test_divergence_notes_stay_inside_their_panel_and_crosses_sit_on_curves(paper_figures):
+    figs, _ = paper_figures
+    fig = figs["fig10_position_error_sigma120.png"]
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    notes = [(ax, t) for ax in fig.axes for t in ax.texts if "diverged at t =" in t.get_text()]
+    assert len(notes) == 2                              # STA and NF-SMC both diverge at sigma = 120
+    boxes = []
+    for ax, t in notes:
+        box = t.get_bbox_patch().get_window_extent(renderer) if t.get_bbox_patch() else t.get_window_extent(renderer)
+        assert _inside(box, ax.get_window_extent(renderer)), (t.get_text(), box, ax.get_window_extent(renderer))
+        boxes.append(box)
+    assert not boxes[0].overlaps(boxes[1])
+    crosses = 0
+    for ax in fig.axes:
+        curves = [ln for ln in ax.lines if ln.get_marker() in ("None", None, "") and len(ln.get_xdata()) > 2]
+        for ln in ax.lines:
+            if ln.get_marker() == "x":
+                crosses += 1
+                (x,), (y,) = ln.get_xdata(), ln.get_ydata()
+                ends = []
+                for c in curves:
+                    cx, cy = np.asarray(c.get_xdata(), float), np.asarray(c.get_ydata(), float)
+                    ok = np.flatnonzero(np.isfinite(cy))
+                    ends.append((cx[ok[-1]], cy[ok[-1]]))
+                assert any(abs(ex - x) < 1e-12 and abs(ey - y) < 1e-12 for ex, ey in ends), (x, y, ends)
+    assert crosses == 4                                 # two controllers x two joints
+
+
+def test_difference_panels_have_units_and_the_range_of_the_difference(paper_figures):
+    figs, grid = paper_figures
+    for name in ("fig02_link0_modes.png", "fig04_torques.png", "fig10_position_error_sigma120.png"):
+        fig = figs[name]
+        right = [ax for ax in fig.axes if "NF-SMC - STA" in ax.get_ylabel()]
+        assert right, [ax.get_ylabel() for ax in fig.axes]
+        for ax in right:
+            assert ax.get_ylabel().rstrip().endswith("]"), ax.get_ylabel()       # a unit
+            data = [ln for ln in ax.lines if len(ln.get_xdata()) > 2]
+            x = np.concatenate([np.asarray(ln.get_xdata(), float)[np.isfinite(np.asarray(ln.get_ydata(), float))]
+                                for ln in data])
+            lo, hi = ax.get_xlim()
+            span = x.max() - x.min()
+            assert lo <= x.min() and hi >= x.max() and (hi - lo) < 1.2 * span, (name, (lo, hi), x.min(), x.max())
+
+
+def test_torque_figure_shows_both_controllers_once_each(paper_figures):
+    figs, _ = paper_figures
+    fig = figs["fig04_torques.png"]
+    labels = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+    assert len(labels) == len(set(labels))
+    assert sum(lab.startswith("STA") for lab in labels) == 1, labels
+    assert sum(lab.startswith("NF-SMC") and " - " not in lab for lab in labels) == 1, labels
+    ax = fig.axes[0]                                     # tau[0]: STA must not hide under NF-SMC
+    sta = [ln for ln in ax.lines if ln.get_color() == "C0" or ln.get_label().startswith("STA")]
+    nf = [ln for ln in ax.lines if ln.get_label().startswith("NF-SMC")]
+    assert sta and nf
+    assert max(ln.get_linewidth() for ln in sta) > max(ln.get_linewidth() for ln in nf)
+    assert all(ln.get_linestyle() == "--" for ln in nf)
+
+
+def test_link_figures_are_named_like_their_titles(paper_figures):
+    figs, _ = paper_figures
+    for name, link in (("fig02_link0_modes.png", 0), ("fig03_link1_modes.png", 1)):
+        assert name in figs, sorted(figs)
+        assert f"link {link}'s" in figs[name]._suptitle.get_text()

@@ -106,7 +106,7 @@ def test_chattering_torque_is_drawn_as_a_band_and_divergence_is_marked():
     b = simulate_batch(super_twisting(), TT, np.zeros((2, TT.size)))
     b.diverged[0] = True                        # pretend, to see the mark
     fig = plot_result(b)
-    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    texts = [t.get_text().replace("\n", " ") for ax in fig.axes for t in ax.texts]   # notes wrap to the axes
     assert any(t.startswith("diverged at t =") for t in texts)
     assert divergence_reason(b, 0) != "" and divergence_reason(b, 0) in texts[0]
     plt.close(fig)
@@ -134,3 +134,38 @@ def test_tip_path_from_a_batch_and_a_loop_agree(batch, loop_result):
         flexctl.plot_tip_path(batch, run=3)
     with pytest.raises(ValueError, match="every must be an int >= 1"):
         flexctl.plot_tip_path(batch, every=0)
+
+
+def test_plot_of_a_diverged_run_marks_every_curve_where_it_stops_and_keeps_the_note_inside():
+    """The crosses sit on the curves' last finite samples (not at y = 0 of another signal), and the note
+    stays inside its panel (no overlap with the legend or the next panel)."""
+    from flexctl.runner import _run
+
+    _, b, _ = _run("nfsmc", 120.0, 0, 4.5, "acceleration", None, 1.0)
+    assert b.diverged[0]
+    fig = plot_result(b)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    n_cross = 0
+    for ax in fig.axes:
+        ends = []
+        for ln in ax.lines:
+            y = np.asarray(ln.get_ydata(), float)
+            if ln.get_marker() in ("None", "", None) and y.size > 2 and np.isfinite(y).any():
+                ok = np.flatnonzero(np.isfinite(y))
+                ends.append((float(np.asarray(ln.get_xdata())[ok[-1]]), float(y[ok[-1]])))
+        for ln in ax.lines:
+            if ln.get_marker() == "x":
+                n_cross += 1
+                x, y = (float(v) for v in ln.get_xydata()[0])
+                assert any(abs(x - ex) < 1e-9 and abs(y - ey) < 1e-12 for ex, ey in ends), (ax.get_ylabel(), x, y)
+        for t in ax.texts:
+            box = t.get_bbox_patch().get_window_extent(renderer)
+            a = ax.get_window_extent(renderer)
+            assert a.x0 - 1 <= box.x0 and box.x1 <= a.x1 + 1 and a.y0 - 1 <= box.y0 and box.y1 <= a.y1 + 1
+            legend = ax.get_legend().get_window_extent(renderer)
+            assert not box.overlaps(legend)
+    assert n_cross >= 5        # e[0], e[1], tip_deflection[0], tip_deflection[1], tau[1] (tau[0] is a band)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
