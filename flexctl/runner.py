@@ -155,7 +155,8 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     Files, named ``<controller>_sigma<sigma>_seed<seed>``: ``.csv`` (the
     trajectory, columns ``t``, ``theta[0]``, ..., ``s[1]``), ``.json`` (the
     metrics of `flexctl.metrics`, per-joint values as ``name[0]``,
-    ``name[1]``), ``.npz`` (the whole `flexctl.loops.BatchResult`, reload
+    ``name[1]``, plus ``t_diverged`` and ``message``, why and when a
+    diverged run stopped; a metric that does not exist is null), ``.npz`` (the whole `flexctl.loops.BatchResult`, reload
     with `flexctl.results.load_result`) and ``.png`` (its plot).
 
     Parameters
@@ -180,7 +181,8 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     Returns
     -------
     dict
-        Status, the main metrics and the paths written.
+        Status, ``why`` (for a diverged run: when and why it stopped), the
+        main metrics and the paths written.
 
     Raises
     ------
@@ -207,20 +209,30 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     meta = {"controller": CONTROLLERS[controller], "gains": setup.gains[CONTROLLERS[controller]],
             "sigma": sigma, "seed": seed, "scaling": scaling, "t_end": t_end,
             "mp": mp, "ei_scale": ei_scale, "theta0": setup.theta0, "thetaF": setup.thetaF, "tf": setup.tf}
+    why = _why(b, 0)
     _write_trajectory(csv_path, b)
-    json_path.write_text(json.dumps({k: _plain(v) for k, v in m.as_dict().items()}, indent=2) + "\n")
+    record = {**m.as_dict(), "t_diverged": float(b.t_diverged[0]), "message": b.message[0] if why else ""}
+    json_path.write_text(json.dumps({k: _plain(v) for k, v in record.items()}, indent=2, allow_nan=False) + "\n")
     save_result(b, npz_path, metadata=meta)
     _plot_run(png_path, b, f"{CONTROLLERS[controller]}, $\\sigma$ = {sigma:g} ({scaling}), seed {seed}", meta)
-    return {"status": m.status, "precision [rad]": m.precision, "rms position error [rad]": m.rms_position_error,
+    return {"status": m.status, **({"why": why} if why else {}), "precision [rad]": m.precision, "rms position error [rad]": m.rms_position_error,
             "peak tip deflection [m]": float(np.max(m.peak_tip_deflection)),
             "peak torque [N m]": float(np.max(m.peak_torque)),
             "written": ", ".join(str(p) for p in paths)}
 
 
 def _plain(v: Any) -> Any:
+    """A JSON value: a non-finite float (a metric of a diverged run) is null."""
     if isinstance(v, (float, np.floating)):
-        return float(v) if math.isfinite(v) else str(float(v))
+        return float(v) if math.isfinite(v) else None
     return v
+
+
+def _why(batch: Any, b: int) -> str:
+    """``"diverged at t = ... s: <message>"`` for a diverged run `b` of a batch, else ``""``."""
+    if not batch.diverged[b]:
+        return ""
+    return f"diverged at t = {batch.t_diverged[b]:.3f} s: {batch.message[b]}"
 
 
 def _write_trajectory(path: Path, b) -> None:
@@ -393,6 +405,6 @@ def run_points(points: list[dict[str, Any]], threads: int | None = None) -> list
             row["peak_tip_deflection"] = float(np.max(m.peak_tip_deflection))
             row["peak_torque"] = float(np.max(m.peak_torque))
             if batch.diverged[b]:
-                row["message"] = f"diverged at t = {batch.t_diverged[b]:.3f} s: {batch.message[b]}"
+                row["message"] = _why(batch, b)
             rows[i] = row
     return rows  # type: ignore[return-value]
