@@ -291,11 +291,37 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     grid = SweepGrid(controllers=tuple(args.controllers), sigma=tuple(args.sigma), seeds=tuple(args.seeds),
                      mp=tuple(args.mp), ei_scale=tuple(args.ei_scale), t_end=args.t_end,
                      options={"scaling": args.scaling})
-    res = sweep(grid, out=runs, max_workers=args.workers, progress=not args.quiet)
+    try:
+        res = sweep(grid, out=runs, max_workers=args.workers, progress=not args.quiet)
+    except KeyboardInterrupt:
+        from .sweep import read_rows
+
+        wanted = {p["key"] for p in grid.points()}
+        saved = sum(1 for r in read_rows(runs) if r.get("key") in wanted) if runs.is_file() else 0
+        print(f"\nflexctl: interrupted; {saved} of {len(wanted)} runs are saved in {runs}. "
+              f"Resume (only the missing runs are made) with:\n  {_sweep_command(args)}", file=sys.stderr)
+        return 130
     paths = res.write_summary(out)
     print(res.summary_markdown(["rms_position_error", "peak_tip_deflection", "precision"]))
     print(f"{res.ran} runs made, {res.skipped} found in {runs}; summary in {paths['md']}")
     return 0
+
+
+def _sweep_command(args: argparse.Namespace) -> str:
+    """The ``flexctl sweep`` command line of `args`: the same grid, the same --out (it resumes)."""
+    import shlex
+
+    nums = lambda xs: ",".join(repr(float(x)) for x in xs)  # noqa: E731 - repr: exact round trip
+    seeds = args.seeds
+    words = ["flexctl", "sweep", "--controllers", ",".join(args.controllers), "--sigma", nums(args.sigma),
+             "--seeds", str(len(seeds)) if list(seeds) == list(range(len(seeds))) else ",".join(map(str, seeds)),
+             "--mp", nums(args.mp), "--ei-scale", nums(args.ei_scale), "--t-end", repr(float(args.t_end)),
+             "--scaling", args.scaling]
+    if args.workers is not None:
+        words += ["--workers", str(args.workers)]
+    if args.quiet:
+        words.append("--quiet")
+    return shlex.join(words + ["--out", str(args.out)])
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:

@@ -169,14 +169,23 @@ def _append(fh, row: dict[str, Any]) -> None:
     os.fsync(fh.fileno())
 
 
-@dataclass
+@dataclass(repr=False)
 class SweepResult:
-    """Rows of a sweep (one per grid point) and where they live."""
+    """Rows of a sweep (one per grid point) and where they live.
+
+    Its repr is one line of counts (``SweepResult(160 rows: 160 ran, 0 found in 'runs.jsonl';
+    12 diverged)``), not the rows.
+    """
 
     rows: list[dict[str, Any]]
     path: Path
     ran: int
     skipped: int
+
+    def __repr__(self) -> str:
+        diverged = sum(1 for r in self.rows if r.get("status") != "ok")
+        return (f"SweepResult({len(self.rows)} rows: {self.ran} ran, {self.skipped} found in {str(self.path)!r}; "
+                f"{diverged} diverged)")
 
     def summary(self, metrics: Sequence[str] | None = None) -> list[dict[str, Any]]:
         """Medians and percentiles per controller x sigma x mismatch (see `summarize`)."""
@@ -400,18 +409,22 @@ def plot_robustness(table: Sequence[dict[str, Any]], path: str | os.PathLike, me
     names = sorted({k[:-7] for r in table for k in r if k.endswith("_median")})
     metric = metric or ("rms_position_error" if "rms_position_error" in names else (names[0] if names else None))
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
-    for i, c in enumerate(sorted({r["controller"] for r in table})):
+    styles = ("-", "--", ":", "-.")
+    series = 0                                  # one colour per controller x mismatch, a line style per mismatch
+    for c in sorted({r["controller"] for r in table}):
         rs = sorted((r for r in table if r["controller"] == c), key=lambda r: r["sigma"])
-        for mp, ei in sorted({(r["mp"], r["ei_scale"]) for r in rs}):
+        for j, (mp, ei) in enumerate(sorted({(r["mp"], r["ei_scale"]) for r in rs})):
+            i, series = series, series + 1
+            ls = styles[j % len(styles)]
             sub = [r for r in rs if (r["mp"], r["ei_scale"]) == (mp, ei)]
             sig = [r["sigma"] for r in sub]
             label = f"{c} (mp={mp:g}, EI x{ei:g})"
             if metric:
                 med = [r[f"{metric}_median"] for r in sub]
-                ax1.plot(sig, med, "o-", color=f"C{i}", label=label)
+                ax1.plot(sig, med, marker="o", ls=ls, color=f"C{i % 10}", label=label)
                 ax1.fill_between(sig, [r[f"{metric}_p10"] for r in sub], [r[f"{metric}_p90"] for r in sub],
-                                 color=f"C{i}", alpha=0.15)
-            ax2.plot(sig, [100 * r["diverged_rate"] for r in sub], "s-", color=f"C{i}", label=label)
+                                 color=f"C{i % 10}", alpha=0.15)
+            ax2.plot(sig, [100 * r["diverged_rate"] for r in sub], marker="s", ls=ls, color=f"C{i % 10}", label=label)
     ax1.set_xlabel("sigma (paper's axis)")
     ax1.set_ylabel(f"{metric} (median, p10-p90)" if metric else "no metric")
     ax1.set_yscale("log")

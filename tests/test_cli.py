@@ -208,3 +208,33 @@ def test_simulate_of_a_diverged_run_says_why_and_when(tmp_path, capsys):
     assert m["status"] == "diverged" and m["t_diverged"] == pytest.approx(0.979)
     assert "tip deflection beyond the model's range" in m["message"]
     assert m["precision"] is None
+
+
+def test_interrupted_sweep_prints_the_exact_command_that_resumes_it(tmp_path, monkeypatch, capsys):
+    """Ctrl-C after some runs: the message names the saved runs and a command that, run as printed,
+    makes only the missing runs."""
+    import importlib
+    import shlex
+
+    sw = importlib.import_module("flexctl.sweep")      # the module (flexctl.sweep is also the function)
+
+    real = sw.sweep
+
+    def interrupted(grid, **kw):            # the first seed's runs finish, then Ctrl-C
+        real(sw.SweepGrid(controllers=grid.controllers, sigma=grid.sigma, seeds=grid.seeds[:1], mp=grid.mp,
+                          ei_scale=grid.ei_scale, t_end=grid.t_end, options=grid.options), **kw)
+        raise KeyboardInterrupt
+
+    out = tmp_path / "my sweep"
+    argv = ["sweep", "--controllers", "sta", "--sigma", "0,20", "--seeds", "2", "--mp", "0.1,0.105",
+            "--t-end", "4.5", "--workers", "1", "--quiet", "--out", str(out)]
+    monkeypatch.setattr(sw, "sweep", interrupted)
+    assert main(argv) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].startswith("flexctl: interrupted") and "4 of 8 runs" in err[0]
+    cmd = [line for line in err if line.strip().startswith("flexctl sweep ")]
+    assert len(cmd) == 1, err
+    words = shlex.split(cmd[0])
+    monkeypatch.setattr(sw, "sweep", real)
+    assert main(words[1:]) == 0
+    assert "4 runs made, 4 found" in capsys.readouterr().out

@@ -204,3 +204,32 @@ def test_chunked_rows_equal_single_point_rows(tmp_path):
 def test_bad_chunk_size(tmp_path):
     with pytest.raises(ValueError, match="chunk_size must be an int >= 1"):
         sweep(SweepGrid(controllers=("sta",), sigma=(0.0,), seeds=(0,)), out=tmp_path / "x.jsonl", chunk_size=0)
+
+
+def test_sweep_result_repr_is_short_and_robustness_plot_tells_the_series_apart(tmp_path):
+    """repr: sizes and counts, not every row. robustness.png: one colour per controller x mismatch."""
+    import matplotlib.pyplot as plt
+
+    from flexctl.sweep import SweepResult, plot_robustness, summarize
+
+    rows = [{"key": f"k{i}", "controller": c, "sigma": s, "seed": i, "mp": mp, "ei_scale": 1.0, "t_end": 10.0,
+             "status": "ok" if s < 20 else "diverged", "rms_position_error": 1e-3 * (1 + s)}
+            for i, (c, s, mp) in enumerate((c, s, mp) for c in ("sta", "nfsmc") for s in (0.0, 6.0, 20.0)
+                                            for mp in (0.1, 0.105) for _ in range(27))]
+    res = SweepResult(rows, tmp_path / "runs.jsonl", ran=len(rows), skipped=0)
+    text = repr(res)
+    assert len(text) < 300 and f"{len(rows)} rows" in text and "diverged" in text, text[:300]
+    captured = {}
+    orig = plt.close
+    plt.close = lambda fig=None: captured.setdefault("fig", fig)
+    try:
+        plot_robustness(summarize(rows), tmp_path / "r.png")
+    finally:
+        plt.close = orig
+    fig = captured["fig"]
+    for ax in fig.axes:
+        series = [ln for ln in ax.lines if not ln.get_label().startswith("_")]
+        assert len(series) == 4
+        assert len({(ln.get_color(), ln.get_linestyle(), ln.get_marker()) for ln in series}) == 4
+        assert len({ln.get_color() for ln in series}) == 4, [ln.get_color() for ln in series]
+    plt.close(fig)
