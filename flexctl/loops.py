@@ -204,7 +204,75 @@ def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | 
 
 
 class _ResultAPI:
-    """Save, load, plot, metrics and display of a result (implemented in `flexctl.results`)."""
+    """Save, load, plot, metrics and display of a result (implemented in `flexctl.results`).
+
+    python-control's `control.TimeResponseData` conventions: ``time``,
+    ``outputs``, ``states``, ``inputs`` (indexed (signal, time) for one run,
+    (signal, run, time) for a batch, by name or index), the labels,
+    ``result(squeeze=...)``, ``to_pandas()`` and ``plot()`` returning a
+    `control.ControlPlot` (see `flexctl.results.time_response`).
+    """
+
+    _squeeze: bool | None = None
+
+    def time_response(self) -> ct.TimeResponseData:
+        """The result as a `control.TimeResponseData` (`flexctl.results.time_response`)."""
+        from .results import time_response
+
+        cache = self.__dict__.setdefault("_time_response", {})
+        if self._squeeze not in cache:
+            cache[self._squeeze] = time_response(self, self._squeeze)
+        return cache[self._squeeze]
+
+    def __call__(self, squeeze: bool | None = None) -> Any:
+        """A copy whose ``outputs``, ``states`` and ``inputs`` use python-control's `squeeze`."""
+        import copy
+
+        other = copy.copy(self)
+        other.__dict__.pop("_time_response", None)
+        other._squeeze = squeeze
+        return other
+
+    @property
+    def time(self) -> np.ndarray:
+        """Time points [s] (python-control's ``time``)."""
+        return self.time_response().time
+
+    @property
+    def outputs(self) -> np.ndarray:
+        """Output signals, (signal, time) or, for a batch, (signal, run, time); index by name."""
+        return self.time_response().outputs
+
+    @property
+    def states(self) -> np.ndarray:
+        """States, indexed like `outputs` (a batch: the plant's ``[q, q']``)."""
+        return self.time_response().states
+
+    @property
+    def inputs(self) -> np.ndarray | None:
+        """Inputs ``d[0..1]``, indexed like `outputs` (None for a batch: it does not keep them)."""
+        return self.time_response().inputs
+
+    @property
+    def output_labels(self) -> list[str]:
+        """Names of the `outputs`."""
+        return list(self.time_response().output_labels)
+
+    @property
+    def state_labels(self) -> list[str]:
+        """Names of the `states`."""
+        return list(self.time_response().state_labels)
+
+    @property
+    def input_labels(self) -> list[str]:
+        """Names of the `inputs`."""
+        return list(self.time_response().input_labels)
+
+    def to_pandas(self) -> Any:
+        """A `pandas.DataFrame`, one column per signal (needs pandas, not a flexctl dependency)."""
+        from .results import result_to_pandas
+
+        return result_to_pandas(self)
 
     def metrics(self, theta0: Any = None, thetaF: Any = None, tf: float | None = None) -> Any:
         """Metrics (`flexctl.results.result_metrics`): a `flexctl.metrics.Metrics`, one per run for a batch."""
@@ -213,10 +281,14 @@ class _ResultAPI:
         return result_metrics(self, theta0, thetaF, tf)
 
     def plot(self, **kwargs: Any) -> Any:
-        """Position error, tip deflection and torque (`flexctl.results.plot_result`); the figure."""
-        from .results import plot_result
+        """Position error, tip deflection and torque (`flexctl.results.plot_result`).
 
-        return plot_result(self, **kwargs)
+        Returns a `control.ControlPlot`: ``.figure``, ``.axes`` (3 x 1), ``.lines``.
+        """
+        from .results import control_plot, plot_result
+
+        fig = plot_result(self, **kwargs)
+        return control_plot(fig, fig.axes[:3])
 
     def save(self, path: Any, metadata: dict[str, Any] | None = None) -> Any:
         """Write the result to one ``.npz`` file (`flexctl.results.save_result`); returns the path."""
@@ -327,10 +399,17 @@ def simulate(loop: ct.InterconnectedSystem, T: np.ndarray, d: np.ndarray | None 
 class BatchResult(_ResultAPI):
     """Trajectories of a batch of runs from `simulate_batch`.
 
-    Arrays have shape (nb, nt, ...): ``theta``, ``dtheta``, ``delta``,
-    ``ddelta`` (modal coordinates), ``tip_deflection``, ``tau``, ``s``, and
-    the reference ``theta_d``, ``dtheta_d`` (shape (nt, 2)). ``diverged`` is
-    a boolean mask (nb,); a diverged run's samples after the divergence are NaN.
+    The attributes ``theta``, ``dtheta``, ``delta``, ``ddelta`` (modal
+    coordinates), ``tip_deflection``, ``tau``, ``s`` have shape
+    (nb, nt, ...), run first and signal last; the reference ``theta_d``,
+    ``dtheta_d`` is the same for every run and has shape (nt, 2), which
+    broadcasts against them (``b.theta - b.theta_d``). ``diverged`` is a
+    boolean mask (nb,); a diverged run's samples after the divergence are NaN.
+
+    The python-control view (`time`, `outputs`, `states`, ...) holds the same
+    numbers indexed (signal, run, time), as `control.TimeResponseData` holds
+    several traces, the reference with a run axis like every signal:
+    ``b.outputs["theta[1]"]`` is ``b.theta[:, :, 1]``.
     """
 
     t: np.ndarray

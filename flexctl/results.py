@@ -42,7 +42,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["save_result", "load_result", "result_metrics", "plot_result", "plot_tip_path",
+__all__ = ["save_result", "load_result", "result_metrics", "plot_result", "plot_tip_path", "time_response",
+           "result_to_pandas", "control_plot",
            "result_repr", "result_html", "envelope", "chatters", "draw_signal", "mark_divergence", "short_reason",
            "divergence_reason", "FORMAT_VERSION"]
 
@@ -230,6 +231,89 @@ def load_result(path: str | os.PathLike) -> Any:
         raise ValueError(f"{str(path)!r}: unknown result kind {record.get('kind')!r}")
     result.metadata = meta
     return result
+
+
+# ------------------------------------------------- python-control conventions
+#: Signals of a `BatchResult` in `time_response` order: the order of `flexctl.loops.closed_loop`'s
+#: outputs (plant, reference, controller), restricted to those the fast path records.
+BATCH_SIGNALS = ("theta", "dtheta", "delta", "ddelta", "tip_deflection", "theta_d", "dtheta_d", "tau", "s")
+
+
+def time_response(result: Any, squeeze: bool | None = None) -> Any:
+    """The result as a `control.TimeResponseData`: ``.time``, ``.outputs``, ``.states``, named signals.
+
+    A `LoopResult` gives its own response (one trace: arrays indexed
+    (signal, time)). A `BatchResult` gives one trace per run, indexed
+    (signal, run, time) as python-control holds several traces, with the
+    names of `flexctl.loops.closed_loop`'s outputs (``theta[0]``, ...,
+    ``theta_d[1]``, ``tau[0]``, ``s[1]``; the reference has the run axis like
+    every signal); its states are the plant's ``[q, q']``; it has no inputs
+    (the batch does not keep the disturbance).
+
+    Parameters
+    ----------
+    result : LoopResult or BatchResult
+    squeeze : bool, optional
+        python-control's `squeeze`: True drops the run axis of a one-run batch.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.controllers import smc
+    >>> from flexctl.loops import simulate_batch
+    >>> from flexctl.results import time_response
+    >>> T = np.arange(0, 0.1, 1e-3)
+    >>> r = time_response(simulate_batch(smc(), T, np.zeros((3, 2, T.size))))
+    >>> r.outputs.shape, r.outputs["theta[0]"].shape, r.output_labels[-1]
+    ((22, 3, 100), (3, 100), 's[1]')
+    """
+    import control as ct
+
+    from .plant import plant_signals
+
+    if _kind(result) == "LoopResult":
+        if result.response is None:
+            raise ValueError(f"the run diverged inside python-control and has no response ({result.message})")
+        return result.response(squeeze=squeeze)
+    nb, nt = np.shape(result.theta)[:2]
+    arrays = {k: np.broadcast_to(np.asarray(getattr(result, k), dtype=float),
+                                 (nb, nt, np.shape(getattr(result, k))[-1])) for k in BATCH_SIGNALS}
+    names = [f"{k}[{i}]" for k in BATCH_SIGNALS for i in range(arrays[k].shape[-1])]
+    y = np.concatenate([np.moveaxis(arrays[k], -1, 0) for k in BATCH_SIGNALS])
+    x = np.concatenate([np.moveaxis(arrays[k], -1, 0) for k in ("theta", "delta", "dtheta", "ddelta")])
+    return ct.TimeResponseData(np.asarray(result.t, dtype=float), y, x, None, output_labels=names,
+                               state_labels=plant_signals(arrays["delta"].shape[-1] // 2).names("states"),
+                               multi_trace=True, trace_labels=[f"run {i}" for i in range(nb)], squeeze=squeeze,
+                               issiso=False,
+                               sysname="batch", plot_inputs=False)
+
+
+def result_to_pandas(result: Any) -> Any:
+    """The result as a `pandas.DataFrame` (`control.TimeResponseData.to_pandas`: a ``time`` column, a
+    ``trace`` column for a batch, one column per signal).
+
+    Raises
+    ------
+    ImportError
+        Without pandas, which flexctl does not depend on (``pip install pandas``).
+    """
+    try:
+        import pandas  # noqa: F401
+    except ImportError:
+        raise ImportError("to_pandas needs pandas, which flexctl does not install: pip install pandas") from None
+    return time_response(result).to_pandas()
+
+
+def control_plot(fig: Any, axes: Sequence[Any]) -> Any:
+    """A `control.ControlPlot` for a figure drawn by flexctl: ``.figure``, ``.axes`` (one column),
+    ``.lines`` (the lines of each axes) and ``.legend``."""
+    import control as ct
+
+    n = len(axes)
+    ax_arr, lines, legends = np.empty((n, 1), dtype=object), np.empty((n, 1), dtype=object), np.empty((n, 1), dtype=object)
+    for i, ax in enumerate(axes):
+        ax_arr[i, 0], lines[i, 0], legends[i, 0] = ax, list(ax.get_lines()), ax.get_legend()
+    return ct.ControlPlot(lines, ax_arr, fig, legends)
 
 
 # ------------------------------------------------------------------ metrics
@@ -507,14 +591,16 @@ def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | Non
     Returns
     -------
     matplotlib.figure.Figure
+        (The results' ``plot()`` method wraps it in a `control.ControlPlot`.)
 
     Examples
     --------
     >>> import numpy as np
     >>> from flexctl.controllers import smc
     >>> from flexctl.loops import simulate_batch
+    >>> from flexctl.results import plot_result
     >>> T = np.arange(0, 0.5, 1e-3)
-    >>> fig = simulate_batch(smc(), T, np.zeros((2, T.size))).plot(title="SMC")
+    >>> fig = plot_result(simulate_batch(smc(), T, np.zeros((2, T.size))), title="SMC")
     >>> [ax.get_ylabel() for ax in fig.axes]
     ['$e = \\\\theta - \\\\theta_d$ [rad]', 'tip deflection $w$ [mm]', 'torque $\\\\tau$ [N m]']
     """

@@ -90,7 +90,7 @@ def test_plot_labels_every_signal_by_its_name(batch, loop_result):
     import matplotlib.pyplot as plt
 
     for res in (batch, loop_result):
-        fig = res.plot(title="x")
+        fig = res.plot(title="x").figure                # plot() returns a control.ControlPlot
         labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
         assert "e[0] = theta[0] - theta_d[0]" in labels[0]
         assert any("tau[1]" in t.get_text() for t in fig.axes[2].get_legend().get_texts())
@@ -169,3 +169,63 @@ def test_plot_of_a_diverged_run_marks_every_curve_where_it_stops_and_keeps_the_n
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+
+
+# ------------------------------------------------- python-control conventions (control.TimeResponseData)
+def test_loop_result_reads_like_a_time_response(loop_result):
+    r = loop_result.response
+    assert loop_result.time is r.time or np.array_equal(loop_result.time, r.time)
+    assert loop_result.output_labels == list(r.output_labels)
+    assert loop_result.outputs.shape == (len(r.output_labels), T.size)
+    assert loop_result.states.shape == (len(r.state_labels), T.size)
+    assert loop_result.inputs.shape == (2, T.size) and loop_result.input_labels == ["d[0]", "d[1]"]
+    np.testing.assert_array_equal(loop_result.outputs["theta[1]"], loop_result.signal("theta[1]"))
+    assert loop_result(squeeze=False).outputs.shape == (len(r.output_labels), T.size)
+
+
+def test_batch_result_is_signal_run_time_with_the_loops_names(batch, loop_result):
+    """(signal, run, time), as control.TimeResponseData holds several traces, with the names of
+    closed_loop's outputs: the batch and the interconnect of the same law agree signal by signal."""
+    nb, nt = batch.theta.shape[:2]
+    y = batch.outputs
+    assert y.shape == (len(batch.output_labels), nb, nt)
+    np.testing.assert_array_equal(batch.time, batch.t)
+    np.testing.assert_array_equal(y["theta[1]"], batch.theta[:, :, 1])          # old layout kept as alias
+    for run in range(nb):                                                         # the reference, per run
+        np.testing.assert_array_equal(y["theta_d[0]"][run], batch.theta_d[:, 0])
+    assert batch.states.shape == (len(batch.state_labels), nb, nt)
+    assert batch.state_labels == flexctl.arm_plant().state_labels                # the plant's [q, q']
+    shared = [n for n in batch.output_labels if n in loop_result.output_labels]
+    assert {"theta[0]", "tip_deflection[1]", "tau[0]", "s[1]", "theta_d[1]", "ddelta[3]"} <= set(shared)
+    for n in shared:                                                              # same name, same signal
+        assert np.abs(y[n][0] - loop_result.outputs[n]).max() < 1e-9, n
+    one = simulate_batch(smc(), T, np.zeros((2, T.size)))
+    assert one.outputs.shape == (len(one.output_labels), 1, T.size)
+    assert one(squeeze=True).outputs.shape == (len(one.output_labels), T.size)
+    assert one.inputs is None                                                    # d is not kept by the batch
+
+
+def test_to_pandas_or_a_clear_import_error(batch, loop_result):
+    try:
+        import pandas  # noqa: F401
+    except ImportError:
+        for res in (batch, loop_result):
+            with pytest.raises(ImportError, match="pip install pandas"):
+                res.to_pandas()
+        return
+    df = batch.to_pandas()
+    assert {"time", "trace", "theta[0]", "tau[1]"} <= set(df.columns) and len(df) == batch.theta.shape[0] * T.size
+    assert "theta[0]" in loop_result.to_pandas().columns
+
+
+def test_plot_returns_a_control_plot(batch, loop_result):
+    import control as ct
+    import matplotlib.pyplot as plt
+
+    for res in (batch, loop_result):
+        cp = res.plot()
+        assert isinstance(cp, ct.ControlPlot)
+        assert cp.axes.shape == (3, 1) and cp.figure is cp.axes[0, 0].figure
+        assert cp.lines.shape == (3, 1) and all(len(cp.lines[i, 0]) >= 2 for i in range(3))
+        assert cp.axes[2, 0].get_ylabel().startswith("torque")
+        plt.close(cp.figure)
