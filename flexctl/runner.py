@@ -22,7 +22,7 @@ import numpy as np
 from .params import ArmParameters
 
 __all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "run_point", "run_points", "simulate_case",
-           "demo"]
+           "demo", "DEMO_STAGES", "DEMO_STAGE_SECONDS", "demo_weights", "write_timings"]
 
 #: Command-line names of the controllers -> names used by `flexctl.paper`.
 CONTROLLERS = {"sta": "STA", "nfsmc": "NF-SMC", "smc": "SMC"}
@@ -278,7 +278,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         If there is no C compiler; checked before any computation.
     """
     from . import fmu
-    from .paper import REPRODUCE_STAGES, PaperSetup, reproduce
+    from .paper import PaperSetup, reproduce
     from .progress import Progress
 
     outdir = Path(out)
@@ -286,8 +286,11 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         raise ValueError(f"out {str(outdir)!r} is a file, not a folder")
     fmu.require_compiler()
     outdir.mkdir(parents=True, exist_ok=True)
-    with Progress(len(REPRODUCE_STAGES) + 4, "demo", enabled=progress) as bar:
-        step = lambda stage: bar.advance(note=stage)  # noqa: E731
+    weights = demo_weights(outdir, quick)
+    with Progress(len(DEMO_STAGES), "demo", enabled=progress, weights=weights) as bar:
+        def step(stage: str) -> None:
+            k = bar.done + 1
+            bar.advance(note=f"{stage} done" + (f"; next: {DEMO_STAGES[k]}" if k < len(DEMO_STAGES) else ""))
         if quick:
             setup = PaperSetup(horizon=4.5, seeds=2)
             rep = reproduce(outdir / "paper", setup, processes=2, break_sigmas=(20.0, 120.0),
@@ -305,6 +308,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         step("vibration study")
         comparison = _comparison(outdir / "comparison", quick)
         step("controller comparison")
+    write_timings(outdir, quick, bar.durations)
     from .paper import write_index
 
     write_index(outdir, rep, modal_dir=outdir / "modal", fmu_path=outdir / "arm.fmu")
@@ -313,10 +317,79 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
     with open(outdir / "index.md", "a") as fh:
         fh.write(index_section(vibration, outdir))
         fh.write(_comparison_index(comparison, outdir))
+        fh.write(f"\n## Timings\n\n- [{TIMINGS_FILE}]({TIMINGS_FILE}): the measured duration [s] of each stage of "
+                 "this run and the machine it ran on (cores, load); the next demo in this folder estimates "
+                 "its time left from it\n")
     table = outdir / "paper" / "table1.md"
     if table.exists():
         print(table.read_text())
     return outdir
+
+
+#: Stages of `demo`, in order: those of `flexctl.paper.reproduce`, then the demo's own.
+DEMO_STAGES = ("Table 1 grid", "breaking sigma (acceleration)", "breaking sigma (torque)", "vibration surfaces",
+               "decoupling variants", "figures", "modal analysis", "plant FMU", "vibration study",
+               "controller comparison")
+
+#: Seconds per stage of `demo` (full, quick), measured on 2 cores shared with other jobs (load average
+#: 3 to 7.6) and used until a run has left its own ``timings.json``; the ETA uses only their ratios.
+DEMO_STAGE_SECONDS = {
+    False: (9.1, 12.2, 7.9, 1.7, 0.6, 15.9, 1.0, 3.2, 86.0, 505.1),
+    True: (0.54, 0.26, 0.23, 0.61, 0.06, 9.3, 1.2, 3.5, 5.0, 1.7),
+}
+
+#: The file in the demo's output folder holding the measured duration of each stage.
+TIMINGS_FILE = "timings.json"
+
+
+def demo_weights(out: str | Path, quick: bool) -> list[float]:
+    """Expected seconds of each stage of `demo` (`DEMO_STAGES`), for its progress ETA.
+
+    The durations measured by the last demo of the same kind (full or
+    ``quick``) in `out` (its ``timings.json``), else `DEMO_STAGE_SECONDS`.
+    `flexctl.progress.Progress` scales them by the speed measured so far.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from flexctl.runner import DEMO_STAGES, demo_weights, write_timings
+    >>> d = tempfile.mkdtemp()
+    >>> demo_weights(d, quick=True)[-1]                       # nothing measured here yet: the defaults
+    1.7
+    >>> _ = write_timings(d, True, [float(k + 1) for k in range(len(DEMO_STAGES))])
+    >>> demo_weights(d, quick=True)[-1], demo_weights(d, quick=False)[-1]
+    (10.0, 505.1)
+    """
+    default = list(DEMO_STAGE_SECONDS[bool(quick)])
+    try:
+        rec = json.loads((Path(out) / TIMINGS_FILE).read_text())
+        stages = rec["stages"]
+        if rec.get("quick") != bool(quick) or [n for n, _ in stages] != list(DEMO_STAGES):
+            return default
+        w = [float(v) for _, v in stages]
+    except (OSError, ValueError, KeyError, TypeError):
+        return default
+    return w if all(math.isfinite(v) and v > 0 for v in w) else default
+
+
+def write_timings(out: str | Path, quick: bool, durations: list[float]) -> Path:
+    """Write ``<out>/timings.json``: each stage's measured duration [s] and the machine it ran on."""
+    import os
+    import platform
+
+    if len(durations) != len(DEMO_STAGES):
+        raise ValueError(f"durations must hold {len(DEMO_STAGES)} stage times, got {len(durations)}")
+    try:
+        load = f"{os.getloadavg()[0]:.1f}"
+    except (OSError, AttributeError):
+        load = "unknown"
+    rec = {"quick": bool(quick), "stages": [[n, round(float(d), 3)] for n, d in zip(DEMO_STAGES, durations)],
+           "total_s": round(float(sum(durations)), 1),
+           "machine": f"{os.cpu_count()} cores, load {load} at the end, {platform.machine()}, "
+                      f"Python {platform.python_version()}"}
+    path = Path(out) / TIMINGS_FILE
+    path.write_text(json.dumps(rec, indent=1) + "\n")
+    return path
 
 
 def _comparison(out: Path, quick: bool) -> dict[str, Path]:
