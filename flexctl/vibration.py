@@ -161,19 +161,7 @@ def write_study(out_dir: str | Path, results: dict[str, Any] | None = None, gifs
     lines += ["| " + " | ".join(_fmt(r.get(k)) for k in _COLUMNS) + " |" for r in rows]
     written["table"].write_text("\n".join(lines) + "\n")
 
-    # tip deflection against time, nominal plant
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    styles = ["-", "--", "-.", ":"]
-    for k, (name, (b, _)) in enumerate(results.items()):
-        for i, ax in enumerate(axes):
-            ax.plot(b.t, 1e3 * b.tip_deflection[0][:, i], ls=styles[k % 4], lw=2.0 - 0.2 * k, label=name)
-    for i, ax in enumerate(axes):
-        ax.set_ylabel(f"tip_deflection[{i}] $w_{i}$ [mm]")
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("$t$ [s]")
-    axes[0].legend(fontsize=7, ncol=2)
-    axes[0].set_title("Tip deflection, nominal arm, $\\sigma$ = 0 (links numbered from 0)", fontsize=10)
-    fig.tight_layout()
+    fig = _tip_figure(results)
     written["figure"] = out / "tip_deflection.png"
     fig.savefig(written["figure"], dpi=110)
     plt.close(fig)
@@ -196,6 +184,38 @@ def write_study(out_dir: str | Path, results: dict[str, Any] | None = None, gifs
             animate_run(written[f"{tag}_gif"], b.t, b.theta[0], b.delta[0], PLANTS["nominal"], fps=10, speed=1.0,
                         title=f"{tag}: {r['controller']}")
     return written
+
+
+def _tip_figure(results: dict[str, Any]) -> Any:
+    """Tip deflection against time on the nominal arm: left, w_i [mm]; right, |w_i| on a log axis, where
+    the controllers that suppress the vibration (sub-millimetre curves) are told apart. One colour and
+    line style per controller; the legend below the panels, off every curve."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, layout="constrained",
+                             gridspec_kw={"width_ratios": [1, 1]})
+    styles = ["-", "--", "-.", ":"]
+    for k, (name, (b, _)) in enumerate(results.items()):
+        st = dict(color=f"C{k % 10}", ls=styles[k % 4], lw=max(0.9, 2.2 - 0.2 * k))
+        for i in range(2):
+            w = 1e3 * b.tip_deflection[0][:, i]
+            axes[i, 0].plot(b.t, w, label=name, **st)
+            with np.errstate(divide="ignore"):
+                axes[i, 1].plot(b.t, np.abs(w), label=f"_{name}", **st)
+    for i in range(2):
+        axes[i, 0].set_ylabel(f"tip_deflection[{i}] $w_{i}$ [mm]")
+        axes[i, 1].set_ylabel(f"$|w_{i}|$ [mm] (log)")
+        axes[i, 1].set_yscale("log")
+        axes[i, 1].set_ylim(1e-3, None)
+        axes[i, 1].axhline(1.0, color="0.4", lw=0.8, ls=":")          # the 1 mm target of the study
+        for ax in axes[i]:
+            ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("$t$ [s]")
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside lower center", ncol=4, fontsize=8)
+    fig.suptitle("Tip deflection, nominal arm, $\\sigma$ = 0 (links numbered from 0); right: |w| on a log "
+                 "axis, dotted: the 1 mm target", fontsize=10)
+    return fig
 
 
 _WHAT = {"table": "joint and tip metrics per controller and plant (column meanings in the file)",

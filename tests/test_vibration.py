@@ -62,8 +62,25 @@ def test_window_beyond_the_run_is_refused():
         tip_settling_time(T, np.zeros((T.size, 2)), 3.0, band=0.0)
 
 
-def test_vibration_study_table_figures_and_gifs(tmp_path):
-    written = write_study(tmp_path)
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    """The study written once, its tip-deflection figure kept open for inspection."""
+    import matplotlib.pyplot as plt
+
+    tmp_path = tmp_path_factory.mktemp("vibration")
+    figs, close = {}, plt.close
+    plt.close = lambda fig=None: figs.setdefault(len(figs), fig)
+    try:
+        written = write_study(tmp_path)
+    finally:
+        plt.close = close
+    yield tmp_path, written, figs[0]
+    for f in figs.values():
+        plt.close(f)
+
+
+def test_vibration_study_table_figures_and_gifs(study):
+    tmp_path, written, _ = study
     rows = (tmp_path / "vibration.csv").read_text().splitlines()
     assert len(rows) == 1 + len(CONTROLLERS) * len(PLANTS)
     for key in ("figure", "sensitivity", "best_gif", "worst_gif"):
@@ -71,3 +88,20 @@ def test_vibration_study_table_figures_and_gifs(tmp_path):
     assert "STA___ZVD" in written["best_gif"].name            # ZVD: 0.27 mm nominal
     table = (tmp_path / "vibration.md").read_text()
     assert "| STA + ZVD | nominal | ok |" in table and "diverged" in table
+
+
+def test_tip_deflection_figure_separates_the_small_curves_and_keeps_the_legend_off_them(study):
+    """A log panel of |w| tells the near-zero curves apart; the legend sits outside every panel; each
+    controller has its own colour."""
+    _, _, fig = study
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    assert not any(ax.get_legend() for ax in fig.axes) and fig.legends
+    legend = fig.legends[0].get_window_extent(renderer)
+    for ax in fig.axes:
+        assert not legend.overlaps(ax.get_window_extent(renderer))
+    logs = [ax for ax in fig.axes if ax.get_yscale() == "log"]
+    assert len(logs) == 2 and all("|" in ax.get_ylabel() for ax in logs)
+    for ax in fig.axes:
+        curves = [ln for ln in ax.lines if len(ln.get_xdata()) > 2]       # not the 1 mm target line
+        assert len(curves) == len({ln.get_color() for ln in curves}) == len(CONTROLLERS)
