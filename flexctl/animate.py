@@ -15,7 +15,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["animate_run", "animate_result", "frame_indices"]
+__all__ = ["animate_run", "animate_result", "frame_indices", "MAX_FPS"]
+
+#: Highest frame rate of a GIF: viewers show frames shorter than 20 ms at 100 ms.
+MAX_FPS = 50.0
 
 
 def frame_indices(nt: int, t: np.ndarray, fps: float, speed: float = 1.0) -> np.ndarray:
@@ -87,6 +90,10 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
         raise ValueError(f"path must end in .gif, got {str(path)!r}")
     if not (np.isfinite(scale) and scale >= 1):
         raise ValueError(f"scale must be >= 1, got {scale!r}")
+    if np.isfinite(fps) and fps > MAX_FPS:
+        raise ValueError(f"fps must be <= {MAX_FPS:g} (a GIF frame lasts at least 20 ms in viewers), got {fps!r}")
+    if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 2:
+        raise ValueError(f"n_points must be an int >= 2, got {n_points!r}")
     a = _resolve_arm(arm)
     t = np.asarray(t, dtype=float)
     theta, delta = np.asarray(theta, dtype=float), np.asarray(delta, dtype=float)
@@ -159,9 +166,15 @@ def animate_result(run: str | Path, out: str | Path | None = None, index: int = 
         raise ValueError(f"RUN {str(run)!r} is not a result saved by flexctl: {exc}") from None
     arm = _saved_arm(getattr(res, "metadata", None) or {}, run)
     if isinstance(res, BatchResult):
+        nb = len(res.theta)
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < nb:
+            raise ValueError(f"index must be a run of RUN {str(run)!r}, in [0, {nb - 1}], got {index!r}")
         t, theta, delta = res.t, res.theta[index], res.delta[index]
     else:
         r = res.response
+        if r is None:
+            raise ValueError(f"RUN {str(run)!r} holds no trajectory: the run diverged inside python-control "
+                             f"({res.message})")
         t = np.asarray(r.time)
         theta = np.column_stack([r.outputs[f"theta[{i}]"] for i in range(2)])
         nd = sum(1 for name in r.output_labels if name.startswith("delta["))

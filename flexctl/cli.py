@@ -72,8 +72,9 @@ def _number(text: str, rule: str = "", integer: bool = False) -> float | int:
     return value
 
 
-def _type(rule: str = "", integer: bool = False, many: bool = False) -> Callable[[str], object]:
-    """An argparse ``type``: one checked number, or (``many``) a comma-separated list of them."""
+def _type(rule: str = "", integer: bool = False, many: bool = False, unique: bool = False) -> Callable[[str], object]:
+    """An argparse ``type``: one checked number, or (``many``) a comma-separated list of them (``unique``:
+    without repeats, which would run and count one grid point twice)."""
 
     def parse(text: str):
         if not many:
@@ -82,9 +83,12 @@ def _type(rule: str = "", integer: bool = False, many: bool = False) -> Callable
         if not text.strip() or any(not x for x in items):
             raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}")
         try:
-            return [_number(x, rule, integer) for x in items]
+            values = [_number(x, rule, integer) for x in items]
         except argparse.ArgumentTypeError as exc:
             raise argparse.ArgumentTypeError(f"expected comma-separated numbers; {exc} in {text!r}") from None
+        if unique and len({f"{v:g}" for v in values}) != len(values):
+            raise argparse.ArgumentTypeError(f"values must not repeat, got {text!r}")
+        return values
 
     parse.__name__ = "integer" if integer else "number"
     return parse
@@ -235,13 +239,24 @@ def _gain(text: str) -> tuple[str, float | list[float]]:
     return name.strip(), values[0] if len(values) == 1 else values
 
 
+def _gains(pairs: list[tuple[str, object]] | None) -> dict[str, object]:
+    """The ``--gain`` options as a dict; a gain given twice is refused (which one was meant?)."""
+    gains: dict[str, object] = {}
+    for name, value in pairs or []:
+        if name in gains:
+            raise UserError(f"--gain {name} is given twice ({gains[name]!r} and {value!r})")
+        gains[name] = value
+    return gains
+
+
 def _cmd_fmu_build_controller(args: argparse.Namespace) -> int:
     from . import fmu
 
     out = _out_file(args.output, "-o/--output", (".fmu",))
     nominal = _params_file(args.params)
+    gains = _gains(args.gain)
     _require_compiler("fmu build-controller")
-    path = fmu.build_controller(out, args.controller, gains=dict(args.gain or []), nominal=nominal,
+    path = fmu.build_controller(out, args.controller, gains=gains, nominal=nominal,
                                 fmi_version=args.fmi_version, Ts=args.ts)
     print(f"FMU written to {path}")
     return 0
@@ -252,8 +267,12 @@ def _cmd_fmu_build_ssp(args: argparse.Namespace) -> int:
 
     out = _out_file(args.output, "-o/--output", (".ssp",))
     params = _params_file(args.params)
+    gains = _gains(args.gain)
+    if args.stop_time < args.ts:
+        raise UserError(f"--stop-time {args.stop_time!r} is shorter than one step --ts {args.ts!r} "
+                        "(stop_time must be >= Ts)")
     _require_compiler("fmu build-ssp")
-    path = fmu.build_ssp(out, args.controller, gains=dict(args.gain or []), params=params, Ts=args.ts,
+    path = fmu.build_ssp(out, args.controller, gains=gains, params=params, Ts=args.ts,
                          stop_time=args.stop_time)
     print(f"SSP written to {path}")
     return 0
@@ -476,12 +495,13 @@ def build_parser() -> argparse.ArgumentParser:
                "written at the end.")
     p.add_argument("--controllers", type=_controllers, default=["sta", "nfsmc"],
                    help="comma-separated, from sta, nfsmc, smc")
-    p.add_argument("--sigma", type=_type(">= 0", many=True), default=[0.0, 6.0, 20.0, 120.0, 180.0],
+    p.add_argument("--sigma", type=_type(">= 0", many=True, unique=True), default=[0.0, 6.0, 20.0, 120.0, 180.0],
                    help="comma-separated disturbance levels (see --scaling)")
     p.add_argument("--seeds", type=_seeds, default=list(range(10)),
                    help="a count (10 means seeds 0..9) or a comma-separated list (0,3,7)")
-    p.add_argument("--mp", type=_type(">= 0", many=True), default=[0.1], help="true payload masses [kg]")
-    p.add_argument("--ei-scale", type=_type("> 0", many=True), default=[1.0],
+    p.add_argument("--mp", type=_type(">= 0", many=True, unique=True), default=[0.1],
+                   help="true payload masses [kg]")
+    p.add_argument("--ei-scale", type=_type("> 0", many=True, unique=True), default=[1.0],
                    help="true EI multiples, e.g. 0.8,1,1.2")
     p.add_argument("--t-end", type=_type("> 0"), default=10.0, help="simulated time per run [s], > 4")
     p.add_argument("--scaling", choices=("acceleration", "torque"), default="acceleration",
@@ -522,7 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = parser(sub, "animate", "animate a run saved by 'flexctl simulate' as a GIF (links from their mode shapes)")
     p.add_argument("run", metavar="RUN", help="the .npz written by 'flexctl simulate', or its folder")
     p.add_argument("--out", default=None, help="GIF to write (default: next to RUN, same name)")
-    p.add_argument("--fps", type=_type("> 0"), default=10.0, help="frames per second (one per 1/fps s of the run)")
+    p.add_argument("--fps", type=_type("> 0"), default=10.0, help="frames per second (one per 1/fps s of the run), at most 50")
     p.add_argument("--scale", type=_type(">= 1"), default=3.0, help="magnification of the drawn deflections")
     p.set_defaults(func=_cmd_animate)
     return ap

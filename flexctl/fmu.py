@@ -1394,6 +1394,9 @@ def build_ssp(path: str | os.PathLike, controller: str = "sta", gains: Mapping[s
         raise ValueError(f"flexctl.fmu.build_ssp: path must end in .ssp, got {str(out)!r}")
     if isinstance(stop_time, bool) or not isinstance(stop_time, (int, float)) or not stop_time > 0:
         raise ValueError(f"flexctl.fmu.build_ssp: stop_time must be > 0, got {stop_time!r}")
+    if isinstance(Ts, (int, float)) and not isinstance(Ts, bool) and stop_time < Ts:
+        raise ValueError(f"flexctl.fmu.build_ssp: stop_time must be >= Ts (one step), got stop_time = "
+                         f"{stop_time!r}, Ts = {Ts!r}")
     p = _params(params)
     nom = p if nominal is None else _params(nominal)
     epoch = source_date_epoch()

@@ -379,6 +379,8 @@ def simulate(loop: ct.InterconnectedSystem, T: np.ndarray, d: np.ndarray | None 
     U = np.zeros((2, T.size)) if d is None else np.asarray(d, dtype=float)
     if U.shape != (2, T.size):
         raise ValueError(f"d must have shape (2, {T.size}), got {U.shape}")
+    if not np.all(np.isfinite(U)):
+        raise ValueError("d must be finite (it has NaN or inf entries)")
     try:
         with np.errstate(over="raise", invalid="raise"):
             resp = ct.input_output_response(loop, T, U, X0=X0, params=params, **kwargs)

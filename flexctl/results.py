@@ -436,7 +436,7 @@ def envelope(t: np.ndarray, x: np.ndarray, bins: int = 400) -> tuple[np.ndarray,
     t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
     if t.shape != x.shape or t.ndim != 1:
         raise ValueError(f"t and x must be 1-D of the same shape, got {t.shape} and {x.shape}")
-    if not isinstance(bins, int) or bins < 1:
+    if isinstance(bins, bool) or not isinstance(bins, int) or bins < 1:
         raise ValueError(f"bins must be an int >= 1, got {bins!r}")
     bins = min(bins, t.size)
     edges = np.linspace(0, t.size, bins + 1).astype(int)

@@ -101,6 +101,12 @@ class SweepGrid:
         if not MIN_T_END < self.t_end <= MAX_T_END:
             raise ValueError(f"SweepGrid.t_end must be > {MIN_T_END:g} s (the move lasts tf = 3 s and precision "
                              f"is measured over t >= tf + 1 s) and <= {MAX_T_END:g} s, got {self.t_end!r}")
+        for name in ("controllers", "sigma", "seeds", "mp", "ei_scale"):     # one resume key per point
+            values = getattr(self, name)
+            keys = [v if isinstance(v, str) else f"{float(v):g}" for v in values]
+            if len(set(keys)) != len(keys):
+                raise ValueError(f"SweepGrid.{name} must not repeat values (to the 6 digits of the resume key), "
+                                 f"got {values!r}")
         if not isinstance(self.options, dict):
             raise ValueError(f"SweepGrid.options must be a dict, got {self.options!r}")
         if self.options.get("scaling", "acceleration") not in ("acceleration", "torque"):
@@ -246,7 +252,8 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
         raise ValueError(f"grid must be a SweepGrid, got {type(grid).__name__}")
     if executor is not None and not isinstance(executor, Executor):
         raise ValueError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
-    if max_workers is not None and (not isinstance(max_workers, int) or max_workers < 1):
+    if max_workers is not None and (isinstance(max_workers, bool) or not isinstance(max_workers, int)
+                                    or max_workers < 1):
         raise ValueError(f"max_workers must be an int >= 1, got {max_workers!r}")
     if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int)
                                    or chunk_size < 1):

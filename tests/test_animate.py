@@ -37,7 +37,8 @@ def test_animate_command_on_a_saved_run(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv,word", [(["animate", "missing.npz"], "does not exist"),
                                        (["animate", "RUNFILE", "--out", "x.png"], "--out"),
-                                       (["animate", "RUNFILE", "--fps", "0"], "fps")])
+                                       (["animate", "RUNFILE", "--fps", "0"], "fps"),
+                                       (["animate", "RUNFILE", "--fps", "100"], "fps must be <= 50")])
 def test_animate_user_errors_are_one_line_and_status_2(tmp_path, capsys, argv, word):
     T = np.arange(0, 0.1, 1e-3)
     run = simulate_batch(super_twisting(), T, np.zeros((1, 2, T.size))).save(tmp_path / "r.npz")
@@ -57,6 +58,10 @@ def test_bad_arguments_name_the_field(tmp_path):
         animate_run(tmp_path / "a.gif", t, np.zeros((10, 2)), np.zeros((10, 3)))
     with pytest.raises(ValueError, match="scale"):
         animate_run(tmp_path / "a.gif", t, np.zeros((10, 2)), np.zeros((10, 4)), scale=0.5)
+    with pytest.raises(ValueError, match="n_points"):
+        animate_run(tmp_path / "a.gif", t, np.zeros((10, 2)), np.zeros((10, 4)), n_points=1)
+    with pytest.raises(ValueError, match="fps must be <= 50"):      # a GIF frame lasts >= 20 ms
+        animate_run(tmp_path / "a.gif", t, np.zeros((10, 2)), np.zeros((10, 4)), fps=200)
 
 
 def test_documented_workflow_simulate_then_animate(tmp_path, capsys):
@@ -89,3 +94,17 @@ def test_tip_path_is_drawn_at_the_scale_of_the_links(tmp_path, monkeypatch):
     animate_run(tmp_path / "a.gif", T, b.theta[0], b.delta[0], fps=5, scale=3.0)
     assert len(seen) == 5 and max(seen) < 1e-12
     assert np.abs(b.delta[0]).max() > 1e-3          # the deflection is not negligible, so scale matters
+
+
+def test_saved_runs_without_a_trajectory_or_that_run_are_refused_in_one_line(tmp_path, capsys):
+    from flexctl.loops import LoopResult
+
+    empty = LoopResult("diverged", None, "ModelValidityError: tip deflection beyond the model's range").save(
+        tmp_path / "empty.npz")
+    assert main(["animate", str(empty)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "no trajectory" in err
+    T = np.arange(0, 0.1, 1e-3)
+    run = simulate_batch(super_twisting(), T, np.zeros((1, 2, T.size))).save(tmp_path / "r.npz")
+    with pytest.raises(ValueError, match="index must be a run"):
+        animate_result(run, index=3)

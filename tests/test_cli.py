@@ -140,6 +140,12 @@ BAD_INPUTS = [
     (["fmu", "build", "--params", "bad.json", "-o", "x.fmu"], "ArmParameters.EI1 must be > 0"),
     (["bench", "--suite", "nope"], "invalid choice: 'nope'"),
     (["frobnicate"], "invalid choice: 'frobnicate'"),
+    # second pass: accepted silently before, but cannot be right
+    (["sweep", "--sigma", "0,6,0", "--seeds", "1"], "argument --sigma: values must not repeat"),
+    (["sweep", "--mp", "0.1,0.1"], "argument --mp: values must not repeat"),
+    (["sweep", "--ei-scale", "1,1.0"], "argument --ei-scale: values must not repeat"),
+    (["fmu", "build-controller", "--gain", "k1=1", "--gain", "k1=2", "-o", "c.fmu"], "--gain k1 is given twice"),
+    (["fmu", "build-ssp", "--ts", "0.01", "--stop-time", "0.005", "-o", "l.ssp"], "stop_time"),
 ]
 
 

@@ -229,3 +229,12 @@ def test_plot_returns_a_control_plot(batch, loop_result):
         assert cp.lines.shape == (3, 1) and all(len(cp.lines[i, 0]) >= 2 for i in range(3))
         assert cp.axes[2, 0].get_ylabel().startswith("torque")
         plt.close(cp.figure)
+
+
+def test_simulate_and_envelope_refuse_what_cannot_be_right():
+    d = np.zeros((2, T.size))
+    d[0, 5] = np.nan
+    with pytest.raises(ValueError, match="d must be finite"):
+        simulate(closed_loop(smc(dt=1e-3)), T, d)
+    with pytest.raises(ValueError, match="bins"):
+        envelope(np.arange(10.0), np.zeros(10), bins=True)

@@ -233,3 +233,19 @@ def test_sweep_result_repr_is_short_and_robustness_plot_tells_the_series_apart(t
         assert len({(ln.get_color(), ln.get_linestyle(), ln.get_marker()) for ln in series}) == 4
         assert len({ln.get_color() for ln in series}) == 4, [ln.get_color() for ln in series]
     plt.close(fig)
+
+
+def test_grid_refuses_values_that_would_share_a_resume_key():
+    """Repeated values (or values equal to the 6 digits of the resume key) would run one point twice and
+    count it twice in the summary."""
+    from flexctl.sweep import SweepGrid
+
+    for kw, name in ((dict(sigma=(0, 6, 0)), "sigma"), (dict(mp=(0.1, 0.1000001)), "mp"),
+                     (dict(ei_scale=(1, 1.0)), "ei_scale"), (dict(controllers=("sta", "sta")), "controllers"),
+                     (dict(seeds=(1, 1)), "seeds")):
+        with pytest.raises(ValueError, match=f"SweepGrid.{name} must not repeat"):
+            SweepGrid(**kw)
+    from flexctl.sweep import sweep
+
+    with pytest.raises(ValueError, match="max_workers"):
+        sweep(SweepGrid(seeds=(0,)), max_workers=True)
