@@ -542,7 +542,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = parser(sub, "animate", "animate a run saved by 'flexctl simulate' as a GIF (links from their mode shapes)")
     p.add_argument("run", metavar="RUN", help="the .npz written by 'flexctl simulate', or its folder")
     p.add_argument("--out", default=None, help="GIF to write (default: next to RUN, same name)")
-    p.add_argument("--fps", type=_type("> 0"), default=10.0, help="frames per second (one per 1/fps s of the run), at most 50")
+    p.add_argument("--fps", type=_type("> 0"), default=10.0,
+                   help="frames per second (one per 1/fps s of the run), at most 50")
     p.add_argument("--scale", type=_type(">= 1"), default=3.0, help="magnification of the drawn deflections")
     p.set_defaults(func=_cmd_animate)
     return ap

@@ -310,7 +310,7 @@ def control_plot(fig: Any, axes: Sequence[Any]) -> Any:
     import control as ct
 
     n = len(axes)
-    ax_arr, lines, legends = np.empty((n, 1), dtype=object), np.empty((n, 1), dtype=object), np.empty((n, 1), dtype=object)
+    ax_arr, lines, legends = (np.empty((n, 1), dtype=object) for _ in range(3))
     for i, ax in enumerate(axes):
         ax_arr[i, 0], lines[i, 0], legends[i, 0] = ax, list(ax.get_lines()), ax.get_legend()
     return ct.ControlPlot(lines, ax_arr, fig, legends)

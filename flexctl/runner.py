@@ -155,9 +155,10 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     Files, named ``<controller>_sigma<sigma>_seed<seed>``: ``.csv`` (the
     trajectory, columns ``t``, ``theta[0]``, ..., ``s[1]``), ``.json`` (the
     metrics of `flexctl.metrics`, per-joint values as ``name[0]``,
-    ``name[1]``, plus ``t_diverged`` and ``message``, why and when a
-    diverged run stopped; a metric that does not exist is null), ``.npz`` (the whole `flexctl.loops.BatchResult`, reload
-    with `flexctl.results.load_result`) and ``.png`` (its plot).
+    ``name[1]``, plus ``t_diverged`` and ``message``, when and why a
+    diverged run stopped; a metric that does not exist is null),
+    ``.npz`` (the whole `flexctl.loops.BatchResult`, reload with
+    `flexctl.results.load_result`) and ``.png`` (its plot).
 
     Parameters
     ----------
@@ -215,7 +216,8 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     json_path.write_text(json.dumps({k: _plain(v) for k, v in record.items()}, indent=2, allow_nan=False) + "\n")
     save_result(b, npz_path, metadata=meta)
     _plot_run(png_path, b, f"{CONTROLLERS[controller]}, $\\sigma$ = {sigma:g} ({scaling}), seed {seed}", meta)
-    return {"status": m.status, **({"why": why} if why else {}), "precision [rad]": m.precision, "rms position error [rad]": m.rms_position_error,
+    return {"status": m.status, **({"why": why} if why else {}), "precision [rad]": m.precision,
+            "rms position error [rad]": m.rms_position_error,
             "peak tip deflection [m]": float(np.max(m.peak_tip_deflection)),
             "peak torque [N m]": float(np.max(m.peak_torque)),
             "written": ", ".join(str(p) for p in paths)}

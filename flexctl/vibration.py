@@ -200,8 +200,7 @@ def _tip_figure(results: dict[str, Any]) -> Any:
         for i in range(2):
             w = 1e3 * b.tip_deflection[0][:, i]
             axes[i, 0].plot(b.t, w, label=name, **st)
-            with np.errstate(divide="ignore"):
-                axes[i, 1].plot(b.t, np.abs(w), label=f"_{name}", **st)
+            axes[i, 1].plot(b.t, np.abs(w), label=f"_{name}", **st)
     for i in range(2):
         axes[i, 0].set_ylabel(f"tip_deflection[{i}] $w_{i}$ [mm]")
         axes[i, 1].set_ylabel(f"$|w_{i}|$ [mm] (log)")

@@ -141,35 +141,24 @@ def test_paper_setup_horizon_message_says_why():
 def _figure_set(tmp_path_factory):
     """The paper figures of a small setup (both controllers diverge at sigma = 120), kept open."""
     import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
-    from flexctl import paper
     from flexctl.paper import _figures, _vibration_rows, run_grid
 
     setup = PaperSetup(horizon=4.5, sigmas=(0.0, 120.0), seeds=1)
     grid = run_grid(setup, processes=1)
     _, vib = _vibration_rows(setup, {"joint, lam=5": {}}, 1)
-    figs, close = {}, plt.close
-    saved = {}
+    figs, close, savefig = {}, plt.close, Figure.savefig
 
-    def keep(fig):
-        saved[fig] = True
+    def keep(self, fname, *a, **kw):
+        savefig(self, fname, *a, **kw)
+        figs[Path(fname).name] = self
 
-    plt.close = keep
+    plt.close, Figure.savefig = (lambda fig=None: None), keep
     try:
-        from matplotlib.figure import Figure
-
-        orig = Figure.savefig
-
-        def savefig(self, fname, *a, **kw):
-            orig(self, fname, *a, **kw)
-            figs[Path(fname).name] = self
-        Figure.savefig = savefig
-        try:
-            _figures(tmp_path_factory.mktemp("figs"), grid, setup, setup.sigmas, vib)
-        finally:
-            Figure.savefig = orig
+        _figures(tmp_path_factory.mktemp("figs"), grid, setup, setup.sigmas, vib)
     finally:
-        plt.close = close
+        plt.close, Figure.savefig = close, savefig
     return figs, grid
 
 
