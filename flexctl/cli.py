@@ -60,13 +60,16 @@ class _Help(argparse.ArgumentDefaultsHelpFormatter):
 
 # ------------------------------------------------------------- value checkers
 def _number(text: str, rule: str = "", integer: bool = False) -> float | int:
-    """Parse one number and check ``rule`` (``">= 0"``, ``"> 0"``, ``">= 1"``); for argparse types."""
+    """Parse one number and check ``rule`` (``""`` or ``"<op> <bound>"``: ``">= 0"``, ``"> 4"``, ...);
+    for argparse types."""
     kind = "an integer" if integer else "a finite number"
     try:
         value: float | int = int(text) if integer else float(text)
     except (TypeError, ValueError):
         raise argparse.ArgumentTypeError(f"must be {kind}{' ' + rule if rule else ''}, got {text!r}") from None
-    ok = math.isfinite(value) and {"": True, ">= 0": value >= 0, "> 0": value > 0, ">= 1": value >= 1}[rule]
+    op, _, bound = rule.partition(" ")
+    compare = {"": lambda a, b: True, ">=": lambda a, b: a >= b, ">": lambda a, b: a > b}[op]
+    ok = math.isfinite(value) and compare(value, float(bound) if bound else 0.0)
     if not ok:
         raise argparse.ArgumentTypeError(f"must be {kind}{' ' + rule if rule else ''}, got {text!r}")
     return value

@@ -146,7 +146,15 @@ BAD_INPUTS = [
     (["sweep", "--ei-scale", "1,1.0"], "argument --ei-scale: values must not repeat"),
     (["fmu", "build-controller", "--gain", "k1=1", "--gain", "k1=2", "-o", "c.fmu"], "--gain k1 is given twice"),
     (["fmu", "build-ssp", "--ts", "0.01", "--stop-time", "0.005", "-o", "l.ssp"], "stop_time"),
+    (["tune", "--t-end", "3"], "argument --t-end: must be a finite number > 4, got '3'"),
 ]
+
+
+def test_tune_t_end_parses():
+    """``tune --t-end`` had a rule ("> 4") the number parser did not know: every value crashed."""
+    from flexctl.cli import build_parser
+
+    assert build_parser().parse_args(["tune", "--t-end", "5"]).t_end == 5.0
 
 
 @pytest.fixture
