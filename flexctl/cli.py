@@ -294,7 +294,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     summary = simulate_case(args.controller, sigma=args.sigma, seed=args.seed, t_end=args.t_end,
                             out=args.out, scaling=args.scaling, mp=args.mp, ei_scale=args.ei_scale)
     for key, value in summary.items():
-        print(f"{key}: {value}")
+        undefined = isinstance(value, float) and not math.isfinite(value) and summary["status"] != "ok"
+        print(f"{key}: {'n/a (the run diverged)' if undefined else value}")
     return 0
 
 

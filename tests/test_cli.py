@@ -214,7 +214,7 @@ def test_simulate_of_a_diverged_run_says_why_and_when(tmp_path, capsys):
     assert main(["simulate", "--controller", "nfsmc", "--sigma", "120", "--t-end", "4.5",
                  "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "status: diverged" in out
+    assert "status: diverged" in out and "precision [rad]: n/a (the run diverged)" in out
     assert "diverged at t = 0.979 s" in out and "tip deflection beyond the model's range" in out
     text = (tmp_path / "nfsmc_sigma120_seed0.json").read_text()
     assert '"nan"' not in text and "NaN" not in text
