@@ -367,6 +367,12 @@ def summarize(rows: Sequence[dict[str, Any]], metrics: Sequence[str] | None = No
     Percentiles are over the runs that did not diverge.
     """
     metrics = list(metrics) if metrics is not None else _numeric_metrics(rows)
+    present = {k for r in rows for k in r}
+    if present and any(r.get("status") != "error" for r in rows):     # error rows carry no metrics
+        unknown = [m for m in metrics if m not in present]
+        if unknown:            # would be an all-NaN column, silently
+            raise ValueError(f"metrics: no row has {unknown[0]!r} (the rows have: "
+                             f"{', '.join(_numeric_metrics(rows)) or 'no metrics'})")
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["controller"], r["sigma"], r["mp"], r["ei_scale"]), []).append(r)
@@ -414,6 +420,8 @@ def plot_robustness(table: Sequence[dict[str, Any]], path: str | os.PathLike, me
     import matplotlib.pyplot as plt
 
     names = sorted({k[:-7] for r in table for k in r if k.endswith("_median")})
+    if metric is not None and metric not in names:
+        raise ValueError(f"metric {metric!r} is not in the summary (it has: {', '.join(names)})")
     metric = metric or ("rms_position_error" if "rms_position_error" in names else (names[0] if names else None))
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
     styles = ("-", "--", ":", "-.")

@@ -249,3 +249,15 @@ def test_grid_refuses_values_that_would_share_a_resume_key():
 
     with pytest.raises(ValueError, match="max_workers"):
         sweep(SweepGrid(seeds=(0,)), max_workers=True)
+
+
+def test_summary_and_plot_refuse_a_metric_no_row_has(tmp_path):
+    from flexctl.sweep import plot_robustness, summarize
+
+    rows = [{"key": "k", "controller": "sta", "sigma": 0.0, "seed": 0, "mp": 0.1, "ei_scale": 1.0, "t_end": 10.0,
+             "status": "ok", "precision": 1e-4}]
+    with pytest.raises(ValueError, match="'precison'"):
+        summarize(rows, ["precison"])
+    with pytest.raises(ValueError, match="metric 'rms'"):
+        plot_robustness(summarize(rows), tmp_path / "r.png", metric="rms")
+    assert not (tmp_path / "r.png").exists()
