@@ -42,7 +42,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["save_result", "load_result", "result_metrics", "plot_result", "plot_tip_path",
+__all__ = ["save_result", "load_result", "result_metrics", "plot_result", "plot_tip_path", "time_response",
+           "result_to_pandas", "control_plot",
            "result_repr", "result_html", "envelope", "chatters", "draw_signal", "mark_divergence", "short_reason",
            "divergence_reason", "FORMAT_VERSION"]
 
@@ -232,6 +233,89 @@ def load_result(path: str | os.PathLike) -> Any:
     return result
 
 
+# ------------------------------------------------- python-control conventions
+#: Signals of a `BatchResult` in `time_response` order: the order of `flexctl.loops.closed_loop`'s
+#: outputs (plant, reference, controller), restricted to those the fast path records.
+BATCH_SIGNALS = ("theta", "dtheta", "delta", "ddelta", "tip_deflection", "theta_d", "dtheta_d", "tau", "s")
+
+
+def time_response(result: Any, squeeze: bool | None = None) -> Any:
+    """The result as a `control.TimeResponseData`: ``.time``, ``.outputs``, ``.states``, named signals.
+
+    A `LoopResult` gives its own response (one trace: arrays indexed
+    (signal, time)). A `BatchResult` gives one trace per run, indexed
+    (signal, run, time) as python-control holds several traces, with the
+    names of `flexctl.loops.closed_loop`'s outputs (``theta[0]``, ...,
+    ``theta_d[1]``, ``tau[0]``, ``s[1]``; the reference has the run axis like
+    every signal); its states are the plant's ``[q, q']``; it has no inputs
+    (the batch does not keep the disturbance).
+
+    Parameters
+    ----------
+    result : LoopResult or BatchResult
+    squeeze : bool, optional
+        python-control's `squeeze`: True drops the run axis of a one-run batch.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.controllers import smc
+    >>> from flexctl.loops import simulate_batch
+    >>> from flexctl.results import time_response
+    >>> T = np.arange(0, 0.1, 1e-3)
+    >>> r = time_response(simulate_batch(smc(), T, np.zeros((3, 2, T.size))))
+    >>> r.outputs.shape, r.outputs["theta[0]"].shape, r.output_labels[-1]
+    ((22, 3, 100), (3, 100), 's[1]')
+    """
+    import control as ct
+
+    from .plant import plant_signals
+
+    if _kind(result) == "LoopResult":
+        if result.response is None:
+            raise ValueError(f"the run diverged inside python-control and has no response ({result.message})")
+        return result.response(squeeze=squeeze)
+    nb, nt = np.shape(result.theta)[:2]
+    arrays = {k: np.broadcast_to(np.asarray(getattr(result, k), dtype=float),
+                                 (nb, nt, np.shape(getattr(result, k))[-1])) for k in BATCH_SIGNALS}
+    names = [f"{k}[{i}]" for k in BATCH_SIGNALS for i in range(arrays[k].shape[-1])]
+    y = np.concatenate([np.moveaxis(arrays[k], -1, 0) for k in BATCH_SIGNALS])
+    x = np.concatenate([np.moveaxis(arrays[k], -1, 0) for k in ("theta", "delta", "dtheta", "ddelta")])
+    return ct.TimeResponseData(np.asarray(result.t, dtype=float), y, x, None, output_labels=names,
+                               state_labels=plant_signals(arrays["delta"].shape[-1] // 2).names("states"),
+                               multi_trace=True, trace_labels=[f"run {i}" for i in range(nb)], squeeze=squeeze,
+                               issiso=False,
+                               sysname="batch", plot_inputs=False)
+
+
+def result_to_pandas(result: Any) -> Any:
+    """The result as a `pandas.DataFrame` (`control.TimeResponseData.to_pandas`: a ``time`` column, a
+    ``trace`` column for a batch, one column per signal).
+
+    Raises
+    ------
+    ImportError
+        Without pandas, which flexctl does not depend on (``pip install pandas``).
+    """
+    try:
+        import pandas  # noqa: F401
+    except ImportError:
+        raise ImportError("to_pandas needs pandas, which flexctl does not install: pip install pandas") from None
+    return time_response(result).to_pandas()
+
+
+def control_plot(fig: Any, axes: Sequence[Any]) -> Any:
+    """A `control.ControlPlot` for a figure drawn by flexctl: ``.figure``, ``.axes`` (one column),
+    ``.lines`` (the lines of each axes) and ``.legend``."""
+    import control as ct
+
+    n = len(axes)
+    ax_arr, lines, legends = (np.empty((n, 1), dtype=object) for _ in range(3))
+    for i, ax in enumerate(axes):
+        ax_arr[i, 0], lines[i, 0], legends[i, 0] = ax, list(ax.get_lines()), ax.get_legend()
+    return ct.ControlPlot(lines, ax_arr, fig, legends)
+
+
 # ------------------------------------------------------------------ metrics
 def _move(theta0: Any, thetaF: Any, tf: Any) -> tuple[Any, Any, float]:
     """The reference move: the arguments given, else the eq. 41 defaults 0 -> 0.5 rad in 3 s."""
@@ -352,7 +436,7 @@ def envelope(t: np.ndarray, x: np.ndarray, bins: int = 400) -> tuple[np.ndarray,
     t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
     if t.shape != x.shape or t.ndim != 1:
         raise ValueError(f"t and x must be 1-D of the same shape, got {t.shape} and {x.shape}")
-    if not isinstance(bins, int) or bins < 1:
+    if isinstance(bins, bool) or not isinstance(bins, int) or bins < 1:
         raise ValueError(f"bins must be an int >= 1, got {bins!r}")
     bins = min(bins, t.size)
     edges = np.linspace(0, t.size, bins + 1).astype(int)
@@ -374,12 +458,19 @@ def chatters(x: np.ndarray) -> bool:
     return d.size > 200 and float(np.mean(np.sign(d[1:]) != np.sign(d[:-1]))) > 0.2
 
 
-def draw_signal(ax: Any, t: np.ndarray, x: np.ndarray, color: str, label: str, **kw: Any) -> None:
-    """A line, or, if it chatters (`chatters`), its min-max band and window mean."""
+def draw_signal(ax: Any, t: np.ndarray, x: np.ndarray, color: str, label: str, compact: bool = False,
+                **kw: Any) -> None:
+    """A line, or, if it chatters (`chatters`), its min-max band and window mean.
+
+    The band and the mean are labelled ``"<label> (min-max band)"`` and ``"<label> (window mean)"``;
+    with `compact`, the mean line alone carries `label` (one legend entry per signal, whether it
+    chatters or not; say in the caption what the band is). `kw` (``ls``, ``lw``, ...) styles the line.
+    """
     if chatters(x):
         tm, lo, mean, hi = envelope(t, x)
-        ax.fill_between(tm, lo, hi, color=color, alpha=0.25, lw=0, label=f"{label} (min-max band)")
-        ax.plot(tm, mean, color=color, lw=1.2, label=f"{label} (window mean)", **kw)
+        ax.fill_between(tm, lo, hi, color=color, alpha=0.25, lw=0,
+                        label=f"_{label} (min-max band)" if compact else f"{label} (min-max band)")
+        ax.plot(tm, mean, color=color, **{"lw": 1.2, **kw}, label=label if compact else f"{label} (window mean)")
     else:
         ax.plot(t, x, color=color, label=label, **kw)
 
@@ -404,22 +495,58 @@ def short_reason(message: str, limit: int = 60) -> str:
 
 def mark_divergence(ax: Any, t: np.ndarray, x: np.ndarray, reason: str, color: str = "C3",
                     label: bool = True, slot: int = 0, who: str = "") -> None:
-    """A dotted vertical line and a cross at the last finite sample of `x`, and (`label`) a note
-    ``"<who> diverged at t = ... s: <short_reason(reason)>"``; `slot` stacks the notes of several runs."""
+    """Mark where a run stops: a dotted vertical line, a cross on each curve of `x` at its last finite
+    sample, and (`label`) a note ``"<who> diverged at t = ... s: <short_reason(reason)>"``.
+
+    `x` is one curve (nt,) or several (nt, k) drawn against `t`. The note is wrapped to the width of
+    `ax` and placed inside it, in its top-left corner; the notes of several runs in the same axes
+    stack downwards (`slot` is accepted for compatibility, the stacking is automatic).
+
+    Examples
+    --------
+    >>> import numpy as np, matplotlib.pyplot as plt
+    >>> from flexctl.results import mark_divergence
+    >>> t = np.linspace(0, 1, 11); x = np.where(t <= 0.5, t, np.nan)
+    >>> fig, ax = plt.subplots(); _ = ax.plot(t, x)
+    >>> mark_divergence(ax, t, x, "FlexibleArm: tip deflection beyond the model's range: w = 0.1 m")
+    >>> ax.texts[0].get_text().replace("\\n", " ")              # wrapped to the axes' width
+    "diverged at t = 0.5 s: tip deflection beyond the model's range"
+    >>> [float(v) for v in ax.lines[-1].get_xydata()[0]]       # the cross sits on the curve's end
+    [0.5, 0.5]
+    >>> plt.close(fig)
+    """
+    t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
-    finite = np.flatnonzero(np.isfinite(x))
-    t_end = float(t[finite[-1]]) if finite.size else float(t[0])
+    cols = x.reshape(t.size, -1) if x.ndim > 1 else x[:, None]
+    alive = np.flatnonzero(np.isfinite(cols).any(axis=1))
+    t_end = float(t[alive[-1]]) if alive.size else float(t[0])
     ax.axvline(t_end, color=color, ls=":", lw=1.2)
-    if finite.size:
-        ax.plot([t_end], [x[finite[-1]]], "x", color=color, ms=8, mew=2)
+    for c in range(cols.shape[1]):
+        finite = np.flatnonzero(np.isfinite(cols[:, c]))
+        if finite.size:
+            ax.plot([t[finite[-1]]], [cols[finite[-1], c]], "x", color=color, ms=8, mew=2)
     if label:
-        span = float(t[-1] - t[0]) or 1.0
-        left = (t_end - t[0]) / span < 0.5
-        ann = ax.annotate(f"{who + ' ' if who else ''}diverged at t = {t_end:.3g} s: {short_reason(reason)}", xy=(t_end, 0.97 - 0.13 * slot),
-                          xycoords=("data", "axes fraction"), xytext=(4 if left else -4, 0),
-                          textcoords="offset points", ha="left" if left else "right", va="top", fontsize=7,
-                          color=color, bbox=dict(boxstyle="round", fc="white", ec=color, alpha=0.85))
-        ann.set_in_layout(False)
+        _note(ax, f"{who + ' ' if who else ''}diverged at t = {t_end:.3g} s: {short_reason(reason)}", color)
+
+
+_NOTE_FONT = 7.0
+
+
+def _note(ax: Any, text: str, color: str) -> None:
+    """A boxed note inside `ax`'s top-left corner, wrapped to its width, below the notes already there."""
+    import textwrap
+
+    fig = ax.figure
+    width_pt = fig.get_figwidth() * 72.0 * ax.get_position().width
+    chars = max(20, int(0.7 * width_pt / (0.6 * _NOTE_FONT)))     # DejaVu Sans: about 0.55 em per character
+    lines = textwrap.wrap(text, chars, break_on_hyphens=False) or [""]
+    offset = getattr(ax, "_flexctl_note_offset", 4.0)
+    ann = ax.annotate("\n".join(lines), xy=(0.0, 1.0), xycoords="axes fraction", xytext=(6.0, -offset),
+                      textcoords="offset points", ha="left", va="top", fontsize=_NOTE_FONT, color=color,
+                      bbox=dict(boxstyle="round", fc="white", ec=color, alpha=0.9), zorder=10,
+                      annotation_clip=False)
+    ann.set_in_layout(False)
+    ax._flexctl_note_offset = offset + len(lines) * 1.2 * _NOTE_FONT + 2 * 0.3 * _NOTE_FONT + 4.0
 
 
 def _signals(result: Any, run: int) -> dict[str, np.ndarray]:
@@ -437,6 +564,11 @@ def _signals(result: Any, run: int) -> dict[str, np.ndarray]:
             raise ValueError(f"the response has no {names[0]} output (it is not a closed_loop run)")
         out[b] = np.column_stack([np.asarray(r.outputs[n]) for n in names])
     return out
+
+
+def _drawn(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The columns of `x` as `draw_signal` draws them: NaN for a chattering one (drawn as a band, no curve end)."""
+    return np.column_stack([np.full(len(t), np.nan) if chatters(c) else c for c in np.asarray(x, float).T])
 
 
 def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | None = None, axes: Any = None):
@@ -459,14 +591,16 @@ def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | Non
     Returns
     -------
     matplotlib.figure.Figure
+        (The results' ``plot()`` method wraps it in a `control.ControlPlot`.)
 
     Examples
     --------
     >>> import numpy as np
     >>> from flexctl.controllers import smc
     >>> from flexctl.loops import simulate_batch
+    >>> from flexctl.results import plot_result
     >>> T = np.arange(0, 0.5, 1e-3)
-    >>> fig = simulate_batch(smc(), T, np.zeros((2, T.size))).plot(title="SMC")
+    >>> fig = plot_result(simulate_batch(smc(), T, np.zeros((2, T.size))), title="SMC")
     >>> [ax.get_ylabel() for ax in fig.axes]
     ['$e = \\\\theta - \\\\theta_d$ [rad]', 'tip deflection $w$ [mm]', 'torque $\\\\tau$ [N m]']
     """
@@ -499,9 +633,9 @@ def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | Non
             axes[1].plot(t, 1e3 * sig["tip_deflection"][:, i], color=c, ls=ls, label=f"tip_deflection[{i}]{suffix}")
             draw_signal(axes[2], t, sig["tau"][:, i], c, f"tau[{i}]{suffix}", ls=ls)
         reason = divergence_reason(result, run)
-        if reason:
-            for a, ax in enumerate(axes):
-                mark_divergence(ax, t, e[:, 0], reason, label=a == 0, slot=k)
+        if reason:          # a cross on each drawn curve, in its own panel's units
+            for a, (ax, x) in enumerate(zip(axes, (e, 1e3 * sig["tip_deflection"], _drawn(t, sig["tau"])))):
+                mark_divergence(ax, t, x, reason, label=a == 0, slot=k)
     axes[0].set_ylabel(r"$e = \theta - \theta_d$ [rad]")
     axes[1].set_ylabel(r"tip deflection $w$ [mm]")
     axes[2].set_ylabel(r"torque $\tau$ [N m]")

@@ -22,7 +22,7 @@ import numpy as np
 from .params import ArmParameters
 
 __all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "run_point", "run_points", "simulate_case",
-           "demo"]
+           "demo", "DEMO_STAGES", "DEMO_STAGE_SECONDS", "demo_weights", "write_timings"]
 
 #: Command-line names of the controllers -> names used by `flexctl.paper`.
 CONTROLLERS = {"sta": "STA", "nfsmc": "NF-SMC", "smc": "SMC"}
@@ -155,8 +155,10 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     Files, named ``<controller>_sigma<sigma>_seed<seed>``: ``.csv`` (the
     trajectory, columns ``t``, ``theta[0]``, ..., ``s[1]``), ``.json`` (the
     metrics of `flexctl.metrics`, per-joint values as ``name[0]``,
-    ``name[1]``), ``.npz`` (the whole `flexctl.loops.BatchResult`, reload
-    with `flexctl.results.load_result`) and ``.png`` (its plot).
+    ``name[1]``, plus ``t_diverged`` and ``message``, when and why a
+    diverged run stopped; a metric that does not exist is null),
+    ``.npz`` (the whole `flexctl.loops.BatchResult`, reload with
+    `flexctl.results.load_result`) and ``.png`` (its plot).
 
     Parameters
     ----------
@@ -180,7 +182,8 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     Returns
     -------
     dict
-        Status, the main metrics and the paths written.
+        Status, ``why`` (for a diverged run: when and why it stopped), the
+        main metrics and the paths written.
 
     Raises
     ------
@@ -207,20 +210,31 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     meta = {"controller": CONTROLLERS[controller], "gains": setup.gains[CONTROLLERS[controller]],
             "sigma": sigma, "seed": seed, "scaling": scaling, "t_end": t_end,
             "mp": mp, "ei_scale": ei_scale, "theta0": setup.theta0, "thetaF": setup.thetaF, "tf": setup.tf}
+    why = _why(b, 0)
     _write_trajectory(csv_path, b)
-    json_path.write_text(json.dumps({k: _plain(v) for k, v in m.as_dict().items()}, indent=2) + "\n")
+    record = {**m.as_dict(), "t_diverged": float(b.t_diverged[0]), "message": b.message[0] if why else ""}
+    json_path.write_text(json.dumps({k: _plain(v) for k, v in record.items()}, indent=2, allow_nan=False) + "\n")
     save_result(b, npz_path, metadata=meta)
     _plot_run(png_path, b, f"{CONTROLLERS[controller]}, $\\sigma$ = {sigma:g} ({scaling}), seed {seed}", meta)
-    return {"status": m.status, "precision [rad]": m.precision, "rms position error [rad]": m.rms_position_error,
+    return {"status": m.status, **({"why": why} if why else {}), "precision [rad]": m.precision,
+            "rms position error [rad]": m.rms_position_error,
             "peak tip deflection [m]": float(np.max(m.peak_tip_deflection)),
             "peak torque [N m]": float(np.max(m.peak_torque)),
             "written": ", ".join(str(p) for p in paths)}
 
 
 def _plain(v: Any) -> Any:
+    """A JSON value: a non-finite float (a metric of a diverged run) is null."""
     if isinstance(v, (float, np.floating)):
-        return float(v) if math.isfinite(v) else str(float(v))
+        return float(v) if math.isfinite(v) else None
     return v
+
+
+def _why(batch: Any, b: int) -> str:
+    """``"diverged at t = ... s: <message>"`` for a diverged run `b` of a batch, else ``""``."""
+    if not batch.diverged[b]:
+        return ""
+    return f"diverged at t = {batch.t_diverged[b]:.3f} s: {batch.message[b]}"
 
 
 def _write_trajectory(path: Path, b) -> None:
@@ -266,7 +280,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         If there is no C compiler; checked before any computation.
     """
     from . import fmu
-    from .paper import REPRODUCE_STAGES, PaperSetup, reproduce
+    from .paper import PaperSetup, reproduce
     from .progress import Progress
 
     outdir = Path(out)
@@ -274,8 +288,11 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         raise ValueError(f"out {str(outdir)!r} is a file, not a folder")
     fmu.require_compiler()
     outdir.mkdir(parents=True, exist_ok=True)
-    with Progress(len(REPRODUCE_STAGES) + 6, "demo", enabled=progress) as bar:
-        step = lambda stage: bar.advance(note=stage)  # noqa: E731
+    weights = demo_weights(outdir, quick)
+    with Progress(len(DEMO_STAGES), "demo", enabled=progress, weights=weights) as bar:
+        def step(stage: str) -> None:
+            k = bar.done + 1
+            bar.advance(note=f"{stage} done" + (f"; next: {DEMO_STAGES[k]}" if k < len(DEMO_STAGES) else ""))
         if quick:
             setup = PaperSetup(horizon=4.5, seeds=2)
             rep = reproduce(outdir / "paper", setup, processes=2, break_sigmas=(20.0, 120.0),
@@ -297,6 +314,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         step("robustness atlas")
         comparison.update(_two_axes(outdir / "comparison", quick))
         step("verdict on both axes")
+    write_timings(outdir, quick, bar.durations)
     from .paper import write_index
 
     write_index(outdir, rep, modal_dir=outdir / "modal", fmu_path=outdir / "arm.fmu")
@@ -306,10 +324,79 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
         fh.write(index_section(vibration, outdir))
         fh.write(_comparison_index(comparison, outdir))
         fh.write(_atlas_index(atlas, outdir))
+        fh.write(f"\n## Timings\n\n- [{TIMINGS_FILE}]({TIMINGS_FILE}): the measured duration [s] of each stage of "
+                 "this run and the machine it ran on (cores, load); the next demo in this folder estimates "
+                 "its time left from it\n")
     table = outdir / "paper" / "table1.md"
     if table.exists():
         print(table.read_text())
     return outdir
+
+
+#: Stages of `demo`, in order: those of `flexctl.paper.reproduce`, then the demo's own.
+DEMO_STAGES = ("Table 1 grid", "breaking sigma (acceleration)", "breaking sigma (torque)", "vibration surfaces",
+               "decoupling variants", "figures", "modal analysis", "plant FMU", "vibration study",
+               "controller comparison", "robustness atlas", "verdict on both axes")
+
+#: Seconds per stage of `demo` (full, quick), measured on 2 cores shared with other jobs (load average
+#: 3 to 7.6) and used until a run has left its own ``timings.json``; the ETA uses only their ratios.
+DEMO_STAGE_SECONDS = {
+    False: (9.1, 12.2, 7.9, 1.7, 0.6, 15.9, 1.0, 3.2, 86.0, 505.1, 60.0, 200.0),
+    True: (0.54, 0.26, 0.23, 0.61, 0.06, 9.3, 1.2, 3.5, 5.0, 1.7, 5.0, 5.0),
+}
+
+#: The file in the demo's output folder holding the measured duration of each stage.
+TIMINGS_FILE = "timings.json"
+
+
+def demo_weights(out: str | Path, quick: bool) -> list[float]:
+    """Expected seconds of each stage of `demo` (`DEMO_STAGES`), for its progress ETA.
+
+    The durations measured by the last demo of the same kind (full or
+    ``quick``) in `out` (its ``timings.json``), else `DEMO_STAGE_SECONDS`.
+    `flexctl.progress.Progress` scales them by the speed measured so far.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from flexctl.runner import DEMO_STAGES, demo_weights, write_timings
+    >>> d = tempfile.mkdtemp()
+    >>> demo_weights(d, quick=True)[-1]                       # nothing measured here yet: the defaults
+    1.7
+    >>> _ = write_timings(d, True, [float(k + 1) for k in range(len(DEMO_STAGES))])
+    >>> demo_weights(d, quick=True)[-1], demo_weights(d, quick=False)[-1]
+    (10.0, 505.1)
+    """
+    default = list(DEMO_STAGE_SECONDS[bool(quick)])
+    try:
+        rec = json.loads((Path(out) / TIMINGS_FILE).read_text())
+        stages = rec["stages"]
+        if rec.get("quick") != bool(quick) or [n for n, _ in stages] != list(DEMO_STAGES):
+            return default
+        w = [float(v) for _, v in stages]
+    except (OSError, ValueError, KeyError, TypeError):
+        return default
+    return w if all(math.isfinite(v) and v > 0 for v in w) else default
+
+
+def write_timings(out: str | Path, quick: bool, durations: list[float]) -> Path:
+    """Write ``<out>/timings.json``: each stage's measured duration [s] and the machine it ran on."""
+    import os
+    import platform
+
+    if len(durations) != len(DEMO_STAGES):
+        raise ValueError(f"durations must hold {len(DEMO_STAGES)} stage times, got {len(durations)}")
+    try:
+        load = f"{os.getloadavg()[0]:.1f}"
+    except (OSError, AttributeError):
+        load = "unknown"
+    rec = {"quick": bool(quick), "stages": [[n, round(float(d), 3)] for n, d in zip(DEMO_STAGES, durations)],
+           "total_s": round(float(sum(durations)), 1),
+           "machine": f"{os.cpu_count()} cores, load {load} at the end, {platform.machine()}, "
+                      f"Python {platform.python_version()}"}
+    path = Path(out) / TIMINGS_FILE
+    path.write_text(json.dumps(rec, indent=1) + "\n")
+    return path
 
 
 def _comparison(out: Path, quick: bool) -> dict[str, Path]:
@@ -461,6 +548,6 @@ def run_points(points: list[dict[str, Any]], threads: int | None = None) -> list
             row["peak_tip_deflection"] = float(np.max(m.peak_tip_deflection))
             row["peak_torque"] = float(np.max(m.peak_torque))
             if batch.diverged[b]:
-                row["message"] = f"diverged at t = {batch.t_diverged[b]:.3f} s: {batch.message[b]}"
+                row["message"] = _why(batch, b)
             rows[i] = row
     return rows  # type: ignore[return-value]

@@ -103,6 +103,12 @@ class SweepGrid:
         if not MIN_T_END < self.t_end <= MAX_T_END:
             raise ValueError(f"SweepGrid.t_end must be > {MIN_T_END:g} s (the move lasts tf = 3 s and precision "
                              f"is measured over t >= tf + 1 s) and <= {MAX_T_END:g} s, got {self.t_end!r}")
+        for name in ("controllers", "sigma", "seeds", "mp", "ei_scale"):     # one resume key per point
+            values = getattr(self, name)
+            keys = [v if isinstance(v, str) else f"{float(v):g}" for v in values]
+            if len(set(keys)) != len(keys):
+                raise ValueError(f"SweepGrid.{name} must not repeat values (to the 6 digits of the resume key), "
+                                 f"got {values!r}")
         if not isinstance(self.options, dict):
             raise ValueError(f"SweepGrid.options must be a dict, got {self.options!r}")
         if self.options.get("scaling", "acceleration") not in ("acceleration", "torque"):
@@ -177,14 +183,23 @@ def append_rows(fh, rows: Sequence[dict[str, Any]]) -> None:
     os.fsync(fh.fileno())
 
 
-@dataclass
+@dataclass(repr=False)
 class SweepResult:
-    """Rows of a sweep (one per grid point) and where they live."""
+    """Rows of a sweep (one per grid point) and where they live.
+
+    Its repr is one line of counts (``SweepResult(160 rows: 160 ran, 0 found in 'runs.jsonl';
+    12 diverged)``), not the rows.
+    """
 
     rows: list[dict[str, Any]]
     path: Path
     ran: int
     skipped: int
+
+    def __repr__(self) -> str:
+        diverged = sum(1 for r in self.rows if r.get("status") != "ok")
+        return (f"SweepResult({len(self.rows)} rows: {self.ran} ran, {self.skipped} found in {str(self.path)!r}; "
+                f"{diverged} diverged)")
 
     def summary(self, metrics: Sequence[str] | None = None) -> list[dict[str, Any]]:
         """Medians and percentiles per controller x sigma x mismatch (see `summarize`)."""
@@ -245,7 +260,8 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
         raise ValueError(f"grid must be a SweepGrid, got {type(grid).__name__}")
     if executor is not None and not isinstance(executor, Executor):
         raise ValueError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
-    if max_workers is not None and (not isinstance(max_workers, int) or max_workers < 1):
+    if max_workers is not None and (isinstance(max_workers, bool) or not isinstance(max_workers, int)
+                                    or max_workers < 1):
         raise ValueError(f"max_workers must be an int >= 1, got {max_workers!r}")
     if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int)
                                    or chunk_size < 1):
@@ -418,6 +434,12 @@ def summarize(rows: Sequence[dict[str, Any]], metrics: Sequence[str] | None = No
     Percentiles are over the runs that did not diverge.
     """
     metrics = list(metrics) if metrics is not None else _numeric_metrics(rows)
+    present = {k for r in rows for k in r}
+    if present and any(r.get("status") != "error" for r in rows):     # error rows carry no metrics
+        unknown = [m for m in metrics if m not in present]
+        if unknown:            # would be an all-NaN column, silently
+            raise ValueError(f"metrics: no row has {unknown[0]!r} (the rows have: "
+                             f"{', '.join(_numeric_metrics(rows)) or 'no metrics'})")
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["controller"], r["sigma"], r["mp"], r["ei_scale"]), []).append(r)
@@ -465,20 +487,26 @@ def plot_robustness(table: Sequence[dict[str, Any]], path: str | os.PathLike, me
     import matplotlib.pyplot as plt
 
     names = sorted({k[:-7] for r in table for k in r if k.endswith("_median")})
+    if metric is not None and metric not in names:
+        raise ValueError(f"metric {metric!r} is not in the summary (it has: {', '.join(names)})")
     metric = metric or ("rms_position_error" if "rms_position_error" in names else (names[0] if names else None))
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
-    for i, c in enumerate(sorted({r["controller"] for r in table})):
+    styles = ("-", "--", ":", "-.")
+    series = 0                                  # one colour per controller x mismatch, a line style per mismatch
+    for c in sorted({r["controller"] for r in table}):
         rs = sorted((r for r in table if r["controller"] == c), key=lambda r: r["sigma"])
-        for mp, ei in sorted({(r["mp"], r["ei_scale"]) for r in rs}):
+        for j, (mp, ei) in enumerate(sorted({(r["mp"], r["ei_scale"]) for r in rs})):
+            i, series = series, series + 1
+            ls = styles[j % len(styles)]
             sub = [r for r in rs if (r["mp"], r["ei_scale"]) == (mp, ei)]
             sig = [r["sigma"] for r in sub]
             label = f"{c} (mp={mp:g}, EI x{ei:g})"
             if metric:
                 med = [r[f"{metric}_median"] for r in sub]
-                ax1.plot(sig, med, "o-", color=f"C{i}", label=label)
+                ax1.plot(sig, med, marker="o", ls=ls, color=f"C{i % 10}", label=label)
                 ax1.fill_between(sig, [r[f"{metric}_p10"] for r in sub], [r[f"{metric}_p90"] for r in sub],
-                                 color=f"C{i}", alpha=0.15)
-            ax2.plot(sig, [100 * r["diverged_rate"] for r in sub], "s-", color=f"C{i}", label=label)
+                                 color=f"C{i % 10}", alpha=0.15)
+            ax2.plot(sig, [100 * r["diverged_rate"] for r in sub], marker="s", ls=ls, color=f"C{i % 10}", label=label)
     ax1.set_xlabel("sigma (paper's axis)")
     ax1.set_ylabel(f"{metric} (median, p10-p90)" if metric else "no metric")
     ax1.set_yscale("log")

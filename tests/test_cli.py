@@ -32,7 +32,7 @@ def test_demo_quick(tmp_path):
     proc = run("demo", "--quick", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     assert "Table 1" in proc.stdout and "demo [" in proc.stderr      # table printed, progress shown
-    for rel in ("paper/table1.md", "paper/table1.csv", "paper/fig02_link1_modes.png",
+    for rel in ("paper/table1.md", "paper/table1.csv", "paper/fig02_link0_modes.png",
                 "paper/fig11_position_error_sigma180.png", "modal/mode_shapes.png", "arm.fmu", "index.md"):
         assert (tmp_path / rel).stat().st_size > 100, rel
     index = (tmp_path / "index.md").read_text()
@@ -140,7 +140,21 @@ BAD_INPUTS = [
     (["fmu", "build", "--params", "bad.json", "-o", "x.fmu"], "ArmParameters.EI1 must be > 0"),
     (["bench", "--suite", "nope"], "invalid choice: 'nope'"),
     (["frobnicate"], "invalid choice: 'frobnicate'"),
+    # second pass: accepted silently before, but cannot be right
+    (["sweep", "--sigma", "0,6,0", "--seeds", "1"], "argument --sigma: values must not repeat"),
+    (["sweep", "--mp", "0.1,0.1"], "argument --mp: values must not repeat"),
+    (["sweep", "--ei-scale", "1,1.0"], "argument --ei-scale: values must not repeat"),
+    (["fmu", "build-controller", "--gain", "k1=1", "--gain", "k1=2", "-o", "c.fmu"], "--gain k1 is given twice"),
+    (["fmu", "build-ssp", "--ts", "0.01", "--stop-time", "0.005", "-o", "l.ssp"], "stop_time"),
+    (["tune", "--t-end", "3"], "argument --t-end: must be a finite number > 4, got '3'"),
 ]
+
+
+def test_tune_t_end_parses():
+    """``tune --t-end`` had a rule ("> 4") the number parser did not know: every value crashed."""
+    from flexctl.cli import build_parser
+
+    assert build_parser().parse_args(["tune", "--t-end", "5"]).t_end == 5.0
 
 
 @pytest.fixture
@@ -192,3 +206,49 @@ def test_no_compiler_fails_before_any_work(workdir, monkeypatch, capsys):
     proc = run("demo", "--out", "out", env=env, cwd=workdir)
     assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and "C compiler" in proc.stderr
     assert _tree(workdir) == before
+
+
+def test_simulate_of_a_diverged_run_says_why_and_when(tmp_path, capsys):
+    """NF-SMC at sigma = 120 leaves the model's range at t = 0.979 s: stdout, the JSON and the PNG say so;
+    the JSON is strict JSON (NaN as null, never the string "nan")."""
+    assert main(["simulate", "--controller", "nfsmc", "--sigma", "120", "--t-end", "4.5",
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "status: diverged" in out and "precision [rad]: n/a (the run diverged)" in out
+    assert "diverged at t = 0.979 s" in out and "tip deflection beyond the model's range" in out
+    text = (tmp_path / "nfsmc_sigma120_seed0.json").read_text()
+    assert '"nan"' not in text and "NaN" not in text
+    m = json.loads(text)
+    assert m["status"] == "diverged" and m["t_diverged"] == pytest.approx(0.979)
+    assert "tip deflection beyond the model's range" in m["message"]
+    assert m["precision"] is None
+
+
+def test_interrupted_sweep_prints_the_exact_command_that_resumes_it(tmp_path, monkeypatch, capsys):
+    """Ctrl-C after some runs: the message names the saved runs and a command that, run as printed,
+    makes only the missing runs."""
+    import importlib
+    import shlex
+
+    sw = importlib.import_module("flexctl.sweep")      # the module (flexctl.sweep is also the function)
+
+    real = sw.sweep
+
+    def interrupted(grid, **kw):            # the first seed's runs finish, then Ctrl-C
+        real(sw.SweepGrid(controllers=grid.controllers, sigma=grid.sigma, seeds=grid.seeds[:1], mp=grid.mp,
+                          ei_scale=grid.ei_scale, t_end=grid.t_end, options=grid.options), **kw)
+        raise KeyboardInterrupt
+
+    out = tmp_path / "my sweep"
+    argv = ["sweep", "--controllers", "sta", "--sigma", "0,20", "--seeds", "2", "--mp", "0.1,0.105",
+            "--t-end", "4.5", "--workers", "1", "--quiet", "--out", str(out)]
+    monkeypatch.setattr(sw, "sweep", interrupted)
+    assert main(argv) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].startswith("flexctl: interrupted") and "4 of 8 runs" in err[0]
+    cmd = [line for line in err if line.strip().startswith("flexctl sweep ")]
+    assert len(cmd) == 1, err
+    words = shlex.split(cmd[0])
+    monkeypatch.setattr(sw, "sweep", real)
+    assert main(words[1:]) == 0
+    assert "4 runs made, 4 found" in capsys.readouterr().out

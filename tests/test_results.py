@@ -90,7 +90,7 @@ def test_plot_labels_every_signal_by_its_name(batch, loop_result):
     import matplotlib.pyplot as plt
 
     for res in (batch, loop_result):
-        fig = res.plot(title="x")
+        fig = res.plot(title="x").figure                # plot() returns a control.ControlPlot
         labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
         assert "e[0] = theta[0] - theta_d[0]" in labels[0]
         assert any("tau[1]" in t.get_text() for t in fig.axes[2].get_legend().get_texts())
@@ -106,7 +106,7 @@ def test_chattering_torque_is_drawn_as_a_band_and_divergence_is_marked():
     b = simulate_batch(super_twisting(), TT, np.zeros((2, TT.size)))
     b.diverged[0] = True                        # pretend, to see the mark
     fig = plot_result(b)
-    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    texts = [t.get_text().replace("\n", " ") for ax in fig.axes for t in ax.texts]   # notes wrap to the axes
     assert any(t.startswith("diverged at t =") for t in texts)
     assert divergence_reason(b, 0) != "" and divergence_reason(b, 0) in texts[0]
     plt.close(fig)
@@ -134,3 +134,107 @@ def test_tip_path_from_a_batch_and_a_loop_agree(batch, loop_result):
         flexctl.plot_tip_path(batch, run=3)
     with pytest.raises(ValueError, match="every must be an int >= 1"):
         flexctl.plot_tip_path(batch, every=0)
+
+
+def test_plot_of_a_diverged_run_marks_every_curve_where_it_stops_and_keeps_the_note_inside():
+    """The crosses sit on the curves' last finite samples (not at y = 0 of another signal), and the note
+    stays inside its panel (no overlap with the legend or the next panel)."""
+    from flexctl.runner import _run
+
+    _, b, _ = _run("nfsmc", 120.0, 0, 4.5, "acceleration", None, 1.0)
+    assert b.diverged[0]
+    fig = plot_result(b)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    n_cross = 0
+    for ax in fig.axes:
+        ends = []
+        for ln in ax.lines:
+            y = np.asarray(ln.get_ydata(), float)
+            if ln.get_marker() in ("None", "", None) and y.size > 2 and np.isfinite(y).any():
+                ok = np.flatnonzero(np.isfinite(y))
+                ends.append((float(np.asarray(ln.get_xdata())[ok[-1]]), float(y[ok[-1]])))
+        for ln in ax.lines:
+            if ln.get_marker() == "x":
+                n_cross += 1
+                x, y = (float(v) for v in ln.get_xydata()[0])
+                assert any(abs(x - ex) < 1e-9 and abs(y - ey) < 1e-12 for ex, ey in ends), (ax.get_ylabel(), x, y)
+        for t in ax.texts:
+            box = t.get_bbox_patch().get_window_extent(renderer)
+            a = ax.get_window_extent(renderer)
+            assert a.x0 - 1 <= box.x0 and box.x1 <= a.x1 + 1 and a.y0 - 1 <= box.y0 and box.y1 <= a.y1 + 1
+            legend = ax.get_legend().get_window_extent(renderer)
+            assert not box.overlaps(legend)
+    assert n_cross >= 5        # e[0], e[1], tip_deflection[0], tip_deflection[1], tau[1] (tau[0] is a band)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+# ------------------------------------------------- python-control conventions (control.TimeResponseData)
+def test_loop_result_reads_like_a_time_response(loop_result):
+    r = loop_result.response
+    assert loop_result.time is r.time or np.array_equal(loop_result.time, r.time)
+    assert loop_result.output_labels == list(r.output_labels)
+    assert loop_result.outputs.shape == (len(r.output_labels), T.size)
+    assert loop_result.states.shape == (len(r.state_labels), T.size)
+    assert loop_result.inputs.shape == (2, T.size) and loop_result.input_labels == ["d[0]", "d[1]"]
+    np.testing.assert_array_equal(loop_result.outputs["theta[1]"], loop_result.signal("theta[1]"))
+    assert loop_result(squeeze=False).outputs.shape == (len(r.output_labels), T.size)
+
+
+def test_batch_result_is_signal_run_time_with_the_loops_names(batch, loop_result):
+    """(signal, run, time), as control.TimeResponseData holds several traces, with the names of
+    closed_loop's outputs: the batch and the interconnect of the same law agree signal by signal."""
+    nb, nt = batch.theta.shape[:2]
+    y = batch.outputs
+    assert y.shape == (len(batch.output_labels), nb, nt)
+    np.testing.assert_array_equal(batch.time, batch.t)
+    np.testing.assert_array_equal(y["theta[1]"], batch.theta[:, :, 1])          # old layout kept as alias
+    for run in range(nb):                                                         # the reference, per run
+        np.testing.assert_array_equal(y["theta_d[0]"][run], batch.theta_d[:, 0])
+    assert batch.states.shape == (len(batch.state_labels), nb, nt)
+    assert batch.state_labels == flexctl.arm_plant().state_labels                # the plant's [q, q']
+    shared = [n for n in batch.output_labels if n in loop_result.output_labels]
+    assert {"theta[0]", "tip_deflection[1]", "tau[0]", "s[1]", "theta_d[1]", "ddelta[3]"} <= set(shared)
+    for n in shared:                                                              # same name, same signal
+        assert np.abs(y[n][0] - loop_result.outputs[n]).max() < 1e-9, n
+    one = simulate_batch(smc(), T, np.zeros((2, T.size)))
+    assert one.outputs.shape == (len(one.output_labels), 1, T.size)
+    assert one(squeeze=True).outputs.shape == (len(one.output_labels), T.size)
+    assert one.inputs is None                                                    # d is not kept by the batch
+
+
+def test_to_pandas_or_a_clear_import_error(batch, loop_result):
+    try:
+        import pandas  # noqa: F401
+    except ImportError:
+        for res in (batch, loop_result):
+            with pytest.raises(ImportError, match="pip install pandas"):
+                res.to_pandas()
+        return
+    df = batch.to_pandas()
+    assert {"time", "trace", "theta[0]", "tau[1]"} <= set(df.columns) and len(df) == batch.theta.shape[0] * T.size
+    assert "theta[0]" in loop_result.to_pandas().columns
+
+
+def test_plot_returns_a_control_plot(batch, loop_result):
+    import control as ct
+    import matplotlib.pyplot as plt
+
+    for res in (batch, loop_result):
+        cp = res.plot()
+        assert isinstance(cp, ct.ControlPlot)
+        assert cp.axes.shape == (3, 1) and cp.figure is cp.axes[0, 0].figure
+        assert cp.lines.shape == (3, 1) and all(len(cp.lines[i, 0]) >= 2 for i in range(3))
+        assert cp.axes[2, 0].get_ylabel().startswith("torque")
+        plt.close(cp.figure)
+
+
+def test_simulate_and_envelope_refuse_what_cannot_be_right():
+    d = np.zeros((2, T.size))
+    d[0, 5] = np.nan
+    with pytest.raises(ValueError, match="d must be finite"):
+        simulate(closed_loop(smc(dt=1e-3)), T, d)
+    with pytest.raises(ValueError, match="bins"):
+        envelope(np.arange(10.0), np.zeros(10), bins=True)
