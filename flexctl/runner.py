@@ -359,13 +359,13 @@ def demo_weights(out: str | Path, quick: bool) -> list[float]:
     Examples
     --------
     >>> import tempfile
-    >>> from flexctl.runner import DEMO_STAGES, demo_weights, write_timings
+    >>> from flexctl.runner import DEMO_STAGES, DEMO_STAGE_SECONDS, demo_weights, write_timings
     >>> d = tempfile.mkdtemp()
-    >>> demo_weights(d, quick=True)[-1]                       # nothing measured here yet: the defaults
-    1.7
+    >>> demo_weights(d, quick=True)[-1] == DEMO_STAGE_SECONDS[True][-1]    # nothing measured here yet
+    True
     >>> _ = write_timings(d, True, [float(k + 1) for k in range(len(DEMO_STAGES))])
-    >>> demo_weights(d, quick=True)[-1], demo_weights(d, quick=False)[-1]
-    (10.0, 505.1)
+    >>> demo_weights(d, quick=True)[-1], demo_weights(d, quick=False) == list(DEMO_STAGE_SECONDS[False])
+    (12.0, True)
     """
     default = list(DEMO_STAGE_SECONDS[bool(quick)])
     try:
