@@ -213,23 +213,27 @@ def two_axis_summary(rows: Sequence[VerdictRow]) -> list[str]:
     ran = [r for r in rows if not r.missing]
     if not ran:
         return []
+    name = lambda r: f"{r.label} ({r.gain_set})"  # noqa: E731
     out = []
     whole = [r for r in ran if r.box_fraction == 1.0]
-    if whole:
-        out.append("Meet the targets on the whole box sample at sigma = 0: "
-                   + ", ".join(f"{r.label} ({r.gain_set})" for r in whole) + ".")
-    none = [r for r in ran if r.box_fraction < 1.0]
-    if none:
-        worst = min(none, key=lambda r: r.box_fraction)
-        out.append(f"Fall short somewhere in the box: {len(none)} of {len(ran)} controller/gain-set pairs; the worst, "
-                   f"{worst.label} ({worst.gain_set}), meets the targets on {worst.box_fraction:.0%} of it.")
-    drop = [(r, r.worst.value / r.nominal.value) for r in ran
-            if math.isfinite(r.nominal.value) and r.nominal.value > 0]
-    if drop:
-        r, f = min(drop, key=lambda x: x[1])
-        out.append(f"Model error costs disturbance rejection: at the worst corner the breaking sigma falls to "
-                   f"{np.round(100 * f):.0f} % of the nominal one for {r.label} ({r.gain_set}), "
-                   f"{r.worst.label()} against {r.nominal.label()} rad/s^2.")
+    best = max(ran, key=lambda r: r.box_fraction)
+    out.append(("Meet the targets on the whole box sample at sigma = 0: " + ", ".join(map(name, whole)) + ".")
+               if whole else
+               f"No controller and gain set meets the targets on the whole box sample at sigma = 0; the most, "
+               f"{name(best)}, on {best.box_fraction:.0%} of its {best.box_runs} plants.")
+    safe = [r for r in ran if not r.failed]
+    out.append(("Never diverge in the box sample: " + ", ".join(map(name, safe)) + "; every other pair diverges "
+                "on some plant without any disturbance.") if safe else
+               "Every controller and gain set diverges on some plant of the box without any disturbance.")
+    standing = [r for r in ran if r.worst.value > 0]
+    if standing:
+        out.append("Still reject a disturbance at the worst payload x EI corner: "
+                   + ", ".join(f"{name(r)}, breaking sigma {r.worst.label()} rad/s^2 ({r.worst_plant})"
+                               for r in standing) + ".")
+    top = max(ran, key=lambda r: r.nominal.value)
+    out.append(f"On the nominal plant alone the highest breaking sigma is {name(top)}'s, {top.nominal.label()} "
+               f"rad/s^2; on the box it meets the targets on {top.box_fraction:.0%} of the plants, so the "
+               f"one-axis verdict does not carry over to model error.")
     return out
 
 
