@@ -546,7 +546,8 @@ def update_docs(root: str | Path, comparison_dir: str | Path) -> list[Path]:
     """Splice the generated tables into the marked blocks of ``README.md`` and ``docs/*.md`` under `root`.
 
     A block ``<!-- flexctl demo: NAME begin -->`` ... ``end -->`` receives the
-    file ``NAME`` of `comparison_dir` (e.g. ``breaking_sigma.md``). Returns the files changed.
+    file ``NAME`` of `comparison_dir` (e.g. ``breaking_sigma.md``); a block whose file
+    `comparison_dir` lacks is left as it is. Returns the files changed.
     """
     import re
 
@@ -563,6 +564,8 @@ def update_docs(root: str | Path, comparison_dir: str | Path) -> list[Path]:
         text = f.read_text()
         new = text
         for name in re.findall(r"<!-- flexctl demo: (\S+) begin -->", text):
+            if not (src / name).exists():          # a block this folder has no file for stays as it is
+                continue
             body = (src / name).read_text().strip()
             pattern = re.compile(re.escape(BEGIN.format(name)) + r".*?" + re.escape(END.format(name)), re.S)
             new = pattern.sub(lambda _m: f"{BEGIN.format(name)}\n{body}\n{END.format(name)}", new)

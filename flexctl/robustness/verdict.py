@@ -230,10 +230,12 @@ def two_axis_summary(rows: Sequence[VerdictRow]) -> list[str]:
         out.append("Still reject a disturbance at the worst payload x EI corner: "
                    + ", ".join(f"{name(r)}, breaking sigma {r.worst.label()} rad/s^2 ({r.worst_plant})"
                                for r in standing) + ".")
-    top = max(ran, key=lambda r: r.nominal.value)
-    out.append(f"On the nominal plant alone the highest breaking sigma is {name(top)}'s, {top.nominal.label()} "
-               f"rad/s^2; on the box it meets the targets on {top.box_fraction:.0%} of the plants, so the "
-               f"one-axis verdict does not carry over to model error.")
+    top_value = max(r.nominal.value for r in ran)
+    top = [r for r in ran if r.nominal.value == top_value]
+    out.append(f"On the nominal plant alone the highest breaking sigma, {top_value:.3g} rad/s^2, is reached by "
+               + ", ".join(map(name, top)) + f"; on the box they meet the targets on at most "
+               f"{max(r.box_fraction for r in top):.0%} of the plants, so the one-axis verdict does not carry over "
+               f"to model error.")
     return out
 
 
@@ -254,8 +256,7 @@ def write_two_axes(out: Any, rows: Sequence[VerdictRow]) -> dict[str, Any]:
     import io
 
     said = two_axis_summary(rows)
-    page = ["# Robustness on both axes: disturbance and model error", "",
-            "Default torque limit, the controller's nominal model; breaking sigma [rad/s^2] with its 95 % interval "
+    page = ["Robustness on both axes, disturbance and model error. Default torque limit, the controller's nominal model; breaking sigma [rad/s^2] with its 95 % interval "
             "(half of the seeds diverge); the box: `flexctl.robustness.DEFAULT_BOX` (payload x [0.5, 1.5], EI of "
             "each link x [0.8, 1.2], hubs x [0.8, 1.2], friction x [0.5, 1.5] of the reference); targets at "
             "sigma = 0: no divergence, precision over t >= 6 s <= 1e-3 rad, residual tip <= 3 mm for the "
