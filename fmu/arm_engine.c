@@ -14,46 +14,83 @@
 #define NQ ARM_NQ
 #define NX ARM_NX
 
-/* Evaluate the plant rhs at y; on failure keep y in x_bad (if given). */
-#define STAGE(y, k) do { if ((r = arm_rhs(m, y, u, k)) != ARM_OK) goto fail_at_##k; } while (0)
+/* Lane l of an entry-major array (NX x W) to and from a state vector. */
+static void lane_get(const double *a, int l, int W, double x[NX])
+{
+    int i;
+    for (i = 0; i < NX; i++) x[i] = a[i * W + l];
+}
+
+static void lane_put(double *a, int l, int W, const double x[NX])
+{
+    int i;
+    for (i = 0; i < NX; i++) a[i * W + l] = x[i];
+}
+
+/* The plant rhs of W lanes at y; a lane's first failure goes to res[l], y's lane to bad. */
+static void stage_lanes(const ArmModel *const *m, const double *y, const double *u, double *k, ArmResult *res,
+                        double *bad, int W)
+{
+    ArmResult r[ARM_LANES];
+    int l;
+    arm_rhs_lanes(m, y, u, k, r, W);
+    for (l = 0; l < W; l++)
+        if (res[l] == ARM_OK && r[l] != ARM_OK) {
+            double yl[NX];
+            res[l] = r[l];
+            lane_get(y, l, W, yl);
+            lane_put(bad, l, W, yl);
+        }
+}
+
+/* arm_engine_zoh_step for W lanes (x, u, bad entry-major: NX x W, ARM_NU x W, NX x W). Each lane
+ * computes what the scalar step computes, in the same order; a lane that fails keeps its x and
+ * gets its offending state in bad (the other lanes go on). W = 1 stops at the first failure. */
+static void zoh_lanes(const ArmModel *const *m, double *x, const double *u, double Ts, int substeps,
+                      ArmResult *res, double *bad, int W)
+{
+    double h = Ts / substeps, xs[NX * ARM_LANES], k1[NX * ARM_LANES] = {0.0}, k2[NX * ARM_LANES] = {0.0},
+           k3[NX * ARM_LANES] = {0.0}, k4[NX * ARM_LANES] = {0.0}, y[NX * ARM_LANES];
+    int n, i, l, nw = NX * W;
+    memcpy(xs, x, nw * sizeof(double));
+    for (l = 0; l < W; l++) res[l] = ARM_OK;
+    for (n = 0; n < substeps; n++) {
+        stage_lanes(m, xs, u, k1, res, bad, W);
+        if (W == 1 && res[0] != ARM_OK) return;
+        for (i = 0; i < nw; i++) y[i] = xs[i] + h / 2 * k1[i];
+        stage_lanes(m, y, u, k2, res, bad, W);
+        if (W == 1 && res[0] != ARM_OK) return;
+        for (i = 0; i < nw; i++) y[i] = xs[i] + h / 2 * k2[i];
+        stage_lanes(m, y, u, k3, res, bad, W);
+        if (W == 1 && res[0] != ARM_OK) return;
+        for (i = 0; i < nw; i++) y[i] = xs[i] + h * k3[i];
+        stage_lanes(m, y, u, k4, res, bad, W);
+        if (W == 1 && res[0] != ARM_OK) return;
+        for (i = 0; i < nw; i++) xs[i] = xs[i] + h / 6 * (k1[i] + 2 * (k2[i] + k3[i]) + k4[i]);
+    }
+    for (l = 0; l < W; l++) {
+        double xl[NX];
+        ArmResult r = ARM_OK;
+        if (res[l] != ARM_OK) continue;
+        lane_get(xs, l, W, xl);
+        for (i = 0; i < NX; i++)
+            if (!isfinite(xl[i])) r = ARM_NOT_FINITE;
+        if (r == ARM_OK) r = arm_check_validity(m[l], xl);   /* the end state, as simulate_batch checks it */
+        res[l] = r;
+        if (r != ARM_OK) lane_put(bad, l, W, xl);
+        else lane_put(x, l, W, xl);
+    }
+}
 
 ArmResult arm_engine_zoh_step(const ArmModel *m, double x[NX], const double u[ARM_NU], double Ts, int substeps,
                               double *x_bad)
 {
-    double h = Ts / substeps, xs[NX], k1[NX], k2[NX], k3[NX], k4[NX], y[NX];
+    double bad[NX];
     ArmResult r;
-    int n, i;
-    memcpy(xs, x, sizeof xs);
-    for (n = 0; n < substeps; n++) {
-        STAGE(xs, k1);
-        for (i = 0; i < NX; i++) y[i] = xs[i] + h / 2 * k1[i];
-        STAGE(y, k2);
-        for (i = 0; i < NX; i++) y[i] = xs[i] + h / 2 * k2[i];
-        STAGE(y, k3);
-        for (i = 0; i < NX; i++) y[i] = xs[i] + h * k3[i];
-        STAGE(y, k4);
-        for (i = 0; i < NX; i++) xs[i] = xs[i] + h / 6 * (k1[i] + 2 * (k2[i] + k3[i]) + k4[i]);
-    }
-    r = ARM_OK;
-    for (i = 0; i < NX; i++)
-        if (!isfinite(xs[i])) r = ARM_NOT_FINITE;
-    if (r == ARM_OK) r = arm_check_validity(m, xs);   /* the end state, as simulate_batch checks it */
-    if (r != ARM_OK) {
-        if (x_bad) memcpy(x_bad, xs, sizeof xs);
-        return r;
-    }
-    memcpy(x, xs, sizeof xs);
-    return ARM_OK;
-fail_at_k1:
-    if (x_bad) memcpy(x_bad, xs, sizeof xs);
-    return r;
-fail_at_k2:
-fail_at_k3:
-fail_at_k4:
-    if (x_bad) memcpy(x_bad, y, sizeof y);
+    zoh_lanes(&m, x, u, Ts, substeps, &r, bad, 1);
+    if (r != ARM_OK && x_bad) memcpy(x_bad, bad, sizeof bad);
     return r;
 }
-#undef STAGE
 
 static void controller_init(ArmController *c, const EngineLaw *law, const ArmData *model_data,
                             const double *model_p, const double *gains)
@@ -91,7 +128,7 @@ typedef struct {
     int *status, *k_fail;
     /* work sharing between threads */
     pthread_mutex_t lock;
-    int next, nb;
+    int next, nb, lanes;
 } EngineBatch;
 
 void engine_measure(const EngineSensors *s, const double x[NX], const double *noise, double qm[NQ],
@@ -111,81 +148,148 @@ void engine_measure(const EngineSensors *s, const double x[NX], const double *no
         }
 }
 
-/* Run b of the batch: the reference at t[k] is r_samples[k] if given (nt x 6, shared by
- * the runs), else eq. 41 of ref. With sensors or noise, the controller reads the measurement
- * (engine_measure) and, with a delay, the torque is applied one sample late. */
-static void engine_run_one(const EngineBatch *a, int b)
-{
-    int k, i, nt = a->nt, nz = a->nz;
+/* One run in progress on a worker's lane. */
+typedef struct {
+    int b, k;                       /* the run and its sample; b < 0: the lane is idle */
     ArmData data;
     ArmModel plant;
     ArmController c;
-    double x[NX], z[CTRL_MAX_STATES], u[ARM_NU], r[6], tau[2], s[2], qm[NQ], dqm[NQ], held[2] = {0.0, 0.0};
-    const double *db = a->d + (long)b * 2 * nt;
-    const double *noise_b = a->noise ? a->noise + (long)b * nt * 2 * ARM_ND : NULL;
-    int sensed = a->sensors != NULL || a->noise != NULL, delay = a->sensors != NULL && a->sensors->delay;
-    memcpy(&data, a->plant_data + (long)b * ARM_DATA_SIZE, sizeof data);
-    arm_model_init_data(&plant, &data, a->plant_p + (long)b * ARM_NP);
-    controller_init(&c, a->law, a->model, a->model_p, a->gains + (long)b * a->ng);
-    memcpy(x, a->x0 + (long)b * NX, sizeof x);
-    for (i = 0; i < nz; i++) z[i] = a->z0[(long)b * nz + i];
+    double x[NX], z[CTRL_MAX_STATES], held[2], u[ARM_NU];
+} EngineLane;
+
+/* Start run b on lane L. */
+static void lane_start(const EngineBatch *a, EngineLane *L, int b)
+{
+    int i;
+    L->b = b;
+    L->k = 0;
+    memcpy(&L->data, a->plant_data + (long)b * ARM_DATA_SIZE, sizeof L->data);
+    arm_model_init_data(&L->plant, &L->data, a->plant_p + (long)b * ARM_NP);
+    controller_init(&L->c, a->law, a->model, a->model_p, a->gains + (long)b * a->ng);
+    memcpy(L->x, a->x0 + (long)b * NX, sizeof L->x);
+    for (i = 0; i < a->nz; i++) L->z[i] = a->z0[(long)b * a->nz + i];
+    L->held[0] = L->held[1] = 0.0;
     a->status[b] = ARM_OK;
     a->k_fail[b] = -1;
     fill_nan(a->x_fail + (long)b * NX, NX);
-    for (k = 0; k < nt; k++) {
-        long rec = (long)b * nt + k;
-        ArmResult res;
-        if (a->r_samples) memcpy(r, a->r_samples + (long)k * 6, sizeof r);
-        else ctrl_reference(a->t[k], a->ref, a->ref + 2, a->ref + 4, r);
-        if (sensed) {
-            engine_measure(a->sensors, x, noise_b ? noise_b + (long)k * 2 * ARM_ND : NULL, qm, dqm);
-            res = ctrl_step(&c, z, qm, dqm, r, a->Ts, tau, s);
-        } else {
-            res = ctrl_step(&c, z, x, x + NQ, r, a->Ts, tau, s);
-        }
-        if (a->q_out) memcpy(a->q_out + rec * NQ, x, NQ * sizeof(double));
-        if (a->dq_out) memcpy(a->dq_out + rec * NQ, x + NQ, NQ * sizeof(double));
-        if (res != ARM_OK) {
-            a->status[b] = ENGINE_CONTROLLER_FAILED + (int)res;
-            a->k_fail[b] = k;
-            memcpy(a->x_fail + (long)b * NX, x, sizeof x);
-            break;
-        }
-        if (delay) {            /* apply the torque of the previous sample, keep this one */
-            double t0 = tau[0], t1 = tau[1];
-            tau[0] = held[0];
-            tau[1] = held[1];
-            held[0] = t0;
-            held[1] = t1;
-        }
-        if (a->tau_out) memcpy(a->tau_out + rec * 2, tau, sizeof tau);
-        if (a->s_out) memcpy(a->s_out + rec * 2, s, sizeof s);
-        u[0] = tau[0];
-        u[1] = tau[1];
-        u[2] = db[k];
-        u[3] = db[nt + k];
-        res = arm_engine_zoh_step(&plant, x, u, a->Ts, a->substeps, a->x_fail + (long)b * NX);
-        if (res != ARM_OK) {
-            a->status[b] = (int)res;
-            a->k_fail[b] = k;
-            break;
-        }
-    }
-    if (a->z_out)
-        for (i = 0; i < nz; i++) a->z_out[(long)b * nz + i] = z[i];
 }
 
-/* A worker thread: takes the next run until none is left (dynamic scheduling). */
+/* End the run on lane L (its final controller states) and leave the lane idle. */
+static void lane_finish(const EngineBatch *a, EngineLane *L)
+{
+    int i;
+    if (a->z_out)
+        for (i = 0; i < a->nz; i++) a->z_out[(long)L->b * a->nz + i] = L->z[i];
+    L->b = -1;
+}
+
+/* The controller's part of sample k of lane L's run: the reference at t[k] (r_samples[k] if given,
+ * nt x 6 shared by the runs, else eq. 41 of ref); with sensors or noise the controller reads the
+ * measurement (engine_measure), and with a delay the torque is applied one sample late. Records
+ * the sample and sets L->u; returns 0 if the controller failed (the run then ends). */
+static int lane_control(const EngineBatch *a, EngineLane *L)
+{
+    int b = L->b, k = L->k, nt = a->nt;
+    long rec = (long)b * nt + k;
+    double r[6], tau[2], s[2], qm[NQ], dqm[NQ];
+    ArmResult res;
+    if (a->r_samples) memcpy(r, a->r_samples + (long)k * 6, sizeof r);
+    else ctrl_reference(a->t[k], a->ref, a->ref + 2, a->ref + 4, r);
+    if (a->sensors || a->noise) {
+        const double *nk = a->noise ? a->noise + ((long)b * nt + k) * 2 * ARM_ND : NULL;
+        engine_measure(a->sensors, L->x, nk, qm, dqm);
+        res = ctrl_step(&L->c, L->z, qm, dqm, r, a->Ts, tau, s);
+    } else {
+        res = ctrl_step(&L->c, L->z, L->x, L->x + NQ, r, a->Ts, tau, s);
+    }
+    if (a->q_out) memcpy(a->q_out + rec * NQ, L->x, NQ * sizeof(double));
+    if (a->dq_out) memcpy(a->dq_out + rec * NQ, L->x + NQ, NQ * sizeof(double));
+    if (res != ARM_OK) {
+        a->status[b] = ENGINE_CONTROLLER_FAILED + (int)res;
+        a->k_fail[b] = k;
+        memcpy(a->x_fail + (long)b * NX, L->x, sizeof L->x);
+        return 0;
+    }
+    if (a->sensors && a->sensors->delay) {  /* apply the torque of the previous sample, keep this one */
+        double t0 = tau[0], t1 = tau[1];
+        tau[0] = L->held[0];
+        tau[1] = L->held[1];
+        L->held[0] = t0;
+        L->held[1] = t1;
+    }
+    if (a->tau_out) memcpy(a->tau_out + rec * 2, tau, sizeof tau);
+    if (a->s_out) memcpy(a->s_out + rec * 2, s, sizeof s);
+    L->u[0] = tau[0];
+    L->u[1] = tau[1];
+    L->u[2] = a->d[(long)b * 2 * nt + k];
+    L->u[3] = a->d[(long)b * 2 * nt + nt + k];
+    return 1;
+}
+
+/* The next run of the batch, or -1 (dynamic scheduling between the threads). */
+static int next_run(EngineBatch *a)
+{
+    int b;
+    pthread_mutex_lock(&a->lock);
+    b = a->next < a->nb ? a->next++ : -1;
+    pthread_mutex_unlock(&a->lock);
+    return b;
+}
+
+/* A worker thread: up to a->lanes runs in lockstep (one ZOH step of all of them at a time, see
+ * arm_rhs_lanes), each lane taking the next run when its run ends. A run's numbers are those of
+ * the scalar step whatever the lanes, the threads and the other runs. */
 static void *engine_worker(void *arg)
 {
     EngineBatch *a = (EngineBatch *)arg;
-    for (;;) {
-        int b;
-        pthread_mutex_lock(&a->lock);
-        b = a->next++;
-        pthread_mutex_unlock(&a->lock);
-        if (b >= a->nb) break;
-        engine_run_one(a, b);
+    EngineLane lanes[ARM_LANES];
+    int l, W = a->lanes, busy = 0;
+    for (l = 0; l < W; l++) {
+        lanes[l].b = next_run(a);
+        if (lanes[l].b >= 0) {
+            lane_start(a, &lanes[l], lanes[l].b);
+            busy++;
+        }
+    }
+    while (busy > 0) {
+        const ArmModel *pm[ARM_LANES];
+        double X[NX * ARM_LANES], U[ARM_NU * ARM_LANES], bad[NX * ARM_LANES];
+        ArmResult res[ARM_LANES];
+        int act[ARM_LANES], na = 0, j, i;
+        for (l = 0; l < W; l++) {
+            if (lanes[l].b < 0) continue;
+            if (lane_control(a, &lanes[l])) act[na++] = l;
+            else lane_finish(a, &lanes[l]);
+        }
+        for (j = 0; j < na; j++) {
+            EngineLane *L = &lanes[act[j]];
+            pm[j] = &L->plant;
+            lane_put(X, j, na, L->x);
+            for (i = 0; i < ARM_NU; i++) U[i * na + j] = L->u[i];
+        }
+        if (na > 0) zoh_lanes(pm, X, U, a->Ts, a->substeps, res, bad, na);
+        for (j = 0; j < na; j++) {
+            EngineLane *L = &lanes[act[j]];
+            if (res[j] != ARM_OK) {
+                double xb[NX];
+                lane_get(bad, j, na, xb);
+                memcpy(a->x_fail + (long)L->b * NX, xb, sizeof xb);
+                a->status[L->b] = (int)res[j];
+                a->k_fail[L->b] = L->k;
+                lane_finish(a, L);
+                continue;
+            }
+            lane_get(X, j, na, L->x);
+            if (++L->k == a->nt) lane_finish(a, L);
+        }
+        busy = 0;
+        for (l = 0; l < W; l++) {
+            if (lanes[l].b < 0) {
+                int b = next_run(a);
+                if (b >= 0) lane_start(a, &lanes[l], b);
+            }
+            if (lanes[l].b >= 0) busy++;
+        }
     }
     return NULL;
 }
@@ -216,6 +320,9 @@ static int engine_run(int nb, int nt, const double *t, double Ts, int substeps, 
     a.z_out = z_out; a.x_fail = x_fail; a.status = status; a.k_fail = k_fail; a.next = 0; a.nb = nb;
     n = n_threads < 1 ? 1 : (n_threads > ENGINE_MAX_THREADS ? ENGINE_MAX_THREADS : n_threads);
     if (n > nb) n = nb;
+    a.lanes = (nb + n - 1) / n;             /* lanes per thread: all threads busy for small batches */
+    if (a.lanes > ARM_LANES) a.lanes = ARM_LANES;
+    if (a.lanes < 1) a.lanes = 1;
     pthread_mutex_init(&a.lock, NULL);
     for (b = 1; b < n; b++)       /* the calling thread is worker 0 */
         if (pthread_create(&threads[started], NULL, engine_worker, &a) == 0) started++;

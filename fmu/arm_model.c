@@ -69,74 +69,86 @@ double arm_param_default(int k)
     return (k >= 0 && k < ARM_NP) ? arm_param_start[k] : NAN;
 }
 
-/* Entry i of B(q) with c2 = cos(theta2), s2 = sin(theta2). */
-#define MASS_ENTRY(m, q, c2, s2, i, out)                                        \
-    do {                                                                        \
-        double g_ = 0.0;                                                        \
-        int k_;                                                                 \
-        for (k_ = 0; k_ < ND; k_++) g_ += (q)[2 + k_] * (m)->d->G[k_ * NQ * NQ + (i)]; \
-        (out) = (m)->d->A0[i] + (c2) * (m)->d->A1[i] + (s2) * g_;              \
-    } while (0)
+/* ------------------------------------------------------------------ lanes
+ * The model functions below evaluate W independent points ("lanes", W <= ARM_LANES, each with
+ * its own ArmModel) side by side: arrays are entry-major, a[i * W + l] is entry i of lane l, and
+ * the lane loop is innermost, so that the W dependency chains (sums, the Cholesky factor's square
+ * roots and divisions) interleave in the processor. Every lane performs exactly the operations
+ * of one scalar evaluation, in the same order: W = 1 *is* the scalar API (arm_mass_matrix,
+ * arm_bias_forces, arm_forces, arm_forward_dynamics, arm_rhs), so there is one C copy of each
+ * equation, and a lane's results do not depend on W or on the other lanes. */
+
+/* B(q) (lower: only the lower triangle with the diagonal, all that the Cholesky factor reads):
+ * A0 + cos(theta2) A1 + sin(theta2) (sum_k delta_k G_k), with c2, s2 = cos, sin of theta2. */
+static inline void mass_lanes(const ArmModel *const *m, const double *q, const double *c2, const double *s2,
+                              double *B, int lower, const int W)
+{
+    int r, c, k, l;
+    for (r = 0; r < NQ; r++)
+        for (c = 0; c < (lower ? r + 1 : NQ); c++) {
+            const int i = r * NQ + c;
+            double g[ARM_LANES];
+            for (l = 0; l < W; l++) g[l] = 0.0;
+            for (k = 0; k < ND; k++)
+                for (l = 0; l < W; l++) g[l] += q[(2 + k) * W + l] * m[l]->d->G[k * NQ * NQ + i];
+            for (l = 0; l < W; l++) B[i * W + l] = m[l]->d->A0[i] + c2[l] * m[l]->d->A1[i] + s2[l] * g[l];
+        }
+}
 
 void arm_mass_matrix(const ArmModel *m, const double q[NQ], double B[NQ * NQ])
 {
-    /* A0 + cos(theta2) A1 + sin(theta2) (sum_k delta_k G_k) */
     double c2 = cos(q[1]), s2 = sin(q[1]);
-    int i;
-    for (i = 0; i < NQ * NQ; i++) MASS_ENTRY(m, q, c2, s2, i, B[i]);
+    mass_lanes(&m, q, &c2, &s2, B, 0, 1);
 }
 
-/* The lower triangle (with the diagonal) of B(q), the part the Cholesky factor reads. */
-static void mass_matrix_lower(const ArmModel *m, const double q[NQ], double c2, double s2, double B[NQ * NQ])
-{
-    int r, c;
-    for (r = 0; r < NQ; r++)
-        for (c = 0; c <= r; c++) MASS_ENTRY(m, q, c2, s2, r * NQ + c, B[r * NQ + c]);
-}
-
-/* arm_bias_forces with c2 = cos(theta2), s2 = sin(theta2) given. */
-static void bias_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], double c2, double s2,
-                        double h[NQ])
+static inline void bias_lanes(const ArmModel *const *m, const double *q, const double *dq, const double *c2,
+                              const double *s2, double *h, const int W)
 {
     /* FlexibleArm._bias. Rows of P: A1 dq, G_1 dq, ..., G_nd dq. With them
      *   B' dq              = -s2 th2' A1 dq + sum_k (c2 th2' delta_k + s2 delta_k') G_k dq
      *   d(dq^T B dq)/dth2  = dq^T (-s2 A1 + c2 sum_k delta_k G_k) dq
      *   d(dq^T B dq)/dd_k  = s2 dq^T G_k dq */
-    double P[ND + 1][NQ], w[ND + 1], Pd[ND + 1], s;
-    int i, j, k;
-    for (j = 0; j < NQ; j++) {
-        s = 0.0;
-        for (i = 0; i < NQ; i++) s += m->d->A1[j * NQ + i] * dq[i];
-        P[0][j] = s;
-    }
-    for (k = 0; k < ND; k++)
+    double P[(ND + 1) * NQ * ARM_LANES], w[(ND + 1) * ARM_LANES], Pd[(ND + 1) * ARM_LANES], s[ARM_LANES];
+    const double *row[ARM_LANES];
+    int i, j, k, l;
+    for (k = 0; k < ND + 1; k++)
         for (j = 0; j < NQ; j++) {
-            const double *row = m->d->G + (k * NQ + j) * NQ;
-            s = 0.0;
-            for (i = 0; i < NQ; i++) s += row[i] * dq[i];
-            P[k + 1][j] = s;
+            for (l = 0; l < W; l++) {
+                row[l] = k == 0 ? m[l]->d->A1 + j * NQ : m[l]->d->G + ((k - 1) * NQ + j) * NQ;
+                s[l] = 0.0;
+            }
+            for (i = 0; i < NQ; i++)
+                for (l = 0; l < W; l++) s[l] += row[l][i] * dq[i * W + l];
+            for (l = 0; l < W; l++) P[(k * NQ + j) * W + l] = s[l];
         }
-    w[0] = -s2 * dq[1];
-    for (k = 0; k < ND; k++) w[k + 1] = (c2 * dq[1]) * q[2 + k] + s2 * dq[2 + k];
+    for (l = 0; l < W; l++) w[l] = -s2[l] * dq[W + l];
+    for (k = 0; k < ND; k++)
+        for (l = 0; l < W; l++)
+            w[(k + 1) * W + l] = (c2[l] * dq[W + l]) * q[(2 + k) * W + l] + s2[l] * dq[(2 + k) * W + l];
     for (j = 0; j < NQ; j++) {            /* h = w P */
-        s = 0.0;
-        for (k = 0; k < ND + 1; k++) s += w[k] * P[k][j];
-        h[j] = s;
+        for (l = 0; l < W; l++) s[l] = 0.0;
+        for (k = 0; k < ND + 1; k++)
+            for (l = 0; l < W; l++) s[l] += w[k * W + l] * P[(k * NQ + j) * W + l];
+        for (l = 0; l < W; l++) h[j * W + l] = s[l];
     }
     for (k = 0; k < ND + 1; k++) {        /* Pd = P dq */
-        s = 0.0;
-        for (i = 0; i < NQ; i++) s += P[k][i] * dq[i];
-        Pd[k] = s;
+        for (l = 0; l < W; l++) s[l] = 0.0;
+        for (i = 0; i < NQ; i++)
+            for (l = 0; l < W; l++) s[l] += P[(k * NQ + i) * W + l] * dq[i * W + l];
+        for (l = 0; l < W; l++) Pd[k * W + l] = s[l];
     }
-    s = 0.0;
-    for (k = 0; k < ND; k++) s += q[2 + k] * Pd[k + 1];
-    h[1] -= 0.5 * (c2 * s - s2 * Pd[0]);
-    for (k = 0; k < ND; k++) h[2 + k] -= (0.5 * s2) * Pd[k + 1];
+    for (l = 0; l < W; l++) s[l] = 0.0;
+    for (k = 0; k < ND; k++)
+        for (l = 0; l < W; l++) s[l] += q[(2 + k) * W + l] * Pd[(k + 1) * W + l];
+    for (l = 0; l < W; l++) h[W + l] -= 0.5 * (c2[l] * s[l] - s2[l] * Pd[l]);
+    for (k = 0; k < ND; k++)
+        for (l = 0; l < W; l++) h[(2 + k) * W + l] -= (0.5 * s2[l]) * Pd[(k + 1) * W + l];
 }
 
 void arm_bias_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], double h[NQ])
 {
-    bias_forces(m, q, dq, cos(q[1]), sin(q[1]), h);
+    double c2 = cos(q[1]), s2 = sin(q[1]);
+    bias_lanes(&m, q, dq, &c2, &s2, h, 1);
 }
 
 void arm_friction(const ArmModel *m, const double dq[NQ], double f[2])
@@ -145,117 +157,172 @@ void arm_friction(const ArmModel *m, const double dq[NQ], double f[2])
     f[1] = m->p[ARM_P_viscous2] * dq[1] + m->p[ARM_P_coulomb2] * tanh(dq[1] / m->p[ARM_P_coulomb_velocity]);
 }
 
-/* arm_forces with c2 = cos(theta2), s2 = sin(theta2) given. */
-static void forces(const ArmModel *m, const double q[NQ], const double dq[NQ], const double u[2], double c2,
-                   double s2, double rhs[NQ])
+/* rhs = Q u - h - D dq - K q - f (u: 2 x W). */
+static inline void forces_lanes(const ArmModel *const *m, const double *q, const double *dq, const double *u,
+                                const double *c2, const double *s2, double *rhs, const int W)
 {
-    double h[NQ], f[2];
-    int i;
-    bias_forces(m, q, dq, c2, s2, h);
-    for (i = 0; i < NQ; i++) rhs[i] = -h[i] - m->Dd[i] * dq[i] - m->d->Kd[i] * q[i];
-    rhs[0] += u[0];
-    rhs[1] += u[1];
-    if (m->has_friction) {
-        arm_friction(m, dq, f);
-        rhs[0] -= f[0];
-        rhs[1] -= f[1];
+    double h[NQ * ARM_LANES];
+    int i, l;
+    bias_lanes(m, q, dq, c2, s2, h, W);
+    for (i = 0; i < NQ; i++)
+        for (l = 0; l < W; l++)
+            rhs[i * W + l] = -h[i * W + l] - m[l]->Dd[i] * dq[i * W + l] - m[l]->d->Kd[i] * q[i * W + l];
+    for (l = 0; l < W; l++) {
+        rhs[l] += u[l];
+        rhs[W + l] += u[W + l];
+        if (m[l]->has_friction) {
+            double v[NQ] = {0.0}, f[2];
+            v[0] = dq[l];
+            v[1] = dq[W + l];
+            arm_friction(m[l], v, f);
+            rhs[l] -= f[0];
+            rhs[W + l] -= f[1];
+        }
     }
 }
 
-/* The Cholesky factor and solve, written once as macros so that the sizes the model uses
- * (ARM_NQ for B(q), ARM_ND for the controller's B_dd) get copies with constant bounds, which the
- * compiler unrolls; every copy performs the same operations in the same order. */
-#define CHOLESKY_FACTOR(A, n)                                           \
-    do {                                                                \
-        int i_, j_, k_;                                                 \
-        for (j_ = 0; j_ < (n); j_++) {                                  \
-            double d_ = (A)[j_ * (n) + j_];                             \
-            for (k_ = 0; k_ < j_; k_++) d_ -= (A)[j_ * (n) + k_] * (A)[j_ * (n) + k_]; \
-            if (!(d_ > 0.0)) return 0;                                  \
-            d_ = sqrt(d_);                                              \
-            (A)[j_ * (n) + j_] = d_;                                    \
-            for (i_ = j_ + 1; i_ < (n); i_++) {                         \
-                double s_ = (A)[i_ * (n) + j_];                         \
-                for (k_ = 0; k_ < j_; k_++) s_ -= (A)[i_ * (n) + k_] * (A)[j_ * (n) + k_]; \
-                (A)[i_ * (n) + j_] = s_ / d_;                           \
-            }                                                           \
-        }                                                               \
-        return 1;                                                       \
-    } while (0)
-
-#define CHOLESKY_SOLVE(L, b, n)                                         \
-    do {                                                                \
-        int i_, k_;                                                     \
-        for (i_ = 0; i_ < (n); i_++) {          /* L y = b */           \
-            double s_ = (b)[i_];                                        \
-            for (k_ = 0; k_ < i_; k_++) s_ -= (L)[i_ * (n) + k_] * (b)[k_]; \
-            (b)[i_] = s_ / (L)[i_ * (n) + i_];                          \
-        }                                                               \
-        for (i_ = (n) - 1; i_ >= 0; i_--) {     /* L^T x = y */         \
-            double s_ = (b)[i_];                                        \
-            for (k_ = i_ + 1; k_ < (n); k_++) s_ -= (L)[k_ * (n) + i_] * (b)[k_]; \
-            (b)[i_] = s_ / (L)[i_ * (n) + i_];                          \
-        }                                                               \
-    } while (0)
-
-static int cholesky_factor_nq(double *A) { CHOLESKY_FACTOR(A, NQ); }
-static int cholesky_factor_nd(double *A) { CHOLESKY_FACTOR(A, ND); }
-static int cholesky_factor_any(double *A, int n) { CHOLESKY_FACTOR(A, n); }
-static void cholesky_solve_nq(const double *L, double *b) { CHOLESKY_SOLVE(L, b, NQ); }
-static void cholesky_solve_nd(const double *L, double *b) { CHOLESKY_SOLVE(L, b, ND); }
-static void cholesky_solve_any(const double *L, double *b, int n) { CHOLESKY_SOLVE(L, b, n); }
-
 void arm_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], const double u[2], double rhs[NQ])
 {
-    forces(m, q, dq, u, cos(q[1]), sin(q[1]), rhs);
+    double c2 = cos(q[1]), s2 = sin(q[1]);
+    forces_lanes(&m, q, dq, u, &c2, &s2, rhs, 1);
+}
+
+/* Cholesky factor L (lower triangle, overwriting A; n x n per lane) of W symmetric matrices;
+ * ok[l] = 0 where lane l is not positive definite (its factor is then meaningless). */
+static inline void cholesky_lanes(double *A, const int n, int *ok, const int W)
+{
+    int i, j, k, l;
+    double d[ARM_LANES], s[ARM_LANES];
+    for (l = 0; l < W; l++) ok[l] = 1;
+    for (j = 0; j < n; j++) {
+        for (l = 0; l < W; l++) d[l] = A[(j * n + j) * W + l];
+        for (k = 0; k < j; k++)
+            for (l = 0; l < W; l++) d[l] -= A[(j * n + k) * W + l] * A[(j * n + k) * W + l];
+        for (l = 0; l < W; l++) {
+            if (!(d[l] > 0.0)) {
+                ok[l] = 0;
+                d[l] = 1.0;         /* keep the lane finite; its result is discarded */
+            }
+            d[l] = sqrt(d[l]);
+            A[(j * n + j) * W + l] = d[l];
+        }
+        if (W == 1 && !ok[0]) return;
+        for (i = j + 1; i < n; i++) {
+            for (l = 0; l < W; l++) s[l] = A[(i * n + j) * W + l];
+            for (k = 0; k < j; k++)
+                for (l = 0; l < W; l++) s[l] -= A[(i * n + k) * W + l] * A[(j * n + k) * W + l];
+            for (l = 0; l < W; l++) A[(i * n + j) * W + l] = s[l] / d[l];
+        }
+    }
+}
+
+/* Solve L L^T x = b in place per lane (b becomes x). */
+static inline void cholesky_solve_lanes(const double *L, double *b, const int n, const int W)
+{
+    int i, k, l;
+    double s[ARM_LANES];
+    for (i = 0; i < n; i++) {          /* L y = b */
+        for (l = 0; l < W; l++) s[l] = b[i * W + l];
+        for (k = 0; k < i; k++)
+            for (l = 0; l < W; l++) s[l] -= L[(i * n + k) * W + l] * b[k * W + l];
+        for (l = 0; l < W; l++) b[i * W + l] = s[l] / L[(i * n + i) * W + l];
+    }
+    for (i = n - 1; i >= 0; i--) {     /* L^T x = y */
+        for (l = 0; l < W; l++) s[l] = b[i * W + l];
+        for (k = i + 1; k < n; k++)
+            for (l = 0; l < W; l++) s[l] -= L[(k * n + i) * W + l] * b[k * W + l];
+        for (l = 0; l < W; l++) b[i * W + l] = s[l] / L[(i * n + i) * W + l];
+    }
 }
 
 int arm_cholesky_factor(double *A, int n)
 {
-    if (n == NQ) return cholesky_factor_nq(A);
-    if (n == ND) return cholesky_factor_nd(A);
-    return cholesky_factor_any(A, n);
+    int ok;
+    if (n == NQ) cholesky_lanes(A, NQ, &ok, 1);        /* constant sizes: unrolled copies */
+    else if (n == ND) cholesky_lanes(A, ND, &ok, 1);
+    else cholesky_lanes(A, n, &ok, 1);
+    return ok;
 }
 
 void arm_cholesky_solve(const double *L, double *b, int n)
 {
-    if (n == NQ) cholesky_solve_nq(L, b);
-    else if (n == ND) cholesky_solve_nd(L, b);
-    else cholesky_solve_any(L, b, n);
+    if (n == NQ) cholesky_solve_lanes(L, b, NQ, 1);
+    else if (n == ND) cholesky_solve_lanes(L, b, ND, 1);
+    else cholesky_solve_lanes(L, b, n, 1);
 }
 
 /* Solve A x = b for symmetric positive definite A (NQ x NQ, overwritten by its
  * Cholesky factor); b is overwritten by x. Returns 0 if A is not positive definite. */
 static int cholesky_solve(double A[NQ * NQ], double b[NQ])
 {
-    if (!cholesky_factor_nq(A)) return 0;
-    cholesky_solve_nq(A, b);
+    int ok;
+    cholesky_lanes(A, NQ, &ok, 1);
+    if (!ok) return 0;
+    cholesky_solve_lanes(A, b, NQ, 1);
     return 1;
+}
+
+/* arm_forward_dynamics per lane: q, dq NQ x W, u 2 x W, ddq NQ x W (written for ARM_OK lanes only). */
+static inline void forward_dynamics_lanes(const ArmModel *const *m, const double *q, const double *dq,
+                                          const double *u, double *ddq, ArmResult *res, const int W)
+{
+    double B[NQ * NQ * ARM_LANES], x[NQ * ARM_LANES], c2[ARM_LANES], s2[ARM_LANES];
+    int i, l, ok[ARM_LANES];
+    for (l = 0; l < W; l++) {
+        double ql[NQ];
+        for (i = 0; i < NQ; i++) ql[i] = q[i * W + l];
+        res[l] = arm_check_validity(m[l], ql);
+        c2[l] = cos(q[W + l]);      /* theta2's cosine and sine once, for B and h */
+        s2[l] = sin(q[W + l]);
+    }
+    if (W == 1 && res[0] != ARM_OK) return;
+    mass_lanes(m, q, c2, s2, B, 1, W);
+    forces_lanes(m, q, dq, u, c2, s2, x, W);
+    cholesky_lanes(B, NQ, ok, W);
+    if (W > 1 || ok[0]) cholesky_solve_lanes(B, x, NQ, W);
+    for (l = 0; l < W; l++) {
+        if (res[l] != ARM_OK) continue;
+        if (!ok[l]) {
+            res[l] = ARM_NOT_POSITIVE_DEFINITE;
+            for (i = 0; i < NQ; i++)
+                if (!isfinite(q[i * W + l]) || !isfinite(dq[i * W + l])) res[l] = ARM_NOT_FINITE;
+            if (!isfinite(u[l]) || !isfinite(u[W + l])) res[l] = ARM_NOT_FINITE;
+            continue;
+        }
+        for (i = 0; i < NQ; i++)
+            if (!isfinite(x[i * W + l])) res[l] = ARM_NOT_FINITE;
+        if (res[l] == ARM_OK)
+            for (i = 0; i < NQ; i++) ddq[i * W + l] = x[i * W + l];
+    }
 }
 
 ArmResult arm_forward_dynamics(const ArmModel *m, const double q[NQ], const double dq[NQ],
                                const double u[2], double ddq[NQ])
 {
-    /* theta2's sine and cosine once for B and h; only the lower triangle of B, which is all
-     * that the Cholesky factor reads (the same numbers as arm_mass_matrix and arm_forces) */
-    double B[NQ * NQ], x[NQ], c2, s2;
-    int i;
-    ArmResult r = arm_check_validity(m, q);
-    if (r != ARM_OK) return r;
-    c2 = cos(q[1]);
-    s2 = sin(q[1]);
-    mass_matrix_lower(m, q, c2, s2, B);
-    forces(m, q, dq, u, c2, s2, x);
-    if (!cholesky_solve(B, x)) {
-        for (i = 0; i < NQ; i++)
-            if (!isfinite(q[i]) || !isfinite(dq[i])) return ARM_NOT_FINITE;
-        if (!isfinite(u[0]) || !isfinite(u[1])) return ARM_NOT_FINITE;
-        return ARM_NOT_POSITIVE_DEFINITE;
+    ArmResult r;
+    forward_dynamics_lanes(&m, q, dq, u, ddq, &r, 1);
+    return r;
+}
+
+/* arm_rhs per lane: x NX x W, u ARM_NU x W, dx NX x W. */
+static inline void rhs_lanes(const ArmModel *const *m, const double *x, const double *u, double *dx,
+                             ArmResult *res, const int W)
+{
+    double ut[2 * ARM_LANES];
+    int i, l;
+    for (l = 0; l < W; l++) {
+        ut[l] = u[l] + u[2 * W + l];            /* tau + d */
+        ut[W + l] = u[W + l] + u[3 * W + l];
     }
-    for (i = 0; i < NQ; i++)
-        if (!isfinite(x[i])) return ARM_NOT_FINITE;
-    for (i = 0; i < NQ; i++) ddq[i] = x[i];
-    return ARM_OK;
+    for (i = 0; i < NQ * W; i++) dx[i] = x[NQ * W + i];
+    forward_dynamics_lanes(m, x, x + NQ * W, ut, dx + NQ * W, res, W);
+}
+
+void arm_rhs_lanes(const ArmModel *const *m, const double *x, const double *u, double *dx, ArmResult *res,
+                   int W)
+{
+    if (W == ARM_LANES) rhs_lanes(m, x, u, dx, res, ARM_LANES);
+    else if (W >= 1 && W < ARM_LANES) rhs_lanes(m, x, u, dx, res, W);
 }
 
 ArmResult arm_check_validity(const ArmModel *m, const double q[NQ])
@@ -324,12 +391,9 @@ void arm_link_tips(const ArmModel *m, const double q[NQ], double tips[4])
 
 ArmResult arm_rhs(const ArmModel *m, const double x[ARM_NX], const double u[ARM_NU], double dx[ARM_NX])
 {
-    double ut[2];
-    int i;
-    ut[0] = u[0] + u[2];  /* tau + d */
-    ut[1] = u[1] + u[3];
-    for (i = 0; i < NQ; i++) dx[i] = x[NQ + i];
-    return arm_forward_dynamics(m, x, x + NQ, ut, dx + NQ);
+    ArmResult r;
+    rhs_lanes(&m, x, u, dx, &r, 1);
+    return r;
 }
 
 void arm_outputs(const ArmModel *m, const double x[ARM_NX], double y[ARM_NY])

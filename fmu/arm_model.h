@@ -134,6 +134,15 @@ int arm_cholesky_factor(double *A, int n);
 /* Solve L L^T x = b in place (b becomes x) with the factor of arm_cholesky_factor. */
 void arm_cholesky_solve(const double *L, double *b, int n);
 
+/* Lanes: W <= ARM_LANES evaluations of arm_rhs side by side, each with its own model m[l]:
+ * x (ARM_NX x W), u (ARM_NU x W) and dx (ARM_NX x W) are entry-major, x[i * W + l] is entry i of
+ * lane l; res[l] is lane l's result, dx's lane is written as arm_rhs writes it. Each lane performs
+ * the operations of arm_rhs in the same order (arm_rhs is the W = 1 case), so its results equal
+ * arm_rhs's bit for bit whatever W and the other lanes; the lanes only interleave in time. */
+#define ARM_LANES 4
+void arm_rhs_lanes(const ArmModel *const *m, const double *x, const double *u, double *dx, ArmResult *res,
+                   int W);
+
 /* Human-readable text of a result code. */
 const char *arm_result_text(ArmResult r);
 
