@@ -246,3 +246,21 @@ def test_other_mode_counts(n_modes):
     c = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=nominal)
     p = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=nominal, backend="numpy")
     np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-12)
+
+
+def test_lanes_threads_and_batch_composition_do_not_change_a_run():
+    """Runs advance in lockstep lanes (ARM_LANES per thread) and a lane whose run diverges takes the
+    next run: every run's records equal the same run alone (one lane), bit for bit."""
+    T = T10[:3000]
+    ctrl = make_controller("STA", SETUP)
+    sig = [6.0, 180.0, 6.0, 60.0, 180.0, 6.0, 20.0]
+    d = np.stack([_d(s, seed, T) for seed, s in enumerate(sig)])
+    arms = [ArmParameters(mp=0.08 + 0.01 * b) for b in range(len(sig))]
+    batches = [simulate_batch(ctrl, T, d, arm=arms, threads=n) for n in (1, 2, 3)]
+    assert batches[0].diverged.any() and not batches[0].diverged.all()     # lanes are refilled
+    for b in range(len(sig)):
+        one = simulate_batch(ctrl, T, d[b], arm=arms[b])
+        for batch in batches:
+            for f in ("theta", "delta", "tau", "s", "controller_states", "t_diverged"):
+                assert np.array_equal(getattr(batch, f)[b], getattr(one, f)[0], equal_nan=True), f
+            assert batch.message[b] == one.message[0]
