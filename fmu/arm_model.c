@@ -318,11 +318,21 @@ static inline void rhs_lanes(const ArmModel *const *m, const double *x, const do
     forward_dynamics_lanes(m, x, x + NQ * W, ut, dx + NQ * W, res, W);
 }
 
+#if ARM_LANES < 4
+#error "ARM_LANES must be >= 4 (arm_rhs_lanes has copies for 1, 2, 3 and ARM_LANES lanes)"
+#endif
+
 void arm_rhs_lanes(const ArmModel *const *m, const double *x, const double *u, double *dx, ArmResult *res,
                    int W)
 {
-    if (W == ARM_LANES) rhs_lanes(m, x, u, dx, res, ARM_LANES);
-    else if (W >= 1 && W < ARM_LANES) rhs_lanes(m, x, u, dx, res, W);
+    /* a copy with a constant lane count for each W, so that the compiler unrolls the lane loops */
+    switch (W) {
+    case 1: rhs_lanes(m, x, u, dx, res, 1); break;
+    case 2: rhs_lanes(m, x, u, dx, res, 2); break;
+    case 3: rhs_lanes(m, x, u, dx, res, 3); break;
+    case ARM_LANES: rhs_lanes(m, x, u, dx, res, ARM_LANES); break;
+    default: if (W >= 1 && W < ARM_LANES) rhs_lanes(m, x, u, dx, res, W);
+    }
 }
 
 ArmResult arm_check_validity(const ArmModel *m, const double q[NQ])

@@ -139,7 +139,7 @@ void arm_cholesky_solve(const double *L, double *b, int n);
  * lane l; res[l] is lane l's result, dx's lane is written as arm_rhs writes it. Each lane performs
  * the operations of arm_rhs in the same order (arm_rhs is the W = 1 case), so its results equal
  * arm_rhs's bit for bit whatever W and the other lanes; the lanes only interleave in time. */
-#define ARM_LANES 4
+#define ARM_LANES 4     /* >= 4: arm_rhs_lanes has constant-size copies for 1, 2, 3 and ARM_LANES lanes */
 void arm_rhs_lanes(const ArmModel *const *m, const double *x, const double *u, double *dx, ArmResult *res,
                    int W);
 
