@@ -107,17 +107,22 @@ def _seeds(text: str) -> list[int]:
     return values
 
 
-def _controllers(text: str) -> list[str]:
-    from .runner import CONTROLLERS
-
+def _key_list(text: str, known: Sequence[str], also: str = "") -> list[str]:
+    """Comma-separated controller keys of `known`, each at most once (``also``: a named extra choice)."""
     names = [x.strip() for x in text.split(",")]
-    bad = [n for n in names if n not in CONTROLLERS]
+    bad = [n for n in names if n not in known]
     if not text.strip() or bad:
         raise argparse.ArgumentTypeError(f"unknown controller {(bad or [text])[0]!r} "
-                                         f"(choose from {', '.join(CONTROLLERS)})")
+                                         f"(choose from {', '.join(known)}{also})")
     if len(set(names)) != len(names):
         raise argparse.ArgumentTypeError(f"controllers must not repeat, got {text!r}")
     return names
+
+
+def _controllers(text: str) -> list[str]:
+    from .runner import CONTROLLERS
+
+    return _key_list(text, list(CONTROLLERS))
 
 
 # ------------------------------------------------------------- path checkers
@@ -341,14 +346,7 @@ def _atlas_controllers(text: str) -> list[str]:
 
     if text.strip() == "all":
         return "all"
-    names = [x.strip() for x in text.split(",")]
-    bad = [n for n in names if n not in CONTROLLERS]
-    if not text.strip() or bad:
-        raise argparse.ArgumentTypeError(f"unknown controller {(bad or [text])[0]!r} "
-                                         f"(choose from {', '.join(CONTROLLERS)}, or all)")
-    if len(set(names)) != len(names):
-        raise argparse.ArgumentTypeError(f"controllers must not repeat, got {text!r}")
-    return names
+    return _key_list(text, list(CONTROLLERS), ", or all")
 
 
 def _atlas_plants(text: str) -> str:
