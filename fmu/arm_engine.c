@@ -28,7 +28,7 @@ static void lane_put(double *a, int l, int W, const double x[NX])
 }
 
 /* The plant rhs of W lanes at y; a lane's first failure goes to res[l], y's lane to bad. */
-static void stage_lanes(const ArmModel *const *m, const double *y, const double *u, double *k, ArmResult *res,
+static inline void stage_lanes(const ArmModel *const *m, const double *y, const double *u, double *k, ArmResult *res,
                         double *bad, int W)
 {
     ArmResult r[ARM_LANES];
@@ -46,8 +46,8 @@ static void stage_lanes(const ArmModel *const *m, const double *y, const double 
 /* arm_engine_zoh_step for W lanes (x, u, bad entry-major: NX x W, ARM_NU x W, NX x W). Each lane
  * computes what the scalar step computes, in the same order; a lane that fails keeps its x and
  * gets its offending state in bad (the other lanes go on). W = 1 stops at the first failure. */
-static void zoh_lanes(const ArmModel *const *m, double *x, const double *u, double Ts, int substeps,
-                      ArmResult *res, double *bad, int W)
+static inline void zoh_lanes(const ArmModel *const *m, double *x, const double *u, double Ts, int substeps,
+                             ArmResult *res, double *bad, const int W)
 {
     double h = Ts / substeps, xs[NX * ARM_LANES], k1[NX * ARM_LANES] = {0.0}, k2[NX * ARM_LANES] = {0.0},
            k3[NX * ARM_LANES] = {0.0}, k4[NX * ARM_LANES] = {0.0}, y[NX * ARM_LANES];
@@ -267,7 +267,9 @@ static void *engine_worker(void *arg)
             lane_put(X, j, na, L->x);
             for (i = 0; i < ARM_NU; i++) U[i * na + j] = L->u[i];
         }
-        if (na > 0) zoh_lanes(pm, X, U, a->Ts, a->substeps, res, bad, na);
+        if (na == ARM_LANES) zoh_lanes(pm, X, U, a->Ts, a->substeps, res, bad, ARM_LANES);
+        else if (na == 1) zoh_lanes(pm, X, U, a->Ts, a->substeps, res, bad, 1);
+        else if (na > 0) zoh_lanes(pm, X, U, a->Ts, a->substeps, res, bad, na);
         for (j = 0; j < na; j++) {
             EngineLane *L = &lanes[act[j]];
             if (res[j] != ARM_OK) {
