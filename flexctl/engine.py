@@ -5,6 +5,10 @@
 `flexctl.arm`; ``fmu/arm_engine.c`` runs ``nb`` sampled-data closed-loop
 runs of ``nt`` samples with per-run disturbance, true plant, gains and
 initial state. Tests hold the engine to the python-control blocks to 1e-12.
+Each thread advances up to ``ARM_LANES`` (4) runs in lockstep (``arm_rhs_lanes``,
+docs/engine.md "Lanes"); a run's numbers do not depend on the lanes, the
+threads or the other runs. ``sensors=`` of `run` is the sensor model of
+`flexctl.sensors` (``arm_engine_run_sensed``).
 
 How it is built. On first use, the C sources shipped with flexctl (the
 ``fmu/`` folder, installed as ``flexctl/fmu_src``) are compiled with the

@@ -33,3 +33,13 @@ def test_median_time_counts_calls():
     calls = []
     t = bench.median_time(lambda: calls.append(1), repeats=3, number=4)
     assert len(calls) == 1 + 3 * 4 and t >= 0
+
+
+def test_engine_batch_throughput_is_runs_per_second():
+    """The engine suite's per-core figure: a rate of whole simulate_batch calls (not asserted against a target)."""
+    import math
+
+    from flexctl.benchmarks.engine import batch_throughput
+
+    rate = batch_throughput(1, nb=2, name="SMC")
+    assert math.isfinite(rate) and rate > 0
