@@ -52,7 +52,9 @@ typedef struct {
  *   x_fail         nb x ARM_NX       the state at which the model failed (NaN if none)
  * n_threads: runs are shared among this many POSIX threads (at most ENGINE_MAX_THREADS), created
  * for the call and joined before it returns; each run is computed by one thread, so the results
- * do not depend on n_threads.
+ * do not depend on n_threads. A thread advances up to ARM_LANES runs in lockstep (arm_rhs_lanes of
+ * arm_model.h), each lane computing exactly what a run alone computes: the results depend neither
+ * on the lanes nor on the other runs of the batch.
  * Returns the number of runs that failed.
  */
 int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
