@@ -83,15 +83,21 @@ double arm_param_default(int k)
 static inline void mass_lanes(const ArmModel *const *m, const double *q, const double *c2, const double *s2,
                               double *B, int lower, const int W)
 {
+    const double *A0[ARM_LANES], *A1[ARM_LANES], *G[ARM_LANES];
     int r, c, k, l;
+    for (l = 0; l < W; l++) {
+        A0[l] = m[l]->d->A0;
+        A1[l] = m[l]->d->A1;
+        G[l] = m[l]->d->G;
+    }
     for (r = 0; r < NQ; r++)
         for (c = 0; c < (lower ? r + 1 : NQ); c++) {
             const int i = r * NQ + c;
             double g[ARM_LANES];
             for (l = 0; l < W; l++) g[l] = 0.0;
             for (k = 0; k < ND; k++)
-                for (l = 0; l < W; l++) g[l] += q[(2 + k) * W + l] * m[l]->d->G[k * NQ * NQ + i];
-            for (l = 0; l < W; l++) B[i * W + l] = m[l]->d->A0[i] + c2[l] * m[l]->d->A1[i] + s2[l] * g[l];
+                for (l = 0; l < W; l++) g[l] += q[(2 + k) * W + l] * G[l][k * NQ * NQ + i];
+            for (l = 0; l < W; l++) B[i * W + l] = A0[l][i] + c2[l] * A1[l][i] + s2[l] * g[l];
         }
 }
 
@@ -109,12 +115,16 @@ static inline void bias_lanes(const ArmModel *const *m, const double *q, const d
      *   d(dq^T B dq)/dth2  = dq^T (-s2 A1 + c2 sum_k delta_k G_k) dq
      *   d(dq^T B dq)/dd_k  = s2 dq^T G_k dq */
     double P[(ND + 1) * NQ * ARM_LANES], w[(ND + 1) * ARM_LANES], Pd[(ND + 1) * ARM_LANES], s[ARM_LANES];
-    const double *row[ARM_LANES];
+    const double *row[ARM_LANES], *A1[ARM_LANES], *G[ARM_LANES];
     int i, j, k, l;
+    for (l = 0; l < W; l++) {
+        A1[l] = m[l]->d->A1;
+        G[l] = m[l]->d->G;
+    }
     for (k = 0; k < ND + 1; k++)
         for (j = 0; j < NQ; j++) {
             for (l = 0; l < W; l++) {
-                row[l] = k == 0 ? m[l]->d->A1 + j * NQ : m[l]->d->G + ((k - 1) * NQ + j) * NQ;
+                row[l] = k == 0 ? A1[l] + j * NQ : G[l] + ((k - 1) * NQ + j) * NQ;
                 s[l] = 0.0;
             }
             for (i = 0; i < NQ; i++)
