@@ -370,6 +370,16 @@ def _plants_of(spec: str):
     return default_plants(int(n) if n else 5)
 
 
+def _atlas_workers(workers: int | None) -> int | None:
+    """``--workers``: one process per core by default (measured 1.6x the in-process threads on 2 cores:
+    the metrics run in parallel too); 1 runs in this process."""
+    if workers is None:
+        from .engine import default_threads
+
+        workers = default_threads()
+    return None if workers == 1 else workers
+
+
 def _cmd_atlas(args: argparse.Namespace) -> int:
     import shlex
 
@@ -402,7 +412,7 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     plants = _plants_of(opts["plants"])
     try:
         res = atlas(controllers, args.gain_set, plants=plants, sigmas=sigmas, seeds=seeds, sensors=args.sensors,
-                    t_end=args.t_end, out=runs, max_workers=args.workers, progress=not args.quiet)
+                    t_end=args.t_end, out=runs, max_workers=_atlas_workers(args.workers), progress=not args.quiet)
     except KeyboardInterrupt:
         from .sweep import read_rows
 
@@ -640,7 +650,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--t-end", type=_type("> 0"), default=10.0,
                    help="simulated time per run [s] (>= 7; >= 8.79 with a shaped STA)")
     p.add_argument("--workers", type=_type(">= 1", integer=True), default=None,
-                   help="local processes (default: none, the runs use all cores through the engine's threads)")
+                   help="local processes, one engine thread each (default: one per core; 1 runs in this "
+                        "process on the engine's threads)")
     p.add_argument("--out", default="flexctl-out/atlas", help="output folder (runs.jsonl in it is resumed)")
     p.add_argument("--quick", action="store_true", help="a small atlas (sta, pd, sta+zvd on 3 x 3 plants, "
                    "sigma 0, one seed) unless the options say otherwise")

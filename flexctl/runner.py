@@ -338,11 +338,12 @@ DEMO_STAGES = ("Table 1 grid", "breaking sigma (acceleration)", "breaking sigma 
                "decoupling variants", "figures", "modal analysis", "plant FMU", "vibration study",
                "controller comparison", "robustness atlas", "verdict on both axes")
 
-#: Seconds per stage of `demo` (full, quick), measured on 2 cores shared with other jobs (load average
-#: 3 to 7.6) and used until a run has left its own ``timings.json``; the ETA uses only their ratios.
+#: Seconds per stage of `demo` (full, quick), measured on 2 cores at load average 1-2 (2026-12-17:
+#: full 160 s, quick 17 s) and used until a run has left its own ``timings.json``; the ETA uses
+#: only their ratios.
 DEMO_STAGE_SECONDS = {
-    False: (9.1, 12.2, 7.9, 1.7, 0.6, 15.9, 1.0, 3.2, 86.0, 505.1, 60.0, 200.0),
-    True: (0.54, 0.26, 0.23, 0.61, 0.06, 9.3, 1.2, 3.5, 5.0, 1.7, 5.0, 5.0),
+    False: (1.4, 1.2, 0.8, 0.4, 0.2, 5.2, 0.8, 2.7, 27.7, 64.8, 11.2, 43.5),
+    True: (0.23, 0.13, 0.13, 0.31, 0.06, 6.1, 0.72, 2.6, 1.8, 0.46, 2.2, 1.9),
 }
 
 #: The file in the demo's output folder holding the measured duration of each stage.
