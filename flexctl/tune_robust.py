@@ -106,6 +106,18 @@ def robust_protocol(box: Any = None, sobol: int = 16, seed: int = 0, seeds: int 
                     t_end: float = 10.0) -> RobustProtocol:
     """The protocol on `box` (default `flexctl.robustness.DEFAULT_BOX`).
 
+    Parameters
+    ----------
+    box : flexctl.robustness.UncertaintyBox, optional
+        A box with the axes ``payload``, ``EI0``, ``EI1`` and the group ``EI``
+        (both links), as `DEFAULT_BOX` has.
+    sobol, seed : int
+        Sobol points of the whole box and their scrambling seed.
+    seeds : int
+        Seeds per sigma level at each corner.
+    t_end : float
+        Run length [s] (> 6).
+
     Examples
     --------
     >>> from flexctl.tune_robust import robust_protocol
@@ -122,7 +134,7 @@ def robust_protocol(box: Any = None, sobol: int = 16, seed: int = 0, seeds: int 
     sample = box.sobol(sobol, seed=seed).params if sobol else []
     corners3, coords3 = box.corners(["payload", "EI0", "EI1"])
     plants = [centre] + list(sample) + list(corners3)
-    labels = (["centre"] + [f"sobol {i}" for i in range(len(sample))]
+    labels = (["every factor 1"] + [f"sobol {i}" for i in range(len(sample))]
               + [", ".join(f"{k} x{c[k]:g}" for k in ("payload", "EI0", "EI1")) for c in coords3])
     corners = box.corners(["payload", "EI"]).params
     return RobustProtocol(tuple(plants), tuple(corners), tuple(labels), seeds, t_end, box=repr(box))
