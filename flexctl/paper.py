@@ -410,7 +410,7 @@ def _compare(fig, rows: int, t: np.ndarray, curves: dict[str, list[np.ndarray]],
             axes[0, 1].set_title(f"until the first run stops (t = {span[1]:.3g} s)", fontsize=8)
     axes[-1, 0].set_xlabel("$t$ [s]")
     axes[-1, 1].set_xlabel("$t$ [s]")
-    handles, labels = {}, {}
+    handles = {}
     for a in axes.ravel():
         for h, lab in zip(*a.get_legend_handles_labels()):
             handles.setdefault(lab, h)

@@ -16,7 +16,6 @@ the precision max |theta - theta_F| over t >= t_end + 1 s and the peak torque.
 from __future__ import annotations
 
 import csv
-import dataclasses
 import math
 from pathlib import Path
 from typing import Any, Callable

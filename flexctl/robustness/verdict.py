@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
-import numpy as np
 
 from .runs import CONTROLLERS, TARGETS, atlas, make_controller
 from .box import DEFAULT_BOX, Plants, UncertaintyBox
