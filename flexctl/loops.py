@@ -47,9 +47,6 @@ from .reference import reference as reference_block
 from .reference import trajectory
 from .sensors import SensorModel, delay_block, measured_names, sensor_block, sensor_noise, MEASURED_SUFFIX
 
-#: Exact measurement (no quantisation, no noise): noise alone on `SensorModel`'s rule.
-_EXACT = SensorModel(encoder_counts=None)
-
 __all__ = ["zoh_plant", "closed_loop", "simulate", "LoopResult", "simulate_batch", "BatchResult",
            "loop_outputs"]
 
@@ -264,7 +261,6 @@ class _ResultAPI:
 
     def __call__(self, squeeze: bool | None = None) -> Any:
         """A copy whose ``outputs``, ``states`` and ``inputs`` use python-control's `squeeze`."""
-        import copy
 
         other = copy.copy(self)
         other.__dict__.pop("_time_response", None)
@@ -765,8 +761,8 @@ def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: Fl
                 break
             qa, dqa, za = q[idx], dq[idx], z[idx]
             qm, dqm = qa, dqa
-            if sensors is not None or noise is not None:     # the controller reads the measurement
-                qm, dqm = (sensors or _EXACT).measure(qa, dqa, None if noise is None else noise[idx, k])
+            if sensors is not None:     # the controller reads the measurement (noise exists only with sensors)
+                qm, dqm = sensors.measure(qa, dqa, None if noise is None else noise[idx, k])
             sig = Signals(qm, dqm, *[np.broadcast_to(x[:, k], (idx.size, 2)) for x in (pos, vel, acc)])
             tau, s, rate = law.evaluate(za, sig, g)
             computed_ok = np.isfinite(tau).all(axis=1)
