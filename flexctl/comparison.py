@@ -34,7 +34,7 @@ import numpy as np
 from .controllers.block import DEFAULT_TAU_MAX
 from .stats import BreakingSigma, bisect_first, breaking_sigma, sigma_axis, wilson_interval
 
-__all__ = ["SigmaRunner", "bracket", "CONFIGS", "VARIANTS", "COMPARISON_AXIS", "TABLE1_SIGMAS", "Variant", "variants", "BreakRow",
+__all__ = ["SigmaRunner", "bracket", "breaking", "CONFIGS", "VARIANTS", "COMPARISON_AXIS", "TABLE1_SIGMAS", "Variant", "variants", "BreakRow",
            "Table1Row", "breaking_markdown", "table1_markdown", "verdict", "run_comparison", "gain_sets_markdown",
            "plot_breaking", "write_comparison", "update_docs", "generated_block", "summary_markdown", "write_texts"]
 
@@ -159,6 +159,21 @@ def bracket(run: SigmaRunner, axis: Sequence[float]) -> BreakingSigma:
     return breaking_sigma(got, [run.counts[s] for s in got], n)
 
 
+def breaking(run: SigmaRunner, axis: Sequence[float]) -> BreakingSigma:
+    """The breaking sigma of `run`: 0 where half the seeds already diverge without disturbance, else `bracket`.
+
+    Examples
+    --------
+    >>> from flexctl.comparison import SigmaRunner, breaking
+    >>> from flexctl.controllers import smc
+    >>> breaking(SigmaRunner(smc(), seeds=2, t_end=4.5), (10.0, 1e4)).sigmas[0]
+    10.0
+    """
+    if 2 * run.count(0.0) >= run.seeds:
+        return BreakingSigma(0.0, 0.0, 0.0, (0.0,), (run.counts[0.0],), run.seeds)
+    return bracket(run, axis)
+
+
 @dataclass(frozen=True)
 class BreakRow:
     """One row of the breaking-sigma table."""
@@ -208,10 +223,7 @@ def _rows_for(variant: Variant, config: str, seeds: int, t_end: float, axis: Seq
                             _median([max(m.saturation_fraction) for m in ms])))
     nominal = _metrics(run.batch(0.0), run.setup)[0]
     run.batches.clear()
-    if nominal.diverged:        # no disturbance needed: the breaking sigma is 0
-        br = BreakingSigma(0.0, 0.0, 0.0, (0.0,), (run.counts[0.0],), seeds)
-    else:
-        br = bracket(run, axis)
+    br = breaking(run, axis)
     return BreakRow(variant.name, config, br, float(nominal.precision), float(max(nominal.peak_torque))), t1
 
 

@@ -21,9 +21,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["plot_heatmaps", "heatmap_cells"]
+__all__ = ["plot_heatmaps", "heatmap_cells", "WHO_FAILED"]
 
-_LETTERS = {"controller": "C", "actuator": "A", "model": "M"}
+#: Who can fail a run (`flexctl.robustness.runs.who_failed`) and the letter that marks it in tables and maps.
+WHO_FAILED = {"controller": "C", "actuator": "A", "model": "M"}
 
 
 def heatmap_cells(rows: Sequence[dict[str, Any]], controller: str, metric: str) -> dict[tuple, dict[str, Any]]:
@@ -45,7 +46,7 @@ def heatmap_cells(rows: Sequence[dict[str, Any]], controller: str, metric: str) 
     for xy, rs in groups.items():
         vals = [r[metric] for r in rs if not r["diverged"] and r.get(metric) is not None]
         div = [r for r in rs if r["diverged"]]
-        who = Counter(_LETTERS.get(r["who_failed"], "?") for r in div).most_common(1)
+        who = Counter(WHO_FAILED.get(r["who_failed"], "?") for r in div).most_common(1)
         cells[xy] = {"value": max(vals) if vals else None, "runs": len(rs), "diverged": len(div),
                      "who": who[0][0] if who else ""}
     return cells

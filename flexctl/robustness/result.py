@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["AtlasResult"]
+from .heatmap import WHO_FAILED
 
-_LETTERS = {"controller": "C", "actuator": "A", "model": "M"}
+__all__ = ["AtlasResult"]
 
 _SUMMARY_COLUMNS = ("controller", "runs", "diverged", "controller_failed", "actuator_failed", "model_failed",
                     "meets_targets", "precision_median", "precision_max", "residual_tip_max_mm", "peak_torque_max")
@@ -39,7 +39,7 @@ class AtlasResult:
 
     def __repr__(self) -> str:
         div = [r for r in self.rows if r["diverged"]]
-        who = {w: sum(r["who_failed"] == w for r in div) for w in _LETTERS}
+        who = {w: sum(r["who_failed"] == w for r in div) for w in WHO_FAILED}
         by = ", ".join(f"{w} {n}" for w, n in who.items() if n)
         ctrls = len({r["controller"] for r in self.rows})
         return (f"AtlasResult({len(self.rows)} runs" + (f" of {ctrls} controllers" if ctrls else "")
@@ -55,7 +55,7 @@ class AtlasResult:
             ok = [r for r in rs if not r["diverged"]]
             prec = [r["precision"] for r in ok]
             out.append({"controller": rs[0]["label"], "runs": len(rs), "diverged": len(rs) - len(ok),
-                        **{f"{w}_failed": sum(r["who_failed"] == w for r in rs) for w in _LETTERS},
+                        **{f"{w}_failed": sum(r["who_failed"] == w for r in rs) for w in WHO_FAILED},
                         "meets_targets": sum(bool(r["meets_targets"]) for r in rs),
                         "precision_median": float(np.median(prec)) if prec else None,
                         "precision_max": max(prec) if prec else None,

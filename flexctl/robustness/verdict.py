@@ -26,6 +26,7 @@ from typing import Any, Callable, Sequence
 
 from .runs import CONTROLLERS, TARGETS, atlas, make_controller
 from .box import DEFAULT_BOX, Plants, UncertaintyBox
+from .heatmap import WHO_FAILED
 
 __all__ = ["VerdictRow", "VIBRATION_KEYS", "box_sample", "two_axis_rows", "two_axis_markdown", "two_axis_summary",
            "write_two_axes"]
@@ -79,19 +80,9 @@ def _corner_label(p: Any) -> str:
     return f"payload x{c['payload']:g}, EI x{c['EI0']:g}"
 
 
-def _breaking(run: Any, axis: Sequence[float]) -> Any:
-    """The breaking sigma of a `SigmaRunner`: 0 where half the runs already diverge without disturbance."""
-    from ..comparison import bracket
-    from ..stats import BreakingSigma
-
-    if 2 * run.count(0.0) >= run.seeds:
-        return BreakingSigma(0.0, 0.0, 0.0, (0.0,), (run.counts[0.0],), run.seeds)
-    return bracket(run, axis)
-
-
 def _row(args: tuple) -> VerdictRow:
     """One (controller, gain set): the three measurements."""
-    from ..comparison import SigmaRunner
+    from ..comparison import SigmaRunner, breaking
 
     key, gain_set, seeds, t_end, axis, plants, box = args
     try:
@@ -100,15 +91,13 @@ def _row(args: tuple) -> VerdictRow:
         return VerdictRow(key, gain_set, None, None, "", math.nan, 0, {}, f"no {gain_set!r} gain set shipped")
     res = atlas([key], gain_set, plants=plants, t_end=t_end, progress=False)
     n = len(res.rows)
-    failed: dict[str, int] = {}
-    for r in res.rows:
-        if r["diverged"]:
-            failed[r["who_failed"]] = failed.get(r["who_failed"], 0) + 1
+    counts = res.summary()[0]
+    failed = {w: counts[f"{w}_failed"] for w in WHO_FAILED if counts[f"{w}_failed"]}
     fraction = sum(_meets(r, key) for r in res.rows) / n
-    nominal = _breaking(SigmaRunner(block, seeds, t_end, threads=1), axis)
+    nominal = breaking(SigmaRunner(block, seeds, t_end, threads=1), axis)
     worst, where = None, ""
     for corner in box.corners(["payload", "EI"]).params:
-        b = _breaking(SigmaRunner(block, seeds, t_end, threads=1, arm=corner), axis)
+        b = breaking(SigmaRunner(block, seeds, t_end, threads=1, arm=corner), axis)
         if worst is None or b.value < worst.value:
             worst, where = b, _corner_label(corner)
     return VerdictRow(key, gain_set, nominal, worst, where, fraction, n, failed)
