@@ -178,8 +178,7 @@ def _violation(row: dict[str, Any], protocol: RobustProtocol, residual: bool) ->
     return ""
 
 
-def check_plants(controller: str, block: Any, protocol: RobustProtocol, threads: int | None = 1,
-                 shaped_block: Any = None) -> RobustVerdict:
+def check_plants(controller: str, block: Any, protocol: RobustProtocol, threads: int | None = 1) -> RobustVerdict:
     """The sigma = 0 constraints of `protocol` for `block` on every sampled plant.
 
     Parameters
@@ -192,8 +191,6 @@ def check_plants(controller: str, block: Any, protocol: RobustProtocol, threads:
     protocol : RobustProtocol
     threads : int, optional
         Engine threads.
-    shaped_block : control.NonlinearIOSystem, optional
-        The block for the shaped run (default: `block`).
 
     Examples
     --------
@@ -206,15 +203,16 @@ def check_plants(controller: str, block: Any, protocol: RobustProtocol, threads:
     (True, 1.0)
     """
     plants = list(protocol.plants)
-    shaper = VIBRATION_CONTROLLERS.get(controller, "none")
     vibration = controller in VIBRATION_CONTROLLERS
+    shaper = VIBRATION_CONTROLLERS.get(controller)
+    unshaped = vibration and shaper is None           # its residual is constrained on the move itself
     rows = _rows(controller, block, protocol, plants, 0.0, [0], threads)
-    whys = [_violation(r, protocol, residual=vibration and shaper is None) for r in rows]
+    whys = [_violation(r, protocol, residual=unshaped) for r in rows]
     residual = ([math.inf if r["residual_tip"] is None else r["residual_tip"] for r in rows]
-                if vibration and shaper is None else [math.nan] * len(rows))
+                if unshaped else [math.nan] * len(rows))
     runs = len(plants)
-    if vibration and shaper is not None:
-        shaped = _rows(f"{controller}+{shaper.lower()}", shaped_block or block, protocol, plants, 0.0, [0], threads)
+    if shaper is not None:
+        shaped = _rows(f"{controller}+{shaper.lower()}", block, protocol, plants, 0.0, [0], threads)
         runs += len(plants)
         for i, rs in enumerate(shaped):
             residual[i] = rs["residual_tip"] if rs["residual_tip"] is not None else math.inf
@@ -225,7 +223,7 @@ def check_plants(controller: str, block: Any, protocol: RobustProtocol, threads:
     why = f"{whys[bad[0]]} on plant {protocol.labels[bad[0]]} ({len(bad)} of {len(rows)} plants fail)" if bad else ""
     prec = [math.inf if r["precision"] is None else r["precision"] for r in rows]
     sat = [r["saturation"] for r in rows if r["saturation"] is not None]
-    fin = [v for v in residual if v is not None and not math.isnan(v)]
+    fin = [v for v in residual if not math.isnan(v)]
     per_plant = [dict(precision=p, residual=v, why=w) for p, v, w in zip(prec, residual, whys)]
     return RobustVerdict(not bad, round(1.0 - len(bad) / len(rows), 6), max(prec), max(sat, default=math.nan),
                          max(fin) if fin else math.nan, runs, why, per_plant)
