@@ -395,9 +395,9 @@ def write_timings(out: str | Path, quick: bool, durations: list[float]) -> Path:
            "total_s": round(float(sum(durations)), 1),
            "machine": f"{os.cpu_count()} cores, load {load} at the end, {platform.machine()}, "
                       f"Python {platform.python_version()}"}
-    path = Path(out) / TIMINGS_FILE
-    path.write_text(json.dumps(rec, indent=1) + "\n")
-    return path
+    from .comparison import write_texts        # atomic: an interrupted write leaves the last timings
+
+    return write_texts(out, {TIMINGS_FILE: json.dumps(rec, indent=1) + "\n"})[TIMINGS_FILE]
 
 
 def _comparison(out: Path, quick: bool) -> dict[str, Path]:
