@@ -420,8 +420,10 @@ def check_atlas(controllers: Any, gain_set: str, sigmas: Any, seeds: Any, sensor
             raise ValueError(f"t_end must be >= {lo:.3g} s for {c!r} (precision over t >= {precision_from:g} s "
                              f"and 2 s of residual window after its move), got {t_end!r}")
         make_controller(c, gain_set)
-    if t_end > 3600:
-        raise ValueError(f"t_end must be <= 3600 s, got {t_end!r}")
+    from ..runner import MAX_T_END
+
+    if t_end > MAX_T_END:
+        raise ValueError(f"t_end must be <= {MAX_T_END:g} s, got {t_end!r}")
     return controllers, tuple(float(s) for s in sigmas), tuple(int(s) for s in seeds), label
 
 
