@@ -523,9 +523,3 @@ def plot_robustness(table: Sequence[dict[str, Any]], path: str | os.PathLike, me
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
-
-
-
-# the former private names (flexctl.tune uses them)
-_append = append_row
-_truncate_partial_line = truncate_partial_line

@@ -283,7 +283,7 @@ def _evaluate_job(args: tuple) -> dict[str, Any]:
 def _run_stage(controller: str, points: list[dict], stage: int, seeds: int, t_end: float, axis: Sequence[float],
                tau_max: Any, done: dict[str, Candidate], fh, pool, bar, objective: str = "sigma",
                protocol: Any = None) -> None:
-    from .sweep import _append
+    from .sweep import append_row
 
     todo, keys = [], set()
     for g in points:
@@ -295,7 +295,7 @@ def _run_stage(controller: str, points: list[dict], stage: int, seeds: int, t_en
     jobs = [(controller, g, seeds, t_end, tuple(axis), tau_max, stage, objective, protocol) for g in todo]
     results = pool.map(_evaluate_job, jobs) if pool is not None else map(_evaluate_job, jobs)
     for row in results:
-        _append(fh, row)
+        append_row(fh, row)
         done[row["key"]] = Candidate(**row)
         bar.advance(note=f"stage {stage}: sigma_break {row['breaking_sigma']:g}" if row["feasible"]
                     else f"stage {stage}: infeasible ({row['passed']:.0%} of plants pass)")
@@ -359,7 +359,7 @@ def tune(controller: str, candidates: int = 64, refine: int = 32, seeds: int | N
     (True, True)
     """
     from .progress import Progress
-    from .sweep import _truncate_partial_line, read_rows
+    from .sweep import read_rows, truncate_partial_line
 
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
@@ -383,7 +383,7 @@ def tune(controller: str, candidates: int = 64, refine: int = 32, seeds: int | N
         protocol = robust_protocol(seeds=seeds, t_end=t_end)
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _truncate_partial_line(path)
+    truncate_partial_line(path)
     done = {r["key"]: Candidate(**r) for r in read_rows(path) if "stage" in r}
     space = spaces[controller]
     first = [untuned[controller]] + _sobol(space, candidates, seed)
