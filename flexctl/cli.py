@@ -327,7 +327,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         wanted = {p["key"] for p in grid.points()}
         saved = sum(1 for r in read_rows(runs) if r.get("key") in wanted) if runs.is_file() else 0
         print(f"\nflexctl: interrupted; {saved} of {len(wanted)} runs are saved in {runs}. "
-              f"Resume (only the missing runs are made) with:\n  {_sweep_command(args)}", file=sys.stderr)
+              f"Resume (only the missing runs are made) with:\n  {_resume_command(args)}", file=sys.stderr)
         return 130
     paths = res.write_summary(out)
     print(res.summary_markdown(["rms_position_error", "peak_tip_deflection", "precision"]))
@@ -381,8 +381,6 @@ def _atlas_workers(workers: int | None) -> int | None:
 
 
 def _cmd_atlas(args: argparse.Namespace) -> int:
-    import shlex
-
     from .robustness.runs import atlas, available, check_atlas
 
     given = {k: getattr(args, k) for k in _ATLAS_QUICK}
@@ -416,9 +414,8 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         from .sweep import read_rows
 
-        command = shlex.join(["flexctl", *getattr(args, "argv", ["atlas"])])
         print(f"\nflexctl: interrupted; {len(read_rows(runs))} finished runs are kept in {runs}. "
-              f"Resume with: {command}", file=sys.stderr)
+              f"Resume with: {_resume_command(args)}", file=sys.stderr)
         return 130
     paths = res.write(out)
     print(res.table())
@@ -427,21 +424,11 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep_command(args: argparse.Namespace) -> str:
-    """The ``flexctl sweep`` command line of `args`: the same grid, the same --out (it resumes)."""
+def _resume_command(args: argparse.Namespace) -> str:
+    """The command line that was run (``args.argv``, set by `main`): rerun as is, it resumes from its --out."""
     import shlex
 
-    nums = lambda xs: ",".join(repr(float(x)) for x in xs)  # noqa: E731 - repr: exact round trip
-    seeds = args.seeds
-    words = ["flexctl", "sweep", "--controllers", ",".join(args.controllers), "--sigma", nums(args.sigma),
-             "--seeds", str(len(seeds)) if list(seeds) == list(range(len(seeds))) else ",".join(map(str, seeds)),
-             "--mp", nums(args.mp), "--ei-scale", nums(args.ei_scale), "--t-end", repr(float(args.t_end)),
-             "--scaling", args.scaling]
-    if args.workers is not None:
-        words += ["--workers", str(args.workers)]
-    if args.quiet:
-        words.append("--quiet")
-    return shlex.join(words + ["--out", str(args.out)])
+    return shlex.join(["flexctl", *args.argv])
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
