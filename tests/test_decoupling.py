@@ -55,16 +55,22 @@ def test_c_collocated_law_equals_python_law_point_by_point(block):
         np.testing.assert_allclose(rate_c, rate_p[0], rtol=1e-12, atol=1e-12)
 
 
-def test_engine_equals_python_path_with_collocated_variant_on_a_softer_arm():
-    """3 s of the eq. 41 move at 1 kHz on EI x 0.8, payload x 1.5: engine and numpy agree to 1e-12."""
-    T = np.arange(0.0, 3.0, 1e-3)
-    ctrl = computed_torque(lam=10.0, K=300.0, decoupling="collocated")
-    arm = ArmParameters(EI1=0.8, EI2=0.8, mp=0.15)
+def _engine_and_numpy(ctrl, arm, t_end):
+    """The eq. 41 move on `arm` for `t_end` s at 1 kHz, on the engine and on the numpy fallback; both kept
+    running, and their joint angles and tip deflections equal to 1e-12."""
+    T = np.arange(0.0, t_end, 1e-3)
     c = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=arm)
     p = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=arm, backend="numpy")
     assert c.diverged.tolist() == p.diverged.tolist() == [False]
     np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-12)
     np.testing.assert_allclose(c.tip_deflection, p.tip_deflection, rtol=0, atol=1e-12)
+    return c, p
+
+
+def test_engine_equals_python_path_with_collocated_variant_on_a_softer_arm():
+    """3 s of the eq. 41 move at 1 kHz on EI x 0.8, payload x 1.5: engine and numpy agree to 1e-12."""
+    ctrl = computed_torque(lam=10.0, K=300.0, decoupling="collocated")
+    c, p = _engine_and_numpy(ctrl, ArmParameters(EI1=0.8, EI2=0.8, mp=0.15), 3.0)
     np.testing.assert_allclose(c.tau, p.tau, rtol=1e-9, atol=1e-11)
 
 
@@ -141,12 +147,6 @@ def test_composite_K_zero_is_the_law_without_it():
 
 def test_engine_equals_python_path_for_the_composite_with_K_on_the_worst_corner():
     """2 s of the move, composite with K = 1000 on hubs x 0.8, payload x 1.5, EI x 0.8: to 1e-12."""
-    T = np.arange(0.0, 2.0, 1e-3)
     ctrl = composite_smc(lam=100.0, K=1000.0, k1=3.0, k2=5.0, phi=0.01, modes=[0, 1])
-    arm = ArmParameters(Jh1=0.08, Jh2=0.08, mp=0.15, EI1=0.8, EI2=0.8)
-    c = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=arm)
-    p = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=arm, backend="numpy")
-    assert c.diverged.tolist() == p.diverged.tolist() == [False]
-    np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(c.tip_deflection, p.tip_deflection, rtol=0, atol=1e-12)
+    c, p = _engine_and_numpy(ctrl, ArmParameters(Jh1=0.08, Jh2=0.08, mp=0.15, EI1=0.8, EI2=0.8), 2.0)
     np.testing.assert_allclose(c.controller_states, p.controller_states, rtol=1e-9, atol=1e-12)
