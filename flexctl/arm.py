@@ -1,13 +1,19 @@
-"""Numeric model of the planar two-link flexible arm (De Luca & Siciliano 1991).
+"""Numeric model of a planar arm of flexible links.
 
-Generalized coordinates ``q = [theta1, theta2, delta_1(1..n), delta_2(1..n)]``
-with ``n`` clamped-mass modes per link. The equations of motion are::
+Generalized coordinates ``q = [theta_0..theta_{n-1}, delta_0(1..n_0), ..., delta_{n-1}(1..n_{n-1})]``
+with ``n_i`` clamped-mass modes on link i. The equations of motion are::
 
     B(q) q'' + h(q, q') + D q' + K q + f(theta') = Q (tau + d),
 
-with ``Q = [I_2; 0]``. ``B`` is the paper's closed form, first order in the
-deflections. Every entry of it is a constant, a constant times cos(theta2),
-or sin(theta2) times a term linear in delta, so::
+with ``Q = [I_n; 0]``. Two kinetic energies are available
+(``ArmParameters.model``):
+
+- ``"exact"``: the assumed-modes field's kinetic energy kept exactly, for any
+  number of links (`flexctl.kinetics`). ``B`` is a Gram matrix, positive
+  definite for every ``q``.
+- ``"first_order"``: the paper's two-link closed form (De Luca & Siciliano
+  1991), first order in the deflections. Every entry of it is a constant, a
+  constant times cos(theta2), or sin(theta2) times a term linear in delta, so::
 
     B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k
 
@@ -25,6 +31,7 @@ import math
 import numpy as np
 from scipy.linalg import lapack
 
+from .kinetics import ExactKinetics
 from .modes import arm_modes
 from .params import ArmParameters
 
@@ -37,7 +44,7 @@ MAX_TIP_DEFLECTION_RATIO = 0.2
 
 
 class ModelValidityError(ValueError):
-    """The state is outside the range in which the first-order model is valid."""
+    """The state is outside the range in which the model is valid."""
 
 
 @dataclass(frozen=True)
@@ -54,7 +61,7 @@ class Energy:
 
 
 class FlexibleArm:
-    """Dynamics and kinematics of the two-link flexible arm.
+    """Dynamics and kinematics of a planar arm of flexible links.
 
     Parameters
     ----------
@@ -81,27 +88,42 @@ class FlexibleArm:
         if not isinstance(params, ArmParameters):
             raise ValueError(f"FlexibleArm: params must be ArmParameters, got {type(params).__name__}")
         self.params = params
-        self.link1, self.link2 = arm_modes(params)
-        n = params.n_modes
-        self.n_modes = n
-        self.n_delta = 2 * n
-        self.n_q = 2 + 2 * n
-        self.i1 = slice(2, 2 + n)          # link-1 modal coordinates in q
-        self.i2 = slice(2 + n, 2 + 2 * n)  # link-2 modal coordinates in q
-        self._modal_constants()
-        self.A0, self.A1, self.G = self._inertia_structure()
+        self.link_modes = arm_modes(params)
+        nl = params.n_links
+        counts = params.modes_per_link
+        self.n_links = nl
+        self.modes_per_link = counts
+        self.n_modes = params.n_modes
+        self.n_delta = sum(counts)
+        self.n_q = nl + self.n_delta
+        starts = np.cumsum((nl,) + counts)
+        #: Modal coordinates of each link in q.
+        self.link_slices = tuple(slice(int(starts[i]), int(starts[i + 1])) for i in range(nl))
+        self.model = params.model
         self.K = self._stiffness()
         self.D = self._damping()
-        # Flattened copies for the hot path.
-        self._G_flat = self.G.reshape(self.n_delta, -1)
-        self._AG_rows = np.vstack([self.A1, self.G.reshape(self.n_delta * self.n_q, self.n_q)])
         self._Kd, self._Dd = np.diag(self.K).copy(), np.diag(self.D).copy()
-        self._viscous = np.array([params.viscous1, params.viscous2])
-        self._coulomb = np.array([params.coulomb1, params.coulomb2])
+        self._viscous = np.array([link.viscous for link in params.links])
+        self._coulomb = np.array([link.coulomb for link in params.links])
         self._has_friction = bool(np.any(self._viscous) or np.any(self._coulomb))
-        self._tip_phi = np.zeros((2, self.n_q))
-        self._tip_phi[0, self.i1], self._tip_phi[1, self.i2] = self.link1.phi_e, self.link2.phi_e
-        self._w_max = MAX_TIP_DEFLECTION_RATIO * np.array([params.l1, params.l2])
+        self._tip_phi = np.zeros((nl, self.n_q))
+        self._tip_dphi = np.zeros((nl, self.n_q))
+        for i, (sl, lm) in enumerate(zip(self.link_slices, self.link_modes)):
+            self._tip_phi[i, sl], self._tip_dphi[i, sl] = lm.phi_e, lm.dphi_e
+        self._lengths = np.array([link.length for link in params.links])
+        self._w_max = MAX_TIP_DEFLECTION_RATIO * self._lengths
+        if nl == 2:
+            self.link1, self.link2 = self.link_modes
+            self.i1, self.i2 = self.link_slices
+            self._modal_constants()
+        if self.model == "first_order":
+            self.A0, self.A1, self.G = self._inertia_structure()
+            self._G_flat = self.G.reshape(self.n_delta, -1)
+            self._AG_rows = np.vstack([self.A1, self.G.reshape(self.n_delta * self.n_q, self.n_q)])
+        else:
+            self.kinetics = ExactKinetics(params, self.link_modes)
+            self._mass = self.kinetics.mass
+            self._bias = self.kinetics.bias
 
     # ------------------------------------------------------------------ setup
     def _modal_constants(self) -> None:
@@ -121,7 +143,8 @@ class FlexibleArm:
 
     def _inertia_structure(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Constant matrices of ``B = A0 + c2 A1 + s2 sum_k delta_k G_k`` (§1.4 of the notes)."""
-        p, n, N = self.params, self.n_modes, self.n_q
+        p, N = self.params, self.n_q
+        n1, n2 = self.modes_per_link
         i1, i2 = self.i1, self.i2
         phi1, dphi1, a2, g2, md, Jt, Mt = self.phi1, self.dphi1, self.a2, self.g2, self.md, self.Jt, self.Mt
         l1 = p.l1
@@ -133,9 +156,9 @@ class FlexibleArm:
         A0[1, 1] = Jt
         A0[1, i1] = Jt * dphi1
         A0[1, i2] = g2
-        A0[i1, i1] = p.m1 * np.eye(n)
+        A0[i1, i1] = p.m1 * np.eye(n1)
         A0[i1, i2] = np.outer(dphi1, g2)
-        A0[i2, i2] = p.m2 * np.eye(n)
+        A0[i2, i2] = p.m2 * np.eye(n2)
         A1[0, 0] = 2 * md * l1
         A1[0, 1] = md * l1
         A1[0, i1] = md * (phi1 + l1 * dphi1)
@@ -144,10 +167,10 @@ class FlexibleArm:
         A1[i1, i1] = md * (np.outer(phi1, dphi1) + np.outer(dphi1, phi1))
         A1[i1, i2] = np.outer(phi1, a2)
         # G[k]: coefficient of s2 * delta_k. First link-1 deflections, then link-2.
-        G = np.zeros((2 * n, N, N))
+        G = np.zeros((n1 + n2, N, N))
         t1 = phi1 - l1 * dphi1          # d t1 / d delta_1k
         sym = np.outer(phi1, dphi1) + np.outer(dphi1, phi1)
-        for k in range(n):
+        for k in range(n1):
             Gk = G[k]                   # delta_1k
             Gk[0, 0] = 2 * md * t1[k]
             Gk[0, 1] = md * t1[k]
@@ -155,7 +178,8 @@ class FlexibleArm:
             Gk[0, i2] = a2 * t1[k]
             Gk[1, i1] = -md * phi1 * dphi1[k]
             Gk[i1, i2] = -np.outer(phi1, a2) * dphi1[k]
-            Gk = G[n + k]               # delta_2k
+        for k in range(n2):
+            Gk = G[n1 + k]              # delta_2k
             Gk[0, 0] = -2 * l1 * a2[k]
             Gk[0, 1] = -l1 * a2[k]
             Gk[0, i1] = -(phi1 + l1 * dphi1) * a2[k]
@@ -165,19 +189,16 @@ class FlexibleArm:
         return symmetrize(A0), symmetrize(A1), np.array([symmetrize(g) for g in G])
 
     def _stiffness(self) -> np.ndarray:
-        p = self.params
-        k = np.concatenate([p.m1 * self.link1.omega**2, p.m2 * self.link2.omega**2])
-        return np.diag(np.concatenate([[0.0, 0.0], k]))
+        k = [link.mass * lm.omega**2 for link, lm in zip(self.params.links, self.link_modes)]
+        return np.diag(np.concatenate([np.zeros(self.n_links)] + k))
 
     def _damping(self) -> np.ndarray:
-        p = self.params
-        d = np.concatenate([2 * p.zeta1 * p.m1 * self.link1.omega,
-                            2 * p.zeta2 * p.m2 * self.link2.omega])
-        return np.diag(np.concatenate([[0.0, 0.0], d]))
+        d = [2 * link.zeta * link.mass * lm.omega for link, lm in zip(self.params.links, self.link_modes)]
+        return np.diag(np.concatenate([np.zeros(self.n_links)] + d))
 
     # --------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """Inertia matrix ``B(q)``, symmetric, first order in the deflections.
+        """Inertia matrix ``B(q)``, symmetric (first order in the deflections for ``model="first_order"``).
 
         Parameters
         ----------
@@ -212,8 +233,8 @@ class FlexibleArm:
         return h
 
     def friction(self, dq: np.ndarray) -> np.ndarray:
-        """Joint friction torques (viscous plus smooth Coulomb), shape (2,)."""
-        w = np.asarray(dq, dtype=float)[:2]
+        """Joint friction torques (viscous plus smooth Coulomb), shape (n_links,)."""
+        w = np.asarray(dq, dtype=float)[:self.n_links]
         return self._viscous * w + self._coulomb * np.tanh(w / self.params.coulomb_velocity)
 
     def generalized_forces(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
@@ -225,9 +246,10 @@ class FlexibleArm:
 
     def _forces(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
         rhs = -self._bias(q, dq) - self._Dd * dq - self._Kd * q
-        rhs[:2] += u
+        nl = self.n_links
+        rhs[:nl] += u
         if self._has_friction:
-            rhs[:2] -= self.friction(dq)
+            rhs[:nl] -= self.friction(dq)
         return rhs
 
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
@@ -241,7 +263,7 @@ class FlexibleArm:
         ----------
         q, dq : array_like, shape (n_q,)
             Coordinates and velocities.
-        tau, d : array_like, shape (2,)
+        tau, d : array_like, shape (n_links,)
             Joint torques and joint disturbance torques [N m].
 
         Raises
@@ -258,8 +280,7 @@ class FlexibleArm:
 
     def _accel(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Unchecked forward dynamics for the simulation hot path (u = tau + d)."""
-        w = self._tip_phi @ q
-        if abs(w[0]) > self._w_max[0] or abs(w[1]) > self._w_max[1]:
+        if np.any(np.abs(self._tip_phi @ q) > self._w_max):
             self.check_validity(q)
         _, x, info = lapack.dposv(self._mass(q), self._forces(q, dq, u))
         if info != 0 or not math.isfinite(x.sum()):
@@ -271,19 +292,18 @@ class FlexibleArm:
     def check_validity(self, q: np.ndarray) -> None:
         """Raise `ModelValidityError` if ``q`` is outside the model's valid range.
 
-        The closed form is first order in the deflections. The range accepted
-        is ``|w_ie| <= MAX_TIP_DEFLECTION_RATIO * l_i`` for both links.
+        The range accepted is ``|w_ie| <= MAX_TIP_DEFLECTION_RATIO * l_i`` for
+        every link: the assumed modes are small-slope Euler-Bernoulli beams.
         """
-        w = self.tip_deflections(q)
-        p = self.params
-        if abs(w[0]) > MAX_TIP_DEFLECTION_RATIO * p.l1 or abs(w[1]) > MAX_TIP_DEFLECTION_RATIO * p.l2:
+        if np.any(np.abs(self.tip_deflections(q)) > self._w_max):
             raise ModelValidityError(self._validity_message(q, "tip deflection beyond the model's range"))
 
     def _validity_message(self, q: np.ndarray, why: str) -> str:
         w = self.tip_deflections(q)
-        p = self.params
-        return (f"FlexibleArm: {why}: tip_deflection[0] = {w[0]:.4g} m ({abs(w[0]) / p.l1:.1%} of link 0), "
-                f"tip_deflection[1] = {w[1]:.4g} m ({abs(w[1]) / p.l2:.1%} of link 1); the first-order model is valid "
+        parts = ", ".join(f"tip_deflection[{i}] = {w[i]:.4g} m ({abs(w[i]) / self._lengths[i]:.1%} of link {i})"
+                          for i in range(self.n_links))
+        model = "first-order" if self.model == "first_order" else "exact"
+        return (f"FlexibleArm: {why}: {parts}; the {model} model is valid "
                 f"for |w_e| <= {MAX_TIP_DEFLECTION_RATIO:.0%} of the link length. "
                 f"State q = {np.array2string(np.asarray(q), precision=4)}")
 
@@ -297,27 +317,26 @@ class FlexibleArm:
         """Net power into the arm: ``(tau + d) . theta' - delta'^T D delta' - f . theta'`` [W]."""
         dq = self._vector(dq, "dq")
         u = np.asarray(tau, dtype=float) + (0.0 if d is None else np.asarray(d, dtype=float))
-        return float(u @ dq[:2] - dq @ self.D @ dq - self.friction(dq) @ dq[:2])
+        nl = self.n_links
+        return float(u @ dq[:nl] - dq @ self.D @ dq - self.friction(dq) @ dq[:nl])
 
     # ------------------------------------------------------------- kinematics
     def tip_deflections(self, q: np.ndarray) -> np.ndarray:
-        """Tip deflections ``w_ie = sum_j phi_ij(l_i) delta_ij`` [m], shape (2,)."""
+        """Tip deflections ``w_ie = sum_j phi_ij(l_i) delta_ij`` [m], shape (n_links,)."""
         return self._tip_phi @ np.asarray(q, dtype=float)
 
     def tip_slopes(self, q: np.ndarray) -> np.ndarray:
-        """Tip slopes ``w'_ie`` [rad], shape (2,)."""
-        q = np.asarray(q, dtype=float)
-        return np.array([self.dphi1 @ q[self.i1], self.dphi2 @ q[self.i2]])
+        """Tip slopes ``w'_ie`` [rad], shape (n_links,)."""
+        return self._tip_dphi @ np.asarray(q, dtype=float)
 
     def tip_angles(self, q: np.ndarray) -> np.ndarray:
-        """Tip angles ``theta_i + w_ie / l_i`` of each link [rad], shape (2,).
+        """Tip angles ``theta_i + w_ie / l_i`` of each link [rad], shape (n_links,).
 
         The angle under which the link's tip is seen from its own joint,
-        measured like ``theta_i`` (link 2's is relative to link 1's tip frame).
+        measured like ``theta_i`` (relative to the previous link's tip frame).
         """
         q = np.asarray(q, dtype=float)
-        w = self.tip_deflections(q)
-        return q[:2] + w / np.array([self.params.l1, self.params.l2])
+        return q[:self.n_links] + self.tip_deflections(q) / self._lengths
 
     def _complex_parts(self, q: np.ndarray) -> tuple:
         p = self.params
@@ -329,12 +348,17 @@ class FlexibleArm:
         return E1, E2, a, b, c
 
     def link_tips(self, q: np.ndarray) -> np.ndarray:
-        """Planar positions of the tips of link 1 and link 2 [m], shape (2, 2).
+        """Planar positions of the tips of every link [m], shape (n_links, 2).
 
-        The end effector is ``p_E = r2 + R(theta1) E1 R(theta2) [l2, w2e]``,
-        with ``E1`` the linearized rotation by the tip slope of link 1.
+        Exact model: each frame turns by its predecessor's tip slope
+        (`flexctl.kinetics`). First-order model: the end effector is
+        ``p_E = r2 + R(theta1) E1 R(theta2) [l2, w2e]``, with ``E1`` the
+        linearized rotation by the tip slope of link 1.
         """
-        E1, E2, a, b, c = self._complex_parts(self._vector(q, "q"))
+        q = self._vector(q, "q")
+        if self.model == "exact":
+            return self.kinetics.link_tips(q)
+        E1, E2, a, b, c = self._complex_parts(q)
         tips = np.array([E1 * a, E1 * (a + b * E2 * c)])
         return np.column_stack([tips.real, tips.imag])
 
@@ -343,8 +367,11 @@ class FlexibleArm:
         return self.link_tips(q)[1]
 
     def jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Jacobians ``J_theta`` (2x2) and ``J_delta`` (2 x n_delta) of eq. (1)."""
+        """Jacobians ``J_theta`` (2 x n_links) and ``J_delta`` (2 x n_delta) of eq. (1)."""
         q = self._vector(q, "q")
+        if self.model == "exact":
+            J = self.kinetics.tip_jacobian(q)
+            return J[:, :self.n_links], J[:, self.n_links:]
         E1, E2, a, b, c = self._complex_parts(q)
         p_E = E1 * (a + b * E2 * c)
         cols = np.empty(self.n_q, dtype=complex)
@@ -359,17 +386,21 @@ class FlexibleArm:
         """End-effector velocity ``J_theta theta' + J_delta delta'`` (eq. 1) [m/s]."""
         Jt, Jd = self.jacobians(q)
         dq = self._vector(dq, "dq")
-        return Jt @ dq[:2] + Jd @ dq[2:]
+        nl = self.n_links
+        return Jt @ dq[:nl] + Jd @ dq[nl:]
 
     def tip_acceleration(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """End-effector acceleration of eq. (2): ``J q'' + J' q'`` [m/s^2]."""
         q, dq, ddq = self._vector(q, "q"), self._vector(dq, "dq"), self._vector(ddq, "ddq")
         Jt, Jd = self.jacobians(q)
-        return Jt @ ddq[:2] + Jd @ ddq[2:] + self.jacobian_rate_times_velocity(q, dq)
+        nl = self.n_links
+        return Jt @ ddq[:nl] + Jd @ ddq[nl:] + self.jacobian_rate_times_velocity(q, dq)
 
     def jacobian_rate_times_velocity(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``J_theta' theta' + J_delta' delta'``, the velocity-product term of eq. (2)."""
         q, dq = self._vector(q, "q"), self._vector(dq, "dq")
+        if self.model == "exact":
+            return self.kinetics.tip_bias_acceleration(q, dq)
         E1, E2, a, b, c = self._complex_parts(q)
         we_dot = np.array([self.phi1 @ dq[self.i1], self.phi2 @ dq[self.i2]])
         da, db, dc = 1j * we_dot[0], 1j * (self.dphi1 @ dq[self.i1]), 1j * we_dot[1]
@@ -382,9 +413,9 @@ class FlexibleArm:
 
     # ---------------------------------------------------------------- helpers
     def _joint_input(self, tau: np.ndarray, d: np.ndarray | None) -> np.ndarray:
-        """Checked ``tau + d`` (d optional), shape (2,)."""
-        u = self._vector(tau, "tau", 2)
-        return u if d is None else u + self._vector(d, "d", 2)
+        """Checked ``tau + d`` (d optional), shape (n_links,)."""
+        u = self._vector(tau, "tau", self.n_links)
+        return u if d is None else u + self._vector(d, "d", self.n_links)
 
     def _vector(self, x: np.ndarray, name: str, size: int | None = None) -> np.ndarray:
         size = self.n_q if size is None else size
@@ -396,4 +427,4 @@ class FlexibleArm:
         return x
 
     def __repr__(self) -> str:
-        return f"FlexibleArm(n_modes={self.n_modes}, params={self.params!r})"
+        return f"FlexibleArm(n_links={self.n_links}, n_modes={self.n_modes}, model={self.model!r}, params={self.params!r})"

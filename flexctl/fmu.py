@@ -36,7 +36,7 @@ import time
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -474,7 +474,7 @@ def model_dependencies(params: ArmParameters | None = None, fmi_version: int = 2
 
 
 def _constant_fields() -> list[str]:
-    return [f.name for f in fields(ArmParameters) if f.name not in TUNABLE and f.name != "n_modes"]
+    return [f for f in ArmParameters.flat_names(2) if f not in TUNABLE]
 
 
 def _field_doc(name: str) -> str:

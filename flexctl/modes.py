@@ -260,22 +260,37 @@ def clamped_mass_modes(length: float, rho: float, EI: float, tip_mass: float,
     return LinkModes(length, rho, EI, tip_mass, tip_inertia, lam, raw * scale[:, None])
 
 
-def tip_loads(p: ArmParameters) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Tip mass and inertia of each link in the nominal configuration.
+def tip_loads(p: ArmParameters) -> tuple[tuple[float, float], ...]:
+    """Tip mass and inertia of each link in the nominal (straight) configuration.
 
-    Link 1 carries everything beyond joint 2: hub 2, link 2 and the payload,
-    ``M1 = mh2 + m2 + mp`` and ``J1 = Jh2 + rho2 l2^3 / 3 + Jp + mp l2^2``
-    (inertia about joint 2). Link 2 carries the payload, ``(mp, Jp)``.
+    Link i carries everything beyond joint i+1: the hubs, links and payload
+    outboard of it, as mass ``M_i`` and as inertia ``J_i`` about joint i+1
+    with the outboard links straight. The last link carries the payload,
+    ``(mp, Jp)``. For the two-link arm, ``M_1 = mh2 + m2 + mp`` and
+    ``J_1 = Jh2 + rho2 l2^3 / 3 + Jp + mp l2^2``.
+
+    Examples
+    --------
+    >>> from flexctl import ArmParameters
+    >>> from flexctl.modes import tip_loads
+    >>> [tuple(round(v, 6) for v in load) for load in tip_loads(ArmParameters())]
+    [(1.2, 0.133833), (0.1, 0.0005)]
     """
-    m2 = p.rho2 * p.l2
-    load1 = (p.mh2 + m2 + p.mp, p.Jh2 + p.rho2 * p.l2**3 / 3.0 + p.Jp + p.mp * p.l2**2)
-    load2 = (p.mp, p.Jp)
-    return load1, load2
+    loads = []
+    for i in range(p.n_links):
+        M, J, s = 0.0, 0.0, 0.0          # s: distance of the current joint from joint i+1
+        for link in p.links[i + 1:]:
+            M += link.hub_mass + link.mass
+            J += link.hub_inertia + link.hub_mass * s**2
+            J += link.rho * ((s + link.length)**3 - s**3) / 3.0
+            s += link.length
+        loads.append((M + p.mp, J + p.Jp + p.mp * s**2))
+    return tuple(loads)
 
 
 @lru_cache(maxsize=64)
-def arm_modes(p: ArmParameters) -> tuple[LinkModes, LinkModes]:
-    """Assumed modes of both links of the arm described by `p`.
+def arm_modes(p: ArmParameters) -> tuple[LinkModes, ...]:
+    """Assumed modes of every link of the arm described by `p`, link 0 first.
 
     Examples
     --------
@@ -285,6 +300,5 @@ def arm_modes(p: ArmParameters) -> tuple[LinkModes, LinkModes]:
     >>> link1.frequency_hz.round(2), link2.frequency_hz.round(2)
     (array([0.48, 1.8 ]), array([ 2.18, 15.91]))
     """
-    (M1, J1), (M2, J2) = tip_loads(p)
-    return (clamped_mass_modes(p.l1, p.rho1, p.EI1, M1, J1, p.n_modes),
-            clamped_mass_modes(p.l2, p.rho2, p.EI2, M2, J2, p.n_modes))
+    return tuple(clamped_mass_modes(link.length, link.rho, link.EI, M, J, link.n_modes)
+                 for link, (M, J) in zip(p.links, tip_loads(p)))

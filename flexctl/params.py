@@ -1,8 +1,23 @@
-"""Physical parameters of the planar two-link flexible arm.
+"""Physical parameters of a planar serial arm of flexible links.
 
-`ArmParameters` is a frozen, validated dataclass. Its defaults are the
-De Luca & Siciliano (1991) arm: two identical 0.5 m links of 0.2 kg/m and
-EI = 1 N m^2, 0.1 kg m^2 hubs, a 1 kg second hub and a 0.1 kg payload.
+An arm is a chain of `LinkParameters` (link 0 at the base) plus a payload at
+the tip. `ArmParameters` is frozen and validated. Its defaults are the
+De Luca & Siciliano (1991) two-link arm: two identical 0.5 m links of
+0.2 kg/m and EI = 1 N m^2, 0.1 kg m^2 hubs, a 1 kg second hub and a 0.1 kg
+payload.
+
+Two ways to name the same numbers:
+
+- per link, counting from 0 like the signals: ``p.links[0].EI``;
+- the paper's flat names, counting from 1: ``p.EI1`` (link 0), ``p.l2``
+  (link 1), ``p.mh2`` (the hub at joint 1, carried by link 0's tip). They
+  exist for every link of the chain (``p.EI3`` on a three-link arm), in the
+  constructor, in `ArmParameters.replace` and in the JSON form.
+
+``model`` selects the kinetic energy: ``"first_order"`` is De Luca &
+Siciliano's closed form, first order in the deflections (two links only,
+the paper's model); ``"exact"`` keeps the assumed-modes field's kinetic
+energy exactly (any number of links). See docs/model.md.
 """
 
 from __future__ import annotations
@@ -10,75 +25,180 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["ArmParameters"]
+__all__ = ["ArmParameters", "LinkParameters", "MODELS", "MAX_MODES", "MAX_LINKS", "unit_of"]
 
-# Field groups used by validation: (rule, field names).
-_POSITIVE = ("l1", "l2", "rho1", "rho2", "EI1", "EI2", "coulomb_velocity")
-_NON_NEGATIVE = (
-    "zeta1", "zeta2", "Jh1", "Jh2", "mh2", "mp", "Jp",
-    "viscous1", "viscous2", "coulomb1", "coulomb2",
-)
 MAX_MODES = 4
+MAX_LINKS = 6
+#: Kinetic-energy models: the paper's first-order closed form and the exact assumed-modes energy.
+MODELS = ("first_order", "exact")
 
-# Units, used by documentation, the FMU model description and error messages.
-UNITS = {
-    "l1": "m", "l2": "m", "rho1": "kg/m", "rho2": "kg/m",
-    "EI1": "N.m2", "EI2": "N.m2", "zeta1": "1", "zeta2": "1",
-    "Jh1": "kg.m2", "Jh2": "kg.m2", "mh2": "kg", "mp": "kg", "Jp": "kg.m2",
-    "n_modes": "1", "viscous1": "N.m.s/rad", "viscous2": "N.m.s/rad",
-    "coulomb1": "N.m", "coulomb2": "N.m", "coulomb_velocity": "rad/s",
+# Link field -> (paper prefix, rule, unit). Rules: "pos" (> 0), "nonneg" (>= 0), "zeta" (0 <= z < 1).
+_LINK_FIELDS: dict[str, tuple[str, str, str]] = {
+    "length": ("l", "pos", "m"),
+    "rho": ("rho", "pos", "kg/m"),
+    "EI": ("EI", "pos", "N.m2"),
+    "zeta": ("zeta", "zeta", "1"),
+    "hub_inertia": ("Jh", "nonneg", "kg.m2"),
+    "hub_mass": ("mh", "nonneg", "kg"),
+    "viscous": ("viscous", "nonneg", "N.m.s/rad"),
+    "coulomb": ("coulomb", "nonneg", "N.m"),
 }
+_PAPER_TO_LINK = {prefix: name for name, (prefix, _, _) in _LINK_FIELDS.items()}
+_ARM_FIELDS: dict[str, tuple[str, str]] = {
+    "mp": ("nonneg", "kg"), "Jp": ("nonneg", "kg.m2"), "coulomb_velocity": ("pos", "rad/s"),
+}
+_INDEXED = re.compile(r"^(l|rho|EI|zeta|Jh|mh|viscous|coulomb|m)([1-9][0-9]*)$")
+
+# Units of the two-link arm's flat names (documentation, FMU model description, messages).
+UNITS: dict[str, str] = {}
+
+
+def unit_of(name: str) -> str:
+    """Unit of a flat parameter name (``"EI3"`` -> ``"N.m2"``)."""
+    if name in _ARM_FIELDS:
+        return _ARM_FIELDS[name][1]
+    if name == "n_modes":
+        return "1"
+    m = _INDEXED.match(name)
+    if not m or m.group(1) == "m":
+        raise ValueError(f"ArmParameters has no field {name!r}")
+    return _LINK_FIELDS[_PAPER_TO_LINK[m.group(1)]][2]
+
+
+def _check(owner: str, name: str, value: Any, rule: str) -> float:
+    real = isinstance(value, (int, float, np.integer, np.floating))
+    if isinstance(value, (bool, np.bool_)) or not real:
+        raise ValueError(f"{owner}.{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+    if rule == "pos" and not value > 0.0:
+        raise ValueError(f"{owner}.{name} must be > 0, got {value!r}")
+    if rule in ("nonneg", "zeta") and not value >= 0.0:
+        raise ValueError(f"{owner}.{name} must be >= 0, got {value!r}")
+    if rule == "zeta" and value >= 1.0:
+        raise ValueError(f"{owner}.{name} must be < 1 (underdamped modes), got {value!r}")
+    return value
+
+
+def _check_modes(owner: str, n: Any) -> int:
+    if isinstance(n, np.integer):
+        n = int(n)
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_MODES:
+        raise ValueError(f"{owner} must be an int from 1 to {MAX_MODES}, got {n!r}")
+    return n
 
 
 @dataclass(frozen=True)
-class ArmParameters:
-    """Validated physical parameters of the two-link flexible arm.
+class LinkParameters:
+    """Validated parameters of one flexible link and the joint that drives it.
 
     Parameters
     ----------
-    l1, l2 : float
-        Link lengths [m].
-    rho1, rho2 : float
-        Linear mass densities [kg/m].
-    EI1, EI2 : float
-        Flexural rigidities [N m^2].
-    zeta1, zeta2 : float
-        Modal damping ratio of every assumed mode of link 1 / link 2 [-].
-        The De Luca & Siciliano model is undamped; 0.01 is a typical
-        structural value for a metal beam and is the default here.
-    Jh1, Jh2 : float
-        Hub (rotor) inertias of joints 1 and 2 [kg m^2].
-    mh2 : float
-        Mass of hub 2, carried at the tip of link 1 [kg].
+    length : float
+        Link length [m].
+    rho : float
+        Linear mass density [kg/m].
+    EI : float
+        Flexural rigidity [N m^2].
+    zeta : float
+        Modal damping ratio of every assumed mode of the link [-].
+    hub_inertia : float
+        Rotor inertia of the joint at the link's base [kg m^2]; it turns with the link.
+    hub_mass : float
+        Mass of the joint's hub [kg], carried at the tip of the previous link
+        (no effect on link 0, whose hub sits on the fixed base).
+    viscous, coulomb : float
+        Joint friction: viscous coefficient [N m s/rad] and smooth Coulomb level [N m].
+    n_modes : int
+        Assumed modes of the link, 1 to 4.
+
+    Examples
+    --------
+    >>> from flexctl.params import LinkParameters
+    >>> LinkParameters(length=0.4).mass
+    0.08000000000000002
+    >>> LinkParameters(EI=0.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: LinkParameters.EI must be > 0, got 0.0
+    """
+
+    length: float = 0.5
+    rho: float = 0.2
+    EI: float = 1.0
+    zeta: float = 0.01
+    hub_inertia: float = 0.1
+    hub_mass: float = 1.0
+    viscous: float = 0.0
+    coulomb: float = 0.0
+    n_modes: int = 2
+
+    def __post_init__(self) -> None:
+        for name, (_, rule, _) in _LINK_FIELDS.items():
+            object.__setattr__(self, name, _check("LinkParameters", name, getattr(self, name), rule))
+        object.__setattr__(self, "n_modes", _check_modes("LinkParameters.n_modes", self.n_modes))
+
+    @property
+    def mass(self) -> float:
+        """Link mass ``rho * length`` [kg]."""
+        return self.rho * self.length
+
+    def replace(self, **changes: Any) -> "LinkParameters":
+        """Return a validated copy with some fields changed."""
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ValueError(f"LinkParameters has no field(s) {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+
+_PAPER_LINK0 = LinkParameters(hub_mass=0.0)
+_PAPER_LINK = LinkParameters()
+
+
+@dataclass(frozen=True, init=False)
+class ArmParameters:
+    """Validated physical parameters of a planar arm of flexible links.
+
+    Parameters
+    ----------
+    links : sequence of LinkParameters, optional
+        The chain, link 0 first. Default: the paper's two links.
+    n_links : int, optional
+        Number of links when `links` is not given (default 2, or the highest
+        index among the paper names given). Extra links copy the paper's link 2.
+    n_modes : int or sequence of int, optional
+        Assumed modes per link, 1 to 4: one number for every link or one per link.
     mp, Jp : float
         Payload mass [kg] and payload inertia about its centre [kg m^2].
-    n_modes : int
-        Assumed modes per link, 1 to 4.
-    viscous1, viscous2 : float
-        Joint viscous friction coefficients [N m s/rad].
-    coulomb1, coulomb2 : float
-        Joint Coulomb friction levels [N m], applied as
-        ``coulomb * tanh(dtheta / coulomb_velocity)`` so that solvers cope.
     coulomb_velocity : float
-        Velocity scale of the smooth Coulomb law [rad/s].
+        Velocity scale of the smooth Coulomb law ``coulomb * tanh(w / coulomb_velocity)`` [rad/s].
+    model : {"first_order", "exact"}, optional
+        Kinetic-energy model (module docstring). Default: ``"first_order"`` for
+        two links, ``"exact"`` otherwise.
+    **paper_names : float
+        The paper's flat names, counting links from 1: ``l1``, ``rho2``, ``EI1``,
+        ``zeta2``, ``Jh1``, ``mh2``, ``viscous1``, ``coulomb2``, ... They override
+        the fields of the links they name.
 
     Raises
     ------
     ValueError
-        If a field is of the wrong type, NaN or infinite, or out of range.
-        The message names the field and the value.
+        If a field is of the wrong type, NaN or infinite, or out of range, or
+        a name is unknown. The message names the field and the value.
 
     Examples
     --------
     >>> from flexctl import ArmParameters
     >>> p = ArmParameters()
-    >>> p.l1, p.mp, p.n_modes
-    (0.5, 0.1, 2)
+    >>> p.l1, p.links[0].length, p.mp, p.n_modes
+    (0.5, 0.5, 0.1, 2)
     >>> heavier = p.replace(mp=0.2)
     >>> ArmParameters.from_json(heavier.to_json()) == heavier
     True
@@ -86,81 +206,189 @@ class ArmParameters:
     Traceback (most recent call last):
     ...
     ValueError: ArmParameters.EI1 must be > 0, got -1.0
+    >>> three = ArmParameters(n_links=3)
+    >>> three.n_links, three.EI3, three.field_names()[:3]
+    (3, 1.0, ['l1', 'l2', 'l3'])
+    >>> ArmParameters(n_modes=(2, 3)).n_modes
+    (2, 3)
     """
 
-    l1: float = 0.5
-    l2: float = 0.5
-    rho1: float = 0.2
-    rho2: float = 0.2
-    EI1: float = 1.0
-    EI2: float = 1.0
-    zeta1: float = 0.01
-    zeta2: float = 0.01
-    Jh1: float = 0.1
-    Jh2: float = 0.1
-    mh2: float = 1.0
-    mp: float = 0.1
-    Jp: float = 5e-4
-    n_modes: int = 2
-    viscous1: float = 0.0
-    viscous2: float = 0.0
-    coulomb1: float = 0.0
-    coulomb2: float = 0.0
-    coulomb_velocity: float = 0.01
+    links: tuple[LinkParameters, ...]
+    mp: float
+    Jp: float
+    coulomb_velocity: float
+    model: str
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            if f.name == "n_modes":
-                continue
-            object.__setattr__(self, f.name, _as_float(f.name, getattr(self, f.name)))
-        for name in _POSITIVE:
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f"ArmParameters.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in _NON_NEGATIVE:
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f"ArmParameters.{name} must be >= 0, got {getattr(self, name)!r}")
-        for name in ("zeta1", "zeta2"):
-            if getattr(self, name) >= 1.0:
-                raise ValueError(
-                    f"ArmParameters.{name} must be < 1 (underdamped modes), got {getattr(self, name)!r}")
-        n = self.n_modes
-        if isinstance(n, np.integer):
-            n = int(n)
-            object.__setattr__(self, "n_modes", n)
-        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_MODES:
-            raise ValueError(f"ArmParameters.n_modes must be an int from 1 to {MAX_MODES}, got {n!r}")
+    def __init__(self, links: Sequence[LinkParameters] | None = None, *, n_links: int | None = None,
+                 n_modes: int | Sequence[int] | None = None, mp: float = 0.1, Jp: float = 5e-4,
+                 coulomb_velocity: float = 0.01, model: str | None = None, **paper_names: Any) -> None:
+        links = self._chain(links, n_links, paper_names)
+        links = self._with_modes(links, n_modes)
+        links = self._with_paper_names(links, paper_names)
+        set_ = object.__setattr__
+        set_(self, "links", links)
+        for name, (rule, _) in _ARM_FIELDS.items():
+            set_(self, name, _check("ArmParameters", name, locals()[name], rule))
+        if model is None:
+            model = "first_order" if len(links) == 2 else "exact"
+        if model not in MODELS:
+            raise ValueError(f"ArmParameters.model must be one of {MODELS}, got {model!r}")
+        if model == "first_order" and len(links) != 2:
+            raise ValueError(f"ArmParameters.model = 'first_order' is the paper's two-link closed form; "
+                             f"a {len(links)}-link arm needs model='exact'")
+        set_(self, "model", model)
+
+    # -- construction helpers ------------------------------------------------
+    @staticmethod
+    def _chain(links: Sequence[LinkParameters] | None, n_links: int | None,
+               paper_names: dict[str, Any]) -> tuple[LinkParameters, ...]:
+        if links is not None:
+            if n_links is not None:
+                raise ValueError("ArmParameters: give links or n_links, not both")
+            links = tuple(links)
+            for i, link in enumerate(links):
+                if not isinstance(link, LinkParameters):
+                    raise ValueError(f"ArmParameters.links[{i}] must be LinkParameters, got {type(link).__name__}")
+        else:
+            highest = 0
+            for key in paper_names:
+                m = _INDEXED.match(key)
+                if m is None or m.group(1) == "m":
+                    raise ValueError(f"ArmParameters has no field(s) {[key]}")
+                highest = max(highest, int(m.group(2)))
+            if n_links is None:
+                n_links = max(2, highest)
+            if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)):
+                raise ValueError(f"ArmParameters.n_links must be an int, got {n_links!r}")
+            links = (_PAPER_LINK0,) + (_PAPER_LINK,) * (int(n_links) - 1)
+        if not 1 <= len(links) <= MAX_LINKS:
+            raise ValueError(f"ArmParameters.n_links must be from 1 to {MAX_LINKS}, got {len(links)}")
+        return links
+
+    @staticmethod
+    def _with_modes(links: tuple[LinkParameters, ...], n_modes: Any) -> tuple[LinkParameters, ...]:
+        if n_modes is None:
+            return links
+        if isinstance(n_modes, (list, tuple, np.ndarray)):
+            if len(n_modes) != len(links):
+                raise ValueError(f"ArmParameters.n_modes must give one count per link ({len(links)}), "
+                                 f"got {list(n_modes)!r}")
+            counts = [_check_modes(f"ArmParameters.n_modes[{i}]", n) for i, n in enumerate(n_modes)]
+        else:
+            counts = [_check_modes("ArmParameters.n_modes", n_modes)] * len(links)
+        return tuple(link.replace(n_modes=n) for link, n in zip(links, counts))
+
+    @staticmethod
+    def _with_paper_names(links: tuple[LinkParameters, ...], paper: dict[str, Any]) -> tuple[LinkParameters, ...]:
+        per_link: dict[int, dict[str, Any]] = {}
+        for key, value in paper.items():
+            m = _INDEXED.match(key)
+            if m is None or m.group(1) == "m" or int(m.group(2)) > len(links):
+                raise ValueError(f"ArmParameters has no field(s) {[key]}")
+            per_link.setdefault(int(m.group(2)) - 1, {})[_PAPER_TO_LINK[m.group(1)]] = (key, value)
+        out = list(links)
+        for i, changes in per_link.items():
+            try:
+                out[i] = out[i].replace(**{name: v for name, (_, v) in changes.items()})
+            except ValueError as exc:
+                msg = str(exc)
+                for name, (key, _) in changes.items():
+                    msg = msg.replace(f"LinkParameters.{name} ", f"ArmParameters.{key} ")
+                raise ValueError(msg) from None
+        return tuple(out)
+
+    @classmethod
+    def uniform(cls, n_links: int, link: LinkParameters | None = None, **arm: Any) -> "ArmParameters":
+        """An arm of `n_links` identical links (link 0's hub mass has no effect).
+
+        Examples
+        --------
+        >>> from flexctl import ArmParameters
+        >>> ArmParameters.uniform(3, model="exact").l3
+        0.5
+        """
+        link = _PAPER_LINK if link is None else link
+        return cls(links=(link,) * n_links, **arm)
 
     # -- derived quantities ------------------------------------------------
     @property
-    def m1(self) -> float:
-        """Mass of link 1 [kg]."""
-        return self.rho1 * self.l1
+    def n_links(self) -> int:
+        """Number of links (and joints)."""
+        return len(self.links)
 
     @property
-    def m2(self) -> float:
-        """Mass of link 2 [kg]."""
-        return self.rho2 * self.l2
+    def modes_per_link(self) -> tuple[int, ...]:
+        """Assumed modes of each link."""
+        return tuple(link.n_modes for link in self.links)
+
+    @property
+    def n_modes(self) -> int | tuple[int, ...]:
+        """Modes per link: an int when every link has the same count, else a tuple."""
+        counts = self.modes_per_link
+        return counts[0] if len(set(counts)) == 1 else counts
+
+    @property
+    def n_delta(self) -> int:
+        """Number of modal coordinates, all links together."""
+        return sum(self.modes_per_link)
+
+    def __getattr__(self, name: str) -> Any:
+        m = _INDEXED.match(name)
+        links = self.__dict__.get("links")
+        if m is None or links is None or int(m.group(2)) > len(links):
+            raise AttributeError(f"ArmParameters has no attribute {name!r}")
+        link = links[int(m.group(2)) - 1]
+        return link.mass if m.group(1) == "m" else getattr(link, _PAPER_TO_LINK[m.group(1)])
+
+    def field_names(self) -> list[str]:
+        """The flat names of this arm's scalar parameters, paper style (``n_modes`` and ``model`` aside).
+
+        For the two-link arm: ``l1, l2, rho1, rho2, EI1, EI2, zeta1, zeta2, Jh1, Jh2,
+        mh2, mp, Jp, viscous1, viscous2, coulomb1, coulomb2, coulomb_velocity``.
+        """
+        return self.flat_names(self.n_links)
+
+    @staticmethod
+    def flat_names(n_links: int = 2) -> list[str]:
+        """`field_names` of an arm of `n_links` links."""
+        k = range(1, n_links + 1)
+        names = [f"{p}{i}" for p in ("l", "rho", "EI", "zeta", "Jh") for i in k]
+        names += [f"mh{i}" for i in k if i > 1] + ["mp", "Jp"]
+        names += [f"{p}{i}" for p in ("viscous", "coulomb") for i in k] + ["coulomb_velocity"]
+        return names
 
     # -- conversions ---------------------------------------------------------
     def replace(self, **changes: Any) -> "ArmParameters":
-        """Return a validated copy with some fields changed."""
-        unknown = set(changes) - {f.name for f in fields(self)}
-        if unknown:
-            raise ValueError(f"ArmParameters has no field(s) {sorted(unknown)}")
-        return dataclasses.replace(self, **changes)
+        """Return a validated copy with some fields changed (flat names, links, n_modes or model)."""
+        if "n_links" in changes:
+            raise ValueError("ArmParameters.replace cannot change n_links; build a new ArmParameters")
+        kw: dict[str, Any] = {"links": self.links, "mp": self.mp, "Jp": self.Jp,
+                              "coulomb_velocity": self.coulomb_velocity, "model": self.model}
+        kw.update(changes)
+        return ArmParameters(**kw)
 
-    def to_dict(self) -> dict[str, float | int]:
-        """Return the fields as a plain dict (JSON-ready)."""
-        return dataclasses.asdict(self)
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as a plain, JSON-ready dict of flat names (plus ``n_modes`` and ``model``)."""
+        out: dict[str, Any] = {name: getattr(self, name) for name in self.field_names()}
+        n = self.n_modes
+        out["n_modes"] = n if isinstance(n, int) else list(n)
+        out["model"] = self.model
+        if self.links[0].hub_mass != _PAPER_LINK0.hub_mass:
+            out["mh1"] = self.links[0].hub_mass
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ArmParameters":
-        """Build from a dict; unknown keys raise `ValueError`."""
+        """Build from a dict of flat names (see `to_dict`); unknown keys raise `ValueError`."""
         if not isinstance(data, dict):
             raise ValueError(f"ArmParameters.from_dict expects a dict, got {type(data).__name__}")
-        unknown = set(data) - {f.name for f in fields(cls)}
-        if unknown:
-            raise ValueError(f"ArmParameters has no field(s) {sorted(unknown)}")
+        data = dict(data)
+        if "links" in data:
+            raw = data.pop("links")
+            if not isinstance(raw, (list, tuple)):
+                raise ValueError(f"ArmParameters.links must be a list, got {type(raw).__name__}")
+            data["links"] = [r if isinstance(r, LinkParameters) else _link_from_dict(i, r)
+                             for i, r in enumerate(raw)]
         return cls(**data)
 
     def to_json(self) -> str:
@@ -176,12 +404,18 @@ class ArmParameters:
             raise ValueError(f"ArmParameters.from_json: invalid JSON ({exc})") from None
         return cls.from_dict(data)
 
+    def __repr__(self) -> str:
+        shown = ", ".join(f"{k}={v!r}" for k, v in self.to_dict().items())
+        return f"ArmParameters({shown})"
 
-def _as_float(name: str, value: Any) -> float:
-    real = isinstance(value, (int, float, np.integer, np.floating))
-    if isinstance(value, (bool, np.bool_)) or not real:
-        raise ValueError(f"ArmParameters.{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"ArmParameters.{name} must be finite, got {value!r}")
-    return value
+
+def _link_from_dict(i: int, raw: Any) -> LinkParameters:
+    if not isinstance(raw, dict):
+        raise ValueError(f"ArmParameters.links[{i}] must be a dict, got {type(raw).__name__}")
+    unknown = set(raw) - {f.name for f in fields(LinkParameters)}
+    if unknown:
+        raise ValueError(f"ArmParameters.links[{i}] has no field(s) {sorted(unknown)}")
+    return LinkParameters(**raw)
+
+
+UNITS.update({name: unit_of(name) for name in ArmParameters.flat_names(2) + ["n_modes"]})

@@ -16,7 +16,7 @@ delta_22.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 import warnings
 from functools import lru_cache
 from typing import Any
@@ -25,7 +25,7 @@ import numpy as np
 import control as ct
 
 from .arm import FlexibleArm
-from .params import ArmParameters
+from .params import MAX_LINKS, ArmParameters
 
 __all__ = ["arm_plant", "PlantSignals", "plant_signals", "param_names"]
 
@@ -56,13 +56,28 @@ def _vector(base: str, n: int, unit: str, what: str) -> list[Signal]:
     return [Signal(f"{base}[{i}]", unit, what.format(i=i)) for i in range(n)]
 
 
-def _mode_label(n_modes: int, i: int) -> str:
-    return f"delta_{i // n_modes + 1}{i % n_modes + 1}"
+def _mode_labels(counts: tuple[int, ...]) -> list[str]:
+    return [f"delta_{i + 1}{j + 1}" for i, n in enumerate(counts) for j in range(n)]
 
 
-@lru_cache(maxsize=8)
-def plant_signals(n_modes: int = 2) -> PlantSignals:
-    """Signal table of the plant for `n_modes` assumed modes per link.
+def _counts(n_modes: int | tuple[int, ...], n_links: int) -> tuple[int, ...]:
+    if isinstance(n_modes, (tuple, list)):
+        if len(n_modes) != n_links:
+            raise ValueError(f"plant_signals: n_modes must give one count per link ({n_links}), got {n_modes!r}")
+        return tuple(int(n) for n in n_modes)
+    return (int(n_modes),) * n_links
+
+
+@lru_cache(maxsize=32)
+def plant_signals(n_modes: int | tuple[int, ...] = 2, n_links: int = 2) -> PlantSignals:
+    """Signal table of the plant: `n_links` joints and `n_modes` assumed modes per link.
+
+    Parameters
+    ----------
+    n_modes : int or tuple of int
+        Modes per link: one count for every link, or one per link.
+    n_links : int
+        Number of links (joints).
 
     Examples
     --------
@@ -72,27 +87,31 @@ def plant_signals(n_modes: int = 2) -> PlantSignals:
     ['tau[0]', 'tau[1]', 'd[0]', 'd[1]']
     >>> sig.names("states")[:3]
     ['theta[0]', 'theta[1]', 'delta[0]']
+    >>> len(plant_signals((1, 2, 3), n_links=3).states)
+    18
     """
-    nd = 2 * n_modes
-    theta = _vector("theta", 2, "rad", "joint angle {i}")
-    delta = [Signal(f"delta[{i}]", "m", f"modal coordinate {_mode_label(n_modes, i)}") for i in range(nd)]
-    dtheta = _vector("dtheta", 2, "rad/s", "joint velocity {i}")
-    ddelta = [Signal(f"ddelta[{i}]", "m/s", f"modal velocity {_mode_label(n_modes, i)}") for i in range(nd)]
-    inputs = (_vector("tau", 2, "N.m", "joint torque {i}")
-              + _vector("d", 2, "N.m", "disturbance torque at joint {i}"))
+    counts = _counts(n_modes, n_links)
+    labels = _mode_labels(counts)
+    nl = n_links
+    theta = _vector("theta", nl, "rad", "joint angle {i}")
+    delta = [Signal(f"delta[{i}]", "m", f"modal coordinate {lab}") for i, lab in enumerate(labels)]
+    dtheta = _vector("dtheta", nl, "rad/s", "joint velocity {i}")
+    ddelta = [Signal(f"ddelta[{i}]", "m/s", f"modal velocity {lab}") for i, lab in enumerate(labels)]
+    inputs = (_vector("tau", nl, "N.m", "joint torque {i}")
+              + _vector("d", nl, "N.m", "disturbance torque at joint {i}"))
     outputs = (theta + dtheta + delta + ddelta
                + [Signal("tip[0]", "m", "end-effector x"), Signal("tip[1]", "m", "end-effector y")]
-               + _vector("tip_angle", 2, "rad", "tip angle theta_i + w_i(l_i)/l_i of link {i}")
-               + _vector("tip_deflection", 2, "m", "tip deflection w_i(l_i) of link {i}"))
+               + _vector("tip_angle", nl, "rad", "tip angle theta_i + w_i(l_i)/l_i of link {i}")
+               + _vector("tip_deflection", nl, "m", "tip deflection w_i(l_i) of link {i}"))
     return PlantSignals(tuple(theta + delta + dtheta + ddelta), tuple(inputs), tuple(outputs))
 
 
-def param_names(name: str = "arm") -> dict[str, str]:
-    """Map block param keys (``"<name>_<field>"``) to `ArmParameters` fields.
+def param_names(name: str = "arm", n_links: int = 2) -> dict[str, str]:
+    """Map block param keys (``"<name>_<field>"``) to `ArmParameters` flat names.
 
-    ``n_modes`` is not a param: it fixes the number of states.
+    ``n_modes``, ``n_links`` and ``model`` are not params: they fix the states and the equations.
     """
-    return {f"{name}_{f.name}": f.name for f in fields(ArmParameters) if f.name != "n_modes"}
+    return {f"{name}_{f}": f for f in ArmParameters.flat_names(n_links)}
 
 
 class _ArmResolver:
@@ -100,8 +119,9 @@ class _ArmResolver:
 
     def __init__(self, arm: FlexibleArm, name: str) -> None:
         self.default = arm
-        self.keys = tuple(param_names(name))
-        self.fields = tuple(param_names(name).values())
+        names = param_names(name, arm.n_links)
+        self.keys = tuple(names)
+        self.fields = tuple(names.values())
         self._last_vals: tuple = tuple(getattr(arm.params, f) for f in self.fields)
         self._last_arm = arm
         self.name, self._checked = name, None
@@ -128,7 +148,7 @@ class _ArmResolver:
         return _cached_arm(p)
 
 
-_FIELDS = frozenset(f.name for f in fields(ArmParameters))
+_FIELDS = frozenset(ArmParameters.flat_names(MAX_LINKS) + ["n_modes", "n_links", "links", "model"])
 
 
 def _warn_unprefixed(params: dict[str, Any], name: str) -> None:
@@ -148,10 +168,18 @@ def _cached_arm(p: ArmParameters) -> FlexibleArm:
 def _outputs(a: FlexibleArm, x: np.ndarray, n: int) -> np.ndarray:
     """Plant outputs from the state: the hot-path twin of `FlexibleArm.link_tips` et al.
 
+    First-order model:
     ``p_E = e^{i th1} ((l1 + i w1e) + (1 + i w1e') e^{i th2} (l2 + i w2e))``
     written out in real arithmetic (tested against `FlexibleArm.tip_position`).
+    Exact model: `flexctl.kinetics.ExactKinetics.link_tips`.
     """
     q = x[:n]
+    nl = a.n_links
+    if a.model == "exact":
+        w = a._tip_phi @ q
+        tip = a.kinetics.link_tips(q)[-1]
+        return np.concatenate((x[:nl], x[n:n + nl], x[nl:n], x[n + nl:], tip,
+                               x[:nl] + w / a._lengths, w))
     w1, w2 = (a._tip_phi @ q).tolist()
     wp1 = float(a.dphi1 @ x[a.i1])
     l1, l2 = a.params.l1, a.params.l2
@@ -165,7 +193,7 @@ def _outputs(a: FlexibleArm, x: np.ndarray, n: int) -> np.ndarray:
 
 def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
               backend: str = "python", **overrides: Any) -> ct.NonlinearIOSystem:
-    """Two-link flexible arm as a continuous-time `control.NonlinearIOSystem`.
+    """Planar flexible arm as a continuous-time `control.NonlinearIOSystem`.
 
     Parameters
     ----------
@@ -189,10 +217,10 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
     Returns
     -------
     control.NonlinearIOSystem
-        States ``theta[0..1], delta[*], dtheta[0..1], ddelta[*]``; inputs
-        ``tau[0..1], d[0..1]``; outputs ``theta, dtheta, delta, ddelta, tip,
-        tip_angle, tip_deflection`` (see `plant_signals`). The outputs depend
-        on the state only.
+        States ``theta[0..n-1], delta[*], dtheta[0..n-1], ddelta[*]`` for an
+        arm of n links; inputs ``tau[0..n-1], d[0..n-1]``; outputs ``theta,
+        dtheta, delta, ddelta, tip, tip_angle, tip_deflection`` (see
+        `plant_signals`). The outputs depend on the state only.
 
     Raises
     ------
@@ -203,7 +231,7 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
     Examples
     --------
     >>> import numpy as np, control as ct
-    >>> from flexctl import arm_plant
+    >>> from flexctl import ArmParameters, arm_plant
     >>> plant = arm_plant()
     >>> plant.ninputs, plant.nstates, plant.noutputs
     (4, 12, 18)
@@ -214,6 +242,9 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
     True
     >>> arm_plant(mp=0.3).params["arm_mp"]
     0.3
+    >>> three = arm_plant(ArmParameters(n_links=3))   # the exact model, three links
+    >>> three.ninputs, three.nstates
+    (6, 18)
     """
     if arm is None or isinstance(arm, ArmParameters):
         arm = _cached_arm(arm if arm is not None else ArmParameters())
@@ -241,17 +272,19 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
     else:
         c_plant = None
 
+        nl = arm.n_links
+
         def updfcn(t, x, u, params):
             a = resolve(params)
             dq = x[n:]
-            return np.concatenate((dq, a._accel(x[:n], dq, u[:2] + u[2:4])))
+            return np.concatenate((dq, a._accel(x[:n], dq, u[:nl] + u[nl:2 * nl])))
 
         def outfcn(t, x, u, params):
             a = resolve(params)
             return _outputs(a, x, n)
 
-    sig = plant_signals(arm.n_modes)
-    params = {k: getattr(arm.params, f) for k, f in param_names(name).items()}
+    sig = plant_signals(arm.n_modes, arm.n_links)
+    params = {k: getattr(arm.params, f) for k, f in param_names(name, arm.n_links).items()}
     block = ct.nlsys(updfcn, outfcn, name=name, params=params,
                      states=sig.names("states"), inputs=sig.names("inputs"),
                      outputs=sig.names("outputs"))

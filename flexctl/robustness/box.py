@@ -39,7 +39,7 @@ from __future__ import annotations
 import itertools
 import math
 import warnings
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, NamedTuple, Sequence
 
 import numpy as np
@@ -48,7 +48,7 @@ from ..params import ArmParameters
 
 __all__ = ["Axis", "UncertaintyBox", "Plants", "DEFAULT_BOX", "REFERENCE_FRICTION", "HEATMAP_GROUP"]
 
-_FIELDS = tuple(f.name for f in fields(ArmParameters) if f.name != "n_modes")
+_FIELDS = tuple(ArmParameters.flat_names(2))
 _POSITIVE = ("l1", "l2", "rho1", "rho2", "EI1", "EI2", "coulomb_velocity")
 
 #: Reference joint friction of the true arm (factor 1 of the ``friction`` axis); see the module docstring.
