@@ -364,7 +364,7 @@ class FlexibleArm:
 
     def tip_position(self, q: np.ndarray) -> np.ndarray:
         """End-effector position ``P = f(theta, delta)`` [m], shape (2,)."""
-        return self.link_tips(q)[1]
+        return self.link_tips(q)[-1]
 
     def jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Jacobians ``J_theta`` (2 x n_links) and ``J_delta`` (2 x n_delta) of eq. (1)."""

@@ -147,3 +147,20 @@ def test_bad_arguments():
         frequency_roots(-1.0, 0.0, 2)
     with pytest.raises(ValueError, match="mu and j"):
         frequency_roots(0.0, float("nan"), 2)
+
+
+def test_tip_loads_of_a_three_link_chain():
+    """Link 0 carries hubs 2 and 3, links 1 and 2 and the payload; inertia about joint 1, the chain straight."""
+    from flexctl.modes import tip_loads
+
+    p = ArmParameters(n_links=3)
+    l, m, rho = 0.5, 0.1, 0.2
+    M0 = 1.0 + m + 1.0 + m + 0.1
+    J0 = (0.1 + rho * l**3 / 3                     # hub 2 rotor, link 1 about its own base
+          + 0.1 + 1.0 * l**2                        # hub 3 rotor and mass, at l
+          + rho * ((2 * l)**3 - l**3) / 3           # link 2, from l to 2l
+          + 5e-4 + 0.1 * (2 * l)**2)                # payload at 2l
+    (M, J), load1, load2 = tip_loads(p)
+    assert M == pytest.approx(M0, rel=1e-15) and J == pytest.approx(J0, rel=1e-14)
+    assert load1 == pytest.approx(tip_loads(ArmParameters())[0], rel=1e-14)   # link 1 sees the two-link load
+    assert load2 == (0.1, 5e-4)

@@ -89,3 +89,80 @@ def test_unknown_keys_and_bad_json():
 def test_replace_validates():
     with pytest.raises(ValueError, match=r"ArmParameters\.mp must be >= 0"):
         ArmParameters().replace(mp=-1.0)
+
+
+# -- the chain of links ---------------------------------------------------------
+from flexctl.params import LinkParameters  # noqa: E402
+
+
+def test_paper_names_are_views_of_the_links():
+    p = ArmParameters(EI1=2.0, l2=0.4, mh2=0.5, Jh1=0.2, viscous2=0.01)
+    assert p.links[0].EI == p.EI1 == 2.0
+    assert p.links[1].length == p.l2 == 0.4
+    assert p.links[1].hub_mass == p.mh2 == 0.5
+    assert p.links[0].hub_inertia == p.Jh1 == 0.2
+    assert p.links[1].viscous == p.viscous2 == 0.01
+    assert p.m2 == pytest.approx(0.2 * 0.4)
+    assert p.n_links == 2 and p.modes_per_link == (2, 2) and p.n_delta == 4
+
+
+def test_two_link_field_names_are_the_papers():
+    assert ArmParameters().field_names() == [
+        "l1", "l2", "rho1", "rho2", "EI1", "EI2", "zeta1", "zeta2", "Jh1", "Jh2", "mh2", "mp", "Jp",
+        "viscous1", "viscous2", "coulomb1", "coulomb2", "coulomb_velocity"]
+
+
+def test_three_links_from_paper_names_and_from_links():
+    p = ArmParameters(EI3=2.0)                  # the highest index sets the number of links
+    assert p.n_links == 3 and p.EI3 == 2.0 and p.model == "exact"
+    q = ArmParameters(links=[LinkParameters(hub_mass=0.0), LinkParameters(), LinkParameters(EI=2.0)])
+    assert p == q
+    assert ArmParameters.uniform(3).l3 == 0.5
+    assert ArmParameters(n_links=3).field_names()[:3] == ["l1", "l2", "l3"]
+    assert "mh3" in p.field_names() and "mh1" not in p.field_names()
+
+
+def test_per_link_mode_counts():
+    p = ArmParameters(n_modes=(2, 3))
+    assert p.n_modes == (2, 3) and p.modes_per_link == (2, 3) and p.n_delta == 5
+    assert ArmParameters(n_modes=3).n_modes == 3
+    with pytest.raises(ValueError, match=r"n_modes must give one count per link \(2\), got \[1, 2, 3\]"):
+        ArmParameters(n_modes=(1, 2, 3))
+    with pytest.raises(ValueError, match=r"n_modes\[1\] must be an int from 1 to 4, got 5"):
+        ArmParameters(n_modes=(2, 5))
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(n_links=3, n_modes=(1, 2, 3)), dict(model="exact", EI2=0.9),
+                                dict(links=[LinkParameters(hub_mass=0.3), LinkParameters()])])
+def test_chain_json_round_trip(kw):
+    p = ArmParameters(**kw)
+    assert ArmParameters.from_json(p.to_json()) == p
+    assert ArmParameters.from_dict(p.to_dict()) == p
+
+
+def test_old_json_without_model_still_loads_as_the_paper_model():
+    old = {"l1": 0.5, "l2": 0.5, "rho1": 0.2, "rho2": 0.2, "EI1": 1.0, "EI2": 1.0, "zeta1": 0.01, "zeta2": 0.01,
+           "Jh1": 0.1, "Jh2": 0.1, "mh2": 1.0, "mp": 0.1, "Jp": 5e-4, "n_modes": 2, "viscous1": 0.0,
+           "viscous2": 0.0, "coulomb1": 0.0, "coulomb2": 0.0, "coulomb_velocity": 0.01}
+    assert ArmParameters.from_dict(old) == ArmParameters(model="first_order")
+
+
+def test_chain_errors_name_the_field():
+    with pytest.raises(ValueError, match=r"ArmParameters.EI3 must be > 0, got -1.0"):
+        ArmParameters(EI3=-1.0)
+    with pytest.raises(ValueError, match=r"LinkParameters.zeta must be < 1"):
+        LinkParameters(zeta=1.0)
+    with pytest.raises(ValueError, match=r"ArmParameters.model must be one of"):
+        ArmParameters(model="second_order")
+    with pytest.raises(ValueError, match=r"first_order' is the paper's two-link closed form; a 3-link arm"):
+        ArmParameters(n_links=3, model="first_order")
+    with pytest.raises(ValueError, match=r"ArmParameters.links\[1\] must be LinkParameters, got dict"):
+        ArmParameters(links=[LinkParameters(), {"EI": 1.0}])
+    with pytest.raises(ValueError, match=r"has no field\(s\) \['EI3'\]"):
+        ArmParameters(n_links=2).replace(EI3=1.0)
+    with pytest.raises(ValueError, match=r"n_links must be from 1 to 6, got 7"):
+        ArmParameters(n_links=7)
+    with pytest.raises(ValueError, match=r"cannot change n_links"):
+        ArmParameters().replace(n_links=3)
+    with pytest.raises(AttributeError):
+        ArmParameters().EI3

@@ -1,0 +1,185 @@
+"""The exact assumed-modes model (flexctl.kinetics), tested as physics.
+
+The references are computed from the kinematics alone, by another route than
+the module's algebra: positions of the material points with real rotation
+matrices, velocity Jacobians by central differences, masses by Gauss-Legendre
+quadrature (B as a Gram matrix), and the bias forces from B through the
+Christoffel symbols.
+"""
+
+import numpy as np
+import pytest
+
+from flexctl import ArmParameters, FlexibleArm
+
+GL_X, GL_W = np.polynomial.legendre.leggauss(40)
+
+ARMS = {
+    "2 links, 2 modes": dict(n_links=2, n_modes=2),
+    "2 links, 4 modes": dict(n_links=2, n_modes=4),
+    "2 links, (1, 3) modes": dict(n_links=2, n_modes=(1, 3)),
+    "3 links, (1, 2, 3) modes": dict(n_links=3, n_modes=(1, 2, 3)),
+    "4 links, 1 mode": dict(n_links=4, n_modes=1),
+}
+
+
+def exact_arm(**kw) -> FlexibleArm:
+    return FlexibleArm(ArmParameters(model="exact", **kw))
+
+
+def rot(a: float) -> np.ndarray:
+    return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+
+
+def material_points(arm: FlexibleArm, q: np.ndarray) -> tuple[list, list, list]:
+    """Positions of the links' quadrature points, the point masses and the rotor angles.
+
+    Each link's frame turns by the previous link's tip slope and sits at its
+    deflected tip (the exact model's kinematics, written out directly).
+    """
+    p, n = arm.params, arm.n_links
+    r, alpha = np.zeros(2), 0.0
+    links, masses, angles = [], [], []
+    for i, (lp, lm, sl) in enumerate(zip(p.links, arm.link_modes, arm.link_slices)):
+        alpha += q[i]
+        x = 0.5 * lp.length * (GL_X + 1)
+        w = q[sl] @ lm.shape(x)
+        R = rot(alpha)
+        links.append(r[:, None] + R @ np.vstack([x, w]))
+        if i > 0:
+            masses.append((lp.hub_mass, r.copy()))
+        angles.append((lp.hub_inertia, alpha))
+        r = r + R @ np.array([lp.length, q[sl] @ lm.phi_e])
+        alpha += q[sl] @ lm.dphi_e
+    masses.append((p.mp, r.copy()))
+    angles.append((p.Jp, alpha))
+    return links, masses, angles
+
+
+def brute_force_mass(arm: FlexibleArm, q: np.ndarray) -> np.ndarray:
+    """B(q) = sum int rho J^T J dx + point masses + rotors, Jacobians by central differences."""
+    h, N = 1e-6, arm.n_q
+    plus, minus = [], []
+    for k in range(N):
+        e = np.zeros(N)
+        e[k] = h
+        plus.append(material_points(arm, q + e))
+        minus.append(material_points(arm, q - e))
+    B = np.zeros((N, N))
+    for i, lp in enumerate(arm.params.links):
+        J = np.stack([(plus[k][0][i] - minus[k][0][i]) / (2 * h) for k in range(N)], axis=-1)  # (2, nx, N)
+        wts = 0.5 * lp.length * GL_W * lp.rho
+        B += np.einsum("dxk,x,dxl->kl", J, wts, J)
+    for j, (m, _) in enumerate(plus[0][1]):
+        J = np.stack([(plus[k][1][j][1] - minus[k][1][j][1]) / (2 * h) for k in range(N)], axis=-1)
+        B += m * J.T @ J
+    for j, (inertia, _) in enumerate(plus[0][2]):
+        J = np.array([(plus[k][2][j][1] - minus[k][2][j][1]) / (2 * h) for k in range(N)])
+        B += inertia * np.outer(J, J)
+    return B
+
+
+def deflected_state(arm: FlexibleArm, rng: np.random.Generator, ratio: float) -> np.ndarray:
+    """A random state whose largest tip deflection is `ratio` of its link's length."""
+    q = np.zeros(arm.n_q)
+    q[:arm.n_links] = rng.uniform(-np.pi, np.pi, arm.n_links)
+    q[arm.n_links:] = rng.normal(size=arm.n_delta)
+    w = np.abs(arm.tip_deflections(q)) / arm._lengths
+    q[arm.n_links:] *= ratio / w.max()
+    return q
+
+
+def christoffel_bias(arm: FlexibleArm, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """h_i = sum_jk (dB_ij/dq_k - 1/2 dB_jk/dq_i) dq_j dq_k, B's derivatives by central differences."""
+    h, N = 1e-6, arm.n_q
+    dB = np.array([(arm.mass_matrix(q + h * e) - arm.mass_matrix(q - h * e)) / (2 * h) for e in np.eye(N)])
+    return np.einsum("kij,j,k->i", dB, dq, dq) - 0.5 * np.einsum("ijk,j,k->i", dB, dq, dq)
+
+
+@pytest.mark.parametrize("kw", ARMS.values(), ids=ARMS.keys())
+def test_mass_matrix_is_the_gram_matrix_of_the_displacement_field(kw, rng):
+    """B(q) equals the kinetic energy of the field, at deflections up to 20 % (not only to first order)."""
+    arm = exact_arm(**kw)
+    for ratio in (0.0, 0.05, 0.2):
+        q = deflected_state(arm, rng, ratio)
+        ref = brute_force_mass(arm, q)
+        np.testing.assert_allclose(arm.mass_matrix(q), ref, atol=1e-8 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("kw", ARMS.values(), ids=ARMS.keys())
+def test_bias_forces_are_the_christoffel_terms_of_b(kw, rng):
+    arm = exact_arm(**kw)
+    q = deflected_state(arm, rng, 0.15)
+    dq = rng.normal(size=arm.n_q)
+    ref = christoffel_bias(arm, q, dq)
+    np.testing.assert_allclose(arm.bias_forces(q, dq), ref, atol=1e-8 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("kw", ARMS.values(), ids=ARMS.keys())
+def test_passivity_identity(kw, rng):
+    """dq^T (B'/2 dq - h) = 0: the bias forces do no work, so energy changes only by the torques."""
+    arm = exact_arm(**kw)
+    q, dq = deflected_state(arm, rng, 0.2), rng.normal(size=arm.n_q)
+    hstep = 1e-6
+    dB = (arm.mass_matrix(q + hstep * dq) - arm.mass_matrix(q - hstep * dq)) / (2 * hstep)
+    work = dq @ (0.5 * dB @ dq - arm.bias_forces(q, dq))
+    assert abs(work) <= 1e-8 * abs(dq @ dB @ dq), work
+
+
+def test_positive_definite_up_to_30_percent_deflection(rng):
+    """B(q) of the exact model is positive definite on 1e5 random states, deflections up to 30 %."""
+    arm = exact_arm(n_links=2, n_modes=4)
+    n = 100_000
+    Bs = np.empty((n, arm.n_q, arm.n_q))
+    for k in range(n):
+        Bs[k] = arm.mass_matrix(deflected_state(arm, rng, 0.3 * rng.uniform() ** 0.5))
+    lowest = np.linalg.eigvalsh(Bs)[:, 0]
+    assert lowest.min() > 0.0, lowest.min()
+    # and the first-order closed form does lose it in the same box, which is why the exact model exists
+    fo = FlexibleArm(ArmParameters(n_modes=4, model="first_order"))
+    lowest_fo = [np.linalg.eigvalsh(fo.mass_matrix(deflected_state(fo, rng, 0.3)))[0] for _ in range(2000)]
+    assert min(lowest_fo) < 0.0
+
+
+def test_first_order_model_agrees_to_second_order_in_the_deflection(rng):
+    """The exact and first-order accelerations differ by O(eps^2) at deflections and velocities of size eps."""
+    exact = exact_arm(n_links=2, n_modes=2)
+    fo = FlexibleArm(ArmParameters(n_modes=2, model="first_order"))
+    q_hat, dq_hat = np.r_[0.4, 0.7, rng.normal(size=4)], rng.normal(size=6)
+    q_hat[2:] *= 0.5 / np.abs(exact.tip_deflections(q_hat)).max()   # eps = 1: w_e ~ 0.5 m
+    eps = np.logspace(-4, -2, 5)
+    diff = []
+    for e in eps:
+        q, dq = q_hat * np.r_[1, 1, e, e, e, e], e * dq_hat
+        a = exact.forward_dynamics(q, dq, np.zeros(2))
+        diff.append(np.abs(a - fo.forward_dynamics(q, dq, np.zeros(2))).max())
+    slope = np.polyfit(np.log(eps), np.log(diff), 1)[0]
+    assert 1.9 < slope < 2.1, (slope, diff)
+    # and the two models are the same at zero deflection
+    q0 = np.r_[0.4, 0.7, 0, 0, 0, 0]
+    np.testing.assert_allclose(exact.mass_matrix(q0), fo.mass_matrix(q0), atol=1e-15)
+
+
+@pytest.mark.parametrize("kw", ARMS.values(), ids=ARMS.keys())
+def test_tip_kinematics(kw, rng):
+    """Tips, end-effector Jacobian and J' q' from the material-point kinematics."""
+    arm = exact_arm(**kw)
+    q, dq = deflected_state(arm, rng, 0.15), rng.normal(size=arm.n_q)
+    tip = material_points(arm, q)[1][-1][1]
+    np.testing.assert_allclose(arm.tip_position(q), tip, atol=1e-14)
+    h = 1e-6
+    J_fd = np.column_stack([(arm.tip_position(q + h * e) - arm.tip_position(q - h * e)) / (2 * h)
+                            for e in np.eye(arm.n_q)])
+    Jt, Jd = arm.jacobians(q)
+    np.testing.assert_allclose(np.hstack([Jt, Jd]), J_fd, atol=1e-8)
+    # J' q' = d/ds [J(q + s dq) dq] at s = 0
+    Jp = lambda s: np.hstack(arm.jacobians(q + s * dq)) @ dq  # noqa: E731
+    np.testing.assert_allclose(arm.jacobian_rate_times_velocity(q, dq), (Jp(h) - Jp(-h)) / (2 * h), atol=1e-7)
+
+
+def test_straight_arm_tip_is_the_sum_of_the_lengths():
+    arm = exact_arm(n_links=3)
+    np.testing.assert_allclose(arm.tip_position(np.zeros(arm.n_q)), [1.5, 0.0], atol=1e-15)
+    q = np.zeros(arm.n_q)
+    q[:3] = [np.pi / 2, -np.pi / 2, np.pi / 2]
+    np.testing.assert_allclose(arm.tip_position(q), [0.5, 1.0], atol=1e-14)
