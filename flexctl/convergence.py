@@ -136,7 +136,7 @@ def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tupl
     controllers : sequence of str
         Keys of `CONVERGENCE_CONTROLLERS`.
     horizon : float
-        Run length [s] (>= 4 s: precision is measured from tf + 1 = 4 s).
+        Run length [s] (> 4 s: precision is measured from tf + 1 = 4 s).
     backend : {"c", "numpy"}
         `flexctl.loops.simulate_batch`'s backend.
     base : ArmParameters, optional
@@ -145,7 +145,7 @@ def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tupl
     Examples
     --------
     >>> from flexctl.convergence import mode_convergence
-    >>> r = mode_convergence(models=["first_order"], modes=[1, 2], controllers=["pd"], horizon=4.0)
+    >>> r = mode_convergence(models=["first_order"], modes=[1, 2], controllers=["pd"], horizon=5.0)
     >>> [(c.n_modes, c.completed) for c in r.cases]
     [(1, True), (2, True)]
     """
@@ -161,8 +161,8 @@ def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tupl
             raise ValueError(f"mode_convergence: controllers must be in {list(CONVERGENCE_CONTROLLERS)}, got {c!r}")
     if not modes or any(isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_MODES for n in modes):
         raise ValueError(f"mode_convergence: modes must be ints from 1 to {MAX_MODES}, got {list(modes)!r}")
-    if not (isinstance(horizon, (int, float)) and math.isfinite(horizon) and horizon >= 4.0):
-        raise ValueError(f"mode_convergence: horizon must be >= 4 s, got {horizon!r}")
+    if not (isinstance(horizon, (int, float)) and math.isfinite(horizon) and horizon > 4.0):
+        raise ValueError(f"mode_convergence: horizon must be > 4 s, got {horizon!r}")
     base = ArmParameters() if base is None else base
     T = np.arange(0.0, horizon, _TS)
     cases, series = [], {}
