@@ -38,14 +38,25 @@ import control as ct
 from .arm import FlexibleArm
 from .params import ArmParameters
 
-__all__ = ["trajectory", "reference", "disturbance", "disturbance_gain", "per_joint", "SCALINGS"]
+__all__ = ["trajectory", "reference", "disturbance", "disturbance_gain", "per_joint", "joint_count", "SCALINGS"]
 
 SCALINGS = ("torque", "acceleration")
 
 
 def per_joint(name: str, value: float | Sequence[float], positive: bool = False,
-              nonnegative: bool = False) -> np.ndarray:
-    """Validate a per-joint value: a scalar (used for both joints) or shape (2,), finite.
+              nonnegative: bool = False, n: int = 2) -> np.ndarray:
+    """Validate a per-joint value: a scalar (used for every joint) or shape (n,), finite.
+
+    Parameters
+    ----------
+    name : str
+        The value's name, for the error message.
+    value : float or array_like, shape (n,)
+        A scalar is broadcast to all `n` joints.
+    positive, nonnegative : bool
+        Require every entry > 0, or >= 0.
+    n : int
+        Number of joints (2, the paper's arm, by default).
 
     Raises
     ------
@@ -58,12 +69,14 @@ def per_joint(name: str, value: float | Sequence[float], positive: bool = False,
     >>> from flexctl.reference import per_joint
     >>> per_joint("tf", 3.0, positive=True).tolist()
     [3.0, 3.0]
+    >>> per_joint("lam", [5.0, 6.0, 7.0], n=3).tolist()
+    [5.0, 6.0, 7.0]
     """
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 0:
-        arr = np.full(2, float(arr))
-    if arr.shape != (2,):
-        raise ValueError(f"{name} must be a scalar or have shape (2,), got shape {arr.shape}")
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr}")
     if positive and not np.all(arr > 0):
@@ -73,11 +86,33 @@ def per_joint(name: str, value: float | Sequence[float], positive: bool = False,
     return arr
 
 
+def joint_count(n_links: int | None, *values: Any) -> int:
+    """Number of joints of per-joint `values`: `n_links` if given, else their length (2 if all scalars).
+
+    Raises
+    ------
+    ValueError
+        If `n_links` is not a positive int, or the values' lengths disagree.
+
+    Examples
+    --------
+    >>> from flexctl.reference import joint_count
+    >>> joint_count(None, 0.0, 0.5), joint_count(None, 0.0, [0.5, 0.5, 0.5]), joint_count(4, 0.0)
+    (2, 3, 4)
+    """
+    if n_links is not None:
+        if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)) or n_links < 1:
+            raise ValueError(f"n_links must be a positive int, got {n_links!r}")
+        return int(n_links)
+    sizes = {np.size(v) for v in values if np.ndim(v) > 0}
+    if len(sizes) > 1:
+        raise ValueError(f"per-joint values have different lengths {sorted(sizes)}; give one per joint")
+    return sizes.pop() if sizes else 2
 
 
 def trajectory(t: float | np.ndarray, theta0: float | Sequence[float] = 0.0,
-               thetaF: float | Sequence[float] = 0.5, tf: float | Sequence[float] = 3.0
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               thetaF: float | Sequence[float] = 0.5, tf: float | Sequence[float] = 3.0,
+               n_links: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Desired position, velocity and acceleration of eq. 41.
 
     ``theta_d = theta0 + (thetaF - theta0)/(2 pi) (2 pi t/tf - sin(2 pi t/tf))``
@@ -87,14 +122,17 @@ def trajectory(t: float | np.ndarray, theta0: float | Sequence[float] = 0.0,
     ----------
     t : float or array_like
         Time [s].
-    theta0, thetaF : float or array_like, shape (2,)
-        Initial and final joint angles [rad].
-    tf : float or array_like, shape (2,)
+    theta0, thetaF : float or array_like, shape (n,)
+        Initial and final joint angles [rad]; a scalar is used for every joint.
+    tf : float or array_like, shape (n,)
         Duration of the move per joint [s], > 0.
+    n_links : int, optional
+        Number of joints n; by default the length of the per-joint values
+        given (2 if all are scalars).
 
     Returns
     -------
-    theta_d, dtheta_d, ddtheta_d : ndarray, shape (2,) + shape(t)
+    theta_d, dtheta_d, ddtheta_d : ndarray, shape (n,) + shape(t)
         [rad], [rad/s], [rad/s^2].
 
     Raises
@@ -108,16 +146,19 @@ def trajectory(t: float | np.ndarray, theta0: float | Sequence[float] = 0.0,
     >>> pos, vel, acc = trajectory(1.5, 0.0, 0.5, 3.0)
     >>> [round(float(v), 4) for v in (pos[0], vel[0], acc[0])]
     [0.25, 0.3333, 0.0]
+    >>> trajectory(1.5, 0.0, [0.5, 0.2, -0.1])[0].round(4).tolist()
+    [0.25, 0.1, -0.05]
     """
-    th0, thF = per_joint("theta0", theta0), per_joint("thetaF", thetaF)
-    return _profile(t, th0, thF, per_joint("tf", tf, positive=True))
+    n = joint_count(n_links, theta0, thetaF, tf)
+    th0, thF = per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n)
+    return _profile(t, th0, thF, per_joint("tf", tf, positive=True, n=n))
 
 
 def _profile(t: float | np.ndarray, th0: np.ndarray, thF: np.ndarray, tf: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. 41 and its derivatives for validated (2,) arrays."""
+    """Eq. 41 and its derivatives for validated (n,) arrays."""
     t = np.asarray(t, dtype=float)
-    shape = (2,) + (1,) * t.ndim
+    shape = (th0.size,) + (1,) * t.ndim
     th0, thF, tf = th0.reshape(shape), thF.reshape(shape), tf.reshape(shape)
     tau = np.clip(t, 0.0, tf)             # time inside the move, per joint
     phase = 2 * np.pi * tau / tf
@@ -131,8 +172,9 @@ def _profile(t: float | np.ndarray, th0: np.ndarray, thF: np.ndarray, tf: np.nda
 
 def _profile_at(t: float, th0: np.ndarray, thF: np.ndarray, tf: np.ndarray) -> np.ndarray:
     """`_profile` at one scalar time, as the block's output vector (fast path of the block)."""
-    y = np.zeros(6)
-    for i in range(2):
+    n = th0.size
+    y = np.zeros(3 * n)
+    for i in range(n):
         T, amp = tf[i], thF[i] - th0[i]
         if t <= 0.0:
             y[i] = th0[i]
@@ -141,33 +183,36 @@ def _profile_at(t: float, th0: np.ndarray, thF: np.ndarray, tf: np.ndarray) -> n
         else:
             ph = 2 * math.pi * t / T
             y[i] = th0[i] + amp / (2 * math.pi) * (ph - math.sin(ph))
-            y[2 + i] = amp / T * (1 - math.cos(ph))
-            y[4 + i] = amp * 2 * math.pi / T**2 * math.sin(ph)
+            y[n + i] = amp / T * (1 - math.cos(ph))
+            y[2 * n + i] = amp * 2 * math.pi / T**2 * math.sin(ph)
     return y
 
 
 def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[float] = 0.5,
               tf: float | Sequence[float] = 3.0, name: str = "ref",
-              dt: float | None = None) -> ct.NonlinearIOSystem:
+              dt: float | None = None, n_links: int | None = None) -> ct.NonlinearIOSystem:
     """Eq. 41 as a static python-control block.
 
     Parameters
     ----------
-    theta0, thetaF : float or array_like, shape (2,)
+    theta0, thetaF : float or array_like, shape (n,)
         Initial and final joint angles [rad]; stored as params
-        ``f"{name}_theta0"`` and ``f"{name}_thetaF"``.
-    tf : float or array_like, shape (2,)
+        ``f"{name}_theta0"`` and ``f"{name}_thetaF"`` (arrays of shape (n,)).
+    tf : float or array_like, shape (n,)
         Move duration per joint [s], param ``f"{name}_tf"``.
     name : str
         Block name and param prefix.
     dt : float or None
         Timebase. None (default) lets the block join continuous and
         discrete interconnects alike.
+    n_links : int, optional
+        Number of joints n; by default the length of the per-joint values
+        given (2 if all are scalars).
 
     Returns
     -------
     control.NonlinearIOSystem
-        Outputs ``theta_d[0..1], dtheta_d[0..1], ddtheta_d[0..1]``; no inputs.
+        Outputs ``theta_d[0..n-1], dtheta_d[0..n-1], ddtheta_d[0..n-1]``; no inputs.
 
     Examples
     --------
@@ -177,9 +222,13 @@ def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[fl
     >>> r = ct.input_output_response(ref, np.linspace(0, 4, 5))
     >>> np.round(r.outputs["theta_d[0]"], 3)
     array([0.   , 0.098, 0.402, 0.5  , 0.5  ])
+    >>> reference(n_links=3).output_labels[-1]
+    'ddtheta_d[2]'
     """
-    defaults = {f"{name}_theta0": per_joint("theta0", theta0), f"{name}_thetaF": per_joint("thetaF", thetaF),
-                f"{name}_tf": per_joint("tf", tf, positive=True)}
+    n = joint_count(n_links, theta0, thetaF, tf)
+    defaults = {f"{name}_theta0": per_joint("theta0", theta0, n=n),
+                f"{name}_thetaF": per_joint("thetaF", thetaF, n=n),
+                f"{name}_tf": per_joint("tf", tf, positive=True, n=n)}
     keys = tuple(defaults)
     last: dict[str, Any] = {"params": None, "vals": None, "t": None}
 
@@ -187,14 +236,14 @@ def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[fl
         if params is not last["params"]:    # python-control passes one dict per simulation
             vals = tuple(params.get(k, defaults[k]) for k in keys)
             if last["vals"] is None or any(a is not b for a, b in zip(vals, last["vals"])):
-                last.update(vals=vals, args=(per_joint("theta0", vals[0]), per_joint("thetaF", vals[1]),
-                                             per_joint("tf", vals[2], positive=True)), t=None)
+                last.update(vals=vals, args=(per_joint("theta0", vals[0], n=n), per_joint("thetaF", vals[1], n=n),
+                                             per_joint("tf", vals[2], positive=True, n=n)), t=None)
             last["params"] = params
         if t != last["t"]:          # outputs depend on (t, params) only: memoize the last t
             last["t"], last["y"] = t, _profile_at(float(t), *last["args"])
         return last["y"]
 
-    outputs = [f"{b}[{i}]" for b in ("theta_d", "dtheta_d", "ddtheta_d") for i in range(2)]
+    outputs = [f"{b}[{i}]" for b in ("theta_d", "dtheta_d", "ddtheta_d") for i in range(n)]
     return ct.nlsys(None, outfcn, name=name, inputs=0, outputs=outputs,
                     params=defaults, dt=dt)
 
@@ -207,11 +256,13 @@ def disturbance_gain(scaling: str = "torque", nominal: ArmParameters | None = No
     ----------
     scaling : {"torque", "acceleration"}
         ``"torque"``: G = I, sigma in N m. ``"acceleration"``: G = M_r(q0),
-        the reduced joint inertia of the `nominal` arm at rest at joint
-        angles `theta0`, so sigma is in rad/s^2.
+        the reduced joint inertia (Schur complement over the joint block) of
+        the `nominal` arm at rest at joint angles `theta0`, so sigma is in
+        rad/s^2.
     nominal : ArmParameters, optional
-        Arm used for ``M_r``; the default arm if None.
-    theta0 : float or array_like, shape (2,)
+        Arm used for ``M_r`` and for the number of joints n (n x n result);
+        the default arm if None.
+    theta0 : float or array_like, shape (n,)
         Configuration at which ``M_r`` is evaluated [rad].
 
     Examples
@@ -226,18 +277,19 @@ def disturbance_gain(scaling: str = "torque", nominal: ArmParameters | None = No
     if scaling not in SCALINGS:
         raise ValueError(f"scaling must be one of {SCALINGS}, got {scaling!r}")
     if scaling == "torque":
-        return np.eye(2)
+        return np.eye(2 if nominal is None else nominal.n_links)
     arm = FlexibleArm(nominal)
+    n = arm.n_links
     q = np.zeros(arm.n_q)
-    q[:2] = per_joint("theta0", theta0)
+    q[:n] = per_joint("theta0", theta0, n=n)
     B = arm.mass_matrix(q)
-    return B[:2, :2] - B[:2, 2:] @ np.linalg.solve(B[2:, 2:], B[2:, :2])
+    return B[:n, :n] - B[:n, n:] @ np.linalg.solve(B[n:, n:], B[n:, :n])
 
 
 def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1e-3,
                 scaling: str = "acceleration", gain: np.ndarray | None = None,
                 nominal: ArmParameters | None = None) -> np.ndarray:
-    """Eq. 42, ``d(t) = G w(t) sin(2 pi t)``, as a (2, len(T)) input array.
+    """Eq. 42, ``d(t) = G w(t) sin(2 pi t)``, as an (n, len(T)) input array.
 
     ``w`` is Gaussian (mean 0, std `sigma`), independent per joint, drawn
     once from ``numpy.random.default_rng(seed)`` and held for `Tw` seconds
@@ -261,15 +313,17 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
         rad/s^2, the paper's axis, what the command line and `flexctl.paper`
         use) gives 10 times less torque than ``"torque"`` (sigma in N m) on
         joint 0 and 3400 times less on joint 1. Ignored when `gain` is given.
-    gain : ndarray, shape (2, 2), optional
-        Explicit map from ``w sin(2 pi t)`` to joint torques.
+    gain : ndarray, shape (n, n), optional
+        Explicit map from ``w sin(2 pi t)`` to joint torques (it sets n).
     nominal : ArmParameters, optional
-        Arm for the ``"acceleration"`` scaling.
+        Arm for the ``"acceleration"`` scaling and the number of joints n
+        (the default two-link arm if None).
 
     Returns
     -------
-    ndarray, shape (2, nt)
-        Joint disturbance torques [N m].
+    ndarray, shape (n, nt)
+        Joint disturbance torques [N m]; ``w`` is drawn as an (n, n_hold)
+        array, so for n = 2 the draws are those of the two-link arm.
 
     Raises
     ------
@@ -299,10 +353,11 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
         raise ValueError(f"Tw must be > 0, got {Tw!r}")
     G = (disturbance_gain(scaling, nominal) if gain is None
          else np.asarray(gain, dtype=float))
-    if G.shape != (2, 2) or not np.all(np.isfinite(G)):
-        raise ValueError(f"gain must be a finite (2, 2) array, got shape {G.shape}")
+    n = G.shape[0] if G.ndim == 2 and gain is not None else (2 if nominal is None else nominal.n_links)
+    if G.shape != (n, n) or not np.all(np.isfinite(G)):
+        raise ValueError(f"gain must be a finite ({n}, {n}) array, got shape {G.shape}")
     # Index of the hold interval of each time point; a tiny offset keeps
     # t = k Tw (floating point) in interval k.
     k = np.floor(T / Tw + 1e-9).astype(int)
-    w = np.random.default_rng(seed).normal(0.0, 1.0, size=(2, k[-1] + 1)) * sigma
+    w = np.random.default_rng(seed).normal(0.0, 1.0, size=(n, k[-1] + 1)) * sigma
     return G @ (w[:, k] * np.sin(2 * np.pi * T))

@@ -6,10 +6,11 @@ sliding variable and ``dz/dt``. `controller_block` wraps one law as a
 `control.NonlinearIOSystem`:
 
 - inputs (wired by name to `flexctl.arm_plant` and `flexctl.reference`):
-  ``theta[0..1], dtheta[0..1], delta[*], ddelta[*], theta_d[0..1],
-  dtheta_d[0..1], ddtheta_d[0..1]``;
-- outputs ``tau[0..1]`` and ``s[0..1]`` (the sliding variables);
-- params ``f"{name}_{gain}"`` (per-joint gains are arrays of shape (2,));
+  ``theta[0..n-1], dtheta[0..n-1], delta[*], ddelta[*], theta_d[0..n-1],
+  dtheta_d[0..n-1], ddtheta_d[0..n-1]`` for the n joints of the nominal arm;
+- outputs ``tau[0..n-1]`` and ``s[0..n-1]`` (the sliding variables);
+- params ``f"{name}_{gain}"`` (per-joint gains are arrays of shape (n,); a
+  scalar given to a factory is used for every joint);
 - ``dt = 0``: the law's states are ODE states (``z' = rate``);
   ``dt = Ts > 0``: a sampled-data controller, ``z_{k+1} = z_k + Ts rate_k``
   (explicit Euler, as real SMC implementations update their integrators),
@@ -42,6 +43,7 @@ from typing import Any, Callable
 import numpy as np
 import control as ct
 
+from ..plant import plant_signals
 from ..reference import per_joint
 from .batched_arm import BatchedArm
 from .equivalent_control import EquivalentControl
@@ -51,11 +53,22 @@ from .sliding_surface import SurfaceState, sliding_surface
 # different trial inputs (zero first); a few entries cover one step.
 _CACHE_SIZE = 4
 
-__all__ = ["Signals", "ControlLaw", "HardSwitchWarning", "DEFAULT_TAU_MAX", "controller_block", "controller_inputs", "check_dt"]
+__all__ = ["Signals", "ControlLaw", "HardSwitchWarning", "DEFAULT_TAU_MAX", "default_tau_max", "controller_block",
+           "controller_inputs", "check_dt"]
 
 
-def controller_inputs(n_modes: int = 2) -> list[str]:
+def controller_inputs(n_modes: int | tuple[int, ...] = 2, n_links: int = 2) -> list[str]:
     """Input names of every controller block, in order.
+
+    The plant's state outputs (`flexctl.plant.plant_signals`) followed by the
+    reference's outputs (`flexctl.reference.reference`).
+
+    Parameters
+    ----------
+    n_modes : int or tuple of int
+        Modes per link: one count for every link, or one per link.
+    n_links : int
+        Number of joints.
 
     Examples
     --------
@@ -63,11 +76,12 @@ def controller_inputs(n_modes: int = 2) -> list[str]:
     >>> names = controller_inputs(2)
     >>> names[:2], names[-1], len(names)
     (['theta[0]', 'theta[1]'], 'ddtheta_d[1]', 18)
+    >>> len(controller_inputs((1, 2, 3), n_links=3))
+    33
     """
-    nd = 2 * n_modes
-    vec = lambda b, n: [f"{b}[{i}]" for i in range(n)]  # noqa: E731
-    return (vec("theta", 2) + vec("dtheta", 2) + vec("delta", nd) + vec("ddelta", nd)
-            + vec("theta_d", 2) + vec("dtheta_d", 2) + vec("ddtheta_d", 2))
+    plant = plant_signals(tuple(n_modes) if isinstance(n_modes, list) else n_modes, n_links)
+    vec = lambda b: [f"{b}[{i}]" for i in range(n_links)]  # noqa: E731
+    return plant.names("outputs")[:len(plant.states)] + vec("theta_d") + vec("dtheta_d") + vec("ddtheta_d")
 
 
 def check_dt(dt: float) -> float:
@@ -99,20 +113,21 @@ class Signals:
     ddtheta_d: np.ndarray
 
     @classmethod
-    def from_inputs(cls, u: np.ndarray, n_delta: int) -> "Signals":
-        """Split the block input vector(s) ``u`` (nb, n_in) into signals."""
+    def from_inputs(cls, u: np.ndarray, n_delta: int, n_links: int = 2) -> "Signals":
+        """Split the block input vector(s) ``u`` (nb, n_in) into signals (`n_links` joints)."""
         u = np.atleast_2d(u)
-        iq, idq, r = _input_index(n_delta)
-        return cls(u[:, iq], u[:, idq], u[:, r:r + 2], u[:, r + 2:r + 4], u[:, r + 4:r + 6])
+        n = n_links
+        iq, idq, r = _input_index(n_delta, n)
+        return cls(u[:, iq], u[:, idq], u[:, r:r + n], u[:, r + n:r + 2 * n], u[:, r + 2 * n:r + 3 * n])
 
 
 @lru_cache(maxsize=8)
-def _input_index(n_delta: int) -> tuple[np.ndarray, np.ndarray, int]:
+def _input_index(n_delta: int, n_links: int = 2) -> tuple[np.ndarray, np.ndarray, int]:
     """Positions of q and q' in the controller input vector, and of the reference."""
-    nd = n_delta
-    iq = np.r_[0:2, 4:4 + nd]
-    idq = np.r_[2:4, 4 + nd:4 + 2 * nd]
-    return iq, idq, 4 + 2 * nd
+    nd, n = n_delta, n_links
+    iq = np.r_[0:n, 2 * n:2 * n + nd]
+    idq = np.r_[n:2 * n, 2 * n + nd:2 * n + 2 * nd]
+    return iq, idq, 2 * n + 2 * nd
 
 
 #: Default per-joint torque limit of the controller factories [N m]. The paper's move
@@ -123,6 +138,28 @@ def _input_index(n_delta: int) -> tuple[np.ndarray, np.ndarray, int]:
 DEFAULT_TAU_MAX = (2.0, 0.8)
 
 
+def default_tau_max(n_links: int) -> np.ndarray:
+    """The factories' default torque limit for `n_links` joints [N m], shape (n_links,).
+
+    `DEFAULT_TAU_MAX` for the paper's two joints; for another number of joints,
+    joint 0 keeps the paper's joint-1 value (2.0 N m) and every joint i >= 1
+    takes the paper's joint-2 value (0.8 N m). On the paper's links this is
+    about 2.5 times the peak torque of the eq. 41 move (0 -> 0.5 rad in 3 s on
+    every joint) for up to three links (docs/controllers.md gives the numbers).
+
+    Examples
+    --------
+    >>> from flexctl.controllers.block import default_tau_max
+    >>> default_tau_max(2).tolist(), default_tau_max(3).tolist()
+    ([2.0, 0.8], [2.0, 0.8, 0.8])
+    """
+    if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)) or n_links < 1:
+        raise ValueError(f"n_links must be a positive int, got {n_links!r}")
+    if n_links == 2:
+        return np.array(DEFAULT_TAU_MAX)
+    return np.array([DEFAULT_TAU_MAX[0]] + [DEFAULT_TAU_MAX[1]] * (int(n_links) - 1))
+
+
 class HardSwitchWarning(UserWarning):
     """A continuous-time block with a discontinuous (hard-sign) law was built."""
 
@@ -130,12 +167,19 @@ class HardSwitchWarning(UserWarning):
 class ControlLaw:
     """Base class of the batched control laws.
 
-    Subclasses set `gain_names`, `state_names` and implement `law`. Common
+    Subclasses set `gain_names`, `state_vectors` (per-joint state vectors,
+    e.g. ``("z",)`` gives the states ``z[0..n-1]``; or override
+    `make_state_names`) and implement `law`. Common
     gains: ``lam`` (surface slope, 1/s), ``kappa`` (elastic surface weight,
-    dimensionless, 0 = joint surface).
+    dimensionless, 0 = joint surface). Per-joint gains and ``tau_max`` have
+    shape ``(n_links,)``, the nominal arm's number of joints (a scalar is used
+    for every joint); ``tau_max=DEFAULT_TAU_MAX`` means `default_tau_max`.
     """
 
     gain_names: tuple[str, ...] = ()
+    #: Per-joint state vectors of the law, in order.
+    state_vectors: tuple[str, ...] = ()
+    #: The law's state names (set from `make_state_names` for the nominal arm's joints).
     state_names: tuple[str, ...] = ()
     #: Look-ahead [s] of the equivalent control: evaluated at ``q + prediction q'``.
     #: `controller_block` sets Ts/2 for a sampled-data block (mid-sample
@@ -146,10 +190,16 @@ class ControlLaw:
                  **gains: Any) -> None:
         self.ec = EquivalentControl(nominal, decoupling)
         self.model: BatchedArm = self.ec.model
+        #: Number of joints of the nominal arm (the shape of every per-joint gain).
+        self.n_links: int = self.model.arm.n_links
         self.decoupling = decoupling
+        n = self.n_links
+        self.state_names = self.make_state_names(n)
+        if tau_max is DEFAULT_TAU_MAX:
+            tau_max = default_tau_max(n)
         #: Per-joint torque limit [N m] (actuator saturation), inf = none.
-        self.tau_max = (np.full(2, np.inf) if tau_max is None
-                        else per_joint("tau_max", tau_max, positive=True))
+        self.tau_max = (np.full(n, np.inf) if tau_max is None
+                        else per_joint("tau_max", tau_max, positive=True, n=n))
         self._neg_tau_max = -self.tau_max
         self._limited = bool(np.isfinite(self.tau_max).any())
         unknown = set(gains) - set(self.gain_names)
@@ -159,6 +209,10 @@ class ControlLaw:
         self.defaults = self.validate(gains)
 
     # -- to be provided by subclasses ------------------------------------
+    def make_state_names(self, n_links: int) -> tuple[str, ...]:
+        """State names for `n_links` joints: each of `state_vectors` over the joints."""
+        return tuple(f"{b}[{i}]" for b in self.state_vectors for i in range(n_links))
+
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
         """Return validated gains (defaults filled in); raise ValueError naming the gain."""
         raise NotImplementedError
@@ -179,9 +233,10 @@ class ControlLaw:
     # -- shared ---------------------------------------------------------
     def surface(self, sig: Signals, g: dict[str, Any]) -> SurfaceState:
         """Sliding surface of this law for the batch `sig`."""
-        th, dth = sig.q[:, :2], sig.dq[:, :2]
+        n = self.n_links
+        th, dth = sig.q[:, :n], sig.dq[:, :n]
         kappa = g["kappa"]
-        if kappa[0] == 0 and kappa[1] == 0:
+        if not kappa.any():
             return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"])
         phi = self.model.tip_phi
         return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"],
@@ -189,7 +244,7 @@ class ControlLaw:
 
     def evaluate(self, z: np.ndarray, sig: Signals, g: dict[str, Any],
                  st: SurfaceState | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Torque (nb, 2), sliding variable (nb, 2) and state rate (nb, nz).
+        """Torque (nb, n), sliding variable (nb, n) and state rate (nb, nz).
 
         `st` may pass the precomputed surface of `sig` (it depends on `sig` and `g` only).
         """
@@ -212,7 +267,7 @@ class _Evaluator:
             from ..engine import CController
 
             self.c = CController(law)
-            self._index = _input_index(law.model.n_delta)
+            self._index = _input_index(law.model.n_delta, law.n_links)
         self.keys = tuple(f"{name}_{g}" for g in law.gain_names)
         self.names = law.gain_names
         self._vals: tuple = tuple(law.defaults[g] for g in law.gain_names)
@@ -220,7 +275,8 @@ class _Evaluator:
         self._cache: dict[tuple, tuple] = {}
         self._params: dict | None = None
         self._rest_for: dict | None = None
-        self._zero_key = np.zeros(len(controller_inputs(law.model.n_delta // 2))).tobytes()
+        self._n_inputs = 2 * (law.n_links + law.model.n_delta) + 3 * law.n_links
+        self._zero_key = np.zeros(self._n_inputs).tobytes()
         self._rest_signals: tuple = ()
 
     def gains(self, params: dict[str, Any]) -> dict[str, Any]:
@@ -239,7 +295,7 @@ class _Evaluator:
 
     def _rest(self, u: np.ndarray, g: dict[str, Any]) -> tuple[Signals, SurfaceState]:
         if self._rest_for is not g:
-            sig = Signals.from_inputs(np.zeros_like(u), self.law.model.n_delta)
+            sig = Signals.from_inputs(np.zeros_like(u), self.law.model.n_delta, self.law.n_links)
             st = dataclasses.replace(self.law.surface(sig, g), rest=True)
             self._rest_signals, self._rest_for = (sig, st), g
         return self._rest_signals
@@ -248,10 +304,10 @@ class _Evaluator:
         """(outputs, state rate) at one point, by the C twin or by the batched law."""
         if self.c is not None:
             iq, idq, r = self._index
-            tau, s, rate = self.c.evaluate(x, u[iq], u[idq], u[r:r + 6], g)
+            tau, s, rate = self.c.evaluate(x, u[iq], u[idq], u[r:r + 3 * self.law.n_links], g)
             return np.concatenate((tau, s)), rate
         if ukey != self._zero_key and u.any():             # (-0.0 entries are zero too)
-            sig, st = Signals.from_inputs(u, self.law.model.n_delta), None
+            sig, st = Signals.from_inputs(u, self.law.model.n_delta, self.law.n_links), None
         else:               # all-zero trial inputs (every step's first pass): constant signals
             sig, st = self._rest(u, g)
         tau, s, rate = self.law.evaluate(x[None], sig, g, st)
@@ -311,10 +367,11 @@ def controller_block(law: ControlLaw, name: str, dt: float = 0.0,
             x = np.asarray(x, dtype=float)
             return x + dt * ev(x, np.asarray(u, dtype=float), params)[1]
     params = {f"{name}_{g}": v for g, v in law.defaults.items()}
-    n_modes = law.model.n_delta // 2
+    n = law.n_links
     extra = {"states": list(law.state_names)} if law.state_names else {}
     block = ct.nlsys(updfcn if law.state_names else None, outfcn, name=name, **extra,
-                    inputs=controller_inputs(n_modes), outputs=["tau[0]", "tau[1]", "s[0]", "s[1]"],
+                    inputs=controller_inputs(law.model.arm.modes_per_link, n),
+                    outputs=[f"tau[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)],
                     params=params, dt=dt)
     block.law = law     # the batched law behind the block, for flexctl.loops.simulate_batch
     return block

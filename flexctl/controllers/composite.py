@@ -65,36 +65,57 @@ from .block import DEFAULT_TAU_MAX, ControlLaw, Signals, controller_block
 from .gains import check_gain
 from .sliding_surface import SurfaceState, switch
 
-__all__ = ["composite_smc", "CompositeLaw", "fast_gain", "FastDesign"]
+__all__ = ["composite_smc", "CompositeLaw", "fast_gain", "FastDesign", "kinetic_energy_gradient"]
 
 
 class FastDesign(dict):
-    """The fast-loop design of `fast_gain`: ``G`` (2, n_delta) and what it was derived from.
+    """The fast-loop design of `fast_gain`: ``G`` (n, n_delta) and what it was derived from.
 
     Keys: ``G``, ``omega`` [rad/s] and ``zeta`` of the locked-joint modes,
-    ``b`` (n_modes, 2) the joint-acceleration input vectors, ``k`` the modal
+    ``b`` (n_delta, n) the joint-acceleration input vectors, ``k`` the modal
     gains, ``modes`` the damped modes, ``zeta_f`` the target damping ratio,
-    ``theta2`` the design configuration.
+    ``theta2`` the design configuration (the elbow angles ``theta[1..n-1]``:
+    a float for two joints, else an array of n - 1 angles).
     """
 
 
-def fast_gain(nominal: ArmParameters | None = None, theta2: float = 0.0, zeta_f: float = 2 ** -0.5,
+def _design_configuration(arm, theta2: Any) -> tuple[np.ndarray, Any]:
+    """``q0`` at rest with the elbow angles ``theta[1..n-1] = theta2`` (a scalar: every elbow)."""
+    from ..modal import _check_angle
+
+    n = arm.n_links
+    q0 = np.zeros(arm.n_q)
+    if n == 2 or np.ndim(theta2) == 0:
+        angle = _check_angle(theta2)
+        q0[1:n] = angle
+        return q0, (float(angle) if n == 2 else np.full(n - 1, float(angle)))
+    angles = np.asarray(theta2, dtype=float)
+    if angles.shape != (n - 1,) or not np.all(np.isfinite(angles)):
+        raise ValueError(f"theta2 must be a finite angle or {n - 1} elbow angles, got {theta2!r}")
+    q0[1:n] = angles
+    return q0, angles.copy()
+
+
+def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: float = 2 ** -0.5,
               modes: Sequence[int] | None = None) -> FastDesign:
-    """Derive the fast modal-damping gain ``G`` (2, n_delta) from the nominal model.
+    """Derive the fast modal-damping gain ``G`` (n, n_delta) from the nominal model.
 
     Parameters
     ----------
     nominal : ArmParameters, optional
-        The controller's model (the default arm if None).
-    theta2 : float
-        Elbow angle of the design configuration [rad].
+        The controller's model (the default arm if None), n joints, either
+        kinetic energy.
+    theta2 : float or sequence of float
+        Elbow angle of the design configuration [rad]: ``theta[1]`` of the
+        two-joint arm; for n joints a scalar sets every elbow
+        ``theta[1..n-1]``, or give n - 1 angles.
     zeta_f : float
         Damping ratio targeted for each damped mode, in (0, 1].
     modes : sequence of int, optional
-        Locked-joint modes to damp. Default: those the joint loop can reach at
-        1 kHz with margin, ``omega_i Ts < 0.05`` (below 8 Hz on this arm: the
-        0.44, 1.97 and 2.67 Hz modes; the 16 Hz mode keeps its structural
-        damping).
+        Locked-joint modes to damp (the n_delta modes of the elastic block,
+        ascending). Default: those the joint loop can reach at 1 kHz with
+        margin, ``omega_i Ts < 0.05`` (below 8 Hz on this arm: the 0.44, 1.97
+        and 2.67 Hz modes; the 16 Hz mode keeps its structural damping).
 
     Returns
     -------
@@ -107,9 +128,11 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: float = 0.0, zeta_f:
     >>> d = fast_gain()
     >>> d["G"].shape, d["modes"], [round(float(w), 3) for w in d["omega"][:2]]
     ((2, 4), [0, 1, 2], [2.753, 12.396])
+    >>> fast_gain(ArmParameters(n_links=3))["G"].shape
+    (3, 6)
     """
     from ..arm import FlexibleArm
-    from ..modal import linear_matrices, modal_analysis
+    from ..modal import _damping_ratios
 
     p = ArmParameters() if nominal is None else nominal
     if not isinstance(p, ArmParameters):
@@ -117,24 +140,27 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: float = 0.0, zeta_f:
     if not np.isfinite(zeta_f) or not 0 < zeta_f <= 1:
         raise ValueError(f"zeta_f must be in (0, 1], got {zeta_f!r}")
     arm = FlexibleArm(p)
-    M, _, K = linear_matrices(arm, theta2)
-    Bdd, Btd = M[2:, 2:], M[:2, 2:]
-    lam, Phi = sla.eigh(K[2:, 2:], Bdd)              # mass-normalized: Phi^T B_dd Phi = I
+    n = arm.n_links
+    q0, theta2 = _design_configuration(arm, theta2)
+    M, K = arm.mass_matrix(q0), arm.K
+    Bdd, Btd = M[n:, n:], M[:n, n:]
+    lam, Phi = sla.eigh(K[n:, n:], Bdd)              # mass-normalized: Phi^T B_dd Phi = I
     omega = np.sqrt(lam)
-    zeta = modal_analysis(arm, theta2, "locked").damping_ratios
-    b = (Btd @ Phi).T                               # (n_modes, 2): b_i = B_td phi_i
+    # the locked-joint modes' damping ratios (as flexctl.modal.modal_analysis(joints="locked"))
+    zeta = _damping_ratios(Bdd, arm.D[n:, n:], K[n:, n:], omega)
+    b = (Btd @ Phi).T                               # (n_delta, n): b_i = B_td phi_i
     if modes is None:
         modes = [i for i, w in enumerate(omega) if w * 1e-3 < 0.05]
     modes = list(modes)
     if any(isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 0 <= m < len(omega) for m in modes):
         raise ValueError(f"modes must be indices in [0, {len(omega) - 1}], got {modes!r}")
     k = np.zeros(len(omega))
-    G = np.zeros((2, arm.n_delta))
+    G = np.zeros((n, arm.n_delta))
     for i in modes:
         k[i] = 2 * max(zeta_f - zeta[i], 0.0) * omega[i] / (b[i] @ b[i])
         G += k[i] * np.outer(b[i], Bdd @ Phi[:, i])
     return FastDesign(G=G, omega=omega, zeta=zeta, b=b, k=k, modes=modes, zeta_f=float(zeta_f),
-                      theta2=float(theta2))
+                      theta2=theta2)
 
 
 class CompositeLaw(ControlLaw):
@@ -142,21 +168,23 @@ class CompositeLaw(ControlLaw):
 
     Gains: lam, k1, k2, phi, kappa (as `STALaw`), G0..G{n_delta-1} (the
     columns of the fast gain, per joint) and K [1/s] (linear reaching term,
-    0 by default). States: z[0..1] (STA),
-    thf[0..1] (the fast loop's joint offset theta_f [rad]).
+    0 by default). States: z[0..n-1] (STA),
+    thf[0..n-1] (the fast loop's joint offset theta_f [rad]).
     """
 
-    state_names = ("z[0]", "z[1]", "thf[0]", "thf[1]")
+    state_vectors = ("z", "thf")
 
     def __init__(self, nominal: ArmParameters | None = None, decoupling: str = "reduced", tau_max: Any = None,
                  **gains: Any) -> None:
-        n_delta = 2 * (ArmParameters() if nominal is None else nominal).n_modes
+        n_delta = (ArmParameters() if nominal is None else nominal).n_delta
         self.gain_names = (("lam", "k1", "k2", "phi", "kappa") + tuple(f"G{j}" for j in range(n_delta))
                            + ("K",))
         self._n_delta = n_delta
         self._nominal = nominal
         super().__init__(nominal, decoupling, tau_max, **gains)
-        self._quad = np.ascontiguousarray(self.model.arm.G)     # G_k of B(q), (n_delta, n_q, n_q)
+        arm = self.model.arm
+        # the first-order model's B = A0 + c2 A1 + s2 sum_k delta_k G_k gives dB/d delta_k = s2 G_k
+        self._quad = np.ascontiguousarray(arm.G) if arm.model == "first_order" else None
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
         g = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0, "K": 0.0, **gains}
@@ -166,22 +194,24 @@ class CompositeLaw(ControlLaw):
             g.update({f"G{j}": G[:, j] for j in range(self._n_delta)})
         elif missing:
             raise ValueError(f"fast gain columns {missing} missing: give all of G0..G{self._n_delta - 1} or none")
-        out = {k: check_gain(k, g[k], positive=(k == "lam")) for k in ("lam", "k1", "k2", "phi", "kappa")}
+        n = self.n_links
+        out = {k: check_gain(k, g[k], positive=(k == "lam"), n=n) for k in ("lam", "k1", "k2", "phi", "kappa")}
         for j in range(self._n_delta):          # fast gains may have either sign
-            out[f"G{j}"] = _signed_gain(f"G{j}", g[f"G{j}"])
-        out["K"] = check_gain("K", g["K"])
+            out[f"G{j}"] = _signed_gain(f"G{j}", g[f"G{j}"], n)
+        out["K"] = check_gain("K", g["K"], n=n)
         return out
 
     def fast_terms(self, sig: Signals, g: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
-        """``G (delta - delta_c)`` and ``G delta'`` (nb, 2), summed over delta[j] in order.
+        """``G (delta - delta_c)`` and ``G delta'`` (nb, n), summed over delta[j] in order.
 
-        ``delta_c[k] = sin(theta[1]) q'^T G_k q' / (2 K_k)`` is the part of the
+        ``delta_c[k] = (dT/d delta_k) / K_k`` is the part of the
         deflection whose time integral the centrifugal forces leave non-zero
         (see `centrifugal_deflection`); subtracting it makes ``theta_f``
         return exactly to zero after a rest-to-rest move on the nominal model.
         """
-        d = sig.q[:, 2:] - self.centrifugal_deflection(sig.q, sig.dq)
-        dd = sig.dq[:, 2:]
+        n = self.n_links
+        d = sig.q[:, n:] - self.centrifugal_deflection(sig.q, sig.dq)
+        dd = sig.dq[:, n:]
         gd = g["G0"] * d[:, 0:1]
         gdd = g["G0"] * dd[:, 0:1]
         for j in range(1, self._n_delta):
@@ -190,15 +220,22 @@ class CompositeLaw(ControlLaw):
         return gd, gdd
 
     def centrifugal_deflection(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """``delta_c = sin(theta[1]) q'^T G_k q' / (2 K_k)`` (nb, n_delta) of the nominal model.
+        """``delta_c = (dT/d delta_k) / K_k`` (nb, n_delta) of the nominal model.
 
-        With ``B = A0 + cos(theta[1]) A1 + sin(theta[1]) sum_k delta_k G_k``,
-        integrating the elastic rows ``B_d. q'' + h_d + D delta' + K delta = 0``
-        over a move from rest to rest leaves ``K int(delta) dt = int(sin(theta[1])
-        q'^T G_k q' / 2) dt`` (the generalized centrifugal force on delta_k), so
-        ``int(delta - delta_c) dt = 0`` exactly.
+        ``dT/d delta_k = q'^T (dB/d delta_k) q' / 2`` is the generalized
+        centrifugal force on delta_k. The elastic rows are Lagrange's
+        ``d/dt(dT/d delta') - dT/d delta + D delta' + K delta = 0``; over a move
+        from rest to rest the first and third terms integrate to zero, which
+        leaves ``K int(delta) dt = int(dT/d delta) dt``, so ``int(delta -
+        delta_c) dt = 0`` exactly, for either kinetic energy. The first-order
+        model has ``dB/d delta_k = sin(theta[1]) G_k``; the exact one is
+        evaluated by `kinetic_energy_gradient`.
         """
-        Gk, K = self._quad, self.model.arm.K.diagonal()[2:]
+        n = self.n_links
+        K = self.model.arm.K.diagonal()[n:]
+        if self._quad is None:
+            return kinetic_energy_gradient(self.model.arm, q, dq, first=n) / K
+        Gk = self._quad
         half_s2 = 0.5 * np.sin(q[:, 1])
         out = np.empty((q.shape[0], self._n_delta))
         for k in range(self._n_delta):
@@ -215,7 +252,8 @@ class CompositeLaw(ControlLaw):
                           ) -> tuple[SurfaceState, np.ndarray]:
         """The surface on ``theta_d + theta_f`` from the joint surface `st`; also ``G delta``."""
         gd, gdd = self.fast_terms(sig, g)
-        thf = z[:, 2:4]
+        n = self.n_links
+        thf = z[:, n:2 * n]
         s = st.s - gd - g["lam"] * thf
         a_r = st.a_r + gdd + g["lam"] * gd
         return SurfaceState(st.e - thf, st.de - gd, s, a_r, st.rest), gd
@@ -228,14 +266,14 @@ class CompositeLaw(ControlLaw):
 
     def evaluate(self, z: np.ndarray, sig: Signals, g: dict[str, Any],
                  st: SurfaceState | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Torque (nb, 2), sliding variable (nb, 2) and state rate (nb, 4).
+        """Torque (nb, n), sliding variable (nb, n) and state rate (nb, 2n).
 
         `st` may pass the joint surface of `sig` (as `ControlLaw.evaluate`).
         """
         st = self.surface(sig, g) if st is None else st
         cs, gd = self.composite_surface(z, sig, g, st)
         sw = switch(cs.s, g["phi"])
-        v = -g["k1"] * np.sqrt(np.abs(cs.s)) * sw + z[:, 0:2] - g["K"] * cs.s
+        v = -g["k1"] * np.sqrt(np.abs(cs.s)) * sw + z[:, 0:self.n_links] - g["K"] * cs.s
         rate = np.concatenate((-g["k2"] * sw, gd), axis=1)
         q = sig.q if self.prediction == 0 else sig.q + self.prediction * sig.dq
         tau = self.ec.torque(q, sig.dq, cs.a_r + v, rest=st.rest)
@@ -244,10 +282,53 @@ class CompositeLaw(ControlLaw):
         return tau, cs.s, rate
 
 
-def _signed_gain(name: str, value: Any) -> np.ndarray:
+def _signed_gain(name: str, value: Any, n: int = 2) -> np.ndarray:
     from ..reference import per_joint
 
-    return per_joint(name, value)
+    return per_joint(name, value, n=n)
+
+
+def kinetic_energy_gradient(arm: Any, q: np.ndarray, dq: np.ndarray, first: int = 0) -> np.ndarray:
+    """``dT/dq_k = q'^T (dB/dq_k) q' / 2`` for ``k >= first`` (nb, n_q - first), from `arm`'s bias forces alone.
+
+    `arm` is a `FlexibleArm`; ``first = arm.n_links`` gives the derivatives
+    with respect to the modal coordinates only.
+
+    The bias forces are ``h_i = C_ijk q'_j q'_k`` with the Christoffel symbols
+    ``C_ijk = (d_k B_ij + d_j B_ik - d_i B_jk) / 2``, and ``d_k B_ij = C_ijk +
+    C_jik``, so ``dT/dq_k = q'_i C_ijk q'_j = q' . H(q', e_k)`` with ``H``
+    the symmetric bilinear form of ``h`` in the velocities. Polarization gives
+    it exactly from two evaluations of ``h`` (quadratic in ``q'``)::
+
+        dT/dq_k = q' . (h(q, q' + c e_k) - h(q, q' - c e_k)) / (4 c),
+
+    ``c`` any scale (here ``max |q'|``, which balances the rounding). This
+    holds for any kinetic energy ``T = q'^T B(q) q' / 2``; it needs no
+    derivative of ``B`` (2 n_q bias evaluations per state).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl import ArmParameters, FlexibleArm
+    >>> from flexctl.controllers.composite import kinetic_energy_gradient
+    >>> arm = FlexibleArm(ArmParameters(n_links=3))
+    >>> q, dq = np.full((1, 9), 0.01), np.full((1, 9), 0.3)
+    >>> g = kinetic_energy_gradient(arm, q, dq)
+    >>> g.shape, bool(abs(g[0, 0]) < 1e-15)     # T does not depend on theta[0]
+    ((1, 9), True)
+    """
+    q, dq = np.atleast_2d(q), np.atleast_2d(dq)
+    out = np.zeros((q.shape[0], q.shape[1] - first))
+    for b, (qb, v) in enumerate(zip(q, dq)):
+        c = float(np.max(np.abs(v)))
+        if c == 0.0:
+            continue                            # T = 0 and its gradient too
+        for k in range(first, q.shape[1]):
+            vp, vm = v.copy(), v.copy()
+            vp[k] += c
+            vm[k] -= c
+            out[b, k - first] = v @ (arm._bias(qb, vp) - arm._bias(qb, vm)) / (4.0 * c)
+    return out
 
 
 def composite_smc(nominal: ArmParameters | None = None, *, dt: float = 1e-3, theta2: float = 0.0,
@@ -271,9 +352,10 @@ def composite_smc(nominal: ArmParameters | None = None, *, dt: float = 1e-3, the
         Mid-sample prediction of the equivalent control (sampled data).
     name : str
         Block name and param prefix (``comp_lam``, ``comp_G0``, ...).
-    tau_max : float or array_like, shape (2,), optional
-        Per-joint torque limit [N m]; default `DEFAULT_TAU_MAX` = (2.0, 0.8) N m,
-        as the other factories; None = no limit.
+    tau_max : float or array_like, shape (n,), optional
+        Per-joint torque limit [N m]; default `DEFAULT_TAU_MAX` = (2.0, 0.8) N m
+        for two joints (`flexctl.controllers.block.default_tau_max` for n), as
+        the other factories; None = no limit.
     backend : {"python", "c"}
         The Python law (the specification) or its C twin.
     **gains
@@ -284,7 +366,8 @@ def composite_smc(nominal: ArmParameters | None = None, *, dt: float = 1e-3, the
     Returns
     -------
     control.NonlinearIOSystem
-        States ``z[0..1]``, ``thf[0..1]``; outputs ``tau[0..1]``, ``s[0..1]``.
+        States ``z[0..n-1]``, ``thf[0..n-1]``; outputs ``tau[0..n-1]``, ``s[0..n-1]``
+        for the n joints of `nominal`.
 
     Raises
     ------

@@ -16,6 +16,11 @@ theta', 0)``: no deflection measurement, but the joint-2 inertia it assumes
 frequencies above the flexible modes it multiplies the joint-2 loop gain
 accordingly. Both use a *nominal* model, so mismatch can be studied.
 
+For an arm of n joints the joint block is n x n (``theta = q[:n]``, ``delta
+= q[n:]``); nothing else changes. The nominal model may be either kinetic
+energy (`flexctl.params.ArmParameters.model`): the terms only call the arm's
+``B(q)`` and forces.
+
 The ``"collocated"`` variant keeps the reduced inertia but of the undeformed
 arm, and cancels no elastic force::
 
@@ -36,12 +41,57 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
+from ..arm import FlexibleArm
 from ..params import ArmParameters
 from .batched_arm import BatchedArm
 
-__all__ = ["EquivalentControl", "VARIANTS"]
+__all__ = ["EquivalentControl", "VARIANTS", "nominal_model"]
 
 VARIANTS = ("reduced", "rigid", "collocated")
+
+
+class _ArmRows:
+    """`BatchedArm`'s interface for an arm it does not batch (n links, exact model), one state at a time.
+
+    Each row is `FlexibleArm`'s own single-state evaluation (``B(q)`` and
+    ``-generalized_forces`` at zero torque), so there is no second copy of
+    the equations.
+    """
+
+    def __init__(self, arm: FlexibleArm) -> None:
+        self.arm = arm
+        self.n_q, self.n_delta = arm.n_q, arm.n_delta
+        self.tip_phi = arm._tip_phi.copy()
+        self.lengths = arm._lengths.copy()
+        self.w_max = arm._w_max.copy()
+        self._zero_u = np.zeros(arm.n_links)
+
+    def mass(self, q: np.ndarray) -> np.ndarray:
+        """Inertia matrices ``B(q)``, shape (nb, n_q, n_q)."""
+        return np.array([self.arm._mass(qi) for qi in q])
+
+    def nonlinear_forces(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``n = h + D q' + K q + [f(theta'); 0]``, so that ``B q'' + n = Q u``, shape (nb, n_q)."""
+        return np.array([-self.arm._forces(qi, dqi, self._zero_u) for qi, dqi in zip(q, dq)])
+
+
+def nominal_model(nominal: ArmParameters | FlexibleArm | None = None) -> BatchedArm | _ArmRows:
+    """The batched model a law evaluates: `BatchedArm` for the paper's first-order two-link arm.
+
+    Other arms (n links, the exact model) are evaluated row by row through
+    `FlexibleArm` (the same equations, one state at a time).
+
+    Examples
+    --------
+    >>> from flexctl.params import ArmParameters
+    >>> from flexctl.controllers.equivalent_control import nominal_model
+    >>> type(nominal_model()).__name__, nominal_model(ArmParameters(n_links=3)).n_q
+    ('BatchedArm', 9)
+    """
+    arm = nominal if isinstance(nominal, FlexibleArm) else FlexibleArm(nominal)
+    if arm.model == "first_order":
+        return BatchedArm(arm)
+    return _ArmRows(arm)
 
 
 class EquivalentControl:
@@ -49,8 +99,9 @@ class EquivalentControl:
 
     Parameters
     ----------
-    nominal : ArmParameters, optional
-        The controller's model of the arm (default arm if None).
+    nominal : ArmParameters or FlexibleArm, optional
+        The controller's model of the arm (default arm if None), any number
+        of links and either kinetic energy.
     variant : {"reduced", "rigid", "collocated"}
         Reduced joint inertia (Schur complement) with the nominal elastic
         forces, rigid joint block, or the reduced inertia of the undeformed
@@ -69,16 +120,22 @@ class EquivalentControl:
     >>> [round(float(EquivalentControl(variant=v).torque(q, dq, np.zeros((1, 2)))[0, 0]), 5)
     ...  for v in ("reduced", "collocated")]
     [-0.00183, 0.0]
+    >>> from flexctl.params import ArmParameters
+    >>> ec3 = EquivalentControl(ArmParameters(n_links=3), "reduced")
+    >>> ec3.inertia(np.zeros((1, 9)), np.zeros((1, 9))).shape
+    (1, 3, 3)
     """
 
     def __init__(self, nominal: ArmParameters | None = None, variant: str = "reduced") -> None:
         if variant not in VARIANTS:
             raise ValueError(f"decoupling must be one of {VARIANTS}, got {variant!r}")
-        if nominal is not None and not isinstance(nominal, ArmParameters):
-            raise ValueError(f"nominal must be ArmParameters or None, got {type(nominal).__name__}")
+        if nominal is not None and not isinstance(nominal, (ArmParameters, FlexibleArm)):
+            raise ValueError(f"nominal must be ArmParameters, FlexibleArm or None, got {type(nominal).__name__}")
         self.variant = variant
-        self.model = BatchedArm(nominal)
+        self.model = nominal_model(nominal)
         self.nominal = self.model.arm.params
+        #: Number of joints (the size of the joint block).
+        self.n_links: int = self.model.arm.n_links
         self._rest: tuple[np.ndarray, np.ndarray] | None = None
 
     def _terms(self, q: np.ndarray, dq: np.ndarray, rest: bool = False
@@ -97,50 +154,53 @@ class EquivalentControl:
         if q.shape[0] == 1 and self.variant == "reduced":
             M, h = self._reduced_single(q[0], dq[0])
             return M[None], h[None]
+        j = self.n_links                 # the joint block is q[:j]
         if self.variant == "rigid":
             q, dq = q.copy(), dq.copy()
-            q[:, 2:] = 0.0
-            dq[:, 2:] = 0.0
+            q[:, j:] = 0.0
+            dq[:, j:] = 0.0
         B = self.model.mass(q)
         n = self.model.nonlinear_forces(q, dq)
         if self.variant == "rigid":
-            return B[:, :2, :2], n[:, :2]
-        Btd = B[:, :2, 2:]
-        rhs = np.concatenate((B[:, 2:, :2], n[:, 2:, None]), axis=2)
-        X = np.linalg.solve(B[:, 2:, 2:], rhs)            # B_dd^-1 [B_dt, n_d]
-        M = B[:, :2, :2] - Btd @ X[:, :, :2]
-        h = n[:, :2] - (Btd @ X[:, :, 2:])[..., 0]
+            return B[:, :j, :j], n[:, :j]
+        Btd = B[:, :j, j:]
+        rhs = np.concatenate((B[:, j:, :j], n[:, j:, None]), axis=2)
+        X = np.linalg.solve(B[:, j:, j:], rhs)            # B_dd^-1 [B_dt, n_d]
+        M = B[:, :j, :j] - Btd @ X[:, :, :j]
+        h = n[:, :j] - (Btd @ X[:, :, j:])[..., 0]
         return M, h
 
     def _collocated(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Reduced inertia and rigid-body joint forces of the undeformed arm (delta = delta' = 0)."""
+        j = self.n_links
         q, dq = q.copy(), dq.copy()
-        q[:, 2:] = 0.0
-        dq[:, 2:] = 0.0
+        q[:, j:] = 0.0
+        dq[:, j:] = 0.0
         if q.shape[0] == 1:
             M = self._reduced_single(q[0], dq[0])[0][None]
         else:
             B = self.model.mass(q)
-            M = B[:, :2, :2] - B[:, :2, 2:] @ np.linalg.solve(B[:, 2:, 2:], B[:, 2:, :2])
-        return M, self.model.nonlinear_forces(q, dq)[:, :2]
+            M = B[:, :j, :j] - B[:, :j, j:] @ np.linalg.solve(B[:, j:, j:], B[:, j:, :j])
+        return M, self.model.nonlinear_forces(q, dq)[:, :j]
 
     def _reduced_single(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The reduced terms for one state (same equations, without the batch axis)."""
+        j = self.n_links
         B = self.model.arm._mass(q)
         n = self.model.nonlinear_forces(q[None], dq[None])[0]
-        Btd = B[:2, 2:]
-        rhs = np.empty((self.model.n_delta, 3))
-        rhs[:, :2], rhs[:, 2] = B[2:, :2], n[2:]
-        X = lapack.dposv(B[2:, 2:], rhs)[1]              # B_dd^-1 [B_dt, n_d] (Cholesky)
+        Btd = B[:j, j:]
+        rhs = np.empty((self.model.n_delta, j + 1))
+        rhs[:, :j], rhs[:, j] = B[j:, :j], n[j:]
+        X = lapack.dposv(B[j:, j:], rhs)[1]              # B_dd^-1 [B_dt, n_d] (Cholesky)
         Y = Btd @ X
-        return B[:2, :2] - Y[:, :2], n[:2] - Y[:, 2]
+        return B[:j, :j] - Y[:, :j], n[:j] - Y[:, j]
 
     def inertia(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Joint inertia ``M`` used by the variant, shape (nb, 2, 2)."""
+        """Joint inertia ``M`` used by the variant, shape (nb, n, n)."""
         return self._terms(q, dq)[0]
 
     def torque(self, q: np.ndarray, dq: np.ndarray, a: np.ndarray, rest: bool = False) -> np.ndarray:
-        """Joint torques imposing joint accelerations `a` (nb, 2) on the nominal arm.
+        """Joint torques imposing joint accelerations `a` (nb, n) on the nominal arm.
 
         ``rest=True`` asserts ``q = q' = 0`` (one state), whose terms are memoized.
         """

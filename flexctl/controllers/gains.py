@@ -11,13 +11,13 @@ import math
 
 import numpy as np
 
-from ..reference import per_joint
+from ..reference import joint_count, per_joint
 
 __all__ = ["levant_gains", "moreno_osorio_k2", "sta_bound_gains", "smc_gain", "check_gain"]
 
 
-def check_gain(name: str, value: float | np.ndarray, positive: bool = False) -> np.ndarray:
-    """Validate a per-joint gain: scalar or shape (2,), finite, >= 0 (or > 0).
+def check_gain(name: str, value: float | np.ndarray, positive: bool = False, n: int = 2) -> np.ndarray:
+    """Validate a per-joint gain: scalar (every joint) or shape (n,), finite, >= 0 (or > 0).
 
     Raises
     ------
@@ -33,23 +33,27 @@ def check_gain(name: str, value: float | np.ndarray, positive: bool = False) -> 
     Traceback (most recent call last):
     ...
     ValueError: k1 must be >= 0, got [-1. -1.]
+    >>> check_gain("lam", [5.0, 8.0, 8.0], n=3).tolist()
+    [5.0, 8.0, 8.0]
     """
-    return per_joint(name, value, positive=positive, nonnegative=True)
+    return per_joint(name, value, positive=positive, nonnegative=True, n=n)
 
 
-def levant_gains(L: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def levant_gains(L: float | np.ndarray, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Levant's rule for the simplified STA: ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L``.
 
     Parameters
     ----------
-    L : float or array_like, shape (2,)
+    L : float or array_like, shape (n,)
         Bound on ``|rho'|`` [rad/s^3], > 0.
+    n : int, optional
+        Number of joints; by default the length of `L` (2 for a scalar).
 
     Returns
     -------
-    k1 : ndarray, shape (2,)
+    k1 : ndarray, shape (n,)
         [(rad/s^2)/(rad/s)^(1/2)], multiplies ``|s|^(1/2) sign(s)``.
-    k2 : ndarray, shape (2,)
+    k2 : ndarray, shape (n,)
         [rad/s^3], integrator gain.
 
     Examples
@@ -58,12 +62,14 @@ def levant_gains(L: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     >>> [g.tolist() for g in levant_gains(100.0)]
     [[15.0, 15.0], [110.00000000000001, 110.00000000000001]]
     """
-    L = check_gain("L", L, positive=True)
+    L = check_gain("L", L, positive=True, n=joint_count(n, L))
     return 1.5 * np.sqrt(L), 1.1 * L
 
 
-def moreno_osorio_k2(L: float | np.ndarray, k1: float | np.ndarray) -> np.ndarray:
-    """Moreno-Osorio sufficient bound ``k2 > 3 L + 2 L^2 / k1^2`` (no s-channel term).
+def moreno_osorio_k2(L: float | np.ndarray, k1: float | np.ndarray, n: int | None = None) -> np.ndarray:
+    """Moreno-Osorio sufficient bound ``k2 > 3 L + 2 L^2 / k1^2`` (no s-channel term), per joint.
+
+    `n` is the number of joints (default: the length of `L` or `k1`, 2 for scalars).
 
     Examples
     --------
@@ -71,8 +77,9 @@ def moreno_osorio_k2(L: float | np.ndarray, k1: float | np.ndarray) -> np.ndarra
     >>> moreno_osorio_k2(1.0, 1.0).tolist()
     [5.0, 5.0]
     """
-    L = check_gain("L", L, positive=True)
-    k1 = check_gain("k1", k1, positive=True)
+    n = joint_count(n, L, k1)
+    L = check_gain("L", L, positive=True, n=n)
+    k1 = check_gain("k1", k1, positive=True, n=n)
     return 3 * L + 2 * L**2 / k1**2
 
 
@@ -114,8 +121,10 @@ def sta_bound_gains(Phi: float, Gamma_m: float, Gamma_M: float,
     return W, lam
 
 
-def smc_gain(bound: float | np.ndarray, margin: float = 1.5) -> np.ndarray:
-    """Switching gain ``k_c = margin * bound`` for ``k_c > |rho|`` (eq. 24, corrected).
+def smc_gain(bound: float | np.ndarray, margin: float = 1.5, n: int | None = None) -> np.ndarray:
+    """Switching gain ``k_c = margin * bound`` for ``k_c > |rho|`` (eq. 24, corrected), per joint.
+
+    `n` is the number of joints (default: the length of `bound`, 2 for a scalar).
 
     Examples
     --------
@@ -125,4 +134,4 @@ def smc_gain(bound: float | np.ndarray, margin: float = 1.5) -> np.ndarray:
     """
     if not margin >= 1:
         raise ValueError(f"margin must be >= 1, got {margin!r}")
-    return margin * check_gain("bound", bound)
+    return margin * check_gain("bound", bound, n=joint_count(n, bound))

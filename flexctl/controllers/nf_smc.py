@@ -9,8 +9,10 @@ At acceleration level through the nominal equivalent control::
   (`flexctl.controllers.neuro_fuzzy`); its inputs ``x`` default to the sliding
   variables (``inputs="s"``), or ``"e"`` / ``"de"``.
 - ``T`` (2x9) is held as 18 controller states ``T[0] .. T[17]`` (row-major:
-  ``T[9 k + j] = T_kj``). ``nu >= 0`` is an optional sigma-modification
-  leak (0 = the paper's eq. 37).
+  ``T[9 k + j] = T_kj``). For n joints ``T`` is n x 3^n (``n 3^n`` states
+  ``T[3^n k + j]``: 81 for three joints, 324 for four); every per-joint gain
+  (lam, K, nu, spread, kf, phi_f, kappa) has shape (n,). ``nu >= 0`` is an
+  optional sigma-modification leak (0 = the paper's eq. 37).
 - ``k_f`` is the five-rule fuzzy gain (`flexctl.controllers.fuzzy_gain`),
   entering with a minus sign.
 - Corrections to eq. 40: ``+B`` (here: ``+h`` and the ``M theta_d''``
@@ -33,17 +35,16 @@ from ..params import ArmParameters
 from .block import DEFAULT_TAU_MAX, ControlLaw, controller_block
 from .fuzzy_gain import DEFAULT_SINGLETONS, fuzzy_gain
 from .gains import check_gain
-from .neuro_fuzzy import N_RULES, NETWORK_INPUTS, rule_features
+from .neuro_fuzzy import NETWORK_INPUTS, n_rules, rule_features
 from .sliding_surface import SurfaceState
 
 __all__ = ["nf_smc", "NFSMCLaw"]
 
 
 class NFSMCLaw(ControlLaw):
-    """Batched NF-SMC law. Gains: lam, K, gamma, nu, spread, kf, phi_f, kappa. States T[0..17]."""
+    """Batched NF-SMC law. Gains: lam, K, gamma, nu, spread, kf, phi_f, kappa. States T[0..n 3^n - 1]."""
 
     gain_names = ("lam", "K", "gamma", "nu", "spread", "kf", "phi_f", "kappa")
-    state_names = tuple(f"T[{i}]" for i in range(2 * N_RULES))
 
     def __init__(self, nominal: Any = None, decoupling: str = "reduced", inputs: str = "s",
                  singletons: Any = DEFAULT_SINGLETONS, **gains: Any) -> None:
@@ -55,11 +56,16 @@ class NFSMCLaw(ControlLaw):
         self.inputs, self.singletons = inputs, c
         self._rest_cache: dict[tuple, np.ndarray] = {}
         super().__init__(nominal, decoupling, **gains)
+        self.n_rules = n_rules(self.n_links)
+
+    def make_state_names(self, n_links: int) -> tuple[str, ...]:
+        """``T[0 .. n 3^n - 1]``: the weights T (n x 3^n), row-major."""
+        return tuple(f"T[{i}]" for i in range(n_links * n_rules(n_links)))
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
         g = {"lam": 5.0, "K": 10.0, "gamma": 50.0, "nu": 0.0, "spread": 0.5, "kf": 2.0,
              "phi_f": 0.05, "kappa": 0.0, **gains}
-        out = {k: check_gain(k, g[k], positive=k in ("lam", "spread", "phi_f"))
+        out = {k: check_gain(k, g[k], positive=k in ("lam", "spread", "phi_f"), n=self.n_links)
                for k in self.gain_names if k != "gamma"}
         gamma = np.asarray(g["gamma"], dtype=float)
         if gamma.ndim != 0 or not np.isfinite(gamma) or gamma < 0:
@@ -75,19 +81,19 @@ class NFSMCLaw(ControlLaw):
         return self._rest_cache[key]
 
     def network_inputs(self, st: SurfaceState) -> np.ndarray:
-        """The network inputs x (nb, 2) selected by `inputs`."""
+        """The network inputs x (nb, n) selected by `inputs`."""
         return {"s": st.s, "e": st.e, "de": st.de}[self.inputs]
 
     def law(self, z, st: SurfaceState, sig, g):
         x = self.network_inputs(st)
         Z = self._rest_features(x, g["spread"]) if st.rest else rule_features(x, g["spread"])
-        T = z.reshape(-1, 2, N_RULES)
+        T = z.reshape(-1, self.n_links, self.n_rules)
         v = (T @ Z[:, :, None])[:, :, 0] - g["K"] * st.s
         if not st.rest:                                   # k_f(0) = 0: the rule base is odd
             v -= fuzzy_gain(st.s, g["kf"], g["phi_f"], self.singletons)
         dT = st.s[:, :, None] * Z[:, None, :]
         nu = g["nu"]
-        if nu[0] != 0 or nu[1] != 0:
+        if nu.any():
             dT += nu[None, :, None] * T
         return v, (-g["gamma"] * dT).reshape(z.shape)
 
@@ -133,7 +139,8 @@ def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decouplin
     Returns
     -------
     control.NonlinearIOSystem
-        States ``T[0..17]``; outputs ``tau[0..1]``, ``s[0..1]``.
+        States ``T[0..17]`` (``T[0 .. n 3^n - 1]`` for n joints); outputs
+        ``tau[0..n-1]``, ``s[0..n-1]``.
 
     Raises
     ------

@@ -26,7 +26,7 @@ __all__ = ["SurfaceState", "sliding_surface", "switch"]
 
 @dataclass(frozen=True)
 class SurfaceState:
-    """Errors, sliding variable and reference acceleration (arrays (nb, 2)).
+    """Errors, sliding variable and reference acceleration (arrays (nb, n) for n joints).
 
     ``a_r`` is the joint acceleration that keeps ``s' = 0``:
     ``a_r = theta_d'' - lambda e' + kappa w'/l``, so ``s' = theta'' - a_r``.
@@ -50,15 +50,15 @@ def sliding_surface(theta: np.ndarray, dtheta: np.ndarray, theta_d: np.ndarray,
 
     Parameters
     ----------
-    theta, dtheta, theta_d, dtheta_d, ddtheta_d : ndarray, shape (nb, 2)
-        Joint state and reference.
-    lam : ndarray, shape (2,)
+    theta, dtheta, theta_d, dtheta_d, ddtheta_d : ndarray, shape (nb, n)
+        Joint state and reference (n joints).
+    lam : ndarray, shape (n,)
         Surface slopes lambda [1/s].
-    kappa : ndarray, shape (2,), optional
+    kappa : ndarray, shape (n,), optional
         Elastic weights (None: joint surface).
-    w, dw : ndarray, shape (nb, 2), optional
+    w, dw : ndarray, shape (nb, n), optional
         Tip deflections [m] and their rates [m/s] (elastic surface only).
-    lengths : ndarray, shape (2,), optional
+    lengths : ndarray, shape (n,), optional
         Link lengths [m] (elastic surface only).
 
     Examples
@@ -81,7 +81,7 @@ def sliding_surface(theta: np.ndarray, dtheta: np.ndarray, theta_d: np.ndarray,
 
 
 def switch(s: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """``sign(s)`` where ``phi == 0``, else the boundary layer ``sat(s / phi)``.
+    """``sign(s)`` where ``phi == 0``, else the boundary layer ``sat(s / phi)``, per joint (last axis).
 
     Examples
     --------
@@ -90,12 +90,10 @@ def switch(s: np.ndarray, phi: np.ndarray) -> np.ndarray:
     >>> switch(np.array([[0.3, -0.05]]), np.array([0.0, 0.1])).tolist()
     [[1.0, -0.5]]
     """
-    if phi.shape == (2,):             # the usual per-joint case, without array reductions
-        h0, h1 = phi[0] <= 0, phi[1] <= 0
-        if h0 and h1:
-            return np.sign(s)
-        if not (h0 or h1):
-            return np.clip(s / phi, -1.0, 1.0)
     hard = phi <= 0
+    if hard.all():                    # the usual cases: every joint hard, or every joint soft
+        return np.sign(s)
+    if not hard.any():
+        return np.clip(s / phi, -1.0, 1.0)
     soft = np.clip(s / np.where(hard, 1.0, phi), -1.0, 1.0)
     return np.where(hard, np.sign(s), soft)

@@ -32,9 +32,10 @@ class SMCLaw(ControlLaw):
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
         g = {"lam": 5.0, "K": 0.0, "kc": 5.0, "phi": 0.0, "kappa": 0.0, **gains}
-        return {"lam": check_gain("lam", g["lam"], positive=True), "K": check_gain("K", g["K"]),
-                "kc": check_gain("kc", g["kc"]), "phi": check_gain("phi", g["phi"]),
-                "kappa": check_gain("kappa", g["kappa"])}
+        n = self.n_links
+        return {"lam": check_gain("lam", g["lam"], positive=True, n=n), "K": check_gain("K", g["K"], n=n),
+                "kc": check_gain("kc", g["kc"], n=n), "phi": check_gain("phi", g["phi"], n=n),
+                "kappa": check_gain("kappa", g["kappa"], n=n)}
 
     def hard_switch(self, g: dict[str, Any]) -> bool:
         return bool(np.any((g["phi"] <= 0) & (g["kc"] > 0)))
