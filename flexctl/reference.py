@@ -1,10 +1,10 @@
 """Reference trajectory (eq. 41) and disturbance signal (eq. 42) of the paper.
 
 The reference is a python-control block with no inputs and no states whose
-outputs are ``theta_d[0..1]``, ``dtheta_d[0..1]`` and ``ddtheta_d[0..1]``,
+outputs are ``theta_d[0..n-1]``, ``dtheta_d[0..n-1]`` and ``ddtheta_d[0..n-1]`` (n joints),
 computed from the analytic derivatives of eq. 41 and held at theta_F after
 t_f. The disturbance is *not* a block: it is an input array for
-`control.input_output_response` (the closed loop's ``d[0..1]`` inputs), drawn
+`control.input_output_response` (the closed loop's ``d[0..n-1]`` inputs), drawn
 once from a seeded generator, never inside a right-hand side.
 
 Why t_f = 3 s (the default)

@@ -143,9 +143,12 @@ def default_tau_max(n_links: int) -> np.ndarray:
 
     `DEFAULT_TAU_MAX` for the paper's two joints; for another number of joints,
     joint 0 keeps the paper's joint-1 value (2.0 N m) and every joint i >= 1
-    takes the paper's joint-2 value (0.8 N m). On the paper's links this is
-    about 2.5 times the peak torque of the eq. 41 move (0 -> 0.5 rad in 3 s on
-    every joint) for up to three links (docs/controllers.md gives the numbers).
+    takes the paper's joint-2 value (0.8 N m): the limits of the paper's
+    actuators, placed along the chain. They are not scaled with the load: on
+    three paper links the rigid-body torque of the eq. 41 move 0 -> 0.5 rad
+    in 3 s on every joint peaks at (1.11, 0.61, 0.18) N m, against (0.28,
+    0.11) N m on two, so a large move of a longer chain may saturate; give
+    `tau_max` explicitly there (None: no limit).
 
     Examples
     --------

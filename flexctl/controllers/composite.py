@@ -27,7 +27,7 @@ link) with a differentiating observer, or a modal observer.
 The slow loop cannot simply add ``a_f`` to its command: the joint STA would
 reject it as a matched perturbation and hold ``theta = theta_d``. So the fast
 action moves the joint *reference*: the STA tracks ``theta_d + theta_f`` with
-``theta_f' = G delta`` (two controller states ``thf[0..1]``), so that on the
+``theta_f' = G delta`` (one controller state per joint, ``thf[0..n-1]``), so that on the
 sliding surface ``theta'' = theta_d'' + G delta'`` exactly. ``theta_f`` comes
 back to zero by itself: integrating the elastic rows over a move from rest to
 rest gives ``K int(delta) dt = 0``, hence ``int(G delta) dt = 0`` (to first

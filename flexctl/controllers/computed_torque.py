@@ -32,7 +32,7 @@ def computed_torque(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: 
     ----------
     nominal : ArmParameters, optional
         The controller's model of the arm.
-    lam, K : float or array_like, shape (2,)
+    lam, K : float or array_like, shape (n,)
         The two error-dynamics poles [1/s] (``lam > 0``, ``K >= 0``).
     decoupling, dt, midpoint, name, tau_max, backend
         As for `flexctl.controllers.smc`.
@@ -40,7 +40,7 @@ def computed_torque(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: 
     Returns
     -------
     control.NonlinearIOSystem
-        Outputs ``tau[0..1]`` and ``s[0..1]``; params ``<name>_lam``, ``<name>_K``, ...
+        Outputs ``tau[0..n-1]`` and ``s[0..n-1]``; params ``<name>_lam``, ``<name>_K``, ...
 
     Examples
     --------

@@ -34,11 +34,11 @@ def fuzzy_gain(s: np.ndarray, k_max: np.ndarray, phi: np.ndarray,
 
     Parameters
     ----------
-    s : ndarray, shape (nb, 2)
+    s : ndarray, shape (nb, n)
         Sliding variables.
-    k_max : ndarray, shape (2,)
+    k_max : ndarray, shape (n,)
         Output of the PB rule (the gain), >= 0.
-    phi : ndarray, shape (2,)
+    phi : ndarray, shape (n,)
         Width of the fuzzy universe (PB is reached at ``s = phi``), > 0.
     singletons : ndarray, shape (5,), optional
         Rule outputs of NB, N, Z, P, PB in units of `k_max` (default

@@ -106,7 +106,9 @@ def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decouplin
     Parameters
     ----------
     nominal : ArmParameters, optional
-        The controller's model of the arm (its equivalent control).
+        The controller's model of the arm (its equivalent control): n joints,
+        any modes per link, either kinetic energy. Every per-joint gain has
+        shape (n,); a scalar is used for every joint.
     inputs : {"s", "e", "de"}
         Network inputs x: sliding variables (default), joint errors, or joint
         velocity errors.
@@ -124,10 +126,11 @@ def nf_smc(nominal: ArmParameters | None = None, *, inputs: str = "s", decouplin
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
     name : str
         Block name and param prefix (``nfsmc_gamma``, ...).
-    tau_max : float or array_like, shape (2,) or None
+    tau_max : float or array_like, shape (n,) or None
         Per-joint torque limit [N m] (actuator saturation, applied after the
         equivalent control); default `DEFAULT_TAU_MAX` = (2.0, 0.8) N m,
-        about 2.5 times the peak torque of the paper's move; None = no limit.
+        about 2.5 times the peak torque of the paper's move (for n joints
+        `flexctl.controllers.block.default_tau_max`); None = no limit.
     backend : {"python", "c"}
         Evaluate the law in Python (the specification) or by its C twin
         (``fmu/arm_control.c`` through `flexctl.engine`).

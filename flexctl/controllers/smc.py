@@ -53,16 +53,18 @@ def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, k
     Parameters
     ----------
     nominal : ArmParameters, optional
-        The controller's model of the arm (its equivalent control).
-    lam : float or array_like, shape (2,)
+        The controller's model of the arm (its equivalent control): n joints,
+        any modes per link, either kinetic energy. Every per-joint gain has
+        shape (n,); a scalar is used for every joint.
+    lam : float or array_like, shape (n,)
         Surface slope lambda [1/s], > 0.
-    K : float or array_like, shape (2,)
+    K : float or array_like, shape (n,)
         Linear reaching gain [1/s], >= 0.
-    kc : float or array_like, shape (2,)
+    kc : float or array_like, shape (n,)
         Switching gain [rad/s^2], >= 0; must exceed the perturbation ``|rho|``.
-    phi : float or array_like, shape (2,)
+    phi : float or array_like, shape (n,)
         Boundary layer [rad/s]; 0 = hard sign.
-    kappa : float or array_like, shape (2,)
+    kappa : float or array_like, shape (n,)
         Elastic surface weight [-] (0 = the paper's joint surface).
     decoupling : {"reduced", "rigid", "collocated"}
         Equivalent control (see `flexctl.controllers.equivalent_control`).
@@ -76,10 +78,11 @@ def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, k
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
     name : str
         Block name and param prefix (``smc_lam``, ``smc_kc``, ...).
-    tau_max : float or array_like, shape (2,) or None
+    tau_max : float or array_like, shape (n,) or None
         Per-joint torque limit [N m] (actuator saturation, applied after the
         equivalent control); default `DEFAULT_TAU_MAX` = (2.0, 0.8) N m,
-        about 2.5 times the peak torque of the paper's move; None = no limit.
+        about 2.5 times the peak torque of the paper's move (for n joints
+        `flexctl.controllers.block.default_tau_max`); None = no limit.
     backend : {"python", "c"}
         Evaluate the law in Python (the specification) or by its C twin
         (``fmu/arm_control.c`` through `flexctl.engine`).
@@ -87,7 +90,7 @@ def smc(nominal: ArmParameters | None = None, *, lam: Any = 5.0, K: Any = 0.0, k
     Returns
     -------
     control.NonlinearIOSystem
-        Static block; outputs ``tau[0..1]`` [N m] and ``s[0..1]`` [rad/s].
+        Static block; outputs ``tau[0..n-1]`` [N m] and ``s[0..n-1]`` [rad/s].
 
     Raises
     ------

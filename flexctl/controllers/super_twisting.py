@@ -89,9 +89,11 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
     Parameters
     ----------
     nominal : ArmParameters, optional
-        The controller's model of the arm (its equivalent control).
+        The controller's model of the arm (its equivalent control): n joints,
+        any modes per link, either kinetic energy. Every per-joint gain has
+        shape (n,); a scalar is used for every joint.
     form : {"simplified", "saturated"}
-        Eqs. 14-15 (states ``z[0..1]``) or eqs. 7-11 (states ``u1[0..1]``).
+        Eqs. 14-15 (states ``z[0..n-1]``) or eqs. 7-11 (states ``u1[0..n-1]``).
     decoupling : {"reduced", "rigid", "collocated"}
         Equivalent control used for decoupling.
     dt : float
@@ -104,10 +106,11 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
     name : str
         Block name and param prefix.
-    tau_max : float or array_like, shape (2,) or None
+    tau_max : float or array_like, shape (n,) or None
         Per-joint torque limit [N m] (actuator saturation, applied after the
         equivalent control); default `DEFAULT_TAU_MAX` = (2.0, 0.8) N m,
-        about 2.5 times the peak torque of the paper's move; None = no limit.
+        about 2.5 times the peak torque of the paper's move (for n joints
+        `flexctl.controllers.block.default_tau_max`); None = no limit.
     backend : {"python", "c"}
         Evaluate the law in Python (the specification) or by its C twin
         (``fmu/arm_control.c`` through `flexctl.engine`).
@@ -121,7 +124,7 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
     Returns
     -------
     control.NonlinearIOSystem
-        Outputs ``tau[0..1]`` and ``s[0..1]``.
+        Outputs ``tau[0..n-1]`` and ``s[0..n-1]``.
 
     Raises
     ------
