@@ -35,6 +35,12 @@ derivatives), which reaches theta_F at ``t_f + t_n``. `shaped_reference` is
 the python-control block (the outputs of `flexctl.reference.reference`),
 `simulate_shaped` runs it on the compiled engine, which reads the shaped
 reference per sample (``arm_engine_run_sampled`` in ``fmu/arm_engine.c``).
+
+Arms of n joints: the same shaper shapes every joint's eq. 41 move; the design
+configuration is the elbow angles ``theta[1..n-1]``, the modes those of the
+whole chain (``modes`` indexes them in ascending frequency, link by link as
+they come), and the per-joint values (``theta0``, ``thetaF``, ``tf``) have
+shape (n,).
 """
 
 from __future__ import annotations
@@ -45,9 +51,10 @@ from typing import Any, Sequence
 
 import numpy as np
 import control as ct
+import scipy.linalg as sla
 import scipy.optimize as so
 
-from .reference import _profile, per_joint
+from .reference import _profile, joint_count, per_joint
 
 __all__ = ["Shaper", "zv", "zvd", "ei", "convolve", "residual_vibration", "modal_shaper", "shaped_trajectory",
            "shaped_reference", "simulate_shaped", "plot_sensitivity", "KINDS"]
@@ -276,21 +283,55 @@ def residual_vibration(shaper: Shaper, omega: Any, zeta: float = 0.0) -> np.ndar
 
 
 def _move_frequencies(arm: Any, theta2: Any, joints: str, theta0: Any, thetaF: Any) -> tuple[np.ndarray, np.ndarray]:
-    from .modal import modal_analysis
+    from .modal import _as_arm, modal_analysis
 
+    arm = _as_arm(arm)
+    n = arm.n_links
     if isinstance(theta2, str):
         if theta2 != "move":
             raise ValueError(f"theta2 must be an angle [rad], a sequence of angles or 'move', got {theta2!r}")
-        th0, thF = per_joint("theta0", theta0), per_joint("thetaF", thetaF)
+        th0, thF = per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n)
         t = np.linspace(0.0, 1.0, 9)          # eq. 41 at nine equally spaced times of the move
-        angles = th0[1] + (thF[1] - th0[1]) * (t - np.sin(2 * np.pi * t) / (2 * np.pi))
+        path = t - np.sin(2 * np.pi * t) / (2 * np.pi)
+        angles = th0[1] + (thF[1] - th0[1]) * path if n == 2 else th0[1:] + np.outer(path, thF[1:] - th0[1:])
     else:
         angles = np.atleast_1d(np.asarray(theta2, dtype=float))
-        if angles.ndim != 1 or angles.size == 0 or not np.all(np.isfinite(angles)):
-            raise ValueError(f"theta2 must be a finite angle or a 1-D sequence of angles, got {theta2!r}")
-    res = [modal_analysis(arm, float(a), joints) for a in angles]
-    return (np.mean([r.frequencies_hz for r in res], axis=0) * 2 * np.pi,
-            np.mean([r.damping_ratios for r in res], axis=0))
+        if n != 2 and angles.ndim == 1:
+            angles = np.repeat(angles[:, None], n - 1, axis=1)      # each angle: every elbow at it
+        shape_ok = angles.ndim == 1 if n == 2 else (angles.ndim == 2 and angles.shape[1] == n - 1)
+        if not shape_ok or angles.size == 0 or not np.all(np.isfinite(angles)):
+            raise ValueError(f"theta2 must be a finite angle or a 1-D sequence of angles"
+                             f"{'' if n == 2 else f' (or an (m, {n - 1}) array of elbow angles)'}, got {theta2!r}")
+    if n == 2:
+        res = [(r.frequencies_hz, r.damping_ratios) for r in (modal_analysis(arm, float(a), joints) for a in angles)]
+    else:
+        res = [_chain_modes(arm, a, joints) for a in angles]
+    return (np.mean([f for f, _ in res], axis=0) * 2 * np.pi, np.mean([z for _, z in res], axis=0))
+
+
+def _chain_modes(arm: Any, elbows: np.ndarray, joints: str) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies [Hz] and damping ratios of an n-link arm at rest at elbow angles ``theta[1..n-1]``.
+
+    The computation of `flexctl.modal.modal_analysis` (two links) for a chain:
+    ``K`` and ``B(q0)`` over the elastic block (``"locked"``) or over all
+    coordinates with the n rigid-body modes dropped (``"free"``; the joints'
+    linearized friction in the damping).
+    """
+    from .modal import _damping_ratios
+
+    if joints not in ("free", "locked"):
+        raise ValueError(f"joints must be 'free' or 'locked', got {joints!r}")
+    n = arm.n_links
+    q0 = np.zeros(arm.n_q)
+    q0[1:n] = elbows
+    M, C, K = arm.mass_matrix(q0), arm.D.copy(), arm.K.copy()
+    p = arm.params
+    C[np.arange(n), np.arange(n)] += arm._viscous + arm._coulomb / p.coulomb_velocity
+    idx = np.arange(arm.n_q) if joints == "free" else np.arange(n, arm.n_q)
+    Ms, Cs, Ks = (X[np.ix_(idx, idx)] for X in (M, C, K))
+    lam = sla.eigh(Ks, Ms, eigvals_only=True)[len(idx) - arm.n_delta:]       # drop the n rigid modes if free
+    omega = np.sqrt(lam)
+    return omega / (2 * np.pi), _damping_ratios(Ms, Cs, Ks, omega)
 
 
 def modal_shaper(kind: str = "ZV", arm: Any = None, theta2: Any = 0.0, modes: Sequence[int] = (0,),
@@ -303,11 +344,13 @@ def modal_shaper(kind: str = "ZV", arm: Any = None, theta2: Any = 0.0, modes: Se
         Shaper of each mode; the modes' shapers are convolved.
     arm : FlexibleArm, ArmParameters or arm_plant block, optional
         The model (the default arm if None).
-    theta2 : float, sequence of float or "move"
+    theta2 : float, sequence of float, array or "move"
         Elbow angle [rad] of the design configuration; a sequence of angles,
         or ``"move"`` (the elbow angles the eq. 41 move ``theta0 -> thetaF``
         passes at nine equally spaced times), schedules the design over
         theta[1]: each mode's frequency and damping are averaged over them.
+        For n joints an angle sets every elbow ``theta[1..n-1]``; an (m, n-1)
+        array gives m configurations of the elbows.
     modes : sequence of int
         Indices of the modes to cancel (0 = the fundamental).
     joints : {"locked", "free"}
@@ -315,7 +358,7 @@ def modal_shaper(kind: str = "ZV", arm: Any = None, theta2: Any = 0.0, modes: Se
         joint accelerations) the flexible modes are the locked-joint ones.
     V : float
         Tolerable vibration of the EI shaper.
-    theta0, thetaF : float or array_like, shape (2,)
+    theta0, thetaF : float or array_like, shape (n,)
         The move, for ``theta2="move"``.
 
     Returns
@@ -331,6 +374,9 @@ def modal_shaper(kind: str = "ZV", arm: Any = None, theta2: Any = 0.0, modes: Se
     ('ZV(0.438 Hz)', 1.1413)
     >>> modal_shaper("ZVD", modes=(0, 1)).label
     'ZVD(0.438 Hz)*ZVD(1.97 Hz)'
+    >>> from flexctl import ArmParameters
+    >>> modal_shaper("ZV", ArmParameters(n_links=3)).label
+    'ZV(0.194 Hz)'
     """
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
@@ -347,16 +393,17 @@ def modal_shaper(kind: str = "ZV", arm: Any = None, theta2: Any = 0.0, modes: Se
     return convolve(*parts) if len(parts) > 1 else parts[0]
 
 
-def shaped_trajectory(t: Any, shaper: Shaper, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def shaped_trajectory(t: Any, shaper: Shaper, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,
+                      n_links: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The eq. 41 move convolved with `shaper`: position, velocity and acceleration.
 
     ``theta_d(t) = sum_i A_i theta_41(t - t_i)``; it reaches `thetaF` at
-    ``tf + shaper.duration``.
+    ``tf + shaper.duration``. `theta0`, `thetaF`, `tf` and `n_links` as in
+    `flexctl.reference.trajectory` (n joints).
 
     Returns
     -------
-    theta_d, dtheta_d, ddtheta_d : ndarray, shape (2,) + shape(t)
+    theta_d, dtheta_d, ddtheta_d : ndarray, shape (n,) + shape(t)
         [rad], [rad/s], [rad/s^2].
 
     Examples
@@ -369,39 +416,43 @@ def shaped_trajectory(t: Any, shaper: Shaper, theta0: Any = 0.0, thetaF: Any = 0
     """
     if not isinstance(shaper, Shaper):
         raise ValueError(f"shaper must be a Shaper, got {type(shaper).__name__}")
-    th0, thF = per_joint("theta0", theta0), per_joint("thetaF", thetaF)
-    T = per_joint("tf", tf, positive=True)
+    n = joint_count(n_links, theta0, thetaF, tf)
+    th0, thF = per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n)
+    T = per_joint("tf", tf, positive=True, n=n)
     t = np.asarray(t, dtype=float)
-    out = [np.zeros((2,) + t.shape) for _ in range(3)]
-    zero = np.zeros(2)
+    out = [np.zeros((n,) + t.shape) for _ in range(3)]
+    zero = np.zeros(n)
     for a, ti in zip(shaper.amplitudes, shaper.times):
         parts = _profile(t - ti, zero, thF - th0, T)
         for o, p in zip(out, parts):
             o += a * p
-    out[0] += th0.reshape((2,) + (1,) * t.ndim)
+    out[0] += th0.reshape((n,) + (1,) * t.ndim)
     return out[0], out[1], out[2]
 
 
 def shaped_reference(shaper: Shaper, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0, name: str = "ref",
-                     dt: float | None = None) -> ct.NonlinearIOSystem:
+                     dt: float | None = None, n_links: int | None = None) -> ct.NonlinearIOSystem:
     """The input-shaped eq. 41 move as a python-control block.
 
-    Same outputs as `flexctl.reference.reference` (``theta_d[0..1]``,
-    ``dtheta_d[0..1]``, ``ddtheta_d[0..1]``), so ``closed_loop(controller,
+    Same outputs as `flexctl.reference.reference` (``theta_d[0..n-1]``,
+    ``dtheta_d[0..n-1]``, ``ddtheta_d[0..n-1]``), so ``closed_loop(controller,
     reference=shaped_reference(...))`` takes it.
 
     Parameters
     ----------
     shaper : Shaper
         E.g. from `modal_shaper`.
-    theta0, thetaF : float or array_like, shape (2,)
+    theta0, thetaF : float or array_like, shape (n,)
         Initial and final joint angles [rad].
-    tf : float or array_like, shape (2,)
+    tf : float or array_like, shape (n,)
         Duration of the unshaped move [s]; the shaped one ends at ``tf + shaper.duration``.
     name : str
         Block name.
     dt : float or None
         Timebase (None joins continuous and discrete interconnects).
+    n_links : int, optional
+        Number of joints n (default: the length of the per-joint values, 2
+        if all are scalars).
 
     Examples
     --------
@@ -414,8 +465,9 @@ def shaped_reference(shaper: Shaper, theta0: Any = 0.0, thetaF: Any = 0.5, tf: A
     """
     if not isinstance(shaper, Shaper):
         raise ValueError(f"shaper must be a Shaper, got {type(shaper).__name__}")
-    th0, thF = per_joint("theta0", theta0), per_joint("thetaF", thetaF)
-    T = per_joint("tf", tf, positive=True)
+    n = joint_count(n_links, theta0, thetaF, tf)
+    th0, thF = per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n)
+    T = per_joint("tf", tf, positive=True, n=n)
     last: dict[str, Any] = {"t": None}
 
     def outfcn(t, x, u, params):
@@ -424,7 +476,7 @@ def shaped_reference(shaper: Shaper, theta0: Any = 0.0, thetaF: Any = 0.5, tf: A
             last["t"], last["y"] = t, np.concatenate((pos, vel, acc))
         return last["y"]
 
-    outputs = [f"{b}[{i}]" for b in ("theta_d", "dtheta_d", "ddtheta_d") for i in range(2)]
+    outputs = [f"{b}[{i}]" for b in ("theta_d", "dtheta_d", "ddtheta_d") for i in range(n)]
     block = ct.nlsys(None, outfcn, name=name, inputs=0, outputs=outputs, dt=dt)
     block.shaper = shaper
     return block
@@ -463,7 +515,8 @@ def simulate_shaped(controller: ct.NonlinearIOSystem, shaper: Shaper, T: np.ndar
     T = np.asarray(T, dtype=float)
     if T.ndim != 1 or T.size < 2 or T[0] != 0 or not T[1] > 0 or not np.allclose(np.diff(T), T[1]):
         raise ValueError("T must be a uniform 1-D grid starting at 0 with at least 2 points")
-    ref = shaped_trajectory(T, shaper, theta0, thetaF, tf)
+    law = getattr(controller, "law", None)
+    ref = shaped_trajectory(T, shaper, theta0, thetaF, tf, n_links=getattr(law, "n_links", None))
     return simulate_batch(controller, T, d, arm, params=params, substeps=substeps, backend=backend,
                           threads=threads, reference=ref)
 
