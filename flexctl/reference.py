@@ -86,28 +86,28 @@ def per_joint(name: str, value: float | Sequence[float], positive: bool = False,
     return arr
 
 
-def joint_count(n_links: int | None, *values: Any) -> int:
-    """Number of joints of per-joint `values`: `n_links` if given, else their length (2 if all scalars).
+def joint_count(n_links: int | None = None) -> int:
+    """The number of joints of per-joint values: `n_links`, or the paper's 2 if None.
+
+    Per-joint values never set the number of joints by their length: a
+    length-3 value for a two-joint move is an error, not a three-joint move.
 
     Raises
     ------
     ValueError
-        If `n_links` is not a positive int, or the values' lengths disagree.
+        If `n_links` is not a positive int.
 
     Examples
     --------
     >>> from flexctl.reference import joint_count
-    >>> joint_count(None, 0.0, 0.5), joint_count(None, 0.0, [0.5, 0.5, 0.5]), joint_count(4, 0.0)
-    (2, 3, 4)
+    >>> joint_count(), joint_count(3)
+    (2, 3)
     """
-    if n_links is not None:
-        if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)) or n_links < 1:
-            raise ValueError(f"n_links must be a positive int, got {n_links!r}")
-        return int(n_links)
-    sizes = {np.size(v) for v in values if np.ndim(v) > 0}
-    if len(sizes) > 1:
-        raise ValueError(f"per-joint values have different lengths {sorted(sizes)}; give one per joint")
-    return sizes.pop() if sizes else 2
+    if n_links is None:
+        return 2
+    if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)) or n_links < 1:
+        raise ValueError(f"n_links must be a positive int, got {n_links!r}")
+    return int(n_links)
 
 
 def trajectory(t: float | np.ndarray, theta0: float | Sequence[float] = 0.0,
@@ -127,8 +127,7 @@ def trajectory(t: float | np.ndarray, theta0: float | Sequence[float] = 0.0,
     tf : float or array_like, shape (n,)
         Duration of the move per joint [s], > 0.
     n_links : int, optional
-        Number of joints n; by default the length of the per-joint values
-        given (2 if all are scalars).
+        Number of joints n (default 2, the paper's arm).
 
     Returns
     -------
@@ -146,10 +145,10 @@ def trajectory(t: float | np.ndarray, theta0: float | Sequence[float] = 0.0,
     >>> pos, vel, acc = trajectory(1.5, 0.0, 0.5, 3.0)
     >>> [round(float(v), 4) for v in (pos[0], vel[0], acc[0])]
     [0.25, 0.3333, 0.0]
-    >>> trajectory(1.5, 0.0, [0.5, 0.2, -0.1])[0].round(4).tolist()
+    >>> trajectory(1.5, 0.0, [0.5, 0.2, -0.1], n_links=3)[0].round(4).tolist()
     [0.25, 0.1, -0.05]
     """
-    n = joint_count(n_links, theta0, thetaF, tf)
+    n = joint_count(n_links)
     th0, thF = per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n)
     return _profile(t, th0, thF, per_joint("tf", tf, positive=True, n=n))
 
@@ -206,8 +205,7 @@ def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[fl
         Timebase. None (default) lets the block join continuous and
         discrete interconnects alike.
     n_links : int, optional
-        Number of joints n; by default the length of the per-joint values
-        given (2 if all are scalars).
+        Number of joints n (default 2, the paper's arm).
 
     Returns
     -------
@@ -225,7 +223,7 @@ def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[fl
     >>> reference(n_links=3).output_labels[-1]
     'ddtheta_d[2]'
     """
-    n = joint_count(n_links, theta0, thetaF, tf)
+    n = joint_count(n_links)
     defaults = {f"{name}_theta0": per_joint("theta0", theta0, n=n),
                 f"{name}_thetaF": per_joint("thetaF", thetaF, n=n),
                 f"{name}_tf": per_joint("tf", tf, positive=True, n=n)}
@@ -314,7 +312,7 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
         use) gives 10 times less torque than ``"torque"`` (sigma in N m) on
         joint 0 and 3400 times less on joint 1. Ignored when `gain` is given.
     gain : ndarray, shape (n, n), optional
-        Explicit map from ``w sin(2 pi t)`` to joint torques (it sets n).
+        Explicit map from ``w sin(2 pi t)`` to joint torques.
     nominal : ArmParameters, optional
         Arm for the ``"acceleration"`` scaling and the number of joints n
         (the default two-link arm if None).
@@ -353,7 +351,7 @@ def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1
         raise ValueError(f"Tw must be > 0, got {Tw!r}")
     G = (disturbance_gain(scaling, nominal) if gain is None
          else np.asarray(gain, dtype=float))
-    n = G.shape[0] if G.ndim == 2 and gain is not None else (2 if nominal is None else nominal.n_links)
+    n = 2 if nominal is None else nominal.n_links
     if G.shape != (n, n) or not np.all(np.isfinite(G)):
         raise ValueError(f"gain must be a finite ({n}, {n}) array, got shape {G.shape}")
     # Index of the hold interval of each time point; a tiny offset keeps

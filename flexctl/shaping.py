@@ -416,7 +416,7 @@ def shaped_trajectory(t: Any, shaper: Shaper, theta0: Any = 0.0, thetaF: Any = 0
     """
     if not isinstance(shaper, Shaper):
         raise ValueError(f"shaper must be a Shaper, got {type(shaper).__name__}")
-    n = joint_count(n_links, theta0, thetaF, tf)
+    n = joint_count(n_links)
     th0, thF = per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n)
     T = per_joint("tf", tf, positive=True, n=n)
     t = np.asarray(t, dtype=float)
@@ -451,8 +451,7 @@ def shaped_reference(shaper: Shaper, theta0: Any = 0.0, thetaF: Any = 0.5, tf: A
     dt : float or None
         Timebase (None joins continuous and discrete interconnects).
     n_links : int, optional
-        Number of joints n (default: the length of the per-joint values, 2
-        if all are scalars).
+        Number of joints n (default 2).
 
     Examples
     --------
@@ -465,7 +464,7 @@ def shaped_reference(shaper: Shaper, theta0: Any = 0.0, thetaF: Any = 0.5, tf: A
     """
     if not isinstance(shaper, Shaper):
         raise ValueError(f"shaper must be a Shaper, got {type(shaper).__name__}")
-    n = joint_count(n_links, theta0, thetaF, tf)
+    n = joint_count(n_links)
     th0, thF = per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n)
     T = per_joint("tf", tf, positive=True, n=n)
     last: dict[str, Any] = {"t": None}

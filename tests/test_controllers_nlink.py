@@ -222,16 +222,18 @@ def test_fast_gain_damps_the_three_link_fundamental():
 def test_eq41_per_joint_and_its_block():
     thF, tf = np.array([0.3, -0.2, 0.1]), np.array([1.0, 2.0, 3.0])
     T = np.linspace(0, 4, 81)
-    pos, vel, acc = trajectory(T, 0.0, thF, tf)
+    pos, vel, acc = trajectory(T, 0.0, thF, tf, n_links=3)
     for i in range(3):                       # each joint its own 2-joint eq. 41 move
         ref_i = trajectory(T, 0.0, thF[i], tf[i])
         np.testing.assert_array_equal(pos[i], ref_i[0][0])
         np.testing.assert_array_equal(acc[i], ref_i[2][0])
     np.testing.assert_allclose(np.trapezoid(vel, T, axis=1), thF, rtol=0, atol=1e-3)
-    r = ct.input_output_response(reference(0.0, thF, tf), T)
+    r = ct.input_output_response(reference(0.0, thF, tf, n_links=3), T)
     np.testing.assert_allclose(r.outputs[3:6], vel, rtol=0, atol=1e-15)
-    with pytest.raises(ValueError, match="different lengths"):
-        trajectory(T, [0.0, 0.0], thF)
+    with pytest.raises(ValueError, match=r"thetaF must be a scalar or have shape \(2,\)"):
+        trajectory(T, 0.0, thF)                # the number of joints is never inferred from a length
+    with pytest.raises(ValueError, match=r"theta0 must be a scalar or have shape \(3,\)"):
+        trajectory(T, [0.0, 0.0], thF, n_links=3)
 
 
 def test_disturbance_for_three_joints():
@@ -242,7 +244,9 @@ def test_disturbance_for_three_joints():
     T = np.arange(0, 0.5, 1e-3)
     d = disturbance(T, 6.0, seed=2, scaling="torque", nominal=THREE)
     assert d.shape == (3, T.size) and np.all(np.abs(d).std(axis=1) > 0)
-    np.testing.assert_array_equal(disturbance(T, 6.0, seed=2, gain=np.eye(3)), d)
+    np.testing.assert_array_equal(disturbance(T, 6.0, seed=2, gain=np.eye(3), nominal=THREE), d)
+    with pytest.raises(ValueError, match=r"gain must be a finite \(3, 3\) array"):
+        disturbance(T, 6.0, gain=np.eye(2), nominal=THREE)
 
 
 def test_chain_shaper_uses_the_chains_locked_modes():
@@ -264,10 +268,10 @@ def test_chain_shaper_uses_the_chains_locked_modes():
 def test_shaped_move_of_three_joints_ends_at_rest_at_its_target():
     s, thF = zv(2.0, 0.01), [0.2, -0.1, 0.3]
     T = np.array([0.0, 3.0 + s.duration + 1e-9, 10.0])
-    pos, vel, acc = shaped_trajectory(T, s, 0.0, thF, 3.0)
+    pos, vel, acc = shaped_trajectory(T, s, 0.0, thF, 3.0, n_links=3)
     np.testing.assert_allclose(pos[:, 1:], np.array(thF)[:, None] * [1, 1], rtol=1e-14)
     assert np.all(vel[:, 1:] == 0) and np.all(acc[:, 1:] == 0)
-    ref = shaped_reference(s, 0.0, thF, 3.0)
+    ref = shaped_reference(s, 0.0, thF, 3.0, n_links=3)
     assert ref.output_labels[-1] == "ddtheta_d[2]"
 
 
@@ -283,7 +287,7 @@ def test_three_link_exact_sta_loop_settles_on_its_reference():
     plant = zoh_plant(arm_plant(THREE), 1e-3)
     outputs = ([f"theta[{i}]" for i in range(3)] + [f"tau[{i}]" for i in range(3)]
                + [f"tip_deflection[{i}]" for i in range(3)])
-    loop = ct.interconnect([reference(0.0, thF, 1.0), ctrl, plant], inputs=[f"d[{i}]" for i in range(3)],
+    loop = ct.interconnect([reference(0.0, thF, 1.0, n_links=3), ctrl, plant], inputs=[f"d[{i}]" for i in range(3)],
                            outputs=outputs, check_unused=False)
     T = np.arange(0, 1.2, 1e-3)
     r = ct.input_output_response(loop, T, np.zeros((3, T.size)))

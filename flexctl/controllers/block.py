@@ -77,7 +77,7 @@ def controller_inputs(n_modes: int | tuple[int, ...] = 2, n_links: int = 2) -> l
     >>> names[:2], names[-1], len(names)
     (['theta[0]', 'theta[1]'], 'ddtheta_d[1]', 18)
     >>> len(controller_inputs((1, 2, 3), n_links=3))
-    33
+    27
     """
     plant = plant_signals(tuple(n_modes) if isinstance(n_modes, list) else n_modes, n_links)
     vec = lambda b: [f"{b}[{i}]" for i in range(n_links)]  # noqa: E731

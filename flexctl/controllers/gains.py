@@ -39,15 +39,15 @@ def check_gain(name: str, value: float | np.ndarray, positive: bool = False, n: 
     return per_joint(name, value, positive=positive, nonnegative=True, n=n)
 
 
-def levant_gains(L: float | np.ndarray, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def levant_gains(L: float | np.ndarray, n: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Levant's rule for the simplified STA: ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L``.
 
     Parameters
     ----------
     L : float or array_like, shape (n,)
         Bound on ``|rho'|`` [rad/s^3], > 0.
-    n : int, optional
-        Number of joints; by default the length of `L` (2 for a scalar).
+    n : int
+        Number of joints (the paper's 2 by default).
 
     Returns
     -------
@@ -62,14 +62,14 @@ def levant_gains(L: float | np.ndarray, n: int | None = None) -> tuple[np.ndarra
     >>> [g.tolist() for g in levant_gains(100.0)]
     [[15.0, 15.0], [110.00000000000001, 110.00000000000001]]
     """
-    L = check_gain("L", L, positive=True, n=joint_count(n, L))
+    L = check_gain("L", L, positive=True, n=joint_count(n))
     return 1.5 * np.sqrt(L), 1.1 * L
 
 
-def moreno_osorio_k2(L: float | np.ndarray, k1: float | np.ndarray, n: int | None = None) -> np.ndarray:
+def moreno_osorio_k2(L: float | np.ndarray, k1: float | np.ndarray, n: int = 2) -> np.ndarray:
     """Moreno-Osorio sufficient bound ``k2 > 3 L + 2 L^2 / k1^2`` (no s-channel term), per joint.
 
-    `n` is the number of joints (default: the length of `L` or `k1`, 2 for scalars).
+    `n` is the number of joints (the paper's 2 by default).
 
     Examples
     --------
@@ -77,7 +77,7 @@ def moreno_osorio_k2(L: float | np.ndarray, k1: float | np.ndarray, n: int | Non
     >>> moreno_osorio_k2(1.0, 1.0).tolist()
     [5.0, 5.0]
     """
-    n = joint_count(n, L, k1)
+    n = joint_count(n)
     L = check_gain("L", L, positive=True, n=n)
     k1 = check_gain("k1", k1, positive=True, n=n)
     return 3 * L + 2 * L**2 / k1**2
@@ -121,10 +121,10 @@ def sta_bound_gains(Phi: float, Gamma_m: float, Gamma_M: float,
     return W, lam
 
 
-def smc_gain(bound: float | np.ndarray, margin: float = 1.5, n: int | None = None) -> np.ndarray:
+def smc_gain(bound: float | np.ndarray, margin: float = 1.5, n: int = 2) -> np.ndarray:
     """Switching gain ``k_c = margin * bound`` for ``k_c > |rho|`` (eq. 24, corrected), per joint.
 
-    `n` is the number of joints (default: the length of `bound`, 2 for a scalar).
+    `n` is the number of joints (the paper's 2 by default).
 
     Examples
     --------
@@ -134,4 +134,4 @@ def smc_gain(bound: float | np.ndarray, margin: float = 1.5, n: int | None = Non
     """
     if not margin >= 1:
         raise ValueError(f"margin must be >= 1, got {margin!r}")
-    return margin * check_gain("bound", bound, n=joint_count(n, bound))
+    return margin * check_gain("bound", bound, n=joint_count(n))
