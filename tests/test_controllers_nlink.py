@@ -298,3 +298,31 @@ def test_three_link_exact_sta_loop_settles_on_its_reference():
     np.testing.assert_allclose(y[:3, mid], thF / 2, atol=1e-3)       # it tracked the move
     assert np.abs(y[6:9]).max() < 0.03 * 0.5
     assert np.all(np.abs(y[3:6]).max(axis=1) < default_tau_max(3))
+
+
+def test_elastic_rows_integrate_to_the_kinetic_energy_gradient():
+    """Lagrange's elastic rows integrated along a motion of the three-link exact arm from rest:
+
+    ``K int(delta) - int(dT/d delta) = -(B q')_delta(t) - D delta(t)``, the identity behind the
+    composite SMC's centrifugal deflection (zero right side at rest), with dT/d delta from
+    `kinetic_energy_gradient` and the motion from the arm's forward dynamics."""
+    from scipy.integrate import solve_ivp
+
+    arm = FlexibleArm(THREE)
+    nq, nd = arm.n_q, arm.n_delta
+    Kd, Dd = arm.K.diagonal()[3:], arm.D.diagonal()[3:]
+
+    def rhs(t, x):
+        q, dq = x[:nq], x[nq:2 * nq]
+        tau = 0.05 * np.sin(2 * np.pi * t * np.array([1.0, 1.5, 2.0]))
+        g = kinetic_energy_gradient(arm, q, dq, first=3)[0]
+        return np.concatenate((dq, arm.forward_dynamics(q, dq, tau), q[3:], g))
+
+    sol = solve_ivp(rhs, (0.0, 0.15), np.zeros(2 * nq + 2 * nd), rtol=1e-9, atol=1e-13, method="DOP853")
+    x = sol.y[:, -1]
+    q, dq, int_delta, int_g = x[:nq], x[nq:2 * nq], x[2 * nq:2 * nq + nd], x[2 * nq + nd:]
+    right = -(arm.mass_matrix(q) @ dq)[3:] - Dd * q[3:]
+    left = Kd * int_delta - int_g
+    # int_g is small against the momentum (measured 1e-3 of it at 0.3 s) and is checked to 1e-6 of itself
+    assert np.abs(int_g).max() > 1e-8
+    np.testing.assert_allclose(left, right, rtol=0, atol=1e-6 * np.abs(int_g).max())

@@ -60,6 +60,7 @@ import numpy as np
 import control as ct
 import scipy.linalg as sla
 
+from ..arm import FlexibleArm
 from ..params import ArmParameters
 from .block import DEFAULT_TAU_MAX, ControlLaw, Signals, controller_block
 from .gains import check_gain
@@ -102,7 +103,7 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: f
 
     Parameters
     ----------
-    nominal : ArmParameters, optional
+    nominal : ArmParameters or FlexibleArm, optional
         The controller's model (the default arm if None), n joints, either
         kinetic energy.
     theta2 : float or sequence of float
@@ -131,15 +132,14 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: f
     >>> fast_gain(ArmParameters(n_links=3))["G"].shape
     (3, 6)
     """
-    from ..arm import FlexibleArm
     from ..modal import _damping_ratios
 
     p = ArmParameters() if nominal is None else nominal
-    if not isinstance(p, ArmParameters):
-        raise ValueError(f"nominal must be ArmParameters or None, got {type(nominal).__name__}")
+    if not isinstance(p, (ArmParameters, FlexibleArm)):
+        raise ValueError(f"nominal must be ArmParameters, FlexibleArm or None, got {type(nominal).__name__}")
     if not np.isfinite(zeta_f) or not 0 < zeta_f <= 1:
         raise ValueError(f"zeta_f must be in (0, 1], got {zeta_f!r}")
-    arm = FlexibleArm(p)
+    arm = p if isinstance(p, FlexibleArm) else FlexibleArm(p)
     n = arm.n_links
     q0, theta2 = _design_configuration(arm, theta2)
     M, K = arm.mass_matrix(q0), arm.K
@@ -174,8 +174,10 @@ class CompositeLaw(ControlLaw):
 
     state_vectors = ("z", "thf")
 
-    def __init__(self, nominal: ArmParameters | None = None, decoupling: str = "reduced", tau_max: Any = None,
+    def __init__(self, nominal: ArmParameters | Any = None, decoupling: str = "reduced", tau_max: Any = None,
                  **gains: Any) -> None:
+        if nominal is not None and not isinstance(nominal, (ArmParameters, FlexibleArm)):
+            raise ValueError(f"nominal must be ArmParameters, FlexibleArm or None, got {type(nominal).__name__}")
         n_delta = (ArmParameters() if nominal is None else nominal).n_delta
         self.gain_names = (("lam", "k1", "k2", "phi", "kappa") + tuple(f"G{j}" for j in range(n_delta))
                            + ("K",))
