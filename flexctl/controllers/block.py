@@ -239,7 +239,7 @@ class ControlLaw:
         n = self.n_links
         th, dth = sig.q[:, :n], sig.dq[:, :n]
         kappa = g["kappa"]
-        if not kappa.any():
+        if not any(kappa.tolist()):
             return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"])
         phi = self.model.tip_phi
         return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"],

@@ -93,7 +93,7 @@ class NFSMCLaw(ControlLaw):
             v -= fuzzy_gain(st.s, g["kf"], g["phi_f"], self.singletons)
         dT = st.s[:, :, None] * Z[:, None, :]
         nu = g["nu"]
-        if nu.any():
+        if any(nu.tolist()):
             dT += nu[None, :, None] * T
         return v, (-g["gamma"] * dT).reshape(z.shape)
 

@@ -90,10 +90,12 @@ def switch(s: np.ndarray, phi: np.ndarray) -> np.ndarray:
     >>> switch(np.array([[0.3, -0.05]]), np.array([0.0, 0.1])).tolist()
     [[1.0, -0.5]]
     """
+    if phi.ndim == 1:                 # the usual per-joint cases, without array reductions
+        flags = [p <= 0 for p in phi.tolist()]
+        if all(flags):
+            return np.sign(s)
+        if not any(flags):
+            return np.clip(s / phi, -1.0, 1.0)
     hard = phi <= 0
-    if hard.all():                    # the usual cases: every joint hard, or every joint soft
-        return np.sign(s)
-    if not hard.any():
-        return np.clip(s / phi, -1.0, 1.0)
     soft = np.clip(s / np.where(hard, 1.0, phi), -1.0, 1.0)
     return np.where(hard, np.sign(s), soft)
