@@ -39,14 +39,14 @@ FORMS = ("simplified", "saturated")
 
 
 class STALaw(ControlLaw):
-    """Simplified STA (eqs. 14-15). Gains: lam, k1, k2, phi, kappa. States z[0..1]."""
+    """Simplified STA (eqs. 14-15). Gains: lam, k1, k2, phi, kappa. States z[0..n-1]."""
 
     gain_names = ("lam", "k1", "k2", "phi", "kappa")
-    state_names = ("z[0]", "z[1]")
+    state_vectors = ("z",)
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
         g = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0, **gains}
-        return {k: check_gain(k, g[k], positive=(k == "lam")) for k in self.gain_names}
+        return {k: check_gain(k, g[k], positive=(k == "lam"), n=self.n_links) for k in self.gain_names}
 
     def hard_switch(self, g: dict[str, Any]) -> bool:
         return bool(np.any(g["phi"] <= 0))
@@ -57,15 +57,16 @@ class STALaw(ControlLaw):
 
 
 class SaturatedSTALaw(ControlLaw):
-    """Saturated STA (eqs. 7-11). Gains: lam, W, lam_u, rho, s0, v_max, phi, kappa. States u1[0..1]."""
+    """Saturated STA (eqs. 7-11). Gains: lam, W, lam_u, rho, s0, v_max, phi, kappa. States u1[0..n-1]."""
 
     gain_names = ("lam", "W", "lam_u", "rho", "s0", "v_max", "phi", "kappa")
-    state_names = ("u1[0]", "u1[1]")
+    state_vectors = ("u1",)
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
         g = {"lam": 5.0, "W": 1.1, "lam_u": 1.5, "rho": 0.5, "s0": 1.0, "v_max": 100.0,
              "phi": 0.0, "kappa": 0.0, **gains}
-        out = {k: check_gain(k, g[k], positive=k in ("lam", "s0", "v_max")) for k in self.gain_names}
+        out = {k: check_gain(k, g[k], positive=k in ("lam", "s0", "v_max"), n=self.n_links)
+               for k in self.gain_names}
         if np.any(out["rho"] > 1) or np.any(out["rho"] <= 0):
             raise ValueError(f"rho must be in (0, 1], got {out['rho']}")
         return out
@@ -88,9 +89,11 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
     Parameters
     ----------
     nominal : ArmParameters, optional
-        The controller's model of the arm (its equivalent control).
+        The controller's model of the arm (its equivalent control): n joints,
+        any modes per link, either kinetic energy. Every per-joint gain has
+        shape (n,); a scalar is used for every joint.
     form : {"simplified", "saturated"}
-        Eqs. 14-15 (states ``z[0..1]``) or eqs. 7-11 (states ``u1[0..1]``).
+        Eqs. 14-15 (states ``z[0..n-1]``) or eqs. 7-11 (states ``u1[0..n-1]``).
     decoupling : {"reduced", "rigid", "collocated"}
         Equivalent control used for decoupling.
     dt : float
@@ -103,10 +106,11 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
         configuration ``q + (Ts/2) q'`` (see `flexctl.controllers.block`).
     name : str
         Block name and param prefix.
-    tau_max : float or array_like, shape (2,) or None
+    tau_max : float or array_like, shape (n,) or None
         Per-joint torque limit [N m] (actuator saturation, applied after the
         equivalent control); default `DEFAULT_TAU_MAX` = (2.0, 0.8) N m,
-        about 2.5 times the peak torque of the paper's move; None = no limit.
+        about 2.5 times the peak torque of the paper's move (for n joints
+        `flexctl.controllers.block.default_tau_max`); None = no limit.
     backend : {"python", "c"}
         Evaluate the law in Python (the specification) or by its C twin
         (``fmu/arm_control.c`` through `flexctl.engine`).
@@ -120,7 +124,7 @@ def super_twisting(nominal: ArmParameters | None = None, *, form: str = "simplif
     Returns
     -------
     control.NonlinearIOSystem
-        Outputs ``tau[0..1]`` and ``s[0..1]``.
+        Outputs ``tau[0..n-1]`` and ``s[0..n-1]``.
 
     Raises
     ------
