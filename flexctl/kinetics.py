@@ -115,75 +115,103 @@ class ExactKinetics:
         a_p[slices[n - 1]] += modes[n - 1].dphi_e            # the payload turns with the last tip
         B0 += params.Jp * np.outer(a_p, a_p)
         self.B0, self.links, self.mp = B0, tuple(links), params.mp
+        self._stack_links()
 
-    def _frames(self, q: np.ndarray) -> tuple[np.ndarray, list[np.ndarray], list[complex]]:
-        """Frame rotations ``e^{i alpha_i}``, the origin Jacobians ``Jr_0..Jr_n`` and tip vectors."""
-        z = np.exp(1j * (self.A @ q))
-        Jr = [np.zeros(self.n_q, dtype=complex)]
-        tips = []
-        for i, L in enumerate(self.links):
-            e = L.length + 1j * (L.phi_e @ q[L.sl])
-            tips.append(e)
-            Jr.append(Jr[-1] + 1j * z[i] * (e * L.A + L.Phi_e))
-        return z, Jr, tips
+    def _stack_links(self) -> None:
+        """The links' constants stacked (row i: link i), so that every method is a few array products
+        for one state or a batch alike."""
+        L, N = self.links, self.n_q
+        self._lengths = np.array([k.length for k in L])
+        self._S = np.array([k.S for k in L])
+        self._Phi_E = np.array([k.Phi_e for k in L])                # (n, N)
+        self._V = np.array([k.V_row for k in L])                    # (n, N)
+        self._select = np.zeros((self.n_links, N))                  # 1 on link i's coordinates
+        self._M = np.zeros((N, N))                                  # block-diagonal int rho phi phi^T
+        for i, k in enumerate(L):
+            self._select[i, k.sl] = 1.0
+            self._M[k.sl, k.sl] = k.Mphi
+        #: Mass moving with the origin of link i (its hub and link i, for i > 0) and the payload (last).
+        self._masses = np.array([0.0] + [k.m + k.hub_mass for k in L[1:]] + [self.mp])
+        self._AA = np.array([k.AA for k in L]).reshape(self.n_links, N * N)
+        self._rows = np.vstack([self.A, self._Phi_E, self._V]).T    # q @ _rows: alpha, w_e, V.delta
+
+    @staticmethod
+    def _batch(q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        return q[None] if q.ndim == 1 else q
+
+    def _projections(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``alpha = A q``, the tip deflections ``w_ie`` and ``V_i . delta_i``, each (nb, n)."""
+        n = self.n_links
+        p = q @ self._rows
+        return p[:, :n], p[:, n:2 * n], p[:, 2 * n:]
+
+    def _frames(self, alpha: np.ndarray, w_e: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For a batch: rotations ``e^{i alpha_i}`` and tips ``l_i + i w_ie`` (nb, n), and the
+        origin Jacobians ``Jr_0..Jr_n`` (nb, n + 1, N)."""
+        z = np.exp(1j * alpha)
+        tips = self._lengths + 1j * w_e
+        Jr = np.zeros((alpha.shape[0], self.n_links + 1, self.n_q), dtype=complex)
+        np.cumsum(1j * z[..., None] * (tips[..., None] * self.A + self._Phi_E), axis=1, out=Jr[:, 1:])
+        return z, tips, Jr
 
     def mass(self, q: np.ndarray) -> np.ndarray:
-        """Inertia matrix ``B(q)``, shape ``(n_q, n_q)``."""
-        z, Jr, tips = self._frames(q)
-        B = self.B0.copy()
-        for i, L in enumerate(self.links):
-            d = q[L.sl]
-            B += (d @ L.Mphi @ d) * L.AA
-            if i > 0:
-                J = Jr[i]
-                B += (L.m + L.hub_mass) * np.real(np.outer(J.conj(), J))
-                c = 1j * z[i] * ((L.S + 1j * (L.V @ d)) * L.A + L.V_row)
-                X = np.real(np.outer(J.conj(), c))
-                B += X + X.T
-        J = Jr[-1]
-        B += self.mp * np.real(np.outer(J.conj(), J))
-        return B
+        """Inertia matrix ``B(q)``, shape ``(n_q, n_q)``; for a batch q (nb, n_q), (nb, n_q, n_q)."""
+        qb = self._batch(q)
+        alpha, w_e, Vd = self._projections(qb)
+        z, tips, Jr = self._frames(alpha, w_e)
+        Mq = qb @ self._M
+        B = self.B0 + (((qb * Mq) @ self._select.T) @ self._AA).reshape(-1, self.n_q, self.n_q)
+        JrH = Jr.conj().transpose(0, 2, 1)
+        B += np.real(JrH @ (self._masses[:, None] * Jr))
+        c = 1j * z[..., None] * ((self._S + 1j * Vd)[..., None] * self.A + self._V)
+        X = np.real(JrH[:, :, :-1] @ c)         # Jr_0 = 0: link 0 adds nothing
+        B += X + X.transpose(0, 2, 1)
+        return B[0] if np.ndim(q) == 1 else B
 
     def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Velocity-product forces ``h(q, q')`` (Coriolis and centrifugal), shape ``(n_q,)``."""
-        z, Jr, tips = self._frames(q)
-        omega = self.A @ dq
-        h = np.zeros(self.n_q)
-        a0 = 0j                                    # velocity-product acceleration of r_i
-        for i, L in enumerate(self.links):
-            d, dd, w = q[L.sl], dq[L.sl], omega[i]
-            b = z[i].conjugate() * a0              # in link i's frame
-            Vd = L.V @ d
-            if i > 0:
-                F = (L.m + L.hub_mass) * b - w * w * (L.S + 1j * Vd) - 2.0 * w * (L.V @ dd)
-                h += np.real(Jr[i].conj() * (z[i] * F))
-            h += (-Vd * b.real + L.S * b.imag + 2.0 * w * (d @ L.Mphi @ dd)) * L.A
-            h[L.sl] += L.V * b.imag - w * w * (L.Mphi @ d)
-            a0 = a0 + z[i] * (-w * w * tips[i] - 2.0 * w * (L.phi_e @ dd))
-        h += self.mp * np.real(Jr[-1].conj() * a0)
-        return h
+        """Velocity-product forces ``h(q, q')`` (Coriolis and centrifugal), shape (n_q,) or, for a batch, (nb, n_q)."""
+        qb, dqb = self._batch(q), self._batch(dq)
+        alpha, w_e, Vd = self._projections(qb)
+        omega, dw_e, dVd = self._projections(dqb)
+        z, tips, Jr = self._frames(alpha, w_e)
+        n = self.n_links
+        w2 = omega * omega
+        # Velocity-product acceleration of each origin r_0..r_n, and of r_i in link i's frame.
+        a0 = np.zeros((qb.shape[0], n + 1), dtype=complex)
+        np.cumsum(z * (-w2 * tips - 2.0 * omega * dw_e), axis=1, out=a0[:, 1:])
+        b = z.conjugate() * a0[:, :n]
+        # Force on the mass moving with each origin, then h = Re(sum_i conj(Jr_i) F_i).
+        F = np.empty((qb.shape[0], n + 1), dtype=complex)
+        F[:, :n] = z * (self._masses[:n] * b - w2 * (self._S + 1j * Vd) - 2.0 * omega * dVd)
+        F[:, n] = self.mp * a0[:, n]
+        h = np.real((F.conj()[:, None, :] @ Jr)[:, 0])
+        Mq = qb @ self._M
+        h += (-Vd * b.real + self._S * b.imag + 2.0 * omega * ((Mq * dqb) @ self._select.T)) @ self.A
+        h += b.imag @ self._V - (w2 @ self._select) * Mq
+        return h[0] if np.ndim(q) == 1 else h
 
     def link_tips(self, q: np.ndarray) -> np.ndarray:
-        """Planar positions of every link's tip [m], shape ``(n_links, 2)``."""
-        z = np.exp(1j * (self.A @ q))
-        r, out = 0j, []
-        for i, L in enumerate(self.links):
-            r = r + z[i] * (L.length + 1j * (L.phi_e @ q[L.sl]))
-            out.append(r)
-        out = np.array(out)
-        return np.column_stack([out.real, out.imag])
+        """Planar positions of every link's tip [m], shape ``(n_links, 2)``; for a batch, (nb, n_links, 2)."""
+        qb = self._batch(q)
+        alpha, w_e, _ = self._projections(qb)
+        r = np.cumsum(np.exp(1j * alpha) * (self._lengths + 1j * w_e), axis=1)
+        out = np.stack([r.real, r.imag], axis=-1)
+        return out[0] if np.ndim(q) == 1 else out
 
     def tip_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Jacobian of the end effector's position, shape ``(2, n_q)``."""
-        J = self._frames(q)[1][-1]
-        return np.vstack([J.real, J.imag])
+        """Jacobian of the end effector's position, shape ``(2, n_q)``; for a batch, (nb, 2, n_q)."""
+        qb = self._batch(q)
+        J = self._frames(*self._projections(qb)[:2])[2][:, -1]
+        out = np.stack([J.real, J.imag], axis=1)
+        return out[0] if np.ndim(q) == 1 else out
 
     def tip_bias_acceleration(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """``J'(q, q') q'``: the end effector's acceleration at ``q'' = 0`` [m/s^2], shape (2,)."""
-        z = np.exp(1j * (self.A @ q))
-        omega = self.A @ dq
-        a0 = 0j
-        for i, L in enumerate(self.links):
-            e = L.length + 1j * (L.phi_e @ q[L.sl])
-            a0 = a0 + z[i] * (-omega[i]**2 * e - 2.0 * omega[i] * (L.phi_e @ dq[L.sl]))
-        return np.array([a0.real, a0.imag])
+        """``J'(q, q') q'``: the end effector's acceleration at ``q'' = 0`` [m/s^2], shape (2,) (a batch: (nb, 2))."""
+        qb, dqb = self._batch(q), self._batch(dq)
+        alpha, w_e, _ = self._projections(qb)
+        omega, dw_e, _ = self._projections(dqb)
+        tips = self._lengths + 1j * w_e
+        a = (np.exp(1j * alpha) * (-omega**2 * tips - 2.0 * omega * dw_e)).sum(axis=1)
+        out = np.stack([a.real, a.imag], axis=-1)
+        return out[0] if np.ndim(q) == 1 else out

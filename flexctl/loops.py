@@ -48,7 +48,7 @@ from .reference import trajectory
 from .sensors import SensorModel, delay_block, measured_names, sensor_block, sensor_noise, MEASURED_SUFFIX
 
 __all__ = ["zoh_plant", "closed_loop", "simulate", "LoopResult", "simulate_batch", "BatchResult",
-           "loop_outputs"]
+           "loop_outputs", "n_joints", "joint_trajectory"]
 
 
 def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, substeps: int = 1,
@@ -138,12 +138,35 @@ def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, subst
 
 
 def _has_arm_interface(plant: ct.NonlinearIOSystem) -> bool:
-    nd = (plant.nstates - 4) // 2
-    if nd < 2 or nd % 2:
+    n = n_joints(plant)
+    nd = plant.nstates // 2 - n
+    if n < 1 or nd < n or nd > 4 * n or plant.nstates % 2:
         return False
-    sig = plant_signals(nd // 2)
+    # The signal names depend on the total number of modes only, not on their split among links.
+    counts = tuple(nd // n + (1 if i < nd % n else 0) for i in range(n))
+    sig = plant_signals(counts, n)
     return (plant.output_labels == sig.names("outputs") and plant.input_labels == sig.names("inputs")
             and plant.state_labels == sig.names("states"))
+
+
+def n_joints(system: ct.InputOutputSystem) -> int:
+    """Number of joints of a plant block or loop: its ``theta[i]`` states, else its ``d[i]`` inputs.
+
+    Examples
+    --------
+    >>> from flexctl import ArmParameters, arm_plant
+    >>> from flexctl.loops import n_joints
+    >>> n_joints(arm_plant()), n_joints(arm_plant(ArmParameters.uniform(3, model="exact")))
+    (2, 3)
+    """
+    states = [s for s in getattr(system, "state_labels", []) if s.startswith("theta[")]
+    if states:
+        return len(states)
+    return len([u for u in system.input_labels if u.startswith("d[")])
+
+
+def _disturbance_inputs(n: int) -> list[str]:
+    return [f"d[{i}]" for i in range(n)]
 
 
 def loop_outputs(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem,
@@ -196,7 +219,7 @@ def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | 
     Returns
     -------
     control.InterconnectedSystem
-        Inputs ``d[0..1]``; outputs from `loop_outputs` (plant outputs,
+        Inputs ``d[0..n-1]`` (one per joint of the plant); outputs from `loop_outputs` (plant outputs,
         ``theta_d``, ``dtheta_d``, ``ddtheta_d``, ``tau``, ``s``; with
         sensors also the measured signals, and ``tau_c`` with a delay).
 
@@ -219,9 +242,12 @@ def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | 
                          f"{type(sensors).__name__} and dt = {controller.dt!r}")
     if controller.isdtime(strict=True) and plant.isctime(strict=True):
         plant = zoh_plant(plant, controller.dt, substeps)
+    inputs = _disturbance_inputs(n_joints(plant))
     if sensors is None:
-        return ct.interconnect([reference, controller, plant], inputs=["d[0]", "d[1]"],
+        return ct.interconnect([reference, controller, plant], inputs=inputs,
                                outputs=loop_outputs(controller, plant, reference), name=name)
+    if len(inputs) != 2:
+        raise ValueError(f"sensors: the sensor model is for two-joint arms, the plant has {len(inputs)} joints")
     n_modes = controller.law.model.n_delta // 2
     blocks = [sensor_block(sensors, controller.dt, n_modes, noise_seed)]
     wired = copy.copy(controller)           # the same block, reading the measured signals
@@ -234,7 +260,7 @@ def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | 
         blocks.append(delay_block(controller.dt))
     outputs = loop_outputs(wired, plant, reference)
     outputs += [n for b in blocks for n in b.output_labels if n not in outputs]
-    return ct.interconnect([reference, wired, plant, *blocks], inputs=["d[0]", "d[1]"], outputs=outputs,
+    return ct.interconnect([reference, wired, plant, *blocks], inputs=inputs, outputs=outputs,
                            name=name)
 
 
@@ -386,11 +412,12 @@ def simulate(loop: ct.InterconnectedSystem, T: np.ndarray, d: np.ndarray | None 
     Parameters
     ----------
     loop : control.InterconnectedSystem
-        From `closed_loop` (inputs ``d[0..1]``).
+        From `closed_loop` (inputs ``d[0..n-1]``).
     T : array_like
         Time points; for a discrete loop, spaced by its dt.
-    d : array_like, shape (2, len(T)), optional
-        Disturbance torques (e.g. `flexctl.reference.disturbance`); zero if None.
+    d : array_like, shape (n, len(T)), optional
+        Disturbance torques, one row per input ``d[i]`` of the loop (e.g.
+        `flexctl.reference.disturbance`); zero if None.
     X0, params, **kwargs
         Passed to `control.input_output_response` (e.g. ``solve_ivp_kwargs``).
 
@@ -410,9 +437,10 @@ def simulate(loop: ct.InterconnectedSystem, T: np.ndarray, d: np.ndarray | None 
     'ok'
     """
     T = np.asarray(T, dtype=float)
-    U = np.zeros((2, T.size)) if d is None else np.asarray(d, dtype=float)
-    if U.shape != (2, T.size):
-        raise ValueError(f"d must have shape (2, {T.size}), got {U.shape}")
+    n = loop.ninputs
+    U = np.zeros((n, T.size)) if d is None else np.asarray(d, dtype=float)
+    if U.shape != (n, T.size):
+        raise ValueError(f"d must have shape ({n}, {T.size}), got {U.shape}")
     if not np.all(np.isfinite(U)):
         raise ValueError("d must be finite (it has NaN or inf entries)")
     try:
@@ -562,13 +590,14 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         A flexctl controller block (its law, options and params are used).
     T : array_like, shape (nt,)
         Uniform time grid starting at 0.
-    d : array_like, shape (nb, 2, nt) or (2, nt)
-        Disturbance torques per run [N m].
+    d : array_like, shape (nb, n, nt) or (n, nt)
+        Disturbance torques per run [N m], one row per joint (n: the
+        controller's model's joints).
     arm : FlexibleArm or ArmParameters or sequence of nb of them, optional
         The true plant, one for all runs or one per run (model mismatch);
         the controller keeps its own nominal model.
-    theta0, thetaF, tf : float or array_like, shape (2,)
-        Reference (eq. 41); the plant starts at rest at theta0.
+    theta0, thetaF, tf : float or array_like, shape (n,)
+        Reference (eq. 41, per joint); the plant starts at rest at theta0.
     params : dict or sequence of nb dicts, optional
         Controller param overrides (``"<name>_<gain>"``), as for the
         interconnect; one dict per run gives per-run gains.
@@ -583,7 +612,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     threads : int, optional
         Engine threads sharing the runs (default: `flexctl.engine.default_threads`);
         each run is computed by one thread, so results do not depend on it.
-    reference : tuple of 3 arrays, shape (2, nt) each, optional
+    reference : tuple of 3 arrays, shape (n, nt) each, optional
         A sampled reference ``(theta_d, dtheta_d, ddtheta_d)`` in place of eq. 41
         (e.g. `flexctl.shaping.shaped_trajectory`); the plant starts at rest at
         its first sample. `theta0`, `thetaF`, `tf` are then not used.
@@ -627,10 +656,12 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     Ts = float(T[1] - T[0])
     if not Ts > 0 or not np.allclose(np.diff(T), Ts):
         raise ValueError(f"T must be uniformly spaced with Ts > 0, got first step {Ts!r}")
+    law0 = _law_gains(controller, None)[0]
+    nj = law0.model.n_links
     D = np.asarray(d, dtype=float)
     D = D[None] if D.ndim == 2 else D
-    if D.ndim != 3 or D.shape[1:] != (2, T.size):
-        raise ValueError(f"d must have shape (nb, 2, {T.size}) or (2, {T.size}), got {np.shape(d)}")
+    if D.ndim != 3 or D.shape[1:] != (nj, T.size):
+        raise ValueError(f"d must have shape (nb, {nj}, {T.size}) or ({nj}, {T.size}), got {np.shape(d)}")
     if not np.all(np.isfinite(D)):
         raise ValueError("d must be finite (it has NaN or inf entries)")
     if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
@@ -642,30 +673,68 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     gains = [_law_gains(controller, p) for p in _per_run("params", params, nb, dict)]
     law = gains[0][0]
     for p in plants:
-        if p.n_q != law.model.n_q:
-            raise ValueError(f"controller model has {law.model.n_q} coordinates, plant has {p.n_q}")
+        if p.n_q != law.model.n_q or p.n_links != nj:
+            raise ValueError(f"controller model has {nj} links and {law.model.n_q} coordinates, "
+                             f"plant has {p.n_links} links and {p.n_q}")
     nq = law.model.n_q
     if reference is None:
-        ref = trajectory(T, theta0, thetaF, tf)
+        ref = joint_trajectory(T, theta0, thetaF, tf, nj)
     else:
         ref = tuple(np.asarray(r, dtype=float) for r in reference)
-        if len(ref) != 3 or any(r.shape != (2, nt) or not np.all(np.isfinite(r)) for r in ref):
-            raise ValueError(f"reference must be 3 finite arrays (theta_d, dtheta_d, ddtheta_d) of shape (2, {nt})")
+        if len(ref) != 3 or any(r.shape != (nj, nt) or not np.all(np.isfinite(r)) for r in ref):
+            raise ValueError(f"reference must be 3 finite arrays (theta_d, dtheta_d, ddtheta_d) of shape ({nj}, {nt})")
     pos0 = ref[0][:, 0]
     if x0 is None:
         X0 = np.zeros((nb, 2 * nq))
-        X0[:, :2] = pos0
+        X0[:, :nj] = pos0
     else:
         X0 = np.asarray(x0, dtype=float)
         if X0.shape not in ((2 * nq,), (nb, 2 * nq)) or not np.all(np.isfinite(X0)):
             raise ValueError(f"x0 must be finite with shape ({2 * nq},) or ({nb}, {2 * nq}), "
                              f"got shape {X0.shape}")
         X0 = np.broadcast_to(X0, (nb, 2 * nq)).copy()
-    noise = sensor_noise(sensors, nb, nt, nq - 2, noise_seed)
+    if sensors is not None and nj != 2:
+        raise ValueError(f"sensors: the sensor model is for two-joint arms, the controller has {nj} joints")
+    noise = sensor_noise(sensors, nb, nt, nq - nj, noise_seed)
     if backend == "c":
         return _batch_engine(law, [g for _, g in gains], T, D, plants, X0, (theta0, thetaF, tf), ref, substeps,
                              threads, sampled=reference is not None, sensors=sensors, noise=noise)
     return _batch_numpy(law, [g for _, g in gains], T, D, plants, X0, ref, substeps, sensors, noise)
+
+
+def joint_trajectory(T: np.ndarray, theta0: Any, thetaF: Any, tf: Any, n: int = 2) -> tuple:
+    """Eq. 41 for `n` joints: ``(theta_d, dtheta_d, ddtheta_d)``, each (n, nt).
+
+    Two joints: `flexctl.reference.trajectory` itself. Otherwise each of
+    `theta0`, `thetaF`, `tf` is a scalar (every joint) or has shape (n,), and
+    joint i follows ``trajectory(T, theta0[i], thetaF[i], tf[i])``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.loops import joint_trajectory
+    >>> pos, vel, acc = joint_trajectory(np.array([0.0, 1.5, 3.0]), 0.0, [0.5, 0.2, -0.1], 3.0, n=3)
+    >>> pos.round(3).tolist()
+    [[0.0, 0.25, 0.5], [0.0, 0.1, 0.2], [0.0, -0.05, -0.1]]
+    """
+    if n == 2:
+        return trajectory(T, theta0, thetaF, tf)
+    values = [_per_joint(name, v, n) for name, v in (("theta0", theta0), ("thetaF", thetaF), ("tf", tf))]
+    rows = [trajectory(T, a, b, c) for a, b, c in zip(*values)]
+    return tuple(np.array([r[k][0] for r in rows]) for k in range(3))
+
+
+def _per_joint(name: str, value: Any, n: int) -> np.ndarray:
+    """A scalar for every joint or a finite (n,) array."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or a sequence of {n}, got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be a finite scalar or have shape ({n},), got {value!r}")
+    return arr
 
 
 def _true_arm(arm: Any) -> FlexibleArm:
@@ -679,7 +748,7 @@ def _true_arm(arm: Any) -> FlexibleArm:
 
 
 def _tips(plants: list[FlexibleArm], q: np.ndarray) -> np.ndarray:
-    """Tip deflections (nb, nt, 2) of each run's true plant."""
+    """Tip deflections (nb, nt, n) of each run's true plant."""
     if all(p is plants[0] for p in plants):
         return q @ plants[0]._tip_phi.T
     return np.stack([qb @ p._tip_phi.T for p, qb in zip(plants, q)])
@@ -705,7 +774,8 @@ def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarr
     diverged = out.status != 0
     t_div = np.where(diverged, T[np.clip(out.k_fail, 0, T.size - 1)], np.nan)
     msgs = [engine.failure_message(int(c), xf, p) if c else "" for c, xf, p in zip(out.status, out.x_fail, plants)]
-    return BatchResult(T, out.q[..., :2], out.dq[..., :2], out.q[..., 2:], out.dq[..., 2:], _tips(plants, out.q),
+    nj = plants[0].n_links
+    return BatchResult(T, out.q[..., :nj], out.dq[..., :nj], out.q[..., nj:], out.dq[..., nj:], _tips(plants, out.q),
                        out.tau, out.s, ref[0].T, ref[1].T, diverged, out.z, msgs, t_div, law.tau_max.copy())
 
 
@@ -743,15 +813,15 @@ def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: Fl
 
     plant = BatchedArm(arm)
     pos, vel, acc = ref
-    nb, nt, nq, nd = D.shape[0], T.size, plant.n_q, plant.n_delta
+    nb, nt, nq, nd, nj = D.shape[0], T.size, plant.n_q, plant.n_delta, plant.n_links
     Ts = float(T[1] - T[0])
     q, dq = X0[:, :nq].copy(), X0[:, nq:].copy()
     z = np.tile(law.initial_state(), (nb, 1))
     out = {k: np.full((nb, nt, n), np.nan) for k, n in
-           (("theta", 2), ("dtheta", 2), ("delta", nd), ("ddelta", nd), ("tip", 2), ("tau", 2), ("s", 2))}
+           (("theta", nj), ("dtheta", nj), ("delta", nd), ("ddelta", nd), ("tip", nj), ("tau", nj), ("s", nj))}
     alive = np.ones(nb, dtype=bool)
     delay = sensors is not None and sensors.delay
-    held = np.zeros((nb, 2))            # the torque of the previous sample (one-sample delay)
+    held = np.zeros((nb, nj))           # the torque of the previous sample (one-sample delay)
     t_div, msgs = np.full(nb, np.nan), [""] * nb
     h = Ts / substeps
     with np.errstate(all="ignore"):
@@ -763,14 +833,14 @@ def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: Fl
             qm, dqm = qa, dqa
             if sensors is not None:     # the controller reads the measurement (noise exists only with sensors)
                 qm, dqm = sensors.measure(qa, dqa, None if noise is None else noise[idx, k])
-            sig = Signals(qm, dqm, *[np.broadcast_to(x[:, k], (idx.size, 2)) for x in (pos, vel, acc)])
+            sig = Signals(qm, dqm, *[np.broadcast_to(x[:, k], (idx.size, nj)) for x in (pos, vel, acc)])
             tau, s, rate = law.evaluate(za, sig, g)
             computed_ok = np.isfinite(tau).all(axis=1)
             if delay:                   # apply the previous sample's torque, keep this one
                 tau, held[idx] = held[idx], tau
                 tau = np.where(computed_ok[:, None], tau, np.nan)
-            for key, val in (("theta", qa[:, :2]), ("dtheta", dqa[:, :2]), ("delta", qa[:, 2:]),
-                             ("ddelta", dqa[:, 2:]), ("tip", qa @ plant.tip_phi.T), ("tau", tau),
+            for key, val in (("theta", qa[:, :nj]), ("dtheta", dqa[:, :nj]), ("delta", qa[:, nj:]),
+                             ("ddelta", dqa[:, nj:]), ("tip", qa @ plant.tip_phi.T), ("tau", tau),
                              ("s", s)):
                 out[key][idx, k] = val
             qn, dqn, code, where = _rk4(plant, qa, dqa, tau + D[idx, :, k], h, substeps)

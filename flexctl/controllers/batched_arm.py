@@ -1,8 +1,11 @@
 """The arm's equations of motion evaluated for a batch of states at once.
 
-`BatchedArm` runs the very equations of `flexctl.arm.FlexibleArm` (same
-constant matrices ``A0, A1, G, K, D``, same Christoffel bias forces) on
-arrays with a leading batch axis, so that one numpy call serves many runs.
+`BatchedArm` runs the very equations of `flexctl.arm.FlexibleArm` on arrays
+with a leading batch axis, so that one numpy call serves many runs: for the
+first-order model the same constant matrices ``A0, A1, G`` and Christoffel
+bias forces; for the exact model (any number of links) the very methods of
+`flexctl.kinetics.ExactKinetics`, which take a batch of states as they take
+one. ``K``, ``D`` and the joint friction are those of the arm.
 Controllers use it with a batch of one inside their python-control blocks;
 the fast closed-loop path (`flexctl.loops.simulate_batch`) uses it for whole
 Monte Carlo grids. `tests/test_controllers.py` holds it to `FlexibleArm`.
@@ -35,27 +38,35 @@ class BatchedArm:
     >>> q = np.zeros((3, arm.n_q)); q[:, 1] = [0.0, 0.3, 0.6]
     >>> bool(np.allclose(b.mass(q)[1], arm.mass_matrix(q[1])))
     True
+    >>> from flexctl import ArmParameters
+    >>> three = BatchedArm(ArmParameters.uniform(3, model="exact"))
+    >>> three.n_links, three.n_q, three.accel(np.zeros((2, 9)), np.zeros((2, 9)), np.ones((2, 3))).shape
+    (3, 9, (2, 9))
     """
 
     def __init__(self, arm: FlexibleArm | ArmParameters | None = None) -> None:
         if not isinstance(arm, FlexibleArm):
             arm = FlexibleArm(arm)
         self.arm = arm
-        self.n_q, self.n_delta = arm.n_q, arm.n_delta
-        self._A0, self._A1, self._G = arm.A0, arm.A1, arm.G
-        self._G_flat = arm.G.reshape(arm.n_delta, -1)
+        self.n_links, self.n_q, self.n_delta = arm.n_links, arm.n_q, arm.n_delta
+        self.model = arm.model
+        if arm.model == "first_order":
+            self._A0, self._A1, self._G = arm.A0, arm.A1, arm.G
+            self._G_flat = arm.G.reshape(arm.n_delta, -1)
         self._Kd, self._Dd = np.diag(arm.K).copy(), np.diag(arm.D).copy()
         p = arm.params
-        self._viscous = np.array([p.viscous1, p.viscous2])
-        self._coulomb = np.array([p.coulomb1, p.coulomb2])
+        self._viscous = arm._viscous.copy()
+        self._coulomb = arm._coulomb.copy()
         self._cv = p.coulomb_velocity
         self._has_friction = bool(np.any(self._viscous) or np.any(self._coulomb))
         self.tip_phi = arm._tip_phi.copy()
-        self.lengths = np.array([p.l1, p.l2])
+        self.lengths = arm._lengths.copy()
         self.w_max = MAX_TIP_DEFLECTION_RATIO * self.lengths
 
     def mass(self, q: np.ndarray) -> np.ndarray:
         """Inertia matrices ``B(q)``, shape (nb, n_q, n_q)."""
+        if self.model == "exact":
+            return self.arm.kinetics.mass(q)
         if q.shape[0] == 1:         # same equations, unbatched (faster for one run)
             return self.arm._mass(q[0])[None]
         c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
@@ -65,6 +76,8 @@ class BatchedArm:
 
     def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Coriolis and centrifugal forces ``h(q, q')``, shape (nb, n_q)."""
+        if self.model == "exact":
+            return self.arm.kinetics.bias(q, dq)
         if q.shape[0] == 1:
             return self.arm._bias(q[0], dq[0])[None]
         c2, s2 = np.cos(q[:, 1])[:, None], np.sin(q[:, 1])[:, None]
@@ -79,14 +92,14 @@ class BatchedArm:
         """``n = h + D q' + K q + [f(theta'); 0]``, so that ``B q'' + n = Q u``."""
         n = self.bias(q, dq) + self._Dd * dq + self._Kd * q
         if self._has_friction:
-            w = dq[:, :2]
-            n[:, :2] += self._viscous * w + self._coulomb * np.tanh(w / self._cv)
+            w = dq[:, :self.n_links]
+            n[:, :self.n_links] += self._viscous * w + self._coulomb * np.tanh(w / self._cv)
         return n
 
     def accel(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Accelerations ``q''`` for joint torques ``u = tau + d``, shape (nb, n_q)."""
         rhs = -self.nonlinear_forces(q, dq)
-        rhs[:, :2] += u
+        rhs[:, :self.n_links] += u
         return np.linalg.solve(self.mass(q), rhs[..., None])[..., 0]
 
     def failure(self, q: np.ndarray) -> np.ndarray:
