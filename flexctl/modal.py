@@ -7,13 +7,19 @@ At rest (``q' = 0``, ``delta = 0``) the arm's small motions obey::
 with ``C = D`` plus the slope of the joint friction at zero velocity. The
 natural frequencies are those of the undamped pencil ``(K, B(q0))``; the
 damping ratios come from the eigenvalues of the damped state-space model.
-With the joints free the two rigid-body modes (0 Hz) are set aside; with the
-joints locked only the elastic coordinates remain.
+With the joints free the n rigid-body modes (0 Hz) of an n-link arm are set
+aside; with the joints locked only the elastic coordinates remain.
+
+Every function takes an arm of any number of links and either kinetic
+energy (``ArmParameters.model``). The configuration is the elbow angle
+``theta2`` (``theta[1]``, the paper's two-link argument) or, for any number of
+links, the joint angles ``theta`` (n,), which take precedence.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
@@ -61,15 +67,39 @@ def _check_angle(value: float, name: str = "theta2") -> float:
     return angle
 
 
-def rest_state(arm: FlexibleArm, theta2: float = 0.0, theta1: float = 0.0) -> np.ndarray:
-    """Plant state vector of the undeformed arm at rest at ``(theta1, theta2)``."""
+def _joint_angles(arm: FlexibleArm, theta2: float = 0.0, theta1: float = 0.0,
+                  theta: Any = None) -> np.ndarray:
+    """The joint angles (n,): `theta` if given, else ``theta[0] = theta1``, ``theta[1] = theta2``, others 0."""
+    n = arm.n_links
+    if theta is not None:
+        try:
+            th = np.asarray(theta, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"theta must be {n} joint angles, got {theta!r}") from None
+        if th.shape != (n,) or not np.all(np.isfinite(th)):
+            raise ValueError(f"theta must be {n} finite joint angles (shape ({n},)), got {theta!r}")
+        return th
+    th = np.zeros(n)
+    th[0] = _check_angle(theta1, "theta1")
+    if n > 1:
+        th[1] = _check_angle(theta2)
+    elif _check_angle(theta2) != 0.0:
+        raise ValueError(f"theta2 must be 0 for a one-link arm, got {theta2!r}")
+    return th
+
+
+def rest_state(arm: FlexibleArm, theta2: float = 0.0, theta1: float = 0.0, theta: Any = None) -> np.ndarray:
+    """Plant state vector of the undeformed arm at rest at ``(theta1, theta2)`` (or at joint angles `theta`)."""
     x = np.zeros(2 * arm.n_q)
-    x[0], x[1] = _check_angle(theta1, "theta1"), _check_angle(theta2)
+    x[:arm.n_links] = _joint_angles(arm, theta2, theta1, theta)
     return x
 
 
-def linear_matrices(arm: FlexibleArm, theta2: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def linear_matrices(arm: FlexibleArm, theta2: float = 0.0, theta: Any = None
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mass, damping and stiffness matrices ``(M, C, K)`` of the arm at rest.
+
+    At elbow angle `theta2` or, for any number of links, at joint angles `theta` (n,).
 
     Examples
     --------
@@ -79,14 +109,13 @@ def linear_matrices(arm: FlexibleArm, theta2: float = 0.0) -> tuple[np.ndarray, 
     >>> M.shape, bool((M == M.T).all())
     ((6, 6), True)
     """
-    p = arm.params
     q0 = np.zeros(arm.n_q)
-    q0[1] = _check_angle(theta2)
+    n = arm.n_links
+    q0[:n] = _joint_angles(arm, theta2, 0.0, theta)
+    q0[0] = 0.0                     # the shoulder angle does not enter B
     C = arm.D.copy()
-    slope = np.array([p.viscous1 + p.coulomb1 / p.coulomb_velocity,
-                      p.viscous2 + p.coulomb2 / p.coulomb_velocity])
-    C[0, 0] += slope[0]
-    C[1, 1] += slope[1]
+    slope = arm._viscous + arm._coulomb / arm.params.coulomb_velocity
+    C[np.arange(n), np.arange(n)] += slope
     return arm.mass_matrix(q0), C, arm.K.copy()
 
 
@@ -110,6 +139,8 @@ class ModalResult:
         zero when the joints are locked).
     arm : FlexibleArm
         The model analysed.
+    theta : ndarray, shape (n_links,)
+        Joint angles of the configuration analysed [rad] (``theta[1] == theta2``).
     """
 
     theta2: float
@@ -118,6 +149,7 @@ class ModalResult:
     damping_ratios: np.ndarray
     shapes: np.ndarray
     arm: FlexibleArm
+    theta: np.ndarray = None
 
     def __repr__(self) -> str:
         f = ", ".join(f"{x:.4g}" for x in self.frequencies_hz)
@@ -132,7 +164,7 @@ class ModalResult:
 
     def deflected_shape(self, mode: int, amplitude: float = 0.1, n_points: int = 41,
                         theta1: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Planar points of both links displaced by one mode.
+        """Planar points of every link displaced by one mode.
 
         The displacement field is the linearization of the kinematics along the
         mode vector (what a small vibration looks like), scaled so that the
@@ -151,20 +183,26 @@ class ModalResult:
 
         Returns
         -------
-        link1, link2 : ndarray, shape (n_points, 2)
-            ``(x, y)`` of points along each link [m].
+        tuple of ndarray, shape (n_points, 2)
+            ``(x, y)`` of points along each link [m], link 0 first (two links: ``link1, link2``).
         """
         if not 0 <= mode < len(self.frequencies_hz):
             raise ValueError(f"mode must be in [0, {len(self.frequencies_hz) - 1}], got {mode!r}")
-        arm = self.arm
-        rest = np.r_[theta1, self.theta2, np.zeros(arm.n_delta)]
+        rest = self._rest(theta1)
         eps = 1e-6
-        plus = _link_points(arm, rest + eps * self.shapes[mode], n_points)
-        minus = _link_points(arm, rest - eps * self.shapes[mode], n_points)
-        base = _link_points(arm, rest, n_points)
+        plus = _link_points(self.arm, rest + eps * self.shapes[mode], n_points)
+        minus = _link_points(self.arm, rest - eps * self.shapes[mode], n_points)
+        base = _link_points(self.arm, rest, n_points)
         disp = [(p - m) / (2 * eps) for p, m in zip(plus, minus)]
         scale = amplitude / max(np.abs(d).max() for d in disp)
-        return base[0] + scale * disp[0], base[1] + scale * disp[1]
+        return tuple(b + scale * d for b, d in zip(base, disp))
+
+    def _rest(self, theta1: float = 0.0) -> np.ndarray:
+        """Coordinates q of the undeformed configuration analysed, with shoulder angle `theta1`."""
+        arm = self.arm
+        th = np.array(self.theta if self.theta is not None else [0.0, self.theta2], dtype=float)
+        th[0] = theta1
+        return np.r_[th, np.zeros(arm.n_delta)]
 
     def plot(self, amplitude: float = 0.15, axes=None):
         """Plot every mode's deflected shape over the undeformed arm; returns the figure.
@@ -186,14 +224,13 @@ class ModalResult:
             fig, axes = plt.subplots(n, 1, figsize=(7, 2.3 * n), squeeze=False, sharex=True)
             axes = axes[:, 0]
         fig = axes[0].figure
-        rest = np.r_[0.0, self.theta2, np.zeros(self.arm.n_delta)]
-        base1, base2 = _link_points(self.arm, rest, 2)
+        base = _link_points(self.arm, self._rest(), 2)
         for k, ax in enumerate(axes):
-            l1, l2 = self.deflected_shape(k, amplitude)
-            for b in (base1, base2):
+            links = self.deflected_shape(k, amplitude)
+            for b in base:
                 ax.plot(b[:, 0], b[:, 1], color="0.7", lw=1, ls="--")
-            ax.plot(l1[:, 0], l1[:, 1], "C0-", lw=2, label="link 0")
-            ax.plot(l2[:, 0], l2[:, 1], "C1-", lw=2, label="link 1")
+            for i, pts in enumerate(links):
+                ax.plot(pts[:, 0], pts[:, 1], f"C{i}-", lw=2, label=f"link {i}")
             ax.plot([0], [0], "ko")
             ax.set_title(f"mode {k}: {self.frequencies_hz[k]:.3f} Hz, "
                          f"$\\zeta$ = {self.damping_ratios[k]:.3g}", fontsize=9)
@@ -208,8 +245,15 @@ class ModalResult:
         return fig
 
 
-def _link_points(arm: FlexibleArm, q: np.ndarray, n_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """Points along both links for configuration `q` (linearized E1 kinematics)."""
+def _link_points(arm: FlexibleArm, q: np.ndarray, n_points: int) -> tuple[np.ndarray, ...]:
+    """Points (n_points, 2) along every link for configuration `q`, link 0 first.
+
+    The kinematics of the arm's model: for ``"exact"`` each frame turned by its
+    predecessor's tip slope (`flexctl.kinetics`), for ``"first_order"`` the
+    paper's linearized rotation E1.
+    """
+    if arm.model == "exact":
+        return _exact_link_points(arm, q, n_points)
     p = arm.params
     x1 = np.linspace(0.0, p.l1, n_points)
     x2 = np.linspace(0.0, p.l2, n_points)
@@ -223,8 +267,19 @@ def _link_points(arm: FlexibleArm, q: np.ndarray, n_points: int) -> tuple[np.nda
     return np.column_stack([link1.real, link1.imag]), np.column_stack([link2.real, link2.imag])
 
 
+def _exact_link_points(arm: FlexibleArm, q: np.ndarray, n_points: int) -> tuple[np.ndarray, ...]:
+    z = np.exp(1j * (arm.kinetics.A @ q))
+    r, out = 0j, []
+    for i, (sl, lm) in enumerate(zip(arm.link_slices, arm.link_modes)):
+        x = np.linspace(0.0, lm.length, n_points)
+        pts = r + z[i] * (x + 1j * (q[sl] @ lm.shape(x)))
+        out.append(np.column_stack([pts.real, pts.imag]))
+        r = pts[-1]
+    return tuple(out)
+
+
 def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float = 0.0,
-                   joints: str = "free") -> ModalResult:
+                   joints: str = "free", theta: Any = None) -> ModalResult:
     """Natural frequencies, damping ratios and mode shapes at elbow angle `theta2`.
 
     Parameters
@@ -235,8 +290,10 @@ def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float
     theta2 : float
         Elbow angle ``theta[1]`` [rad]. The shoulder angle does not matter.
     joints : {"free", "locked"}
-        ``"free"``: zero joint torque (the two rigid-body modes are dropped);
-        ``"locked"``: both joints clamped, elastic coordinates only.
+        ``"free"``: zero joint torque (the n rigid-body modes are dropped);
+        ``"locked"``: every joint clamped, elastic coordinates only.
+    theta : array_like, shape (n_links,), optional
+        All joint angles [rad] (any number of links); overrides `theta2`.
 
     Returns
     -------
@@ -254,15 +311,19 @@ def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float
     >>> from flexctl import arm_plant
     >>> modal_analysis(arm_plant(mp=0.2)).frequencies_hz.round(2)
     array([ 1.4 ,  2.22, 16.1 , 29.31])
+    >>> from flexctl import ArmParameters
+    >>> modal_analysis(ArmParameters.uniform(3, model="exact"), joints="locked").frequencies_hz[:3].round(3)
+    array([0.194, 0.832, 2.05 ])
     """
     arm = _as_arm(arm)
     if joints not in _JOINTS:
         raise ValueError(f"joints must be 'free' or 'locked', got {joints!r}")
-    M, C, K = linear_matrices(arm, theta2)
-    idx = np.arange(arm.n_q) if joints == "free" else np.arange(2, arm.n_q)
+    angles = _joint_angles(arm, theta2, 0.0, theta)
+    M, C, K = linear_matrices(arm, theta=angles)
+    idx = np.arange(arm.n_q) if joints == "free" else np.arange(arm.n_links, arm.n_q)
     Ms, Cs, Ks = (X[np.ix_(idx, idx)] for X in (M, C, K))
     lam, vecs = sla.eigh(Ks, Ms)
-    n_rigid = len(idx) - arm.n_delta                    # 2 when free, 0 when locked
+    n_rigid = len(idx) - arm.n_delta                    # n_links when free, 0 when locked
     lam, vecs = lam[n_rigid:], vecs[:, n_rigid:]
     omega = np.sqrt(lam)
     shapes = np.zeros((len(omega), arm.n_q))
@@ -273,7 +334,8 @@ def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float
     signs = np.sign((shapes @ arm._tip_phi.T)[np.arange(len(omega)), big])
     shapes *= signs[:, None]
     zeta = _damping_ratios(Ms, Cs, Ks, omega)
-    return ModalResult(_check_angle(theta2), joints, omega / (2 * np.pi), zeta, shapes, arm)
+    return ModalResult(float(angles[1]) if arm.n_links > 1 else 0.0, joints, omega / (2 * np.pi), zeta, shapes,
+                       arm, angles)
 
 
 def _damping_ratios(M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: np.ndarray) -> np.ndarray:
@@ -291,7 +353,8 @@ def _damping_ratios(M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: np.ndarr
 
 
 def linearize_arm(plant: ct.NonlinearIOSystem | FlexibleArm | ArmParameters | None = None, theta2: float = 0.0,
-                  theta1: float = 0.0, params: dict | None = None, name: str | None = None) -> ct.StateSpace:
+                  theta1: float = 0.0, params: dict | None = None, name: str | None = None,
+                  theta: Any = None) -> ct.StateSpace:
     """Exact linearization of an `arm_plant` block at rest, with its signal names.
 
     The arm at rest (undeformed, zero velocity) linearizes to
@@ -318,6 +381,9 @@ def linearize_arm(plant: ct.NonlinearIOSystem | FlexibleArm | ArmParameters | No
         Name of the result; ``"<plant>_linearized"`` by default. (Not
         ``ct.linearize``'s ``"<plant>$linearized"``: matplotlib reads a pair
         of ``$`` in a plot title as mathematics.)
+    theta : array_like, shape (n_links,), optional
+        All joint angles of the operating point [rad] (any number of links);
+        overrides `theta1` and `theta2`.
 
     Returns
     -------
@@ -343,49 +409,100 @@ def linearize_arm(plant: ct.NonlinearIOSystem | FlexibleArm | ArmParameters | No
         raise ValueError(f"plant must be an arm_plant block, FlexibleArm, ArmParameters or None, "
                          f"got {type(plant).__name__}")
     arm = arm_from_block(plant, params)
-    n = arm.n_q
-    M, C, K = linear_matrices(arm, theta2)
+    n, nl = arm.n_q, arm.n_links
+    angles = _joint_angles(arm, theta2, theta1, theta)
+    M, C, K = linear_matrices(arm, theta=angles)
     A = np.block([[np.zeros((n, n)), np.eye(n)],
                   [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
-    Q = np.zeros((n, 2))
-    Q[:2, :2] = np.eye(2)
-    Bu = np.vstack([np.zeros((n, 4)), np.linalg.solve(M, np.hstack([Q, Q]))])
+    Q = np.zeros((n, nl))
+    Q[:nl, :nl] = np.eye(nl)
+    Bu = np.vstack([np.zeros((n, 2 * nl)), np.linalg.solve(M, np.hstack([Q, Q]))])
     q0 = np.zeros(n)
-    q0[0], q0[1] = _check_angle(theta1, "theta1"), _check_angle(theta2)
+    q0[:nl] = angles
     Cy = _output_matrix(arm, q0)
-    return ct.ss(A, Bu, Cy, np.zeros((Cy.shape[0], 4)), name=name or f"{plant.name}_linearized",
+    return ct.ss(A, Bu, Cy, np.zeros((Cy.shape[0], 2 * nl)), name=name or f"{plant.name}_linearized",
                  states=plant.state_labels, inputs=plant.input_labels, outputs=plant.output_labels)
 
 
 def _output_matrix(arm: FlexibleArm, q0: np.ndarray) -> np.ndarray:
     """Output matrix of the plant at rest, rows in `plant_signals` order."""
-    n = arm.n_q
+    n, nl = arm.n_q, arm.n_links
     eye = np.eye(2 * n)
-    theta, dtheta = eye[0:2], eye[n:n + 2]
-    delta, ddelta = eye[2:n], eye[n + 2:]
+    theta, dtheta = eye[0:nl], eye[n:n + nl]
+    delta, ddelta = eye[nl:n], eye[n + nl:]
     Jt, Jd = arm.jacobians(q0)
     tip = np.hstack([Jt, Jd, np.zeros((2, n))])
-    w = np.hstack([arm._tip_phi, np.zeros((2, n))])
-    lengths = np.array([arm.params.l1, arm.params.l2])[:, None]
-    angle = theta + w / lengths
+    w = np.hstack([arm._tip_phi, np.zeros((nl, n))])
+    angle = theta + w / arm._lengths[:, None]
     return np.vstack([theta, dtheta, delta, ddelta, tip, angle, w])
 
 
 def arm_from_block(plant: ct.NonlinearIOSystem, params: dict | None = None) -> FlexibleArm:
-    """The `FlexibleArm` an `arm_plant` block simulates with the given param overrides."""
+    """The `FlexibleArm` an `arm_plant` block simulates with the given param overrides.
+
+    The number of links is that of the block's ``theta[i]`` states. The
+    block's params give every flat field; the modes per link and the model
+    (which are not params) are those of the arm the block was built from,
+    or, for a block that does not say, ``n_delta / n_links`` modes per link
+    and `ArmParameters`' default model.
+
+    Examples
+    --------
+    >>> from flexctl import ArmParameters, arm_plant
+    >>> from flexctl.modal import arm_from_block
+    >>> a = arm_from_block(arm_plant(ArmParameters(n_modes=(2, 3), model="exact")), {"arm_EI2": 2.0})
+    >>> a.modes_per_link, a.model, a.params.EI2
+    ((2, 3), 'exact', 2.0)
+    """
     labels = list(getattr(plant, "state_labels", []))
-    if labels[:2] != ["theta[0]", "theta[1]"] or not hasattr(plant, "params"):
+    nl = sum(1 for s in labels if s.startswith("theta["))
+    if nl < 1 or labels[:nl] != [f"theta[{i}]" for i in range(nl)] or not hasattr(plant, "params"):
         raise ValueError(f"plant must be an arm_plant block, got states {labels[:3]}")
     values = {**plant.params, **(params or {})}
-    fields_ = {k: f for k, f in param_names(plant.name).items() if k in values}
+    fields_ = {k: f for k, f in param_names(plant.name, nl).items() if k in values}
     if not fields_:
         raise ValueError(f"plant {plant.name!r} has no '{plant.name}_*' arm params")
-    n_modes = (plant.nstates // 2 - 2) // 2
+    built = _block_arm(plant)
+    changes = {f: values[k] for k, f in fields_.items()}
     try:
-        p = ArmParameters(n_modes=n_modes, **{f: values[k] for k, f in fields_.items()})
+        if built is not None and built.n_links == nl and built.n_q == plant.nstates // 2:
+            p = built.params.replace(**changes)
+        else:
+            nd = plant.nstates // 2 - nl
+            counts = [nd // nl + (1 if i < nd % nl else 0) for i in range(nl)]
+            p = ArmParameters(n_links=nl, n_modes=counts, **changes)
     except ValueError as exc:
         raise ValueError(f"params of {plant.name!r}: {exc}") from None
     return FlexibleArm(p)
+
+
+def _block_arm(plant: ct.NonlinearIOSystem) -> FlexibleArm | None:
+    """The `FlexibleArm` an `arm_plant` block (or its `zoh_plant`) was built from, if it can be found.
+
+    ``plant.arm`` when the block carries it; otherwise the default arm of the
+    block's param resolver (`flexctl.plant`), found in its update function.
+    """
+    arm = getattr(plant, "arm", None)
+    if isinstance(arm, FlexibleArm):
+        return arm
+    from .plant import _ArmResolver
+
+    todo, seen = [getattr(plant, "updfcn", None), getattr(plant, "outfcn", None)], set()
+    while todo:
+        f = todo.pop()
+        if f is None or id(f) in seen:
+            continue
+        seen.add(id(f))
+        for cell in getattr(f, "__closure__", None) or ():
+            try:
+                v = cell.cell_contents
+            except ValueError:
+                continue
+            if isinstance(v, _ArmResolver):
+                return v.default
+            if callable(v) and len(seen) < 16:
+                todo.append(v)
+    return None
 
 
 def resonances_hz(sys: ct.StateSpace) -> np.ndarray:
@@ -418,7 +535,15 @@ def antiresonances_hz(sys: ct.StateSpace, output: str, input: str) -> np.ndarray
 
 def frequency_map(arm: FlexibleArm | ArmParameters | None = None, theta2: np.ndarray | None = None,
                   joints: str = "free") -> tuple[np.ndarray, np.ndarray]:
-    """Natural frequencies [Hz] over a grid of elbow angles.
+    """Natural frequencies [Hz] over a grid of elbow angles ``theta[1]`` (the other joints at 0).
+
+    Examples
+    --------
+    >>> from flexctl import ArmParameters
+    >>> from flexctl.modal import frequency_map
+    >>> grid, f = frequency_map(ArmParameters.uniform(3, model="exact"), [0.0, 1.0])
+    >>> f.shape
+    (2, 6)
 
     Returns
     -------

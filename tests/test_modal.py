@@ -173,3 +173,144 @@ def test_modal_result_repr_is_short_and_the_plot_has_axis_labels():
     assert fig.axes[-1].get_xlabel() == "$x$ [m]" and all(ax.get_ylabel() == "$y$ [m]" for ax in fig.axes)
     assert fig.axes[0].get_title().startswith("mode 0:")
     plt.close(fig)
+
+
+# ---------------------------------------------------------------- n links, exact model
+def _chain_fem(p: ArmParameters, joints: str, n_el: int = 24) -> np.ndarray:
+    """Natural frequencies [Hz] of the straight chain by an Euler-Bernoulli beam FEM.
+
+    Hermite cubic elements for the transverse motion of the whole chain (at rest and
+    straight the axial motion is second order). The base is pinned; a free joint is a
+    hinge (two slope DOFs, the hub's rotor on the outboard one, which is where the link
+    is clamped), a locked joint keeps the slope continuous. Hubs are point masses and
+    inertias, the payload a mass and an inertia on the tip. Free joints: the n rigid
+    modes (0 Hz) are dropped.
+    """
+    free = joints == "free"
+    ndof, lumped, elements = 0, [], []
+    v, th = None, None                         # the base: no transverse motion
+    if free:
+        th, ndof = 0, 1
+        lumped.append((th, p.links[0].hub_inertia))
+    for i, link in enumerate(p.links):
+        if i > 0:
+            lumped.append((v, link.hub_mass))
+            if free:
+                th, ndof = ndof, ndof + 1
+            lumped.append((th, link.hub_inertia))
+        for _ in range(n_el):
+            elements.append((link, (v, th, ndof, ndof + 1)))
+            v, th, ndof = ndof, ndof + 1, ndof + 2
+    lumped += [(v, p.mp), (th, p.Jp)]
+    K, M = np.zeros((ndof, ndof)), np.zeros((ndof, ndof))
+    for link, dofs in elements:
+        h = link.length / n_el
+        ke = link.EI / h**3 * np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                                        [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]])
+        me = link.rho * h / 420 * np.array([[156, 22 * h, 54, -13 * h], [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                                            [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h * h, -22 * h, 4 * h * h]])
+        keep = [k for k, d in enumerate(dofs) if d is not None]
+        idx = [dofs[k] for k in keep]
+        K[np.ix_(idx, idx)] += ke[np.ix_(keep, keep)]
+        M[np.ix_(idx, idx)] += me[np.ix_(keep, keep)]
+    for d, value in lumped:
+        M[d, d] += value
+    lam = np.sort(np.linalg.eigvals(np.linalg.solve(M, K)).real)
+    return np.sqrt(np.abs(lam[p.n_links if free else 0:])) / (2 * np.pi)
+
+
+def _uneven(n: int, n_modes: int) -> ArmParameters:
+    """A chain of unlike links (lengths, densities, stiffnesses, hubs all differ)."""
+    return ArmParameters.uniform(n, model="exact", n_modes=n_modes, mp=0.15, Jp=8e-4).replace(
+        l1=0.6, rho2=0.3, EI2=1.5, mh2=0.8, Jh2=0.05, **({"l3": 0.4, "EI3": 0.7, "mh3": 0.5} if n == 3 else {}))
+
+
+@pytest.mark.parametrize("n", [2, 3])
+@pytest.mark.parametrize("joints", ["locked", "free"])
+def test_exact_chain_frequencies_match_a_beam_fem(n, joints):
+    # With 4 clamped-mass modes per link the assumed-modes chain resolves, against a
+    # 24-element-per-link FEM (itself converged to ~1e-7 on these modes):
+    # - joints locked: every one of its 4n elastic modes (measured <= 4e-5; the lowest
+    #   3n, compared here, <= 1e-5);
+    # - joints free: the lowest 2n + 1 (measured <= 9e-5). The next n modes, whose
+    #   shapes bend each link like a pinned-free beam, which the clamped modes fit
+    #   slowly, are off by ~3e-3 (4 modes per link) and the last n are unresolved (~0.5).
+    p = _uneven(n, 4)
+    fem = _chain_fem(p, joints)
+    model = modal_analysis(p, joints=joints, theta=np.zeros(n)).frequencies_hz
+    k = 3 * n if joints == "locked" else 2 * n + 1
+    np.testing.assert_allclose(model[:k], fem[:k], rtol=5e-4)
+    assert model.size == 4 * n
+
+
+def test_exact_chain_converges_to_the_fem_as_modes_are_added():
+    # Three unlike links, joints free; relative errors measured against the FEM with
+    # 1, 2, 3, 4 modes per link: the lowest 3 modes 7e-2, 1.1e-4, 3.8e-6, 4.9e-7; the
+    # fifth mode (slow: a pinned-free-like shape) -, 3.3e-1, 1.2e-3, 8.2e-5.
+    fem = _chain_fem(_uneven(3, 4), "free")
+    freqs = {m: modal_analysis(_uneven(3, m), joints="free").frequencies_hz for m in (1, 2, 3, 4)}
+    low = [np.abs(freqs[m][:3] / fem[:3] - 1).max() for m in (1, 2, 3, 4)]
+    fifth = [abs(freqs[m][4] / fem[4] - 1) for m in (2, 3, 4)]
+    assert low[0] > 100 * low[1] > 1000 * low[2] > 5000 * low[3]
+    assert fifth[0] > 100 * fifth[1] > 1000 * fifth[2] and fifth[2] < 5e-4
+
+
+@pytest.mark.parametrize("theta2,joints,expected", [
+    (0.0, "free", [1.4199, 2.6474, 16.1187, 29.2922]),
+    (np.pi / 2, "free", [1.4210, 2.5128, 15.9501, 29.2603]),
+    (0.0, "locked", [0.4381, 1.9728, 2.6689, 16.119]),
+    (np.pi / 2, "locked", [0.4780, 1.6914, 2.6779, 15.9503]),
+])
+def test_exact_two_link_model_reproduces_the_notes_numbers(theta2, joints, expected):
+    # At delta = 0 both kinetic energies give the same B, so the notes' numbers (§2) hold for both.
+    f = modal_analysis(ArmParameters(model="exact"), theta2, joints).frequencies_hz
+    np.testing.assert_allclose(f, expected, atol=6e-4)
+
+
+def test_linearize_three_links_matches_ct_linearize_with_its_names():
+    p = ArmParameters.uniform(3, model="exact")
+    plant = arm_plant(p)
+    th = np.array([0.3, 0.0, 0.0])
+    exact = linearize_arm(plant, theta=th)
+    x0 = np.zeros(plant.nstates)
+    x0[:3] = th
+    fd = ct.linearize(plant, x0, np.zeros(6), copy_names=True)
+    assert exact.state_labels == fd.state_labels and exact.input_labels == fd.input_labels[:6]
+    assert exact.output_labels == fd.output_labels and exact.ninputs == 6
+    np.testing.assert_allclose(fd.A, exact.A, atol=1e-8 * np.abs(exact.A).max())
+    np.testing.assert_allclose(fd.B, exact.B, atol=1e-8 * np.abs(exact.B).max())
+    np.testing.assert_allclose(fd.C, exact.C, atol=1e-6)
+    free = modal_analysis(p, joints="free").frequencies_hz
+    np.testing.assert_allclose(resonances_hz(linearize_arm(ArmParameters.uniform(3, model="exact",
+                                                                                 zeta1=0, zeta2=0, zeta3=0))),
+                               free, rtol=1e-9)
+
+
+def test_arm_from_block_and_modal_analysis_of_a_three_link_block():
+    p = ArmParameters(n_links=3, n_modes=(2, 3, 1), model="exact")
+    plant = arm_plant(p)
+    a = arm_from_block(plant, {"arm_EI3": 2.0})
+    assert a.n_links == 3 and a.modes_per_link == (2, 3, 1) and a.model == "exact" and a.params.EI3 == 2.0
+    np.testing.assert_array_equal(modal_analysis(plant).frequencies_hz, modal_analysis(p).frequencies_hz)
+    grid, f = frequency_map(p, [0.0, 0.5], joints="locked")
+    assert f.shape == (2, 6)
+
+
+def test_three_link_mode_shapes_are_drawn_on_the_exact_kinematics():
+    p = ArmParameters.uniform(3, model="exact")
+    res = modal_analysis(p, joints="locked", theta=[0.0, 0.4, -0.3])
+    assert res.theta.tolist() == [0.0, 0.4, -0.3] and res.theta2 == 0.4
+    links = res.deflected_shape(0, amplitude=0.0)
+    assert len(links) == 3
+    q = np.r_[0.0, 0.4, -0.3, np.zeros(6)]
+    np.testing.assert_allclose([pts[-1] for pts in links], FlexibleArm(p).link_tips(q), atol=1e-12)
+    fig = res.plot()
+    assert len(fig.axes) == 6
+
+
+def test_bad_joint_angles_name_the_argument():
+    p = ArmParameters.uniform(3, model="exact")
+    with pytest.raises(ValueError, match="theta must be 3 finite joint angles"):
+        modal_analysis(p, theta=[0.0, 1.0])
+    with pytest.raises(ValueError, match="theta must be 3"):
+        linearize_arm(p, theta=[0.0, np.nan, 0.0])
