@@ -184,3 +184,89 @@ def test_simulate_batch_refuses_params_it_would_ignore():
         simulate_batch(super_twisting(), T, np.zeros((2, T.size)), params={"lam": 3.0})
     with pytest.raises(ValueError, match=r"'arm_mp'.*the true plant is set by arm="):
         simulate_batch(super_twisting(), T, np.zeros((2, T.size)), params={"arm_mp": 0.2})
+
+
+# ------------------------------------------------------------------ n links
+THREE = flexctl.ArmParameters.uniform(3, model="exact")
+MOVE3 = dict(theta0=[0.1, 0.0, -0.2], thetaF=[0.5, 0.2, -0.1], tf=[0.2, 0.3, 0.25])
+
+
+def test_three_link_interconnect_and_batch_fallback_run_the_same_equations():
+    from nlink_toy import pd_block, reference_block
+
+    c = pd_block(THREE, kp=0.3, kd=0.05)
+    T = np.arange(0, 0.4, TS)
+    d = np.zeros((3, T.size))
+    d[2, 100:] = 0.002
+    loop = closed_loop(c, flexctl.arm_plant(THREE), reference_block(3, **MOVE3))
+    assert loop.input_labels == ["d[0]", "d[1]", "d[2]"]
+    x0 = np.zeros(loop.nstates)
+    x0[:3] = MOVE3["theta0"]
+    res = simulate(loop, T, d, X0=x0)
+    batch = simulate_batch(c, T, np.stack([d, 0 * d]), arm=THREE, backend="numpy", **MOVE3)
+    assert res.status == "ok" and batch.status == ["ok", "ok"]
+    theta = np.column_stack([res.signal(f"theta[{i}]") for i in range(3)])
+    w = np.column_stack([res.signal(f"tip_deflection[{i}]") for i in range(3)])
+    tau = np.column_stack([res.signal(f"tau[{i}]") for i in range(3)])
+    assert batch.theta.shape == (2, T.size, 3) and batch.delta.shape == (2, T.size, 6)
+    np.testing.assert_allclose(batch.theta[0], theta, atol=1e-12)
+    np.testing.assert_allclose(batch.tip_deflection[0], w, atol=1e-12)
+    np.testing.assert_allclose(batch.tau[0], tau, atol=1e-12)
+    assert np.abs(batch.theta[0] - batch.theta[1]).max() > 1e-5          # the disturbance acted
+    moved = (batch.theta[1, -1] - MOVE3["theta0"]) / (np.array(MOVE3["thetaF"]) - MOVE3["theta0"])
+    assert np.all((moved > 0.1) & (moved < 1.5))        # every joint on its way (a weak PD, 0.4 s)
+
+
+def test_three_link_shapes_are_checked_and_named():
+    from nlink_toy import pd_block
+
+    c = pd_block(THREE)
+    T = np.arange(0, 0.01, TS)
+    with pytest.raises(ValueError, match=r"d must have shape \(nb, 3, 10\)"):
+        simulate_batch(c, T, np.zeros((2, T.size)), arm=THREE, backend="numpy")
+    with pytest.raises(ValueError, match=r"thetaF must be a finite scalar or have shape \(3,\)"):
+        simulate_batch(c, T, np.zeros((3, T.size)), arm=THREE, backend="numpy", thetaF=[0.1, 0.2])
+    with pytest.raises(ValueError, match="controller model has 3 links"):
+        simulate_batch(c, T, np.zeros((3, T.size)), arm=flexctl.ArmParameters(), backend="numpy")
+    loop = closed_loop(c, flexctl.arm_plant(THREE), _ref3())
+    with pytest.raises(ValueError, match=r"d must have shape \(3, 10\)"):
+        simulate(loop, T, np.zeros((2, T.size)))
+
+
+def _ref3():
+    from nlink_toy import reference_block
+
+    return reference_block(3)
+
+
+def test_a_diverging_three_link_run_is_flagged_with_the_link_that_left_the_range():
+    from nlink_toy import pd_block
+
+    T = np.arange(0, 0.1, TS)
+    batch = simulate_batch(pd_block(THREE, kp=4.0, kd=1.0), T, np.zeros((3, T.size)), arm=THREE,
+                           backend="numpy")
+    assert batch.diverged.tolist() == [True] and 0 < batch.t_diverged[0] < 0.1
+    assert "tip_deflection[2]" in batch.message[0] and "exact model" in batch.message[0]
+    assert np.isnan(batch.theta[0, -1]).all()
+
+
+def test_zoh_plant_knows_the_arm_interface_of_any_number_of_links():
+    from flexctl.loops import _has_arm_interface, n_joints
+
+    for p in (THREE, flexctl.ArmParameters(n_links=3, n_modes=(1, 3, 2)), flexctl.ArmParameters()):
+        plant = flexctl.arm_plant(p)
+        assert _has_arm_interface(plant) and n_joints(plant) == p.n_links
+    assert not _has_arm_interface(ct.nlsys(lambda t, x, u, p: -x, None, states=2, inputs=1, outputs=2))
+
+
+def test_joint_trajectory_is_eq41_per_joint():
+    from flexctl.loops import joint_trajectory
+    from flexctl.reference import trajectory
+
+    T = np.linspace(0, 4, 9)
+    for a, b in zip(joint_trajectory(T, 0.0, 0.5, 3.0), trajectory(T, 0.0, 0.5, 3.0)):
+        np.testing.assert_array_equal(a, b)
+    pos, vel, acc = joint_trajectory(T, **MOVE3, n=3)
+    for i in range(3):
+        one = trajectory(T, MOVE3["theta0"][i], MOVE3["thetaF"][i], MOVE3["tf"][i])
+        np.testing.assert_array_equal(np.array([pos[i], vel[i], acc[i]]), [r[0] for r in one])
