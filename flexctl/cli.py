@@ -178,6 +178,57 @@ def _params_file(path: str | None):
         raise UserError(f"--params file {path!r}: {exc}") from None
 
 
+def _add_arm_options(p: argparse.ArgumentParser, params_help: str | None = None) -> None:
+    """``--links``, ``--params`` and ``--model``: the (nominal) arm of a command."""
+    p.add_argument("--links", type=_type(">= 1", integer=True), default=None, metavar="N",
+                   help="a uniform arm of N paper links (exact model unless --model says otherwise)")
+    p.add_argument("--params", metavar="FILE.json",
+                   help=params_help or "ArmParameters as JSON, ArmParameters.to_json() format "
+                   "(default: the De Luca & Siciliano arm)")
+    p.add_argument("--model", choices=("exact", "first_order"), default=None,
+                   help="kinetic energy: exact assumed modes (any links) or the paper's first-order "
+                   "closed form (2 links); default: that of the arm")
+
+
+def _arm_options(args: argparse.Namespace):
+    """The arm of ``--links``/``--params``/``--model``; None when none is given (the default arm, as before)."""
+    from .params import MAX_LINKS, ArmParameters
+
+    links, path, model = getattr(args, "links", None), getattr(args, "params", None), getattr(args, "model", None)
+    if links is None and path is None and model is None:
+        return None
+    if links is not None and path is not None:
+        raise UserError(f"--links {links} and --params {path!r}: give one (the JSON file sets its links)")
+    if links is not None:
+        if links > MAX_LINKS:
+            raise UserError(f"--links must be from 1 to {MAX_LINKS}, got {links}")
+        try:
+            return ArmParameters.uniform(links, model=model or "exact")
+        except ValueError as exc:
+            raise UserError(f"--model {model} with --links {links}: {exc}") from None
+    arm = _params_file(path)
+    if model is not None and model != arm.model:
+        try:
+            arm = arm.replace(model=model)
+        except ValueError as exc:
+            raise UserError(f"--model {model}: {exc}") from None
+    return arm
+
+
+def _check_arm_runs(controllers: Sequence[str], arm, t_end: float, scaling: str) -> None:
+    """Refuse, before any run, an arm the controllers cannot drive, naming the arm's options."""
+    if arm is None:
+        return
+    from .paper import PaperSetup
+    from .runner import _check_arm
+
+    for c in controllers:
+        try:
+            _check_arm(c, arm, PaperSetup(horizon=max(t_end, 4.5), scaling=scaling))
+        except ValueError as exc:
+            raise UserError(f"--links/--params: {str(exc).removeprefix('arm: ')}") from None
+
+
 def _require_compiler(command: str) -> None:
     from .fmu import BuildError, require_compiler
 
@@ -191,8 +242,9 @@ def _require_compiler(command: str) -> None:
 # -------------------------------------------------------------------- commands
 def _cmd_modes(args: argparse.Namespace) -> int:
     from .modal import modal_analysis
+    from .params import ArmParameters
 
-    params = _params_file(args.params)
+    params = _arm_options(args) or ArmParameters()
     out = None
     if args.plot:
         plot = args.plot if Path(args.plot).suffix else args.plot + ".png"
@@ -295,9 +347,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     check_case(args.controller, args.sigma, args.seed, args.t_end, args.scaling, args.mp, args.ei_scale,
                names=_CASE_OPTIONS)
+    arm = _arm_options(args)
+    _check_arm_runs([args.controller], arm, args.t_end, args.scaling)
     _out_dir(args.out, "--out")
     summary = simulate_case(args.controller, sigma=args.sigma, seed=args.seed, t_end=args.t_end,
-                            out=args.out, scaling=args.scaling, mp=args.mp, ei_scale=args.ei_scale)
+                            out=args.out, scaling=args.scaling, mp=args.mp, ei_scale=args.ei_scale,
+                            **({} if arm is None else {"arm": arm}))
     for key, value in summary.items():
         undefined = isinstance(value, float) and not math.isfinite(value) and summary["status"] != "ok"
         print(f"{key}: {'n/a (the run diverged)' if undefined else value}")
@@ -312,13 +367,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         for mp in args.mp:
             for ei in args.ei_scale:
                 check_case(c, 0.0, 0, args.t_end, args.scaling, mp, ei, names=_CASE_OPTIONS)
+    arm = _arm_options(args)
+    _check_arm_runs(args.controllers, arm, args.t_end, args.scaling)
     out = _out_dir(args.out, "--out")
     runs = out / "runs.jsonl"
     if runs.exists() and not runs.is_file():
         raise UserError(f"--out {args.out!r}: {str(runs)!r} is not a file")
     grid = SweepGrid(controllers=tuple(args.controllers), sigma=tuple(args.sigma), seeds=tuple(args.seeds),
                      mp=tuple(args.mp), ei_scale=tuple(args.ei_scale), t_end=args.t_end,
-                     options={"scaling": args.scaling})
+                     options={"scaling": args.scaling, **({} if arm is None else {"arm": arm.to_dict()})})
     try:
         res = sweep(grid, out=runs, max_workers=args.workers, progress=not args.quiet)
     except KeyboardInterrupt:
@@ -359,15 +416,39 @@ def _atlas_plants(text: str) -> str:
     raise argparse.ArgumentTypeError(f"expected grid, grid:N (N >= 2), sobol:N (N >= 1) or corners, got {text!r}")
 
 
-def _plants_of(spec: str):
-    from .robustness import DEFAULT_BOX, default_plants
+def _plants_of(spec: str, nominal=None):
+    from .robustness import default_plants
+    from .robustness.box import default_box
 
+    box = default_box(nominal)
     kind, _, n = spec.partition(":")
     if kind == "corners":
-        return DEFAULT_BOX.corners()
+        return box.corners()
     if kind == "sobol":
-        return DEFAULT_BOX.sobol(int(n))
-    return default_plants(int(n) if n else 5)
+        return box.sobol(int(n))
+    if nominal is None:
+        return default_plants(int(n) if n else 5)
+    return box.grid(int(n) if n else 5, fields=["payload", "EI"])
+
+
+def _check_atlas_arm(controllers: Sequence[str], gain_set: str, arm) -> None:
+    """Refuse, before any run, an arm the atlas's controllers cannot drive, naming the arm's options."""
+    if arm is None or arm.n_links == 2:
+        return
+    import numpy as np
+
+    from .reference import disturbance
+    from .robustness.runs import make_controller
+
+    for c in controllers:
+        try:
+            make_controller(c, gain_set, arm)
+            d = disturbance(np.arange(0.0, 2e-3, 1e-3), 0.0, seed=0, Tw=1e-3, scaling="acceleration", nominal=arm)
+            if np.shape(d)[0] != arm.n_links:
+                raise ValueError(f"the disturbance has {np.shape(d)[0]} joints")
+        except (ValueError, IndexError, TypeError) as exc:
+            raise UserError(f"--links/--params: controller {c!r} cannot run a {arm.n_links}-link arm in this "
+                            f"build ({type(exc).__name__}: {exc})") from None
 
 
 def _atlas_workers(workers: int | None) -> int | None:
@@ -403,14 +484,17 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
             if text.startswith(k + " "):
                 text = v + text[len(k):]
         raise UserError(f"--gain-set {args.gain_set!r}: {text}" if "gain set" in text else text) from None
+    arm = _arm_options(args)
+    _check_atlas_arm(controllers, args.gain_set, arm)
     out = _out_dir(args.out, "--out")
     runs = out / "runs.jsonl"
     if runs.exists() and not runs.is_file():
         raise UserError(f"--out {args.out!r}: {str(runs)!r} is not a file")
-    plants = _plants_of(opts["plants"])
+    plants = _plants_of(opts["plants"], arm)
     try:
         res = atlas(controllers, args.gain_set, plants=plants, sigmas=sigmas, seeds=seeds, sensors=args.sensors,
-                    t_end=args.t_end, out=runs, max_workers=_atlas_workers(args.workers), progress=not args.quiet)
+                    t_end=args.t_end, out=runs, max_workers=_atlas_workers(args.workers), progress=not args.quiet,
+                    **({} if arm is None else {"nominal": arm}))
     except KeyboardInterrupt:
         from .sweep import read_rows
 
@@ -549,6 +633,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mp", type=_type(">= 0"), default=None,
                    help="true payload mass [kg] (model mismatch); default: nominal 0.1")
     p.add_argument("--ei-scale", type=_type("> 0"), default=1.0, help="true EI as a multiple of nominal")
+    _add_arm_options(p, "the nominal arm as JSON, ArmParameters.to_json() format (default: the De Luca & "
+                     "Siciliano arm); the true plant is it with --mp and --ei-scale")
     p.add_argument("--out", default="flexctl-out/simulate", help="output folder")
     p.set_defaults(func=_cmd_simulate)
 
@@ -556,7 +642,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--theta2", type=_type(), default=0.0, help="elbow angle theta[1] [rad]")
     p.add_argument("--joints", choices=("free", "locked"), default="free",
                    help="joints free (zero torque) or locked")
-    p.add_argument("--params", help="ArmParameters as JSON (default: the De Luca & Siciliano arm)")
+    _add_arm_options(p)
     p.add_argument("--plot", help="write the mode shapes to this figure (.png, .pdf or .svg; .png is "
                    "added when there is no suffix)")
     p.set_defaults(func=_cmd_modes)
@@ -606,6 +692,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="what sigma measures: rad/s^2 (paper's axis) or N m")
     p.add_argument("--workers", type=_type(">= 1", integer=True), default=None,
                    help="local processes (default: all cores)")
+    _add_arm_options(p, "the nominal arm as JSON, ArmParameters.to_json() format (default: the De Luca & "
+                     "Siciliano arm); the true plants are it with --mp and --ei-scale")
     p.add_argument("--out", default="flexctl-out/sweep", help="output folder (runs.jsonl in it is resumed)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
@@ -639,6 +727,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_type(">= 1", integer=True), default=None,
                    help="local processes, one engine thread each (default: one per core; 1 runs in this "
                         "process on the engine's threads)")
+    _add_arm_options(p, "the controllers' nominal arm as JSON, ArmParameters.to_json() format (default: the De "
+                     "Luca & Siciliano arm); --plants is its box (flexctl.robustness.box.default_box)")
     p.add_argument("--out", default="flexctl-out/atlas", help="output folder (runs.jsonl in it is resumed)")
     p.add_argument("--quick", action="store_true", help="a small atlas (sta, pd, sta+zvd on 3 x 3 plants, "
                    "sigma 0, one seed) unless the options say otherwise")

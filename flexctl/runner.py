@@ -21,7 +21,8 @@ import numpy as np
 
 from .params import ArmParameters
 
-__all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "run_point", "run_points", "simulate_case",
+__all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "arm_option", "run_point", "run_points",
+           "simulate_case",
            "demo", "DEMO_STAGES", "DEMO_STAGE_SECONDS", "demo_weights", "write_timings"]
 
 #: Command-line names of the controllers -> names used by `flexctl.paper`.
@@ -91,7 +92,7 @@ def check_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: float 
 
 def true_arm(mp: float | None = None, ei_scale: float = 1.0,
              nominal: ArmParameters | None = None) -> ArmParameters:
-    """The simulated plant: `nominal` with payload mass `mp` and EI scaled by `ei_scale`.
+    """The simulated plant: `nominal` with payload mass `mp` and every link's EI scaled by `ei_scale`.
 
     Examples
     --------
@@ -99,16 +100,59 @@ def true_arm(mp: float | None = None, ei_scale: float = 1.0,
     >>> p = true_arm(mp=0.2, ei_scale=0.8)
     >>> p.mp, p.EI1, p.EI2
     (0.2, 0.8, 0.8)
+    >>> from flexctl import ArmParameters
+    >>> true_arm(ei_scale=2.0, nominal=ArmParameters.uniform(3, model="exact")).EI3
+    2.0
     """
     nominal = nominal or ArmParameters()
     if not (isinstance(ei_scale, (int, float)) and math.isfinite(ei_scale) and ei_scale > 0):
         raise ValueError(f"ei_scale must be a finite number > 0, got {ei_scale!r}")
-    return nominal.replace(mp=nominal.mp if mp is None else mp,
-                           EI1=nominal.EI1 * ei_scale, EI2=nominal.EI2 * ei_scale)
+    scaled = {f"EI{i + 1}": link.EI * ei_scale for i, link in enumerate(nominal.links)}
+    return nominal.replace(mp=nominal.mp if mp is None else mp, **scaled)
 
 
-def _simulate(controller: str, t_end: float, scaling: str, cases: list[tuple], threads: int | None = None):
-    """Cases ``(sigma, seed, mp, ei_scale)`` of one controller as one engine batch: (setup, batch, metrics)."""
+def arm_option(options: dict[str, Any]) -> ArmParameters | None:
+    """The nominal arm of a sweep point's ``options["arm"]`` (`ArmParameters.to_dict`), None if absent.
+
+    Examples
+    --------
+    >>> from flexctl import ArmParameters
+    >>> from flexctl.runner import arm_option
+    >>> arm_option({"arm": ArmParameters.uniform(3, model="exact").to_dict()}).n_links
+    3
+    >>> arm_option({"scaling": "torque"}) is None
+    True
+    """
+    raw = options.get("arm")
+    if raw is None:
+        return None
+    return raw if isinstance(raw, ArmParameters) else ArmParameters.from_dict(raw)
+
+
+def _check_arm(controller: str, arm: ArmParameters | None, setup: Any) -> None:
+    """Raise `ValueError` if `controller` or the disturbance cannot be built for `arm` (before any run)."""
+    if arm is None or arm.n_links == 2:
+        return
+    from .paper import make_controller
+    from .reference import disturbance
+
+    try:
+        make_controller(_controller_name(controller), setup, nominal=arm)
+        d = disturbance(setup.T[:2], 0.0, seed=0, Tw=setup.Tw, scaling=setup.scaling, nominal=arm)
+        if np.shape(d)[0] != arm.n_links:
+            raise ValueError(f"the disturbance has {np.shape(d)[0]} joints")
+    except (ValueError, IndexError, TypeError) as exc:
+        raise ValueError(f"arm: controller {controller!r} cannot run a {arm.n_links}-link arm in this build "
+                         f"({type(exc).__name__}: {exc})") from None
+
+
+def _simulate(controller: str, t_end: float, scaling: str, cases: list[tuple], threads: int | None = None,
+              arm: ArmParameters | None = None):
+    """Cases ``(sigma, seed, mp, ei_scale)`` of one controller as one engine batch: (setup, batch, metrics).
+
+    `arm`: the nominal arm (the controller's model, and the true plant before `true_arm`'s
+    changes); None: the paper's arm, exactly as before.
+    """
     for sigma, seed, mp, ei in cases:
         check_case(controller, sigma, seed, t_end, scaling, mp, ei)
     from .loops import simulate_batch
@@ -117,10 +161,13 @@ def _simulate(controller: str, t_end: float, scaling: str, cases: list[tuple], t
     from .reference import disturbance
 
     setup = PaperSetup(horizon=t_end, scaling=scaling)
-    ctrl = make_controller(_controller_name(controller), setup)
+    _check_arm(controller, arm, setup)
+    nominal = {} if arm is None else {"nominal": arm}
+    ctrl = make_controller(_controller_name(controller), setup, **nominal)
     T = setup.T
-    d = np.stack([disturbance(T, sigma, seed=seed, Tw=setup.Tw, scaling=scaling) for sigma, seed, _, _ in cases])
-    arms = [true_arm(mp, ei) for _, _, mp, ei in cases]
+    d = np.stack([disturbance(T, sigma, seed=seed, Tw=setup.Tw, scaling=scaling, **nominal)
+                  for sigma, seed, _, _ in cases])
+    arms = [true_arm(mp, ei, arm) for _, _, mp, ei in cases]
     batch = simulate_batch(ctrl, T, d, arm=arms, theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf,
                            threads=threads)
     metrics = [compute_metrics(Trajectory.from_batch(batch, b), setup.theta0, setup.thetaF, setup.tf)
@@ -129,9 +176,9 @@ def _simulate(controller: str, t_end: float, scaling: str, cases: list[tuple], t
 
 
 def _run(controller: str, sigma: float, seed: int, t_end: float, scaling: str,
-         mp: float | None, ei_scale: float):
+         mp: float | None, ei_scale: float, arm: ArmParameters | None = None):
     """One run through the fast path: (setup, batch result, metrics)."""
-    setup, batch, metrics = _simulate(controller, t_end, scaling, [(sigma, seed, mp, ei_scale)])
+    setup, batch, metrics = _simulate(controller, t_end, scaling, [(sigma, seed, mp, ei_scale)], arm=arm)
     return setup, batch, metrics[0]
 
 
@@ -149,7 +196,8 @@ def run_point(point: dict[str, Any]) -> dict[str, Any]:
 
 def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: float = 10.0,
                   out: str | Path = "flexctl-out/simulate", scaling: str = "acceleration",
-                  mp: float | None = None, ei_scale: float = 1.0) -> dict[str, Any]:
+                  mp: float | None = None, ei_scale: float = 1.0,
+                  arm: ArmParameters | None = None) -> dict[str, Any]:
     """One closed-loop run of the paper's experiment, written into `out`.
 
     Files, named ``<controller>_sigma<sigma>_seed<seed>``: ``.csv`` (the
@@ -178,6 +226,9 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
         True payload mass [kg] (model mismatch).
     ei_scale : float
         True EI as a multiple of nominal.
+    arm : ArmParameters, optional
+        The nominal arm (the controller's model; the true plant is it with
+        `mp` and `ei_scale`). None: the paper's arm.
 
     Returns
     -------
@@ -201,7 +252,7 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     from .results import save_result
 
     check_case(controller, sigma, seed, t_end, scaling, mp, ei_scale)
-    setup, b, m = _run(controller, sigma, seed, t_end, scaling, mp, ei_scale)
+    setup, b, m = _run(controller, sigma, seed, t_end, scaling, mp, ei_scale, arm)
     outdir = Path(out)
     outdir.mkdir(parents=True, exist_ok=True)
     stem = f"{controller}_sigma{sigma:g}_seed{seed}"
@@ -209,7 +260,8 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     csv_path, json_path, npz_path, png_path = paths
     meta = {"controller": CONTROLLERS[controller], "gains": setup.gains[CONTROLLERS[controller]],
             "sigma": sigma, "seed": seed, "scaling": scaling, "t_end": t_end,
-            "mp": mp, "ei_scale": ei_scale, "theta0": setup.theta0, "thetaF": setup.thetaF, "tf": setup.tf}
+            "mp": mp, "ei_scale": ei_scale, "theta0": setup.theta0, "thetaF": setup.thetaF, "tf": setup.tf,
+            **({} if arm is None else {"arm": arm.to_dict()})}
     why = _why(b, 0)
     _write_trajectory(csv_path, b)
     record = {**m.as_dict(), "t_diverged": float(b.t_diverged[0]), "message": b.message[0] if why else ""}
@@ -238,8 +290,8 @@ def _why(batch: Any, b: int) -> str:
 
 
 def _write_trajectory(path: Path, b) -> None:
-    cols = ["t", "theta[0]", "theta[1]", "theta_d[0]", "theta_d[1]", "tau[0]", "tau[1]",
-            "tip_deflection[0]", "tip_deflection[1]", "s[0]", "s[1]"]
+    n = b.theta.shape[-1]
+    cols = ["t"] + [f"{name}[{i}]" for name in ("theta", "theta_d", "tau", "tip_deflection", "s") for i in range(n)]
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
@@ -541,9 +593,10 @@ def run_points(points: list[dict[str, Any]], threads: int | None = None) -> list
     for i, p in enumerate(points):
         groups.setdefault(_group_key(p), []).append(i)
     for (controller, t_end, _), idx in groups.items():
-        scaling = points[idx[0]].get("options", {}).get("scaling", "acceleration")
+        options = points[idx[0]].get("options", {})
+        scaling = options.get("scaling", "acceleration")
         cases = [(points[i]["sigma"], points[i]["seed"], points[i]["mp"], points[i]["ei_scale"]) for i in idx]
-        _, batch, metrics = _simulate(controller, t_end, scaling, cases, threads)
+        _, batch, metrics = _simulate(controller, t_end, scaling, cases, threads, arm=arm_option(options))
         for b, (i, m) in enumerate(zip(idx, metrics)):
             row = m.as_dict()
             row["peak_tip_deflection"] = float(np.max(m.peak_tip_deflection))

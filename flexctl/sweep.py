@@ -49,12 +49,14 @@ class SweepGrid:
     mp : sequence of float
         True payload masses [kg] (the controllers keep their nominal model).
     ei_scale : sequence of float
-        True flexural rigidity of both links as a multiple of nominal (> 0),
+        True flexural rigidity of every link as a multiple of nominal (> 0),
         e.g. ``(0.8, 1.0, 1.2)`` for EI +/- 20 %.
     t_end : float
         Simulated time per run [s], > 4 (the paper's move and its precision window) and <= 3600.
     options : dict
-        Extra keyword arguments for the runner (same for every point).
+        Extra keyword arguments for the runner (same for every point):
+        ``scaling``, and ``arm``, the nominal arm (`ArmParameters` or its
+        ``to_dict``; absent: the paper's arm, and the resume keys of before).
 
     Examples
     --------
@@ -114,6 +116,17 @@ class SweepGrid:
         if self.options.get("scaling", "acceleration") not in ("acceleration", "torque"):
             raise ValueError(f"SweepGrid.options['scaling'] must be 'acceleration' or 'torque', "
                              f"got {self.options['scaling']!r}")
+        if "arm" in self.options:       # the nominal arm, as ArmParameters.to_dict (part of every resume key)
+            from .params import ArmParameters
+
+            arm = self.options["arm"]
+            try:
+                if isinstance(arm, ArmParameters):
+                    arm = arm.to_dict()
+                ArmParameters.from_dict(arm)
+            except ValueError as exc:
+                raise ValueError(f"SweepGrid.options['arm']: {exc}") from None
+            object.__setattr__(self, "options", {**self.options, "arm": arm})
 
     def points(self) -> list[dict[str, Any]]:
         """Every grid point as a dict (with its ``key``), in a stable order."""

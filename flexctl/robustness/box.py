@@ -44,12 +44,14 @@ from typing import Any, Iterable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
-from ..params import ArmParameters
+from ..params import MAX_LINKS, ArmParameters
 
-__all__ = ["Axis", "UncertaintyBox", "Plants", "DEFAULT_BOX", "REFERENCE_FRICTION", "HEATMAP_GROUP"]
+__all__ = ["Axis", "UncertaintyBox", "Plants", "DEFAULT_BOX", "REFERENCE_FRICTION", "HEATMAP_GROUP", "default_box"]
 
 _FIELDS = tuple(ArmParameters.flat_names(2))
-_POSITIVE = ("l1", "l2", "rho1", "rho2", "EI1", "EI2", "coulomb_velocity")
+#: Every flat name of an arm of up to MAX_LINKS links (``EI3``, ``mh4``, ...): what an axis may move.
+_ANY_FIELDS = frozenset(ArmParameters.flat_names(MAX_LINKS))
+_POSITIVE = tuple(f"{p}{i}" for p in ("l", "rho", "EI") for i in range(1, MAX_LINKS + 1)) + ("coulomb_velocity",)
 
 #: Reference joint friction of the true arm (factor 1 of the ``friction`` axis); see the module docstring.
 REFERENCE_FRICTION: dict[str, float] = {"viscous1": 0.002, "viscous2": 0.002, "coulomb1": 0.013, "coulomb2": 0.005}
@@ -88,7 +90,9 @@ class Axis:
     name : str
         Axis name, used as a column of tables (e.g. ``"payload"``).
     fields : str or sequence of str
-        The `ArmParameters` fields it moves together.
+        The `ArmParameters` fields it moves together: flat names of an arm of
+        any number of links (``"EI3"``, ``"Jh4"``, ...; the box checks that its
+        nominal arm has them).
     low, high : float
         Bounds of the coordinate, ``low <= high``.
     relative : bool
@@ -124,7 +128,7 @@ class Axis:
         if not names:
             raise ValueError(f"Axis {self.name!r}: fields must not be empty")
         for f in names:
-            if f not in _FIELDS:
+            if f not in _ANY_FIELDS:
                 raise ValueError(f"Axis {self.name!r}: unknown ArmParameters field {f!r} "
                                  f"(choose from {', '.join(_FIELDS)})")
         for bound in ("low", "high"):
@@ -215,8 +219,12 @@ class UncertaintyBox:
         if not isinstance(nominal, ArmParameters):
             raise ValueError(f"UncertaintyBox.nominal must be ArmParameters, got {type(nominal).__name__}")
         seen: dict[str, str] = {}
+        own = set(nominal.field_names())
         for a in axes:
             for f in a.fields:
+                if f not in own:
+                    raise ValueError(f"Axis {a.name!r}: a {nominal.n_links}-link arm has no field {f!r} "
+                                     f"(its fields: {', '.join(nominal.field_names())})")
                 if f in seen:
                     raise ValueError(f"UncertaintyBox: field {f} is on two axes ({seen[f]!r} and {a.name!r})")
                 seen[f] = a.name
@@ -402,3 +410,31 @@ DEFAULT_BOX = UncertaintyBox(
      Axis("hubs", ("Jh1", "Jh2"), 0.8, 1.2),
      Axis("friction", tuple(REFERENCE_FRICTION), 0.5, 1.5, reference=REFERENCE_FRICTION)],
     groups={"EI": HEATMAP_GROUP})
+
+
+def default_box(nominal: ArmParameters | None = None) -> UncertaintyBox:
+    """`DEFAULT_BOX`'s axes for the arm `nominal`, of any number of links.
+
+    Two links: `DEFAULT_BOX` itself for the paper's arm, else its axes around
+    `nominal`. n links: ``payload`` (x [0.5, 1.5]), ``EI0`` .. ``EI{n-1}``
+    (each link's EI, x [0.8, 1.2]) and ``hubs`` (every hub inertia, x [0.8,
+    1.2]), group ``EI`` of every link's EI. No friction axis: its reference
+    (`REFERENCE_FRICTION`) is stated for the paper's two motors only.
+
+    Examples
+    --------
+    >>> from flexctl import ArmParameters
+    >>> from flexctl.robustness.box import default_box
+    >>> box = default_box(ArmParameters.uniform(3, model="exact"))
+    >>> box.names, box.plant({"EI2": 0.8}).EI3
+    (('payload', 'EI0', 'EI1', 'EI2', 'hubs'), 0.8)
+    """
+    nominal = ArmParameters() if nominal is None else nominal
+    if nominal == DEFAULT_BOX.nominal:
+        return DEFAULT_BOX
+    if nominal.n_links == 2:
+        return UncertaintyBox(DEFAULT_BOX.axes, nominal, DEFAULT_BOX.groups)
+    n = nominal.n_links
+    axes = [Axis("payload", "mp", 0.5, 1.5)] + [Axis(f"EI{i}", f"EI{i + 1}", 0.8, 1.2) for i in range(n)]
+    axes.append(Axis("hubs", tuple(f"Jh{i + 1}" for i in range(n)), 0.8, 1.2))
+    return UncertaintyBox(axes, nominal, groups={"EI": tuple(f"EI{i}" for i in range(n))})

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 import math
 import os
 from concurrent.futures import Executor
@@ -53,7 +54,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..params import ArmParameters
-from .box import DEFAULT_BOX, Plants, UncertaintyBox
+from .box import DEFAULT_BOX, Plants, UncertaintyBox, default_box
 from .result import AtlasResult
 
 __all__ = ["CONTROLLERS", "SENSORS", "TARGETS", "atlas", "AtlasResult", "make_controller", "who_failed",
@@ -103,12 +104,13 @@ _SATURATED_WINDOW = 0.5                     # s before the stop examined by who_
 
 
 # ------------------------------------------------------------ controllers
-def make_controller(key: str, gain_set: str = "tuned"):
+def make_controller(key: str, gain_set: str = "tuned", nominal: ArmParameters | None = None):
     """The sampled-data block of an atlas controller with a gain set (Ts = 1 ms).
 
     Joint laws use `flexctl.gain_sets.controller`; the composite SMC its
     factory defaults for ``"untuned"`` and ``flexctl.gain_sets.gains("composite",
     gain_set)`` otherwise; a shaped variant is the STA of that gain set.
+    `nominal`: the controller's model (None: its factory's default, the paper's arm).
 
     Examples
     --------
@@ -128,16 +130,17 @@ def make_controller(key: str, gain_set: str = "tuned"):
     if not isinstance(gain_set, str) or not gain_set:
         raise ValueError(f"gain_set must be a gain-set name, got {gain_set!r}")
     law = CONTROLLERS[key][1]
+    model = {} if nominal is None else {"nominal": nominal}
     if law != "composite":
-        return controller(law, gain_set)
+        return controller(law, gain_set, **model)
     if gain_set == "untuned":
-        return composite_smc(dt=_TS)
+        return composite_smc(dt=_TS, **model)
     try:
         g = gains("composite", gain_set)
     except ValueError as exc:
         raise ValueError(f"the composite SMC has no gain set {gain_set!r} yet (flexctl.gain_sets: {exc}); "
                          f"use gain_set 'untuned' (its factory defaults) or leave 'composite' out") from None
-    return composite_smc(dt=_TS, **g)
+    return composite_smc(dt=_TS, **g, **model)
 
 
 def available(gain_set: str, keys: Sequence[str] | None = None) -> tuple[list[str], dict[str, str]]:
@@ -192,9 +195,9 @@ def default_plants(levels: int = 5) -> Plants:
     return DEFAULT_BOX.grid(levels, fields=["payload", "EI"])
 
 
-def _plants(plants: Any) -> Plants:
+def _plants(plants: Any, nominal: ArmParameters | None = None) -> Plants:
     if plants is None:
-        return default_plants()
+        return default_plants() if nominal is None else default_box(nominal).grid(5, fields=["payload", "EI"])
     if isinstance(plants, UncertaintyBox):
         return plants.corners()
     if isinstance(plants, Plants):
@@ -206,7 +209,8 @@ def _plants(plants: Any) -> Plants:
     if not params or not all(isinstance(p, ArmParameters) for p in params):
         raise ValueError("plants must be an UncertaintyBox, Plants, or a non-empty sequence of ArmParameters")
     if coords is None:
-        coords = [DEFAULT_BOX.coordinates(p) for p in params]
+        box = DEFAULT_BOX if nominal is None else default_box(nominal)
+        coords = [box.coordinates(p) for p in params]
     return Plants(list(params), list(coords))
 
 
@@ -215,8 +219,15 @@ def _plant_id(p: ArmParameters) -> str:
 
 
 def atlas_points(controllers: Sequence[str], gain_set: str, plants: Plants, sigmas: Sequence[float],
-                 seeds: Sequence[int], sensors: str, t_end: float, precision_from: float) -> list[dict[str, Any]]:
-    """Every run of an atlas as a point dict with its ``key``, in a stable order."""
+                 seeds: Sequence[int], sensors: str, t_end: float, precision_from: float,
+                 nominal: ArmParameters | None = None) -> list[dict[str, Any]]:
+    """Every run of an atlas as a point dict with its ``key``, in a stable order.
+
+    With a `nominal` arm (the controllers' model), each point holds it as ``"nominal"``
+    and its key ends ``|nominal=<hash>``; without, points and keys are those of before.
+    """
+    extra = {} if nominal is None else {"nominal": nominal.to_dict()}
+    tail = "" if nominal is None else f"|nominal={_plant_id(nominal)}"
     pts = []
     for c in controllers:
         for s in sigmas:
@@ -224,15 +235,21 @@ def atlas_points(controllers: Sequence[str], gain_set: str, plants: Plants, sigm
                 for i, (p, co) in enumerate(zip(*plants)):
                     pt = {"controller": c, "gain_set": gain_set, "sensors": sensors, "sigma": float(s),
                           "seed": int(seed), "t_end": float(t_end), "precision_from": float(precision_from),
-                          "plant": i, "coords": dict(co), "params": p.to_dict()}
+                          "plant": i, "coords": dict(co), "params": p.to_dict(), **extra}
                     pt["key"] = (f"{c}|{gain_set}|{sensors}|sigma={float(s)!r}|seed={int(seed)}|t={float(t_end)!r}"
-                                 f"|from={float(precision_from)!r}|plant={_plant_id(p)}")
+                                 f"|from={float(precision_from)!r}|plant={_plant_id(p)}{tail}")
                     pts.append(pt)
     return pts
 
 
 def _group(point: dict[str, Any]) -> tuple:
-    return (point["controller"], point["gain_set"], point["sensors"], point["t_end"], point["precision_from"])
+    return (point["controller"], point["gain_set"], point["sensors"], point["t_end"], point["precision_from"],
+            json.dumps(point.get("nominal"), sort_keys=True))
+
+
+def _nominal(point: dict[str, Any]) -> ArmParameters | None:
+    raw = point.get("nominal")
+    return None if raw is None else ArmParameters.from_dict(raw)
 
 
 # ------------------------------------------------------------ the runs
@@ -282,13 +299,15 @@ def _simulate(points: list[dict[str, Any]], threads: int | None, block: Any = No
 
     p0 = points[0]
     key = p0["controller"]
-    ctrl = make_controller(key, p0["gain_set"]) if block is None else block
+    nominal = _nominal(p0)
+    model = {} if nominal is None else {"nominal": nominal}
+    ctrl = make_controller(key, p0["gain_set"], nominal) if block is None else block
     T = np.arange(0.0, p0["t_end"], _TS)
     cache: dict[tuple, np.ndarray] = {}         # a chunk's plants share their (sigma, seed)
     for p in points:
         k = (p["sigma"], p["seed"])
         if k not in cache:
-            cache[k] = disturbance(T, p["sigma"], seed=p["seed"], Tw=_TS, scaling="acceleration")
+            cache[k] = disturbance(T, p["sigma"], seed=p["seed"], Tw=_TS, scaling="acceleration", **model)
     D = np.stack([cache[(p["sigma"], p["seed"])] for p in points])
     arms = [ArmParameters.from_dict(p["params"]) for p in points]
     kind = CONTROLLERS[key][2]
@@ -431,7 +450,7 @@ def atlas(controllers: Sequence[str] | str = "all", gain_set: str = "tuned", pla
           sigmas: Sequence[float] = (0.0,), seeds: int | Sequence[int] = 1, sensors: str | None = None,
           t_end: float = 10.0, out: str | os.PathLike | None = None, executor: Executor | None = None,
           progress: bool = True, max_workers: int | None = None, chunk_size: int | None = None,
-          precision_from: float = 6.0) -> AtlasResult:
+          precision_from: float = 6.0, nominal: ArmParameters | None = None) -> AtlasResult:
     """Run the robustness atlas: controllers x plants x sigma x seeds, one row per run; resumable.
 
     Parameters
@@ -468,6 +487,10 @@ def atlas(controllers: Sequence[str] | str = "all", gain_set: str = "tuned", pla
         Runs per engine batch (default: 4 tasks per worker, at most 32).
     precision_from : float
         Start of the precision window [s].
+    nominal : ArmParameters, optional
+        The controllers' model, of any number of links (None: the paper's
+        arm, and the keys of before). Default plants are then
+        ``default_box(nominal)``'s payload x EI grid.
 
     Returns
     -------
@@ -490,12 +513,16 @@ def atlas(controllers: Sequence[str] | str = "all", gain_set: str = "tuned", pla
 
     controllers, sigmas, seeds, label = check_atlas(controllers, gain_set, sigmas, seeds, sensors, t_end,
                                                     precision_from)
-    plants = _plants(plants)
+    if nominal is not None and not isinstance(nominal, ArmParameters):
+        raise ValueError(f"nominal must be ArmParameters or None, got {type(nominal).__name__}")
+    plants = _plants(plants, nominal)
+    if nominal is not None and any(p.n_links != nominal.n_links for p in plants.params):
+        raise ValueError(f"plants must have the nominal arm's {nominal.n_links} links")
     if executor is not None and not isinstance(executor, Executor):
         raise ValueError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
     if out is None:
         out = Path(tempfile.mkdtemp(prefix="flexctl-atlas-")) / "runs.jsonl"
-    points = atlas_points(controllers, gain_set, plants, sigmas, seeds, label, t_end, precision_from)
+    points = atlas_points(controllers, gain_set, plants, sigmas, seeds, label, t_end, precision_from, nominal)
     inline = executor is None and max_workers is None
     run = functools.partial(run_chunk, threads=None if inline else 1)
     done, ran = stream_rows(points, run, out, executor=executor, max_workers=max_workers, progress=progress,
