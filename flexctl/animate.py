@@ -50,7 +50,7 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
     path : str or Path
         The ``.gif`` to write.
     t : ndarray, shape (nt,)
-    theta : ndarray, shape (nt, 2)
+    theta : ndarray, shape (nt, n_links)
         Joint angles [rad].
     delta : ndarray, shape (nt, n_delta)
         Modal coordinates.
@@ -97,8 +97,9 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
     a = _resolve_arm(arm)
     t = np.asarray(t, dtype=float)
     theta, delta = np.asarray(theta, dtype=float), np.asarray(delta, dtype=float)
-    if theta.shape != (t.size, 2) or delta.shape != (t.size, a.n_delta):
-        raise ValueError(f"theta must have shape ({t.size}, 2) and delta ({t.size}, {a.n_delta}), "
+    n = a.n_links
+    if theta.shape != (t.size, n) or delta.shape != (t.size, a.n_delta):
+        raise ValueError(f"theta must have shape ({t.size}, {n}) and delta ({t.size}, {a.n_delta}), "
                          f"got {theta.shape} and {delta.shape}")
     nt = t.size
     finite = np.flatnonzero(~(np.all(np.isfinite(theta), axis=1) & np.all(np.isfinite(delta), axis=1)))
@@ -108,7 +109,7 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
             raise ValueError("the run has no finite sample to draw")
     frames = frame_indices(nt, t, fps, speed)
     tip = tip_path(a, theta[:nt], scale * delta[:nt])      # the drawn tip: deflections magnified like the links
-    reach = a.params.l1 + a.params.l2
+    reach = float(np.sum(a._lengths))
     fig, ax = plt.subplots(figsize=(5, 5))
     ax.set_xlim(-0.3 * reach, 1.15 * reach)
     ax.set_ylim(-0.3 * reach, 1.15 * reach)
@@ -116,8 +117,7 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
     ax.set_xlabel("$x$ [m]")
     ax.set_ylabel("$y$ [m]")
     ax.grid(True, alpha=0.3)
-    (l0,) = ax.plot([], [], "C0-", lw=3, label="link 0")
-    (l1,) = ax.plot([], [], "C1-", lw=3, label="link 1")
+    lines = [ax.plot([], [], f"C{i}-", lw=3, label=f"link {i}")[0] for i in range(n)]
     (trace,) = ax.plot([], [], "k:", lw=1, label=f"tip path (deflection x{scale:g})" if scale != 1 else "tip path")
     ax.plot([0], [0], "ko")
     ax.legend(loc="lower right", fontsize=8)
@@ -126,9 +126,8 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
     with writer.saving(fig, str(p), dpi=80):
         for k in frames:
             q = np.concatenate((theta[k], scale * delta[k]))
-            pts0, pts1 = _link_points(a, q, n_points)
-            l0.set_data(pts0[:, 0], pts0[:, 1])
-            l1.set_data(pts1[:, 0], pts1[:, 1])
+            for line, pts in zip(lines, _link_points(a, q, n_points)):
+                line.set_data(pts[:, 0], pts[:, 1])
             trace.set_data(tip[:k + 1, 0], tip[:k + 1, 1])
             ax.set_title(f"{title}  $t$ = {t[k]:.2f} s  (deflection x{scale:g})", fontsize=9)
             writer.grab_frame()
@@ -176,7 +175,8 @@ def animate_result(run: str | Path, out: str | Path | None = None, index: int = 
             raise ValueError(f"RUN {str(run)!r} holds no trajectory: the run diverged inside python-control "
                              f"({res.message})")
         t = np.asarray(r.time)
-        theta = np.column_stack([r.outputs[f"theta[{i}]"] for i in range(2)])
+        n = sum(1 for name in r.output_labels if name.startswith("theta["))
+        theta = np.column_stack([r.outputs[f"theta[{i}]"] for i in range(n)])
         nd = sum(1 for name in r.output_labels if name.startswith("delta["))
         delta = np.column_stack([r.outputs[f"delta[{j}]"] for j in range(nd)])
     gif = Path(out) if out is not None else src.with_suffix(".gif")
@@ -184,14 +184,18 @@ def animate_result(run: str | Path, out: str | Path | None = None, index: int = 
 
 
 def _saved_arm(meta: dict[str, Any], run: str | Path) -> Any:
-    """The true plant of a saved run: its ``mp`` and ``ei_scale`` metadata (None or absent: nominal)."""
+    """The true plant of a saved run: its ``mp`` and ``ei_scale`` metadata (None or absent: nominal) applied
+    to its nominal ``arm`` metadata (`flexctl.runner.simulate_case` writes it for a non-default arm)."""
+    from .params import ArmParameters
     from .runner import true_arm
 
-    if not isinstance(meta, dict) or (meta.get("mp") is None and meta.get("ei_scale") is None):
+    if not isinstance(meta, dict) or (meta.get("mp") is None and meta.get("ei_scale") is None
+                                      and meta.get("arm") is None):
         return None
     mp, ei = meta.get("mp"), meta.get("ei_scale")
     try:
-        return true_arm(None if mp is None else float(mp), 1.0 if ei is None else float(ei))
+        nominal = None if meta.get("arm") is None else ArmParameters.from_dict(meta["arm"])
+        return true_arm(None if mp is None else float(mp), 1.0 if ei is None else float(ei), nominal)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"RUN {str(run)!r}: bad mp/ei_scale metadata (mp = {mp!r}, ei_scale = {ei!r}): {exc}"
+        raise ValueError(f"RUN {str(run)!r}: bad mp/ei_scale/arm metadata (mp = {mp!r}, ei_scale = {ei!r}): {exc}"
                          ) from None

@@ -54,7 +54,7 @@ __all__ = ["Trajectory", "Metrics", "compute_metrics", "rise_time", "rise_lag", 
 
 @dataclass(frozen=True)
 class Trajectory:
-    """Signals of one run, arrays of shape (nt, 2) (``t``: (nt,)).
+    """Signals of one run, arrays of shape (nt, n), one column per joint or link (``t``: (nt,)).
 
     ``status`` is ``"ok"`` or ``"diverged"``.
     """
@@ -78,7 +78,8 @@ class Trajectory:
             nan = np.full((t.size, 2), np.nan)
             return cls(t, nan, nan, nan, nan, nan, nan, "diverged")
         r = result.response
-        pick = lambda b: np.column_stack([np.asarray(r.outputs[f"{b}[{i}]"]) for i in range(2)])  # noqa: E731
+        n = sum(1 for name in r.output_labels if name.startswith("theta["))
+        pick = lambda b: np.column_stack([np.asarray(r.outputs[f"{b}[{i}]"]) for i in range(n)])  # noqa: E731
         return cls(np.asarray(r.time), pick("theta"), pick("dtheta"), pick("theta_d"), pick("dtheta_d"),
                    pick("tip_deflection"), pick("tau"), result.status)
 
@@ -91,7 +92,7 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class Metrics:
-    """Metrics of one run (see the module docstring); per-joint values are (2,) tuples."""
+    """Metrics of one run (see the module docstring); per-joint values are (n,) tuples, one per joint."""
 
     status: str
     rise_time: tuple
@@ -138,10 +139,10 @@ def _flat_dict(metrics: Any) -> dict[str, Any]:
     return out
 
 
-def _check(name: str, x: np.ndarray, nt: int) -> np.ndarray:
+def _check(name: str, x: np.ndarray, nt: int, n: int = 2) -> np.ndarray:
     x = np.asarray(x, dtype=float)
-    if x.shape != (nt, 2):
-        raise ValueError(f"{name} must have shape ({nt}, 2), got {x.shape}")
+    if x.shape != (nt, n):
+        raise ValueError(f"{name} must have shape ({nt}, {n}), got {x.shape}")
     return x
 
 
@@ -297,8 +298,8 @@ def compute_metrics(traj: Trajectory, theta0: Any = 0.0, thetaF: Any = 0.5, tf: 
     ----------
     traj : Trajectory
         The run.
-    theta0, thetaF : float or array_like, shape (2,)
-        The move [rad].
+    theta0, thetaF : float or array_like, shape (n,)
+        The move [rad] (n joints: the columns of the trajectory's arrays).
     tf : float
         Move duration [s]; precision is taken over ``t >= tf + 1``.
 
@@ -327,22 +328,24 @@ def compute_metrics(traj: Trajectory, theta0: Any = 0.0, thetaF: Any = 0.5, tf: 
     nt = np.asarray(traj.t).size
     if not (np.isfinite(tf) and tf > 0):
         raise ValueError(f"tf must be > 0, got {tf!r}")
-    th0 = np.broadcast_to(np.asarray(theta0, dtype=float), (2,))
-    thF = np.broadcast_to(np.asarray(thetaF, dtype=float), (2,))
+    shape = np.shape(traj.theta)
+    n = shape[1] if len(shape) == 2 and shape[1] >= 1 else 2
+    th0 = _per_joint("theta0", theta0, n)
+    thF = _per_joint("thetaF", thetaF, n)
     if np.any(th0 == thF):
         raise ValueError(f"theta0 and thetaF must differ per joint, got {th0} and {thF}")
-    arrays = {k: _check(k, getattr(traj, k), nt)
+    arrays = {k: _check(k, getattr(traj, k), nt, n)
               for k in ("theta", "dtheta", "theta_d", "dtheta_d", "tip_deflection", "tau")}
     finite = all(np.all(np.isfinite(a)) for a in arrays.values())
     if traj.status == "diverged" or not finite:
-        nan2 = (math.nan, math.nan)
-        return Metrics("diverged", nan2, nan2, nan2, math.nan, math.nan, math.nan, nan2, nan2, nan2, nan2, nan2,
-                       nan2)
+        nan_n = (math.nan,) * n
+        return Metrics("diverged", nan_n, nan_n, nan_n, math.nan, math.nan, math.nan, nan_n, nan_n, nan_n, nan_n,
+                       nan_n, nan_n)
     t = np.asarray(traj.t, dtype=float)
     th, w, tau = arrays["theta"], arrays["tip_deflection"], arrays["tau"]
     e, de = th - arrays["theta_d"], arrays["dtheta"] - arrays["dtheta_d"]
-    per = lambda f: tuple(float(f(i)) for i in range(2))  # noqa: E731
-    limit = np.broadcast_to(np.asarray(np.inf if traj.tau_max is None else traj.tau_max, dtype=float), (2,))
+    per = lambda f: tuple(float(f(i)) for i in range(n))  # noqa: E731
+    limit = _per_joint("tau_max", np.inf if traj.tau_max is None else traj.tau_max, n)
     return Metrics(
         status="ok",
         rise_time=per(lambda i: rise_time(t, th[:, i], th0[i], thF[i])),
@@ -360,9 +363,18 @@ def compute_metrics(traj: Trajectory, theta0: Any = 0.0, thetaF: Any = 0.5, tf: 
     )
 
 
+def _per_joint(name: str, value: Any, n: int) -> np.ndarray:
+    """A scalar for every joint, or an (n,) array."""
+    arr = np.asarray(value, dtype=float)
+    try:
+        return np.broadcast_to(arr, (n,))
+    except ValueError:
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got shape {arr.shape}") from None
+
+
 # ---------------------------------------------------------------- tip metrics
 # What the arm's user sees: the end of each link. ``w`` are the tip deflections
-# ``w_i(l_i)`` [m], arrays (nt, 2) with one column per link (``tip_deflection[i]``);
+# ``w_i(l_i)`` [m], arrays (nt, n) with one column per link (``tip_deflection[i]``);
 # ``t_end`` is the end of the commanded move (t_f for eq. 41, t_f plus the
 # shaper's length for an input-shaped reference).
 
@@ -372,8 +384,8 @@ __all__ += ["TipMetrics", "residual_tip_vibration", "tip_settling_time", "rms_ti
 
 def _tip_array(w: Any, nt: int | None = None) -> np.ndarray:
     w = np.asarray(w, dtype=float)
-    if w.ndim != 2 or w.shape[1] != 2 or (nt is not None and w.shape[0] != nt):
-        raise ValueError(f"w must have shape ({nt if nt is not None else 'nt'}, 2), got {w.shape}")
+    if w.ndim != 2 or w.shape[1] < 1 or (nt is not None and w.shape[0] != nt):
+        raise ValueError(f"w must have shape ({nt if nt is not None else 'nt'}, n_links), got {w.shape}")
     return w
 
 
@@ -430,7 +442,7 @@ def tip_settling_time(t: np.ndarray, w: np.ndarray, t_end: float, band: float = 
     if not after.any():
         raise ValueError(f"t has no samples at or after t_end = {t_end:g} s")
     out = []
-    for i in range(2):
+    for i in range(w.shape[1]):
         outside = np.flatnonzero(after & (np.abs(w[:, i]) > band))
         if outside.size == 0:
             out.append(0.0)
@@ -470,7 +482,10 @@ def _resolve_arm(arm: Any) -> Any:
 
 
 def tip_path(arm: Any, theta: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """End-effector positions (nt, 2) [m] of `arm` (`flexctl.FlexibleArm.tip_position`, vectorized).
+    """End-effector positions (nt, 2) [m] of `arm` (the last of `flexctl.FlexibleArm.link_tips`, vectorized).
+
+    `theta` (nt, n_links) and `delta` (nt, n_delta); the kinematics of the
+    arm's model (exact: `flexctl.kinetics.ExactKinetics.link_tips` on the batch).
 
     Examples
     --------
@@ -478,13 +493,20 @@ def tip_path(arm: Any, theta: np.ndarray, delta: np.ndarray) -> np.ndarray:
     >>> from flexctl.metrics import tip_path
     >>> tip_path(None, np.array([[0.0, np.pi / 2]]), np.zeros((1, 4))).round(12).tolist()
     [[0.5, 0.5]]
+    >>> from flexctl import ArmParameters
+    >>> tip_path(ArmParameters.uniform(3, model="exact"), np.array([[0.0, np.pi / 2, np.pi / 2]]),
+    ...          np.zeros((1, 6))).round(12).tolist()
+    [[0.0, 0.5]]
     """
     arm = _resolve_arm(arm)
     theta, delta = np.asarray(theta, dtype=float), np.asarray(delta, dtype=float)
-    if theta.ndim != 2 or theta.shape[1] != 2 or delta.shape != (theta.shape[0], arm.n_delta):
-        raise ValueError(f"theta must have shape (nt, 2) and delta (nt, {arm.n_delta}), "
+    n = arm.n_links
+    if theta.ndim != 2 or theta.shape[1] != n or delta.shape != (theta.shape[0], arm.n_delta):
+        raise ValueError(f"theta must have shape (nt, {n}) and delta (nt, {arm.n_delta}), "
                          f"got {theta.shape} and {delta.shape}")
     q = np.concatenate((theta, delta), axis=1)
+    if arm.model == "exact":
+        return arm.kinetics.link_tips(q)[:, -1] if q.shape[0] else np.zeros((0, 2))
     p = arm.params
     we = q @ arm._tip_phi.T
     wpe = delta[:, :arm.n_modes] @ arm.dphi1
@@ -528,7 +550,7 @@ def tip_path_error(arm: Any, theta: np.ndarray, delta: np.ndarray, theta_d: np.n
 
 @dataclass(frozen=True)
 class TipMetrics:
-    """Tip-level metrics of one run; per-link values are (2,) tuples (link 0, link 1), in m and s.
+    """Tip-level metrics of one run; per-link values are (n_links,) tuples (link 0, link 1, ...), in m and s.
 
     ``residual_vibration``: max |w_i| over [t_end + 1, t_end + 5] s;
     ``tip_settling_time``: time after t_end from which |w_i| <= 1 mm (inf: not
@@ -564,7 +586,7 @@ def tip_metrics(t: np.ndarray, theta: np.ndarray, delta: np.ndarray, theta_d: np
     Parameters
     ----------
     t : ndarray, shape (nt,)
-    theta, theta_d : ndarray, shape (nt, 2)
+    theta, theta_d : ndarray, shape (nt, n_links)
         Joint angles and the reference [rad].
     delta : ndarray, shape (nt, n_delta)
         Modal coordinates.
@@ -587,12 +609,12 @@ def tip_metrics(t: np.ndarray, theta: np.ndarray, delta: np.ndarray, theta_d: np
     >>> tip_metrics(t, th, d, th).residual_vibration
     (0.0, 0.0)
     """
-    nan2 = (math.nan, math.nan)
-    if status == "diverged" or not (np.all(np.isfinite(theta)) and np.all(np.isfinite(delta))):
-        return TipMetrics("diverged", nan2, nan2, nan2, math.nan, math.nan)
     a = _resolve_arm(arm)
+    nan_n = (math.nan,) * a.n_links
+    if status == "diverged" or not (np.all(np.isfinite(theta)) and np.all(np.isfinite(delta))):
+        return TipMetrics("diverged", nan_n, nan_n, nan_n, math.nan, math.nan)
     delta = np.asarray(delta, dtype=float)
-    w = delta @ a._tip_phi[:, 2:].T
+    w = delta @ a._tip_phi[:, a.n_links:].T
     e_max, e_rms = tip_path_error(a, theta, delta, theta_d)
     return TipMetrics("ok", residual_tip_vibration(t, w, t_end, window), tip_settling_time(t, w, t_end, band),
                       rms_tip_deflection(w), e_max, e_rms)

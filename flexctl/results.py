@@ -281,8 +281,10 @@ def time_response(result: Any, squeeze: bool | None = None) -> Any:
     names = [f"{k}[{i}]" for k in BATCH_SIGNALS for i in range(arrays[k].shape[-1])]
     y = np.concatenate([np.moveaxis(arrays[k], -1, 0) for k in BATCH_SIGNALS])
     x = np.concatenate([np.moveaxis(arrays[k], -1, 0) for k in ("theta", "delta", "dtheta", "ddelta")])
+    n, nd = arrays["theta"].shape[-1], arrays["delta"].shape[-1]
+    counts = tuple(nd // n + (1 if i < nd % n else 0) for i in range(n))   # the names depend on nd only
     return ct.TimeResponseData(np.asarray(result.t, dtype=float), y, x, None, output_labels=names,
-                               state_labels=plant_signals(arrays["delta"].shape[-1] // 2).names("states"),
+                               state_labels=plant_signals(counts, n).names("states"),
                                multi_trace=True, trace_labels=[f"run {i}" for i in range(nb)], squeeze=squeeze,
                                issiso=False,
                                sysname="batch", plot_inputs=False)
@@ -550,7 +552,7 @@ def _note(ax: Any, text: str, color: str) -> None:
 
 
 def _signals(result: Any, run: int) -> dict[str, np.ndarray]:
-    """t and (nt, 2) arrays of one run: theta, theta_d, tip_deflection, tau."""
+    """t and (nt, n) arrays of one run (n joints): theta, theta_d, tip_deflection, tau."""
     if _kind(result) == "BatchResult":
         return {"t": np.asarray(result.t), "theta": result.theta[run], "theta_d": np.asarray(result.theta_d),
                 "tip_deflection": result.tip_deflection[run], "tau": result.tau[run]}
@@ -558,8 +560,9 @@ def _signals(result: Any, run: int) -> dict[str, np.ndarray]:
     if r is None:
         raise ValueError(f"the run diverged inside python-control and has no response ({result.message})")
     out = {"t": np.asarray(r.time)}
+    n = max(2, sum(1 for name in r.output_labels if name.startswith("theta[")))
     for b in ("theta", "theta_d", "tip_deflection", "tau"):
-        names = [f"{b}[{i}]" for i in range(2)]
+        names = [f"{b}[{i}]" for i in range(n)]
         if not all(n in r.output_labels for n in names):
             raise ValueError(f"the response has no {names[0]} output (it is not a closed_loop run)")
         out[b] = np.column_stack([np.asarray(r.outputs[n]) for n in names])
@@ -627,7 +630,7 @@ def plot_result(result: Any, runs: Sequence[int] | None = None, title: str | Non
         t, suffix = sig["t"], (f", run {run}" if kind == "BatchResult" and len(runs) > 1 else "")
         e = sig["theta"] - sig["theta_d"]
         ls = styles[k % len(styles)]
-        for i in range(2):
+        for i in range(e.shape[1]):
             c = f"C{i}"
             axes[0].plot(t, e[:, i], color=c, ls=ls, label=f"e[{i}] = theta[{i}] - theta_d[{i}]{suffix}")
             axes[1].plot(t, 1e3 * sig["tip_deflection"][:, i], color=c, ls=ls, label=f"tip_deflection[{i}]{suffix}")
@@ -707,7 +710,7 @@ def plot_tip_path(result: Any, run: int = 0, arm: Any = None, ax: Any = None, ev
             raise ValueError(f"arm has {arm.n_delta} modal coordinates, the result {np.shape(result.delta)[-1]}")
         q = np.concatenate([result.theta[run], result.delta[run]], axis=1)[::every]
         q = q[np.all(np.isfinite(q), axis=1)]
-        xy = np.array([arm.tip_position(qk) for qk in q]).reshape(-1, 2)
+        xy = np.array([arm.link_tips(qk)[-1] for qk in q]).reshape(-1, 2)
         if len(q):
             q_first, q_last = q[0], q[-1]
     else:

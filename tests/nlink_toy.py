@@ -55,3 +55,16 @@ def reference_block(n, theta0=0.0, thetaF=0.5, tf=3.0, dt=1e-3):
         return np.concatenate([pos[:, 0], vel[:, 0], acc[:, 0]])
     names = [f"{b}[{i}]" for b in ("theta_d", "dtheta_d", "ddtheta_d") for i in range(n)]
     return ct.nlsys(None, out, inputs=0, outputs=names, dt=dt, name="ref")
+
+
+def three_link_batch(t_end=0.3, nb=2):
+    """A short batch of a three-link exact arm under `JointPD` (numpy fallback): (arm params, BatchResult)."""
+    from flexctl import ArmParameters
+    from flexctl.loops import simulate_batch
+
+    p = ArmParameters.uniform(3, model="exact")
+    T = np.arange(0, t_end, 1e-3)
+    d = np.zeros((nb, 3, T.size))
+    d[-1, 2, 50:] = 0.003
+    move = dict(theta0=[0.1, 0.0, -0.2], thetaF=[0.5, 0.2, -0.1], tf=[0.2, 0.15, 0.25])
+    return p, simulate_batch(pd_block(p, kp=0.3, kd=0.05), T, d, arm=p, backend="numpy", **move), move

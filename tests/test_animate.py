@@ -108,3 +108,17 @@ def test_saved_runs_without_a_trajectory_or_that_run_are_refused_in_one_line(tmp
     run = simulate_batch(super_twisting(), T, np.zeros((1, 2, T.size))).save(tmp_path / "r.npz")
     with pytest.raises(ValueError, match="index must be a run"):
         animate_result(run, index=3)
+
+
+def test_a_three_link_run_is_animated_with_one_line_per_link(tmp_path):
+    from flexctl import ArmParameters
+
+    p = ArmParameters.uniform(3, model="exact")
+    t = np.arange(0, 1, 1e-2)
+    theta = np.column_stack([0.5 * t, 0.2 * t, -0.3 * t])
+    delta = np.zeros((t.size, 6))
+    delta[:, 0] = 0.01 * np.sin(10 * t)
+    n = animate_run(tmp_path / "three.gif", t, theta, delta, arm=p, fps=10)
+    assert n == frame_indices(t.size, t, 10, 1.0).size and Image.open(tmp_path / "three.gif").n_frames == n
+    with pytest.raises(ValueError, match=r"theta must have shape \(100, 3\)"):
+        animate_run(tmp_path / "bad.gif", t, theta[:, :2], delta, arm=p)

@@ -5,6 +5,8 @@ import math
 import numpy as np
 import pytest
 
+import flexctl
+
 from flexctl.loops import LoopResult
 from flexctl.metrics import (Trajectory, compute_metrics, overshoot, precision, reference_rise_time,
                              rise_time, settling_time, total_variation, vibration_settling_time)
@@ -109,3 +111,49 @@ def test_per_joint_metrics_are_named_like_the_signals():
     d = compute_metrics(_traj()).as_dict()
     assert {"chattering_index[0]", "chattering_index[1]", "rise_lag[1]", "peak_torque[0]"} <= set(d)
     assert not any(k.endswith("_0") for k in d)
+
+
+# ------------------------------------------------------------------ n joints
+def test_metrics_of_a_three_joint_run_are_per_joint():
+    from flexctl.metrics import overshoot, rise_time
+    from flexctl.loops import joint_trajectory
+
+    t = np.arange(0, 5, 1e-3)
+    th0, thF = np.array([0.0, 0.1, -0.2]), np.array([0.5, 0.3, 0.1])
+    pos, vel, _ = joint_trajectory(t, th0, thF, 3.0, n=3)
+    lag = np.interp(t - 0.05, t, pos[2])                   # joint 2 lags its reference by 50 ms
+    theta = np.column_stack([pos[0], pos[1] * 1.0, lag])
+    w = np.zeros((t.size, 3))
+    w[:, 1] = 1e-3 * np.sin(3 * t)
+    tau = np.column_stack([np.clip(2 * np.sin(t), -1, 1), 0.5 * np.sin(t), np.clip(-3 * np.sin(t), -2.5, 2.5)])
+    m = compute_metrics(Trajectory(t, theta, vel.T, pos.T, vel.T, w, tau, tau_max=[1.0, 1.0, 2.5]), th0, thF, 3.0)
+    assert m.status == "ok" and len(m.rise_time) == len(m.saturation_fraction) == 3
+    for i in range(3):
+        assert m.rise_time[i] == rise_time(t, theta[:, i], th0[i], thF[i])
+        assert m.overshoot[i] == overshoot(theta[:, i], th0[i], thF[i])
+    np.testing.assert_allclose(m.peak_torque, (1.0, 0.5, 2.5), rtol=1e-6)
+    assert m.peak_tip_deflection[0] == 0 and m.peak_tip_deflection[1] > 9.9e-4
+    assert m.saturation_fraction[0] > 0.3 and m.saturation_fraction[1] == 0 and m.saturation_fraction[2] > 0.3
+    assert m.rise_lag[0] == 0 and m.rise_lag[2] > 0.04
+    assert "rise_time[2]" in m.as_dict()
+    nan = compute_metrics(Trajectory(t, theta * np.nan, vel.T, pos.T, vel.T, w, tau, "diverged"), th0, thF)
+    assert nan.status == "diverged" and len(nan.peak_torque) == 3
+    with pytest.raises(ValueError, match=r"thetaF must be a scalar or have shape \(3,\)"):
+        compute_metrics(Trajectory(t, theta, vel.T, pos.T, vel.T, w, tau), th0, [0.5, 0.3])
+
+
+def test_tip_path_of_a_three_link_exact_arm_is_the_last_link_tip(rng):
+    from flexctl.metrics import rigid_tip_path, tip_metrics, tip_path
+
+    p = flexctl.ArmParameters.uniform(3, model="exact").replace(l2=0.3)
+    arm = flexctl.FlexibleArm(p)
+    theta = rng.uniform(-2, 2, (5, 3))
+    delta = rng.normal(scale=0.01, size=(5, 6))
+    xy = tip_path(p, theta, delta)
+    for k in range(5):
+        np.testing.assert_allclose(xy[k], arm.link_tips(np.r_[theta[k], delta[k]])[2], atol=1e-15)
+    straight = rigid_tip_path(p, np.zeros((1, 3)))
+    np.testing.assert_allclose(straight, [[1.3, 0.0]], atol=1e-15)
+    t = np.arange(0, 9, 1e-2)
+    tm = tip_metrics(t, np.zeros((t.size, 3)), np.zeros((t.size, 6)), np.zeros((t.size, 3)), arm=p)
+    assert tm.residual_vibration == (0.0, 0.0, 0.0) and tm.path_error_max == 0.0

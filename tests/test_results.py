@@ -7,7 +7,7 @@ import flexctl
 from flexctl.controllers import smc, super_twisting
 from flexctl.loops import BatchResult, LoopResult, closed_loop, simulate, simulate_batch
 from flexctl.results import (chatters, divergence_reason, envelope, load_result, plot_result, result_html,
-                             result_repr, save_result)
+                             plot_tip_path, result_repr, save_result)
 
 T = np.arange(0, 0.3, 1e-3)
 
@@ -238,3 +238,34 @@ def test_simulate_and_envelope_refuse_what_cannot_be_right():
         simulate(closed_loop(smc(dt=1e-3)), T, d)
     with pytest.raises(ValueError, match="bins"):
         envelope(np.arange(10.0), np.zeros(10), bins=True)
+
+
+# ------------------------------------------------------------------ n links
+@pytest.fixture(scope="module")
+def three():
+    from nlink_toy import three_link_batch
+
+    return three_link_batch()
+
+
+def test_three_link_batch_round_trips_and_reads_with_its_names(three, tmp_path):
+    p, b, _ = three
+    path = b.save(tmp_path / "three.npz", metadata={"arm": p.to_dict()})
+    back = BatchResult.load(path)
+    for k in ("theta", "delta", "tau", "tip_deflection", "theta_d", "s"):
+        np.testing.assert_array_equal(getattr(back, k), getattr(b, k))
+    r = b.time_response()
+    assert r.outputs["theta[2]"].shape == (2, b.t.size) and "tau[2]" in r.output_labels
+    assert r.state_labels[:4] == ["theta[0]", "theta[1]", "theta[2]", "delta[0]"] and len(r.state_labels) == 18
+    np.testing.assert_array_equal(r.outputs["tip_deflection[2]"], b.tip_deflection[:, :, 2])
+
+
+def test_three_link_plots_draw_every_joint_and_the_tip_of_the_last_link(three):
+    p, b, _ = three
+    fig = plot_result(b, runs=[0])
+    labels = [line.get_label() for line in fig.axes[0].lines]
+    assert [f"e[{i}] = theta[{i}] - theta_d[{i}]" for i in range(3)] == labels[:3]
+    fig = plot_tip_path(b, run=1, arm=p)
+    xy = fig.axes[0].lines[0].get_xydata()
+    q = np.concatenate([b.theta[1, -1], b.delta[1, -1]])
+    np.testing.assert_allclose(xy[-1], flexctl.FlexibleArm(p).link_tips(q)[2], atol=1e-14)
