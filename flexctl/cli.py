@@ -219,6 +219,7 @@ def _check_arm_runs(controllers: Sequence[str], arm, t_end: float, scaling: str)
     """Refuse, before any run, an arm the controllers cannot drive, naming the arm's options."""
     if arm is None:
         return
+    _check_engine(arm)
     from .paper import PaperSetup
     from .runner import _check_arm
 
@@ -431,9 +432,23 @@ def _plants_of(spec: str, nominal=None):
     return box.grid(int(n) if n else 5, fields=["payload", "EI"])
 
 
+def _check_engine(arm) -> None:
+    """The runs go through the compiled engine: refuse an arm it does not run, naming the options."""
+    from .loops import _check_engine_supports
+
+    try:
+        _check_engine_supports([arm])
+    except ValueError as exc:
+        raise UserError(f"--links/--params/--model: {exc}".replace("; use backend='numpy' (the batched Python "
+                                                                   "model)", "")) from None
+
+
 def _check_atlas_arm(controllers: Sequence[str], gain_set: str, arm) -> None:
     """Refuse, before any run, an arm the atlas's controllers cannot drive, naming the arm's options."""
-    if arm is None or arm.n_links == 2:
+    if arm is None:
+        return
+    _check_engine(arm)
+    if arm.n_links == 2:
         return
     import numpy as np
 

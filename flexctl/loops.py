@@ -697,6 +697,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         raise ValueError(f"sensors: the sensor model is for two-joint arms, the controller has {nj} joints")
     noise = sensor_noise(sensors, nb, nt, nq - nj, noise_seed)
     if backend == "c":
+        _check_engine_supports([law.model.arm.params] + [p.params for p in plants])
         return _batch_engine(law, [g for _, g in gains], T, D, plants, X0, (theta0, thetaF, tf), ref, substeps,
                              threads, sampled=reference is not None, sensors=sensors, noise=noise)
     return _batch_numpy(law, [g for _, g in gains], T, D, plants, X0, ref, substeps, sensors, noise)
@@ -735,6 +736,23 @@ def _per_joint(name: str, value: Any, n: int) -> np.ndarray:
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be a finite scalar or have shape ({n},), got {value!r}")
     return arr
+
+
+def _check_engine_supports(arms: list[ArmParameters]) -> None:
+    """Refuse arms the compiled engine cannot run (rather than run another model).
+
+    The engine says which it runs through ``flexctl.engine.supports(params)``
+    when it has that function; without it, the engine is the paper's
+    two-link first-order model only.
+    """
+    from . import engine
+
+    supports = getattr(engine, "supports", None)
+    for p in arms:
+        ok = supports(p) if supports is not None else (p.n_links == 2 and p.model == "first_order")
+        if not ok:
+            raise ValueError(f"backend 'c': the compiled engine of this build does not run a {p.n_links}-link "
+                             f"arm with model {p.model!r}; use backend='numpy' (the batched Python model)")
 
 
 def _true_arm(arm: Any) -> FlexibleArm:

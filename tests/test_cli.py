@@ -252,3 +252,46 @@ def test_interrupted_sweep_prints_the_exact_command_that_resumes_it(tmp_path, mo
     monkeypatch.setattr(sw, "sweep", real)
     assert main(words[1:]) == 0
     assert "4 runs made, 4 found" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ the arm options
+def test_modes_of_a_three_link_arm_from_links_or_a_json_file(tmp_path, capsys):
+    from flexctl import ArmParameters, modal_analysis
+
+    assert main(["modes", "--links", "3", "--joints", "locked"]) == 0
+    out = capsys.readouterr().out
+    f = modal_analysis(ArmParameters.uniform(3, model="exact"), joints="locked").frequencies_hz
+    assert f"| 5 | {f[5]:.4f} |" in out and "| 6 |" not in out
+    path = tmp_path / "arm.json"
+    path.write_text(ArmParameters.uniform(3, model="exact").replace(EI3=2.0).to_json())
+    assert main(["modes", "--params", str(path), "--joints", "locked"]) == 0
+    f2 = modal_analysis(ArmParameters.uniform(3, model="exact", EI3=2.0), joints="locked").frequencies_hz
+    assert f"| 5 | {f2[5]:.4f} |" in capsys.readouterr().out
+    assert main(["modes", "--model", "exact"]) == 0           # the paper arm, exact energy: the notes' numbers
+    assert "| 3 | 29.2922 |" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["modes", "--links", "3", "--model", "first_order"], ["--model first_order", "two-link"]),
+    (["modes", "--links", "9"], ["--links must be from 1 to 6, got 9"]),
+    (["modes", "--links", "0"], ["--links", "integer >= 1"]),
+    (["modes", "--links", "2", "--params", "a.json"], ["--links 2 and --params", "give one"]),
+    (["modes", "--model", "lumped"], ["--model", "invalid choice"]),
+    (["simulate", "--controller", "sta", "--links", "3", "--t-end", "4.5"], ["--links/--params", "3-link"]),
+    (["sweep", "--controllers", "sta", "--links", "3", "--seeds", "1", "--sigma", "0", "--t-end", "4.5"],
+     ["--links/--params", "3-link"]),
+    (["atlas", "--controller", "pd", "--links", "3"], ["--links/--params", "3-link"]),
+])
+def test_bad_arm_options_are_one_line_naming_the_option(argv, words, tmp_path, capsys):
+    assert main([*argv, *(["--out", str(tmp_path / "o")] if argv[0] != "modes" else [])]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and all(w in err for w in words), err
+    assert not (tmp_path / "o").exists()
+
+
+def test_params_file_errors_name_the_option_and_the_field(tmp_path, capsys):
+    path = tmp_path / "bad.json"
+    path.write_text('{"EI3": -1.0, "n_modes": 2, "model": "exact", "l3": 0.5}')
+    assert main(["modes", "--params", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "--params file" in err and "EI3" in err

@@ -270,3 +270,15 @@ def test_joint_trajectory_is_eq41_per_joint():
     for i in range(3):
         one = trajectory(T, MOVE3["theta0"][i], MOVE3["thetaF"][i], MOVE3["tf"][i])
         np.testing.assert_array_equal(np.array([pos[i], vel[i], acc[i]]), [r[0] for r in one])
+
+
+def test_the_engine_is_not_asked_to_run_a_model_it_does_not_have(monkeypatch):
+    from flexctl import engine
+
+    T = np.arange(0, 0.01, TS)
+    exact = flexctl.ArmParameters(model="exact")
+    monkeypatch.delattr(engine, "supports", raising=False)
+    with pytest.raises(ValueError, match="backend 'c'.*2-link arm with model 'exact'.*backend='numpy'"):
+        simulate_batch(smc(), T, np.zeros((2, T.size)), arm=exact)
+    ok = simulate_batch(smc(), T, np.zeros((2, T.size)), arm=exact, backend="numpy")
+    assert ok.status == ["ok"]

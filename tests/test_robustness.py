@@ -341,3 +341,42 @@ def test_sensors_are_those_of_simulate_batch_seeded_per_run(tmp_path):
                            sensors=SENSORS["noisy"], noise_seed=noise_seed(r["seed"]))
         assert r["diverged"] == bool(b.diverged[0]) and r["peak_torque"] == np.nanmax(np.abs(b.tau[0]))
     assert SENSORS["noisy"].delay and SENSORS["noisy"].tip_noise().max() == pytest.approx(2e-3)
+
+
+# ---------------------------------------------------------------- n links
+def test_axes_move_any_flat_field_of_an_n_link_nominal():
+    three = ArmParameters.uniform(3, model="exact")
+    box = UncertaintyBox({"EI3": (0.8, 1.2), "mh3": (0.5, 1.5)}, nominal=three)
+    params, coords = box.corners()
+    assert len(params) == 4 and {p.EI3 for p in params} == {0.8, 1.2} and {p.mh3 for p in params} == {0.5, 1.5}
+    assert all(p.EI2 == three.EI2 for p in params)
+    assert box.coordinates(three.replace(EI3=1.1))["EI3"] == pytest.approx(1.1)
+    with pytest.raises(ValueError, match="unknown ArmParameters field 'EI4' for a 3-link arm"):
+        UncertaintyBox({"EI4": (0.8, 1.2)}, nominal=three)
+
+
+def test_default_box_of_an_n_link_arm():
+    from flexctl.robustness.box import default_box
+
+    assert default_box() is DEFAULT_BOX
+    three = ArmParameters.uniform(3, model="exact")
+    box = default_box(three)
+    assert box.names == ("payload", "EI0", "EI1", "EI2", "hubs") and box.nominal == three
+    params, coords = box.grid(3, fields=["payload", "EI"])
+    assert len(params) == 9 and all(p.EI1 == p.EI2 == p.EI3 for p in params)
+    assert {round(p.Jh3, 12) for p in box.corners(["hubs"])[0]} == {0.08, 0.12}
+    exact2 = default_box(ArmParameters(model="exact"))
+    assert exact2.names == DEFAULT_BOX.names and exact2.nominal.model == "exact"
+
+
+def test_an_atlas_nominal_is_in_its_points_and_keys_and_defaults_its_plants():
+    from flexctl.robustness.runs import _nominal, _plants, atlas_points
+
+    three = ArmParameters.uniform(3, model="exact")
+    plants = _plants(None, three)
+    assert len(plants.params) == 25 and set(plants.coords[0]) == {"payload", "EI0", "EI1", "EI2", "hubs"}
+    plain = atlas_points(["pd"], "tuned", _plants([ArmParameters()]), [0.0], [0], "ideal", 9.0, 6.0)
+    armed = atlas_points(["pd"], "tuned", plants, [0.0], [0], "ideal", 9.0, 6.0, nominal=three)
+    assert "nominal" not in plain[0] and "|nominal=" not in plain[0]["key"]
+    assert armed[0]["key"].endswith(armed[0]["key"].split("|")[-1]) and "|nominal=" in armed[0]["key"]
+    assert _nominal(armed[0]) == three and _nominal(plain[0]) is None

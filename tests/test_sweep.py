@@ -261,3 +261,18 @@ def test_summary_and_plot_refuse_a_metric_no_row_has(tmp_path):
     with pytest.raises(ValueError, match="metric 'rms'"):
         plot_robustness(summarize(rows), tmp_path / "r.png", metric="rms")
     assert not (tmp_path / "r.png").exists()
+
+
+def test_a_nominal_arm_option_is_checked_and_part_of_the_resume_key():
+    from flexctl import ArmParameters
+    from flexctl.runner import arm_option
+
+    plain = SweepGrid(controllers=("sta",), sigma=(0.0,), seeds=(0,), t_end=4.5)
+    three = ArmParameters.uniform(3, model="exact")
+    armed = SweepGrid(controllers=("sta",), sigma=(0.0,), seeds=(0,), t_end=4.5, options={"arm": three})
+    assert "arm" not in plain.points()[0]["key"] and plain.points()[0]["options"] == {}
+    assert armed.options["arm"] == three.to_dict() and armed.points()[0]["key"] != plain.points()[0]["key"]
+    assert arm_option(armed.points()[0]["options"]) == three
+    with pytest.raises(ValueError, match=r"SweepGrid.options\['arm'\]: ArmParameters.EI3 must be > 0"):
+        SweepGrid(controllers=("sta",), sigma=(0.0,), seeds=(0,), t_end=4.5,
+                  options={"arm": {**three.to_dict(), "EI3": -1.0}})

@@ -223,8 +223,8 @@ class UncertaintyBox:
         for a in axes:
             for f in a.fields:
                 if f not in own:
-                    raise ValueError(f"Axis {a.name!r}: a {nominal.n_links}-link arm has no field {f!r} "
-                                     f"(its fields: {', '.join(nominal.field_names())})")
+                    raise ValueError(f"Axis {a.name!r}: unknown ArmParameters field {f!r} for a "
+                                     f"{nominal.n_links}-link arm (choose from {', '.join(nominal.field_names())})")
                 if f in seen:
                     raise ValueError(f"UncertaintyBox: field {f} is on two axes ({seen[f]!r} and {a.name!r})")
                 seen[f] = a.name
