@@ -129,11 +129,14 @@ def test_passivity_identity(kw, rng):
 def test_positive_definite_up_to_30_percent_deflection(rng):
     """B(q) of the exact model is positive definite on 1e5 random states, deflections up to 30 %."""
     arm = exact_arm(n_links=2, n_modes=4)
-    n = 100_000
-    Bs = np.empty((n, arm.n_q, arm.n_q))
-    for k in range(n):
-        Bs[k] = arm.mass_matrix(deflected_state(arm, rng, 0.3 * rng.uniform() ** 0.5))
-    lowest = np.linalg.eigvalsh(Bs)[:, 0]
+    n, nl = 100_000, arm.n_links
+    q = np.zeros((n, arm.n_q))
+    q[:, :nl] = rng.uniform(-np.pi, np.pi, (n, nl))
+    q[:, nl:] = rng.normal(size=(n, arm.n_delta))
+    largest = (np.abs(q @ arm._tip_phi.T) / arm._lengths).max(axis=1)
+    q[:, nl:] *= (0.3 * rng.uniform(size=n) ** 0.5 / largest)[:, None]     # largest tip deflection in (0, 30 %]
+    lowest = np.concatenate([np.linalg.eigvalsh(arm.kinetics.mass(chunk))[:, 0]
+                             for chunk in np.array_split(q, 20)])
     assert lowest.min() > 0.0, lowest.min()
     # and the first-order closed form does lose it in the same box, which is why the exact model exists
     fo = FlexibleArm(ArmParameters(n_modes=4, model="first_order"))
@@ -183,3 +186,56 @@ def test_straight_arm_tip_is_the_sum_of_the_lengths():
     q = np.zeros(arm.n_q)
     q[:3] = [np.pi / 2, -np.pi / 2, np.pi / 2]
     np.testing.assert_allclose(arm.tip_position(q), [0.5, 1.0], atol=1e-14)
+
+
+# -- batches of states ------------------------------------------------------------
+BATCH_ARMS = {
+    "one link": ArmParameters.uniform(1, model="exact"),
+    "two links": ArmParameters(model="exact"),
+    "three links": ArmParameters.uniform(3, model="exact"),
+    "uneven modes": ArmParameters(n_links=3, n_modes=(1, 3, 2), model="exact", l2=0.3, rho3=0.5),
+}
+
+
+def _batch_states(arm, rng, nb=7):
+    q = rng.normal(scale=0.02, size=(nb, arm.n_q))
+    q[:, :arm.n_links] = rng.uniform(-np.pi, np.pi, (nb, arm.n_links))
+    return q, rng.normal(size=(nb, arm.n_q))
+
+
+@pytest.mark.parametrize("name", BATCH_ARMS)
+def test_a_batch_gives_each_state_its_own_numbers(name, rng):
+    k = FlexibleArm(BATCH_ARMS[name]).kinetics
+    q, dq = _batch_states(k, rng)
+    one = lambda f, *a: np.array([f(*(x[b] for x in a)) for b in range(q.shape[0])])  # noqa: E731
+    for f, args in ((k.mass, (q,)), (k.bias, (q, dq)), (k.link_tips, (q,)), (k.tip_jacobian, (q,)),
+                    (k.tip_bias_acceleration, (q, dq))):
+        batch, single = f(*args), one(f, *args)
+        assert batch.shape == single.shape
+        np.testing.assert_allclose(batch, single, rtol=0, atol=1e-15 * max(1.0, np.abs(single).max()),
+                                   err_msg=f.__name__)
+
+
+@pytest.mark.parametrize("name", ["two links", "three links", "uneven modes"])
+def test_batched_bias_is_the_christoffel_form_of_the_batched_mass(name, rng):
+    # h = B' q' - 1/2 d(q'^T B q')/dq, by central differences of B on the batch: an
+    # independent derivation of the velocity-product forces (d'Alembert in the module).
+    k = FlexibleArm(BATCH_ARMS[name]).kinetics
+    q, dq = _batch_states(k, rng, nb=3)
+    eps = 1e-6
+    N = k.n_q
+    dB = np.empty((3, N, N, N))                      # dB[b, j] = dB/dq_j
+    for j in range(N):
+        e = np.zeros(N)
+        e[j] = eps
+        dB[:, j] = (k.mass(q + e) - k.mass(q - e)) / (2 * eps)
+    Bdot_dq = np.einsum("bjik,bj,bk->bi", dB, dq, dq)
+    grad = np.einsum("bjik,bi,bk->bj", dB, dq, dq)
+    np.testing.assert_allclose(k.bias(q, dq), Bdot_dq - 0.5 * grad, atol=1e-7)
+
+
+def test_the_mass_of_a_batch_is_positive_definite_at_large_deflections(rng):
+    arm = FlexibleArm(BATCH_ARMS["three links"])
+    q, _ = _batch_states(arm, rng, nb=50)
+    q[:, 3:] *= 10.0 * 0.1 / np.abs(q[:, 3:] @ arm._tip_phi[:, 3:].T).max()     # tips up to 0.1 m
+    assert np.all(np.linalg.eigvalsh(arm.kinetics.mass(q)) > 0)
