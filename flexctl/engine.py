@@ -23,7 +23,10 @@ backend="numpy")`` is the documented fallback.
 Layout of the flat arrays (see ``fmu/arm_engine.h``): an ``ArmData`` is the
 concatenation of `flexctl.fmu.arm_data_parts`; the tunable parameters are
 those of `flexctl.fmu.TUNABLE` in order; the gains of a law are its
-``gain_names`` in order, each as two per-joint entries.
+``gain_names`` in order, each as ``n`` per-joint entries for an arm of ``n``
+links (``arm.n_links``, ``ARM_NL`` of the C build); the eq. 41 reference is
+``theta0[n], thetaF[n], tf[n]``, torques and sliding variables have ``n``
+entries per sample.
 """
 
 from __future__ import annotations
@@ -44,8 +47,8 @@ from .arm import FlexibleArm, ModelValidityError
 from .params import ArmParameters
 
 __all__ = ["EngineUnavailable", "EngineRun", "engine_library", "cache_dir", "pack_arm", "pack_params",
-           "LawSpec", "law_spec", "pack_gains", "run", "reference", "default_threads", "CPlant", "CController",
-           "failure_message", "KINDS"]
+           "LawSpec", "law_spec", "pack_gains", "run", "reference", "reference_vector", "default_threads", "CPlant",
+           "CController", "failure_message", "KINDS"]
 
 #: Law class name -> C kind (CtrlKind in fmu/arm_control.h).
 KINDS = {"SMCLaw": 0, "STALaw": 1, "SaturatedSTALaw": 2, "NFSMCLaw": 3, "CompositeLaw": 4}
@@ -68,10 +71,13 @@ class _EngineSensors(ctypes.Structure):
     _fields_ = [("quantum", ctypes.c_double), ("delay", ctypes.c_int)]
 
 
-class _EngineLaw(ctypes.Structure):
-    _fields_ = [("kind", ctypes.c_int), ("decoupling", ctypes.c_int), ("inputs", ctypes.c_int),
-                ("prediction", ctypes.c_double), ("tau_max", ctypes.c_double * 2),
-                ("singletons", ctypes.c_double * 5)]
+@lru_cache(maxsize=None)
+def _engine_law_type(n_joints: int) -> type:
+    """The ctypes twin of ``EngineLaw`` (fmu/arm_engine.h) for `n_joints` joints."""
+    return type(f"_EngineLaw{n_joints}", (ctypes.Structure,), {"_fields_": [
+        ("kind", ctypes.c_int), ("decoupling", ctypes.c_int), ("inputs", ctypes.c_int),
+        ("prediction", ctypes.c_double), ("tau_max", ctypes.c_double * n_joints),
+        ("singletons", ctypes.c_double * 5)]})
 
 
 def cache_dir() -> Path:
@@ -162,6 +168,8 @@ def engine_library(n_modes: int = 2) -> ctypes.CDLL:
     lib.engine_controller_eval.restype = ip
     lib.engine_reference.argtypes = [dp, vp, vp]
     lib.engine_reference.restype = None
+    lib.engine_nl.argtypes = []
+    lib.engine_nl.restype = ip
     lib.engine_n_gains.argtypes = [ip]
     lib.engine_n_states.argtypes = [ip]
     return lib
@@ -203,6 +211,15 @@ def pack_params(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
     return np.array([getattr(p, f) for f in TUNABLE], dtype=float)
 
 
+def _library(p: ArmParameters) -> ctypes.CDLL:
+    """The engine library of parameter set `p` (its links and modes), checked against ``ARM_NL``."""
+    lib = engine_library(p.n_modes)
+    if lib.engine_nl() != p.n_links:
+        raise EngineUnavailable(f"flexctl.engine: the compiled engine has {lib.engine_nl()} joints, the arm has "
+                                f"{p.n_links} links (model {p.model!r})")
+    return lib
+
+
 def _params(arm: Any) -> ArmParameters:
     if arm is None:
         return ArmParameters()
@@ -215,7 +232,11 @@ def _params(arm: Any) -> ArmParameters:
 
 @dataclass(frozen=True)
 class LawSpec:
-    """What the engine needs of a control law: kind, options and the nominal model."""
+    """What the engine needs of a control law: kind, options and the nominal model.
+
+    ``n_joints`` is the number of joints of the nominal model (``arm.n_links``):
+    every gain takes ``n_joints`` entries of the flat gain array.
+    """
 
     kind: int
     n_gains: int
@@ -224,6 +245,7 @@ class LawSpec:
     model_data: np.ndarray
     model_p: np.ndarray
     gain_names: tuple
+    n_joints: int = 2
 
 
 def law_spec(law: Any) -> LawSpec:
@@ -234,29 +256,34 @@ def law_spec(law: Any) -> LawSpec:
     >>> from flexctl.controllers.super_twisting import STALaw
     >>> from flexctl.engine import law_spec
     >>> s = law_spec(STALaw())
-    >>> s.kind, s.n_gains, s.n_states
-    (1, 10, 2)
+    >>> s.kind, s.n_gains, s.n_states, s.n_joints
+    (1, 10, 2, 2)
     """
     name = type(law).__name__
     if name not in KINDS:
         raise ValueError(f"the engine has no C twin of {name}; known: {sorted(KINDS)}")
     kind = KINDS[name]
-    st = _EngineLaw()
+    p = law.model.arm.params
+    n = p.n_links
+    st = _engine_law_type(n)()
     st.kind, st.decoupling = kind, _DECOUPLING[law.decoupling]
     st.inputs = _INPUTS[getattr(law, "inputs", "s")]
     st.prediction = float(law.prediction)
-    tau_max = np.broadcast_to(np.asarray(getattr(law, "tau_max", np.inf), dtype=float), (2,))
-    st.tau_max[0], st.tau_max[1] = float(tau_max[0]), float(tau_max[1])
+    tau_max = np.broadcast_to(np.asarray(getattr(law, "tau_max", np.inf), dtype=float), (n,))
+    for i in range(n):
+        st.tau_max[i] = float(tau_max[i])
     sing = np.asarray(getattr(law, "singletons", np.zeros(5)), dtype=float)
     for i in range(5):
         st.singletons[i] = float(sing[i])
-    p = law.model.arm.params
-    n_gains = 2 * len(law.gain_names)
-    return LawSpec(kind, n_gains, len(law.state_names), st, pack_arm(p), pack_params(p), tuple(law.gain_names))
+    n_gains = n * len(law.gain_names)
+    return LawSpec(kind, n_gains, len(law.state_names), st, pack_arm(p), pack_params(p), tuple(law.gain_names), n)
 
 
 def pack_gains(spec: LawSpec, gains: dict[str, Any]) -> np.ndarray:
-    """Validated gains of a law as the engine's flat array (two entries per gain).
+    """Validated gains of a law as the engine's flat array (``spec.n_joints`` entries per gain).
+
+    A scalar gain is repeated for every joint; a per-joint gain must have
+    ``spec.n_joints`` entries.
 
     Examples
     --------
@@ -266,7 +293,14 @@ def pack_gains(spec: LawSpec, gains: dict[str, Any]) -> np.ndarray:
     >>> pack_gains(law_spec(law), law.defaults).tolist()
     [5.0, 5.0, 0.0, 0.0, 2.0, 2.0, 0.0, 0.0, 0.0, 0.0]
     """
-    return np.concatenate([np.broadcast_to(np.asarray(gains[g], dtype=float), (2,)) for g in spec.gain_names])
+    n = spec.n_joints
+    out = []
+    for g in spec.gain_names:
+        v = np.asarray(gains[g], dtype=float)
+        if v.ndim > 1 or (v.ndim == 1 and v.shape != (n,)):
+            raise ValueError(f"gain {g!r} must be a scalar or have shape ({n},) for {n} joints, got shape {v.shape}")
+        out.append(np.broadcast_to(v, (n,)))
+    return np.concatenate(out)
 
 
 # ------------------------------------------------------------------------- run
@@ -276,8 +310,8 @@ class EngineRun:
 
     q: np.ndarray
     dq: np.ndarray
-    tau: np.ndarray
-    s: np.ndarray
+    tau: np.ndarray         # (nb, nt, n_links)
+    s: np.ndarray           # (nb, nt, n_links)
     z: np.ndarray           # (nb, nz): controller states at the end
     status: np.ndarray      # (nb,) int: 0 ok, else the failure code
     k_fail: np.ndarray      # (nb,) int: sample whose step failed, -1 if none
@@ -328,14 +362,14 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
     t : ndarray, shape (nt,)
         Uniform sample times [s].
     gains : ndarray, shape (nb, spec.n_gains)
-    d : ndarray, shape (nb, 2, nt)
-        Disturbance torques [N m].
+    d : ndarray, shape (nb, n, nt)
+        Disturbance torques [N m] (``n = spec.n_joints`` joints).
     x0 : ndarray, shape (nb, 2 n_q)
     z0 : ndarray, shape (nb, spec.n_states)
     plants : sequence of ArmParameters, length nb
-        True plant of each run.
-    ref : ndarray, shape (6,)
-        ``theta0[0..1], thetaF[0..1], tf[0..1]`` of eq. 41.
+        True plant of each run (all with the links and modes of the nominal model).
+    ref : ndarray, shape (3 n,)
+        ``theta0[0..n-1], thetaF[0..n-1], tf[0..n-1]`` of eq. 41 (`reference_vector`).
     substeps : int
         RK4 steps per sample.
     record : bool
@@ -343,8 +377,8 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
     threads : int, optional
         Threads sharing the runs (`default_threads` if None); the results do
         not depend on it.
-    r_samples : ndarray, shape (nt, 6), optional
-        The reference ``[theta_d[0..1], dtheta_d[0..1], ddtheta_d[0..1]]``
+    r_samples : ndarray, shape (nt, 3 n), optional
+        The reference ``[theta_d[0..n-1], dtheta_d[0..n-1], ddtheta_d[0..n-1]]``
         at each sample time, shared by the runs (``arm_engine_run_sampled``,
         e.g. an input-shaped reference of `flexctl.shaping`); `ref` is then
         ignored.
@@ -358,26 +392,41 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
     Returns
     -------
     EngineRun
+
+    Raises
+    ------
+    ValueError
+        For a plant whose links or modes differ from the nominal model's, or
+        `ref`, `d`, `r_samples`, `noise` of the wrong shape.
     """
     nb, nt = d.shape[0], t.size
-    n_modes = plants[0].n_modes
-    lib = engine_library(n_modes)
-    nq = 2 + 4 * n_modes // 2
+    n = spec.n_joints
+    p0 = plants[0]
+    for b, p in enumerate(plants):
+        if p.n_links != n or p.modes_per_link != p0.modes_per_link:
+            raise ValueError(f"plants[{b}] has {p.n_links} links and modes {p.modes_per_link}; the law's nominal "
+                             f"model has {n} joints and plants[0] modes {p0.modes_per_link}")
+    lib = _library(p0)
+    nq = n + p0.n_delta
     c = np.ascontiguousarray
     data = c(np.stack([pack_arm(p) for p in plants]))
     pp = c(np.stack([pack_params(p) for p in plants]))
     t, gains, d, x0, z0, ref = (c(a, dtype=float) for a in (t, gains, d, x0, z0, ref))
+    if ref.shape != (3 * n,):
+        raise ValueError(f"ref must have shape ({3 * n},) (theta0, thetaF, tf per joint), got shape {ref.shape}")
+    if d.shape != (nb, n, nt):
+        raise ValueError(f"d must have shape ({nb}, {n}, {nt}), got shape {d.shape}")
     q = np.empty((nb, nt, nq)) if record else None
     dq = np.empty((nb, nt, nq)) if record else None
-    tau = np.empty((nb, nt, 2)) if record else None
-    s = np.empty((nb, nt, 2)) if record else None
+    tau = np.empty((nb, nt, n)) if record else None
+    s = np.empty((nb, nt, n)) if record else None
     z = np.empty((nb, spec.n_states))
     status, k_fail = np.zeros(nb, dtype=np.intc), np.zeros(nb, dtype=np.intc)
     x_fail = np.empty((nb, 2 * nq))
     if r_samples is not None:
         r_samples = c(r_samples, dtype=float)
-        if r_samples.shape != (nt, 6) or not np.all(np.isfinite(r_samples)):
-            raise ValueError(f"r_samples must be finite with shape ({nt}, 6), got shape {r_samples.shape}")
+        if r_samples.shape != (nt, 3 * n) or not np.all(np.isfinite(r_samples)):
+            raise ValueError(f"r_samples must be finite with shape ({nt}, {3 * n}), got shape {r_samples.shape}")
     n_threads = min(nb, threads or default_threads())
     outs = (_ptr(q), _ptr(dq), _ptr(tau), _ptr(s), _ptr(z), _ptr(status), _ptr(k_fail), _ptr(x_fail), n_threads)
     head = (nb, nt, _ptr(t), float(t[1] - t[0]), substeps, ctypes.addressof(spec.law),
@@ -392,7 +441,7 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
             sens = _EngineSensors(float(sensors.quantum), int(bool(sensors.delay)))
         if noise is not None:
             noise = c(noise, dtype=float)
-            nd = nq - 2
+            nd = nq - n
             if noise.shape != (nb, nt, 2 * nd) or not np.all(np.isfinite(noise)):
                 raise ValueError(f"noise must be finite with shape ({nb}, {nt}, {2 * nd}), got shape {noise.shape}")
         lib.arm_engine_run_sensed(*head, _ptr(ref), _ptr(r_samples),
@@ -401,8 +450,31 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
     return EngineRun(q, dq, tau, s, z, status.astype(int), k_fail.astype(int), x_fail)
 
 
-def reference(t: float, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0) -> np.ndarray:
-    """Eq. 41 evaluated by the C twin: ``[theta_d[0..1], dtheta_d[0..1], ddtheta_d[0..1]]`` at `t`.
+def reference_vector(theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0, n_joints: int = 2) -> np.ndarray:
+    """The engine's eq. 41 argument ``[theta0[0..n-1], thetaF[0..n-1], tf[0..n-1]]``, validated.
+
+    Each of `theta0`, `thetaF`, `tf` is a scalar (every joint) or has
+    `n_joints` entries; `tf` must be > 0.
+
+    Examples
+    --------
+    >>> from flexctl.engine import reference_vector
+    >>> reference_vector(0.0, [0.5, 0.4, 0.3], 2.0, n_joints=3).tolist()
+    [0.0, 0.0, 0.0, 0.5, 0.4, 0.3, 2.0, 2.0, 2.0]
+    """
+    from .reference import per_joint
+
+    n = int(n_joints)
+    return np.concatenate((per_joint("theta0", theta0, n_joints=n), per_joint("thetaF", thetaF, n_joints=n),
+                           per_joint("tf", tf, positive=True, n_joints=n)))
+
+
+def reference(t: float, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,
+              arm: FlexibleArm | ArmParameters | None = None) -> np.ndarray:
+    """Eq. 41 evaluated by the C twin: ``[theta_d[0..n-1], dtheta_d[0..n-1], ddtheta_d[0..n-1]]`` at `t`.
+
+    ``n`` is the number of links of `arm` (the paper arm if None), whose
+    engine library evaluates it.
 
     Examples
     --------
@@ -410,12 +482,10 @@ def reference(t: float, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0) -> 
     >>> [round(float(v), 4) for v in reference(1.5)[::2]]
     [0.25, 0.3333, 0.0]
     """
-    from .reference import per_joint
-
-    ref = np.concatenate((per_joint("theta0", theta0), per_joint("thetaF", thetaF),
-                          per_joint("tf", tf, positive=True)))
-    r = np.zeros(6)
-    engine_library(2).engine_reference(float(t), ref.ctypes.data, r.ctypes.data)
+    p = _params(arm)
+    ref = reference_vector(theta0, thetaF, tf, p.n_links)
+    r = np.zeros(3 * p.n_links)
+    _library(p).engine_reference(float(t), ref.ctypes.data, r.ctypes.data)
     return r
 
 
@@ -516,13 +586,13 @@ class CController:
     def __init__(self, law: Any) -> None:
         self.law = law
         self.spec = law_spec(law)
-        self.lib = engine_library(law.model.arm.params.n_modes)
+        self.lib = _library(law.model.arm.params)
         self._gains_for: Any = None
         self._g = np.zeros(self.spec.n_gains)
         self._z = np.zeros(max(self.spec.n_states, 1))
-        nq = law.model.n_q
-        self._q, self._dq, self._r = np.zeros(nq), np.zeros(nq), np.zeros(6)
-        self._tau, self._s, self._rate = np.zeros(2), np.zeros(2), np.zeros(max(self.spec.n_states, 1))
+        nq, n = law.model.n_q, self.spec.n_joints
+        self._q, self._dq, self._r = np.zeros(nq), np.zeros(nq), np.zeros(3 * n)
+        self._tau, self._s, self._rate = np.zeros(n), np.zeros(n), np.zeros(max(self.spec.n_states, 1))
         self._args = (ctypes.addressof(self.spec.law), self.spec.model_data.ctypes.data,
                       self.spec.model_p.ctypes.data, self._g.ctypes.data, self._z.ctypes.data,
                       self._q.ctypes.data, self._dq.ctypes.data, self._r.ctypes.data, self._tau.ctypes.data,
@@ -531,7 +601,10 @@ class CController:
 
     def evaluate(self, z: np.ndarray, q: np.ndarray, dq: np.ndarray, r: np.ndarray, gains: dict[str, Any]
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Torque (2,), sliding variables (2,) and state rate (nz,) at one point."""
+        """Torque (n,), sliding variables (n,) and state rate (nz,) at one point (n joints).
+
+        `r` is ``[theta_d, dtheta_d, ddtheta_d]`` (3 n,).
+        """
         if gains is not self._gains_for:
             self._g[:] = pack_gains(self.spec, gains)
             self._gains_for = gains

@@ -529,7 +529,7 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
         "/* strict C99 <math.h> has no M_PI (POSIX and MSVC's _USE_MATH_DEFINES do) */",
         "#ifndef M_PI", "#define M_PI 3.14159265358979323846", "#endif", "",
         f"#define ARM_GUID {_c_string(guid)}",
-        f"#define ARM_N_MODES {n}", f"#define ARM_NQ {2 + 2 * n}", f"#define ARM_ND {2 * n}",
+        f"#define ARM_N_MODES {n}", f"#define ARM_NQ {2 + 2 * n}", f"#define ARM_NL {p.n_links}", f"#define ARM_ND {2 * n}",
         f"#define ARM_NX {2 * (2 + 2 * n)}", "#define ARM_NU 4", f"#define ARM_NY {len(plant_signals(n).outputs)}",
         f"#define ARM_NYE {b['OUTPUT'][1]}",
         "#define ARM_OUTPUT_EXTRA_INDEX {" + ", ".join(map(str, lay.extra_output_index)) + "}", "",
@@ -1021,17 +1021,25 @@ _REFERENCE_PARAMS = (("theta0", "rad", "start angle of the reference (eq. 41)"),
                      ("tf", "s", "duration of the reference move (eq. 41)"))
 
 
-def controller_inputs(n_modes: int = 2) -> list[str]:
+def controller_inputs(n_modes: int | Sequence[int] = 2, n_links: int = 2) -> list[str]:
     """The inputs of a controller FMU: the plant outputs it reads, by the plant's names.
+
+    Parameters
+    ----------
+    n_modes : int or sequence of int
+        Modes per link (`flexctl.plant.plant_signals`).
+    n_links : int
+        Links (joints) of the arm.
 
     Examples
     --------
     >>> from flexctl.fmu import controller_inputs
     >>> controller_inputs(2)[:5]
     ['theta[0]', 'theta[1]', 'dtheta[0]', 'dtheta[1]', 'delta[0]']
+    >>> controller_inputs(1, n_links=3)[:4]
+    ['theta[0]', 'theta[1]', 'theta[2]', 'dtheta[0]']
     """
-    return [s for s in plant_signals(n_modes).names("outputs") if s.split("[")[0] in ("theta", "dtheta", "delta",
-                                                                                           "ddelta")]
+    return [s for s in plant_signals(n_modes, n_links).names("outputs") if s.split("[")[0] in ("theta", "dtheta", "delta", "ddelta")]
 
 
 @dataclass(frozen=True)
@@ -1054,6 +1062,7 @@ def _controller(controller: str, gains: Mapping[str, Any] | None, nominal: ArmPa
         raise ValueError(f"flexctl.fmu: Ts must be a finite number > 0, got {Ts!r}")
     block = factories[controller](_params(nominal), dt=float(Ts))
     law = block.law
+    n = _params(nominal).n_links
     given = dict(gains or {})
     unknown = sorted(set(given) - set(law.gain_names))
     if unknown:
@@ -1070,21 +1079,22 @@ def _controller(controller: str, gains: Mapping[str, Any] | None, nominal: ArmPa
             pos = True
         doc = f"gain {name} of the {controller} law"
         if np.ndim(value) == 0:
-            params.append((name, float(value), doc + " (both joints)"))
-            entries.append((2 * k, 2))
+            params.append((name, float(value), doc + (" (both joints)" if n == 2 else " (every joint)")))
+            entries.append((n * k, n))
             positive.append(pos)
         else:
-            for j in (0, 1):
+            for j in range(n):
                 params.append((f"{name}[{j}]", float(np.asarray(value)[j]), f"{doc}, joint {j}"))
-                entries.append((2 * k + j, 1))
+                entries.append((n * k + j, 1))
                 positive.append(pos)
     variables = tuple(Variable(name=n, vr=-1, causality="parameter", variability="tunable", initial="exact",
                                start=v, unit="", description=d) for n, v, d in params)
     return _Controller(block, g, variables, tuple(entries), tuple(positive))
 
 
-def _controller_layout(ctrl: _Controller, n_modes: int, Ts: float, ref: Sequence[float]) -> _Layout:
-    sig = {s.name: s for s in plant_signals(n_modes).outputs}
+def _controller_layout(ctrl: _Controller, p: ArmParameters, Ts: float, ref: Sequence[float]) -> _Layout:
+    n = p.n_links
+    sig = {s.name: s for s in plant_signals(p.n_modes, n).outputs}
     variables: list[Variable] = []
     blocks: dict[str, tuple[int, int]] = {}
 
@@ -1095,16 +1105,16 @@ def _controller_layout(ctrl: _Controller, n_modes: int, Ts: float, ref: Sequence
 
     block("INPUT", [Variable(name=n, vr=-1, causality="input", variability="continuous", initial=None, start=0.0,
                              unit=sig[n].unit, description=f"measured {sig[n].description} (plant output)")
-                    for n in controller_inputs(n_modes)])
-    out = [("tau[0]", "N.m", "joint torque 0"), ("tau[1]", "N.m", "joint torque 1"),
-           ("s[0]", "rad/s", "sliding variable of joint 0"), ("s[1]", "rad/s", "sliding variable of joint 1")]
+                    for n in controller_inputs(p.n_modes, n)])
+    out = ([(f"tau[{j}]", "N.m", f"joint torque {j}") for j in range(n)]
+           + [(f"s[{j}]", "rad/s", f"sliding variable of joint {j}") for j in range(n)])
     block("OUTPUT", [Variable(name=n, vr=-1, causality="output", variability="discrete", initial="calculated",
                               start=None, unit=u, description=d + ", held between samples") for n, u, d in out])
     block("GAIN", list(ctrl.params))
     refs = [Variable(name=f"{base}[{j}]", vr=-1, causality="parameter", variability="tunable", initial="exact",
-                     start=float(ref[2 * i + j]), unit=unit,
+                     start=float(ref[n * i + j]), unit=unit,
                      description=f"{doc}, joint {j}")
-            for i, (base, unit, doc) in enumerate(_REFERENCE_PARAMS) for j in (0, 1)]
+            for i, (base, unit, doc) in enumerate(_REFERENCE_PARAMS) for j in range(n)]
     block("REF", refs)
     block("TS", [Variable(name="Ts", vr=-1, causality="parameter", variability="fixed", initial="exact",
                           start=float(Ts), unit="s", description="sample period of the law")])
@@ -1122,7 +1132,8 @@ def _controller_config(p: ArmParameters, ctrl: _Controller, lay: _Layout, guid: 
     arr = lambda xs: "{" + ", ".join(repr(float(x)) for x in xs) + "}"  # noqa: E731
     ints = lambda xs: "{" + ", ".join(str(int(x)) for x in xs) + "}"  # noqa: E731
     big = 1.7976931348623157e308
-    tau_max = [min(float(st.tau_max[i]), big) for i in (0, 1)]
+    n = p.n_links
+    tau_max = [min(float(st.tau_max[i]), big) for i in range(n)]
     lines = [_config_header(p, _layout(p, 2), guid).replace("#endif /* ARM_CONFIG_H */", ""),
              "/* ---- controller FMU (flexctl.fmu.build_controller) ---- */",
              "#define ARM_MODEL_CONTROLLER 1",
@@ -1135,7 +1146,7 @@ def _controller_config(p: ArmParameters, ctrl: _Controller, lay: _Layout, guid: 
              f"#define CTRL_GAIN_COUNT {ints(e[1] for e in ctrl.entries)}",
              f"#define CTRL_GAIN_POSITIVE {ints(ctrl.positive)}",
              "#define CTRL_GAIN_NAMES {" + ", ".join(_c_string(v.name) for v in ctrl.params) + "}",
-             f"#define CTRL_REF_START {arr(v.start for v in lay.variables[b['REF'][0]:b['REF'][0] + 6])}",
+             f"#define CTRL_REF_START {arr(v.start for v in lay.variables[b['REF'][0]:b['REF'][0] + 3 * n])}",
              f"#define CTRL_TS_START {lay.variables[b['TS'][0]].start!r}",
              f"#define CTRL_VR_INPUT {b['INPUT'][0]}", f"#define CTRL_VR_OUTPUT {b['OUTPUT'][0]}",
              f"#define CTRL_VR_GAIN {b['GAIN'][0]}", f"#define CTRL_VR_REF {b['REF'][0]}",
@@ -1253,17 +1264,17 @@ def build_controller(path: str | os.PathLike, controller: str = "sta", gains: Ma
     >>> {v.name: float(v.start) for v in md.modelVariables if v.name.startswith("k1")}
     {'k1[0]': 12.0, 'k1[1]': 12.0}
     """
-    from .reference import per_joint
 
     version = _version(fmi_version)
     out = Path(path)
     if out.suffix != ".fmu":
         raise ValueError(f"flexctl.fmu.build_controller: path must end in .fmu, got {str(out)!r}")
     p = _params(nominal)
-    ref = np.concatenate([per_joint("theta0", theta0), per_joint("thetaF", thetaF),
-                          per_joint("tf", tf, positive=True)])
+    from .engine import reference_vector
+
+    ref = reference_vector(theta0, thetaF, tf, p.n_links)
     ctrl = _controller(controller, gains, p, Ts)
-    lay = _controller_layout(ctrl, p.n_modes, float(Ts), ref)
+    lay = _controller_layout(ctrl, p, float(Ts), ref)
     src, hdr = source_dir(), fmi_headers_dir()
     glue = f"fmi{version}.c"
     missing = [f for f in _CTRL_STATIC_SOURCES if not (src / f).is_file()]

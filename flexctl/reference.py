@@ -44,8 +44,8 @@ SCALINGS = ("torque", "acceleration")
 
 
 def per_joint(name: str, value: float | Sequence[float], positive: bool = False,
-              nonnegative: bool = False) -> np.ndarray:
-    """Validate a per-joint value: a scalar (used for both joints) or shape (2,), finite.
+              nonnegative: bool = False, n_joints: int = 2) -> np.ndarray:
+    """Validate a per-joint value: a scalar (used for every joint) or shape (n_joints,), finite.
 
     Raises
     ------
@@ -58,12 +58,14 @@ def per_joint(name: str, value: float | Sequence[float], positive: bool = False,
     >>> from flexctl.reference import per_joint
     >>> per_joint("tf", 3.0, positive=True).tolist()
     [3.0, 3.0]
+    >>> per_joint("thetaF", [0.5, 0.4, 0.3], n_joints=3).tolist()
+    [0.5, 0.4, 0.3]
     """
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 0:
-        arr = np.full(2, float(arr))
-    if arr.shape != (2,):
-        raise ValueError(f"{name} must be a scalar or have shape (2,), got shape {arr.shape}")
+        arr = np.full(n_joints, float(arr))
+    if arr.shape != (n_joints,):
+        raise ValueError(f"{name} must be a scalar or have shape ({n_joints},), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr}")
     if positive and not np.all(arr > 0):

@@ -13,6 +13,7 @@
 
 #define NQ ARM_NQ
 #define NX ARM_NX
+#define NL CTRL_NL
 
 /* Lane l of an entry-major array (NX x W) to and from a state vector. */
 static void lane_get(const double *a, int l, int W, double x[NX])
@@ -101,8 +102,7 @@ static void controller_init(ArmController *c, const EngineLaw *law, const ArmDat
     c->decoupling = (CtrlDecoupling)law->decoupling;
     c->inputs = (CtrlNetworkInput)law->inputs;
     c->prediction = law->prediction;
-    c->tau_max[0] = law->tau_max[0];
-    c->tau_max[1] = law->tau_max[1];
+    for (i = 0; i < NL; i++) c->tau_max[i] = law->tau_max[i];
     for (i = 0; i < 5; i++) c->singletons[i] = law->singletons[i];
     for (i = 0; i < ng; i++) c->g[i] = gains[i];
     arm_model_init_data(&c->model, model_data, model_p);
@@ -140,11 +140,11 @@ void engine_measure(const EngineSensors *s, const double x[NX], const double *no
         dqm[i] = x[NQ + i];
     }
     if (s && s->quantum > 0.0)
-        for (i = 0; i < 2; i++) qm[i] = s->quantum * rint(x[i] / s->quantum);
+        for (i = 0; i < NL; i++) qm[i] = s->quantum * rint(x[i] / s->quantum);
     if (noise)
         for (i = 0; i < ARM_ND; i++) {
-            qm[2 + i] = x[2 + i] + noise[i];
-            dqm[2 + i] = x[NQ + 2 + i] + noise[ARM_ND + i];
+            qm[NL + i] = x[NL + i] + noise[i];
+            dqm[NL + i] = x[NQ + NL + i] + noise[ARM_ND + i];
         }
 }
 
@@ -154,7 +154,7 @@ typedef struct {
     ArmData data;
     ArmModel plant;
     ArmController c;
-    double x[NX], z[CTRL_MAX_STATES], held[2], u[ARM_NU];
+    double x[NX], z[CTRL_MAX_STATES], held[NL], u[ARM_NU];
 } EngineLane;
 
 /* Start run b on lane L. */
@@ -168,7 +168,7 @@ static void lane_start(const EngineBatch *a, EngineLane *L, int b)
     controller_init(&L->c, a->law, a->model, a->model_p, a->gains + (long)b * a->ng);
     memcpy(L->x, a->x0 + (long)b * NX, sizeof L->x);
     for (i = 0; i < a->nz; i++) L->z[i] = a->z0[(long)b * a->nz + i];
-    L->held[0] = L->held[1] = 0.0;
+    for (i = 0; i < NL; i++) L->held[i] = 0.0;
     a->status[b] = ARM_OK;
     a->k_fail[b] = -1;
     fill_nan(a->x_fail + (long)b * NX, NX);
@@ -184,17 +184,17 @@ static void lane_finish(const EngineBatch *a, EngineLane *L)
 }
 
 /* The controller's part of sample k of lane L's run: the reference at t[k] (r_samples[k] if given,
- * nt x 6 shared by the runs, else eq. 41 of ref); with sensors or noise the controller reads the
+ * nt x 3 NL shared by the runs, else eq. 41 of ref); with sensors or noise the controller reads the
  * measurement (engine_measure), and with a delay the torque is applied one sample late. Records
  * the sample and sets L->u; returns 0 if the controller failed (the run then ends). */
 static int lane_control(const EngineBatch *a, EngineLane *L)
 {
-    int b = L->b, k = L->k, nt = a->nt;
+    int b = L->b, k = L->k, nt = a->nt, i;
     long rec = (long)b * nt + k;
-    double r[6], tau[2], s[2], qm[NQ], dqm[NQ];
+    double r[3 * NL], tau[NL], s[NL], qm[NQ], dqm[NQ];
     ArmResult res;
-    if (a->r_samples) memcpy(r, a->r_samples + (long)k * 6, sizeof r);
-    else ctrl_reference(a->t[k], a->ref, a->ref + 2, a->ref + 4, r);
+    if (a->r_samples) memcpy(r, a->r_samples + (long)k * 3 * NL, sizeof r);
+    else ctrl_reference(a->t[k], a->ref, a->ref + NL, a->ref + 2 * NL, r);
     if (a->sensors || a->noise) {
         const double *nk = a->noise ? a->noise + ((long)b * nt + k) * 2 * ARM_ND : NULL;
         engine_measure(a->sensors, L->x, nk, qm, dqm);
@@ -210,19 +210,18 @@ static int lane_control(const EngineBatch *a, EngineLane *L)
         memcpy(a->x_fail + (long)b * NX, L->x, sizeof L->x);
         return 0;
     }
-    if (a->sensors && a->sensors->delay) {  /* apply the torque of the previous sample, keep this one */
-        double t0 = tau[0], t1 = tau[1];
-        tau[0] = L->held[0];
-        tau[1] = L->held[1];
-        L->held[0] = t0;
-        L->held[1] = t1;
+    if (a->sensors && a->sensors->delay)    /* apply the torque of the previous sample, keep this one */
+        for (i = 0; i < NL; i++) {
+            double now = tau[i];
+            tau[i] = L->held[i];
+            L->held[i] = now;
+        }
+    if (a->tau_out) memcpy(a->tau_out + rec * NL, tau, sizeof tau);
+    if (a->s_out) memcpy(a->s_out + rec * NL, s, sizeof s);
+    for (i = 0; i < NL; i++) {
+        L->u[i] = tau[i];
+        L->u[NL + i] = a->d[((long)b * NL + i) * nt + k];
     }
-    if (a->tau_out) memcpy(a->tau_out + rec * 2, tau, sizeof tau);
-    if (a->s_out) memcpy(a->s_out + rec * 2, s, sizeof s);
-    L->u[0] = tau[0];
-    L->u[1] = tau[1];
-    L->u[2] = a->d[(long)b * 2 * nt + k];
-    L->u[3] = a->d[(long)b * 2 * nt + nt + k];
     return 1;
 }
 
@@ -313,8 +312,8 @@ static int engine_run(int nb, int nt, const double *t, double Ts, int substeps, 
     memcpy(&model, model_data, sizeof model);
     fill_nan(q_out, (long)nb * nt * NQ);
     fill_nan(dq_out, (long)nb * nt * NQ);
-    fill_nan(tau_out, (long)nb * nt * 2);
-    fill_nan(s_out, (long)nb * nt * 2);
+    fill_nan(tau_out, (long)nb * nt * NL);
+    fill_nan(s_out, (long)nb * nt * NL);
     a.nt = nt; a.substeps = substeps; a.ng = ctrl_n_gains(law->kind); a.nz = ctrl_n_states(law->kind);
     a.Ts = Ts; a.t = t; a.plant_data = plant_data; a.plant_p = plant_p; a.gains = gains; a.ref = ref;
     a.r_samples = r_samples; a.sensors = sensors; a.noise = noise; a.x0 = x0; a.z0 = z0; a.d = d; a.law = law; a.model = &model;
@@ -420,8 +419,10 @@ int engine_controller_eval(const EngineLaw *law, const double *model_data, const
 
 void engine_reference(double t, const double *ref, double *r)
 {
-    ctrl_reference(t, ref, ref + 2, ref + 4, r);
+    ctrl_reference(t, ref, ref + NL, ref + 2 * NL, r);
 }
+
+int engine_nl(void) { return NL; }
 
 const char *engine_result_text(int code)
 {

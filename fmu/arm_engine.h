@@ -28,24 +28,25 @@
 typedef struct {
     int kind, decoupling, inputs;  /* CtrlKind, CtrlDecoupling, CtrlNetworkInput */
     double prediction;             /* [s] */
-    double tau_max[2];             /* [N m], INFINITY = none */
+    double tau_max[CTRL_NL];       /* [N m] per joint, INFINITY = none */
     double singletons[5];
 } EngineLaw;
 
 /*
+ * NL = ARM_NL joints (arm_config.h).
  * nb runs, nt samples at times t[nt] (uniform, step Ts), `substeps` RK4 steps per sample.
  *   plant_data  nb x ARM_DATA_SIZE   true plant of each run (ArmData layout)
  *   plant_p     nb x ARM_NP          its tunable parameters
  *   model_data  ARM_DATA_SIZE        the controller's nominal model (shared)
  *   model_p     ARM_NP
  *   gains       nb x ctrl_n_gains    per-run gains
- *   ref         6                    theta0[2], thetaF[2], tf[2] of eq. 41
+ *   ref         3 NL                 theta0[NL], thetaF[NL], tf[NL] of eq. 41
  *   x0          nb x ARM_NX          initial plant state [q, dq]
  *   z0          nb x nz              initial controller states
- *   d           nb x 2 x nt          disturbance torques
+ *   d           nb x NL x nt         disturbance torques
  * out (each may be NULL to skip recording; records are NaN after a failure):
  *   q_out, dq_out  nb x nt x ARM_NQ  plant state at t_k
- *   tau_out, s_out nb x nt x 2       torque applied over [t_k, t_k+1), sliding variables
+ *   tau_out, s_out nb x nt x NL      torque applied over [t_k, t_k+1), sliding variables
  *   z_out          nb x nz           controller states at the end (or at the failure)
  *   status         nb                ARM_OK or the failure code (see above)
  *   k_fail         nb                sample whose step failed, -1 if none
@@ -64,7 +65,7 @@ int arm_engine_run(int nb, int nt, const double *t, double Ts, int substeps, con
                    double *s_out, double *z_out, int *status, int *k_fail, double *x_fail, int n_threads);
 
 /* arm_engine_run with the reference given per sample instead of eq. 41 (e.g. an input-shaped
- * reference, flexctl.shaping): r_samples is nt x 6, [theta_d[2], dtheta_d[2], ddtheta_d[2]] at
+ * reference, flexctl.shaping): r_samples is nt x 3 NL, [theta_d[NL], dtheta_d[NL], ddtheta_d[NL]] at
  * t[k], shared by the nb runs. The controller reads r_samples[k] where arm_engine_run reads
  * ctrl_reference(t[k]); nothing else differs. */
 int arm_engine_run_sampled(int nb, int nt, const double *t, double Ts, int substeps, const EngineLaw *law,
@@ -120,8 +121,10 @@ int engine_controller_eval(const EngineLaw *law, const double *model_data, const
                            const double *r, double *tau, double *s, double *rate);
 int engine_n_gains(int kind);
 int engine_n_states(int kind);
-/* Eq. 41 at t for ref = [theta0[2], thetaF[2], tf[2]]: r = [theta_d, dtheta_d, ddtheta_d]. */
+/* Eq. 41 at t for ref = [theta0[NL], thetaF[NL], tf[NL]]: r = [theta_d, dtheta_d, ddtheta_d]. */
 void engine_reference(double t, const double *ref, double *r);
+/* The number of joints NL (ARM_NL) the library was built for. */
+int engine_nl(void);
 const char *engine_result_text(int code);
 
 #endif /* ARM_ENGINE_H */

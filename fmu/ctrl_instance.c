@@ -3,6 +3,7 @@
  * arm_control.c (see ctrl_instance.h for the sampling rule). The model-independent half
  * is fmi_common.c. No control law here. */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "arm_instance.h"
@@ -12,11 +13,12 @@ static const int gain_first[CTRL_N_GAIN_PARAMS] = CTRL_GAIN_FIRST;    /* first e
 static const int gain_count[CTRL_N_GAIN_PARAMS] = CTRL_GAIN_COUNT;    /* 1 or 2 entries */
 static const int gain_positive[CTRL_N_GAIN_PARAMS] = CTRL_GAIN_POSITIVE;
 static const char *const gain_name[CTRL_N_GAIN_PARAMS] = CTRL_GAIN_NAMES;
-static const double ref_start[6] = CTRL_REF_START;
+static const double ref_start[3 * CTRL_NL] = CTRL_REF_START;
+#define NL CTRL_NL
 
 void arm_instance_reset(ArmInstance *a)
 {
-    static const double tau_max[2] = CTRL_TAU_MAX, singletons[5] = CTRL_SINGLETONS;
+    static const double tau_max[CTRL_NL] = CTRL_TAU_MAX, singletons[5] = CTRL_SINGLETONS;
     ArmState *s = &a->s;
     memset(s, 0, sizeof *s);
     s->Ts = CTRL_TS_START;
@@ -52,13 +54,13 @@ static int at_sample(const ArmState *s, long k, double t)
 static void split_inputs(const ArmState *s, double q[ARM_NQ], double dq[ARM_NQ])
 {
     int i;
-    for (i = 0; i < 2; i++) {
+    for (i = 0; i < NL; i++) {
         q[i] = s->u[i];
-        dq[i] = s->u[2 + i];
+        dq[i] = s->u[NL + i];
     }
     for (i = 0; i < ARM_ND; i++) {
-        q[2 + i] = s->u[4 + i];
-        dq[2 + i] = s->u[4 + ARM_ND + i];
+        q[NL + i] = s->u[2 * NL + i];
+        dq[NL + i] = s->u[2 * NL + ARM_ND + i];
     }
 }
 
@@ -74,11 +76,11 @@ static ArmStatus law_failed(const ArmInstance *a, const char *where, ArmResult r
 static ArmStatus refresh_outputs(ArmInstance *a)
 {
     ArmState *s = &a->s;
-    double q[ARM_NQ], dq[ARM_NQ], r[6], rate[CTRL_MAX_STATES];
+    double q[ARM_NQ], dq[ARM_NQ], r[3 * NL], rate[CTRL_MAX_STATES];
     ArmResult res;
     if (s->outputs_current || !at_sample(s, s->k, s->time)) return ARM_STATUS_OK;
     split_inputs(s, q, dq);
-    ctrl_reference(sample_time(s, s->k), s->ref, s->ref + 2, s->ref + 4, r);
+    ctrl_reference(sample_time(s, s->k), s->ref, s->ref + NL, s->ref + 2 * NL, r);
     res = ctrl_evaluate(&s->c, s->z, q, dq, r, s->tau, s->s, rate);
     if (res != ARM_OK) return law_failed(a, "GetReal", res, s->time);
     s->outputs_current = 1;
@@ -97,12 +99,12 @@ static ArmStatus value_of(ArmInstance *a, unsigned vr, double *v)
     ArmState *s = &a->s;
     if (in_block(vr, CTRL_VR_INPUT, 2 * ARM_NQ)) {
         *v = s->u[vr - CTRL_VR_INPUT];
-    } else if (in_block(vr, CTRL_VR_OUTPUT, 4)) {
+    } else if (in_block(vr, CTRL_VR_OUTPUT, 2 * NL)) {
         if (refresh_outputs(a) != ARM_STATUS_OK) return ARM_STATUS_ERROR;
-        *v = vr - CTRL_VR_OUTPUT < 2 ? s->tau[vr - CTRL_VR_OUTPUT] : s->s[vr - CTRL_VR_OUTPUT - 2];
+        *v = vr - CTRL_VR_OUTPUT < NL ? s->tau[vr - CTRL_VR_OUTPUT] : s->s[vr - CTRL_VR_OUTPUT - NL];
     } else if (in_block(vr, CTRL_VR_GAIN, CTRL_N_GAIN_PARAMS)) {
         *v = s->c.g[gain_first[vr - CTRL_VR_GAIN]];
-    } else if (in_block(vr, CTRL_VR_REF, 6)) {
+    } else if (in_block(vr, CTRL_VR_REF, 3 * NL)) {
         *v = s->ref[vr - CTRL_VR_REF];
     } else if (vr == CTRL_VR_TS) {
         *v = s->Ts;
@@ -137,7 +139,7 @@ static ArmStatus reject(const ArmInstance *a, unsigned vr, const char *rule, dou
 /* Check one assignment without performing it. */
 static ArmStatus check_set(ArmInstance *a, unsigned vr, double v, ArmSetPhase phase)
 {
-    static const char *const ref_names[6] = {"theta0[0]", "theta0[1]", "thetaF[0]", "thetaF[1]", "tf[0]", "tf[1]"};
+    static const char *const ref_names[3] = {"theta0", "thetaF", "tf"};
     char rule[96];
     if (!isfinite(v)) return reject(a, vr, "the value must be finite", v);
     if (in_block(vr, CTRL_VR_INPUT, 2 * ARM_NQ)) return ARM_STATUS_OK;
@@ -150,11 +152,10 @@ static ArmStatus check_set(ArmInstance *a, unsigned vr, double v, ArmSetPhase ph
         }
         return ARM_STATUS_OK;
     }
-    if (in_block(vr, CTRL_VR_REF, 6)) {
+    if (in_block(vr, CTRL_VR_REF, 3 * NL)) {
         int k = (int)(vr - CTRL_VR_REF);
-        if (k >= 4 && !(v > 0.0)) {
-            strcpy(rule, ref_names[k]);
-            strcat(rule, " must be > 0");
+        if (k >= 2 * NL && !(v > 0.0)) {
+            snprintf(rule, sizeof rule, "%s[%d] must be > 0", ref_names[k / NL], k % NL);
             return reject(a, vr, rule, v);
         }
         return ARM_STATUS_OK;
@@ -187,7 +188,7 @@ ArmStatus arm_set_real(ArmInstance *a, const unsigned vr[], size_t n, const doub
         } else if (in_block(r, CTRL_VR_GAIN, CTRL_N_GAIN_PARAMS)) {
             int k = (int)(r - CTRL_VR_GAIN), j;
             for (j = 0; j < gain_count[k]; j++) s->c.g[gain_first[k] + j] = values[i];
-        } else if (in_block(r, CTRL_VR_REF, 6)) {
+        } else if (in_block(r, CTRL_VR_REF, 3 * NL)) {
             s->ref[r - CTRL_VR_REF] = values[i];
         } else {
             s->Ts = values[i];
@@ -259,6 +260,23 @@ ArmStatus arm_set_tolerance(ArmInstance *a, double tolerance)
 
 /* ------------------------------------------------------------ co-simulation */
 
+/* The log line of a sample: "sample t = ...: tau = [...], s = [...]" (NL entries each). */
+static void log_sample(const ArmInstance *a, double tk)
+{
+    char buf[48 * (2 * NL + 1)];
+    size_t n;
+    int i, k;
+    n = (size_t)snprintf(buf, sizeof buf, "sample t = %.17g:", tk);
+    for (k = 0; k < 2; k++) {
+        const double *v = k == 0 ? a->s.tau : a->s.s;
+        for (i = 0; i < NL && n < sizeof buf; i++)
+            n += (size_t)snprintf(buf + n, sizeof buf - n, "%s%.6g", i == 0 ? (k == 0 ? " tau = [" : ", s = [") : ", ",
+                                  v[i]);
+        if (n < sizeof buf) n += (size_t)snprintf(buf + n, sizeof buf - n, "]");
+    }
+    arm_log(a, ARM_STATUS_OK, ARM_CAT_logSolver, "%s", buf);
+}
+
 ArmStatus arm_do_step(ArmInstance *a, double t, double H)
 {
     ArmState *s = &a->s, saved = a->s;
@@ -276,18 +294,17 @@ ArmStatus arm_do_step(ArmInstance *a, double t, double H)
     }
     /* every sample instant in [t, t + H), inputs held */
     while (sample_time(s, s->k) < end - 1e-9 * s->Ts) {
-        double q[ARM_NQ], dq[ARM_NQ], r[6], tk = sample_time(s, s->k);
+        double q[ARM_NQ], dq[ARM_NQ], r[3 * NL], tk = sample_time(s, s->k);
         ArmResult res;
         split_inputs(s, q, dq);
-        ctrl_reference(tk, s->ref, s->ref + 2, s->ref + 4, r);
+        ctrl_reference(tk, s->ref, s->ref + NL, s->ref + 2 * NL, r);
         res = ctrl_step(&s->c, s->z, q, dq, r, s->Ts, s->tau, s->s);
         if (res != ARM_OK) {
             *s = saved;           /* leave the state as it was before the call */
             a->model_failed = 1;
             return law_failed(a, "DoStep", res, tk);
         }
-        arm_log(a, ARM_STATUS_OK, ARM_CAT_logSolver, "sample t = %.17g: tau = [%.6g, %.6g], s = [%.6g, %.6g]",
-                tk, s->tau[0], s->tau[1], s->s[0], s->s[1]);
+        log_sample(a, tk);
         s->k++;
     }
     s->time = end;

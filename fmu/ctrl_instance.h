@@ -7,8 +7,8 @@
  * no control law of its own. Its variables, in value-reference blocks of the
  * generated arm_config.h:
  *
- *   inputs      theta[0..1], dtheta[0..1], delta[*], ddelta[*]  (plant output names)
- *   outputs     tau[0..1], s[0..1]
+ *   inputs      theta[0..NL-1], dtheta[0..NL-1], delta[*], ddelta[*]  (plant output names)
+ *   outputs     tau[0..NL-1], s[0..NL-1]      (NL = ARM_NL joints)
  *   parameters  the law's gains (tunable), the reference theta0, thetaF, tf
  *               (tunable), the sample period Ts (fixed)
  *   time        the independent variable
@@ -36,10 +36,10 @@ typedef struct {
     double start_time;           /* t_start of the sample grid [s] */
     double Ts;                   /* sample period [s] */
     double u[2 * ARM_NQ];        /* inputs: theta, dtheta, delta, ddelta */
-    double ref[6];               /* eq. 41: theta0[2], thetaF[2], tf[2] */
+    double ref[3 * CTRL_NL];     /* eq. 41: theta0[NL], thetaF[NL], tf[NL] */
     ArmController c;             /* law, gains, nominal model */
     double z[CTRL_MAX_STATES];   /* controller states */
-    double tau[2], s[2];         /* outputs */
+    double tau[CTRL_NL], s[CTRL_NL];  /* outputs */
     long k;                      /* index of the next sample instant to apply */
     int outputs_current;         /* tau, s are the law at the current sample instant and inputs */
 } ArmState;
