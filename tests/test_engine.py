@@ -271,3 +271,213 @@ def test_lanes_threads_and_batch_composition_do_not_change_a_run():
             for f in ("theta", "delta", "tau", "s", "controller_states", "t_diverged"):
                 assert np.array_equal(getattr(batch, f)[b], getattr(one, f)[0], equal_nan=True), f
             assert batch.message[b] == one.message[0]
+
+
+# ------------------------------------------------ the C laws for three joints
+# The arm model of this build has two links, so the C laws are compiled for ARM_NL = 3 against a
+# test model (tests/control_model_double.c: constant B, quadratic h, diagonal K and D, viscous
+# friction) and checked against the laws written out here by hand from the paper's equations.
+_NL3, _ND3 = 3, 3                          # three links, one mode each
+_NQ3 = _NL3 + _ND3
+
+
+@pytest.fixture(scope="module")
+def laws3(tmp_path_factory):
+    import ctypes
+    import re
+    import subprocess
+    from pathlib import Path
+
+    from flexctl import fmu
+
+    cc = fmu.require_compiler()
+    tmp = tmp_path_factory.mktemp("laws3")
+    (tmp / "arm_config.h").write_text(
+        "#define ARM_N_MODES 1\n#define ARM_NQ 6\n#define ARM_NL 3\n#define ARM_ND 3\n#define ARM_NX 12\n"
+        "#define ARM_NU 6\n#define ARM_NY 1\n#define ARM_NP 1\n#ifndef M_PI\n#define M_PI 3.14159265358979323846\n"
+        "#endif\n")
+    src = fmu.source_dir()
+    for name in ("arm_control.h", "arm_control.c"):
+        (tmp / name).write_bytes((src / name).read_bytes())
+    # the per-link arrays of the model header sized ARM_NL, as the n-link model declares them (a no-op then)
+    header = (src / "arm_model.h").read_text()
+    (tmp / "arm_model.h").write_text(re.sub(r"\b(length|w_max|link_mass|f|w|wp|angles)\[2\]", r"\1[ARM_NL]",
+                                            header))
+    lib = tmp / "laws3.so"
+    cmd = [cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-O2", "-D_DEFAULT_SOURCE", "-shared",
+           f"-I{tmp}", "-o", str(lib), str(tmp / "arm_control.c"),
+           str(Path(__file__).with_name("control_model_double.c")), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    so = ctypes.CDLL(str(lib))
+    so.double_step.argtypes = [ctypes.c_int] * 3 + [ctypes.c_double] + [ctypes.c_void_p] * 8 + \
+        [ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
+    so.double_set.argtypes = [ctypes.c_void_p] * 4
+    so.double_reference.argtypes = [ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(_NQ3, _NQ3))
+    model = {"B": A @ A.T + _NQ3 * np.eye(_NQ3), "c": rng.uniform(0.1, 1.0, _NQ3),
+             "Kd": np.r_[0.0, 0.0, 0.0, rng.uniform(50.0, 200.0, _ND3)],
+             "G": rng.normal(size=(_ND3, _NQ3, _NQ3)), "viscous": 0.3,
+             "Dd": 0.01 * np.arange(1, _NQ3 + 1)}
+    model["G"] = model["G"] + model["G"].transpose(0, 2, 1)
+    keep = [np.ascontiguousarray(model[k], dtype=float) for k in ("B", "c", "Kd", "G")]
+    so.double_set(*(a.ctypes.data for a in keep))
+    so.keep, so.model = keep, model
+    return so
+
+
+def _step3(so, kind, gains, z, q, dq, r, decoupling=0, inputs=0, prediction=0.0, tau_max=np.inf,
+           singletons=np.zeros(5), Ts=1e-3):
+    arrs = [np.array(a, dtype=float) for a in            # copies: z is updated in place
+            (np.broadcast_to(tau_max, (_NL3,)), singletons, gains, [so.model["viscous"]], z, q, dq, r)]
+    tau, s = np.zeros(_NL3), np.zeros(_NL3)
+    code = so.double_step(kind, decoupling, inputs, prediction, *(a.ctypes.data for a in arrs), Ts,
+                          tau.ctypes.data, s.ctypes.data)
+    assert code == 0
+    return tau, s, arrs[4]          # z after the step
+
+
+def _hand_equivalent(model, q, dq, decoupling):
+    """M and h of the three decouplings, from the block equations of the test model."""
+    nl = _NL3
+
+    def forces(q, dq):
+        n = model["c"] * dq ** 2 + model["Dd"] * dq + model["Kd"] * q
+        n[:nl] += model["viscous"] * dq[:nl]
+        return n
+
+    B = model["B"]
+    if decoupling in ("rigid", "collocated"):
+        q, dq = np.r_[q[:nl], np.zeros(_ND3)], np.r_[dq[:nl], np.zeros(_ND3)]
+    n = forces(q, dq)
+    if decoupling == "rigid":
+        return B[:nl, :nl], n[:nl]
+    X = np.linalg.solve(B[nl:, nl:], np.c_[B[nl:, :nl], n[nl:]])
+    M = B[:nl, :nl] - B[:nl, nl:] @ X[:, :nl]
+    h = n[:nl] if decoupling == "collocated" else n[:nl] - B[:nl, nl:] @ X[:, nl]
+    return M, h
+
+
+def _point3(seed):
+    rng = np.random.default_rng(seed)
+    q = np.r_[rng.normal(0, 0.5, _NL3), rng.normal(0, 2e-3, _ND3)]
+    dq = np.r_[rng.normal(0, 1.0, _NL3), rng.normal(0, 2e-2, _ND3)]
+    return q, dq, rng.normal(0, 0.5, 3 * _NL3)
+
+
+def test_c_gain_layout_for_three_joints(laws3):
+    # per joint: lam, k1, k2, phi, kappa (STA), + W, lam_u, rho, s0, v_max (saturated), composite + G (NL x ND), K
+    assert [laws3.double_n_gains(k) for k in range(5)] == [15, 15, 24, 24, 3 * (6 + _ND3)]
+    assert [laws3.double_n_states(k) for k in range(5)] == [0, 3, 3, 3 * 27, 6]
+
+
+def test_c_reference_is_eq41_per_joint_for_three_joints(laws3):
+    ref = np.array([0.1, -0.2, 0.0, 0.6, 0.3, -0.4, 2.0, 3.0, 4.0])
+    r = np.zeros(9)
+    for t in (0.7, 2.5):
+        laws3.double_reference(t, ref.ctypes.data, r.ctypes.data)
+        th, dth, ddth = trajectory(t, ref[:2], ref[3:5], ref[6:8])   # joints 0, 1 of the two-joint eq. 41
+        th2, dth2, ddth2 = trajectory(t, ref[2], ref[5], ref[8])      # joint 2 alone
+        np.testing.assert_allclose(r, np.r_[th, th2[0], dth, dth2[0], ddth, ddth2[0]], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("decoupling", ["reduced", "rigid", "collocated"])
+@pytest.mark.parametrize("phi", [0.0, 0.05])
+def test_c_sta_for_three_joints_equals_hand_computation(laws3, decoupling, phi):
+    lam, k1, k2 = np.array([3.0, 4.0, 5.0]), np.array([10.0, 12.0, 14.0]), np.array([50.0, 60.0, 70.0])
+    gains = np.r_[lam, k1, k2, np.full(3, phi), np.zeros(3)]
+    pred, Ts = 5e-4, 1e-3
+    for seed in range(10):
+        q, dq, r = _point3(seed)
+        z = np.random.default_rng(100 + seed).normal(size=3)
+        tau, s, z1 = _step3(laws3, 1, gains, z, q, dq, r, decoupling=_DECOUPLING3[decoupling], prediction=pred,
+                            Ts=Ts)
+        e, de = q[:3] - r[:3], dq[:3] - r[3:6]
+        s_hand = de + lam * e
+        sw = np.sign(s_hand) if phi == 0.0 else np.clip(s_hand / phi, -1.0, 1.0)
+        v = -k1 * np.sqrt(np.abs(s_hand)) * sw + z
+        M, h = _hand_equivalent(laws3.model, q + pred * dq, dq, decoupling)
+        np.testing.assert_allclose(s, s_hand, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(tau, M @ (r[6:] - lam * de + v) + h, rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(z1, z + Ts * (-k2 * sw), rtol=1e-13, atol=1e-15)
+
+
+_DECOUPLING3 = {"reduced": 0, "rigid": 1, "collocated": 2}
+
+
+def test_c_smc_and_torque_limit_for_three_joints(laws3):
+    lam, K, kc, phi = np.array([2.0, 3.0, 4.0]), np.array([1.0, 2.0, 3.0]), np.array([4.0, 5.0, 6.0]), 0.1
+    gains = np.r_[lam, K, kc, np.full(3, phi), np.zeros(3)]
+    tau_max = np.array([np.inf, 0.5, 0.2])
+    for seed in range(10):
+        q, dq, r = _point3(seed)
+        tau, s, _ = _step3(laws3, 0, gains, np.zeros(0), q, dq, r, tau_max=tau_max)
+        e, de = q[:3] - r[:3], dq[:3] - r[3:6]
+        sh = de + lam * e
+        M, h = _hand_equivalent(laws3.model, q, dq, "reduced")
+        t = M @ (r[6:] - lam * de - K * sh - kc * np.clip(sh / phi, -1, 1)) + h
+        np.testing.assert_allclose(tau, np.clip(t, -tau_max, tau_max), rtol=1e-11, atol=1e-12)
+
+
+def test_c_saturated_sta_for_three_joints(laws3):
+    lam, W, lam_u = np.array([3.0, 3.5, 4.0]), np.array([2.0, 3.0, 4.0]), np.array([4.0, 5.0, 6.0])
+    rho, s0, v_max = np.array([0.5, 0.6, 0.7]), np.array([0.3, 0.2, 0.1]), np.array([50.0, 40.0, 30.0])
+    gains = np.r_[lam, W, lam_u, rho, s0, v_max, np.zeros(3), np.zeros(3)]
+    for seed in range(10):
+        q, dq, r = _point3(seed)
+        z = np.random.default_rng(seed).uniform(-1.5, 1.5, 3)     # |u| > 1 and < 1 both occur
+        tau, s, z1 = _step3(laws3, 2, gains, z, q, dq, r)
+        sh = dq[:3] - r[3:6] + lam * (q[:3] - r[:3])
+        u = z - lam_u * np.minimum(np.abs(sh), s0) ** rho * np.sign(sh)
+        rate = np.where(np.abs(u) > 1.0, -u, -W * np.sign(sh))
+        M, h = _hand_equivalent(laws3.model, q, dq, "reduced")
+        np.testing.assert_allclose(tau, M @ (r[6:] - lam * (dq[:3] - r[3:6]) + v_max * u) + h, rtol=1e-11,
+                                   atol=1e-12)
+        np.testing.assert_allclose(z1, z + 1e-3 * rate, rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("inputs", [0, 1, 2])
+def test_c_nfsmc_for_three_joints_has_27_product_rules(laws3, inputs):
+    lam, K, gamma, nu = np.array([2.0, 3.0, 4.0]), np.array([1.0, 1.5, 2.0]), 5.0, np.array([0.1, 0.0, 0.2])
+    spread, kf, phi_f = np.array([0.5, 0.7, 0.9]), np.array([0.3, 0.4, 0.5]), np.array([0.2, 0.3, 0.4])
+    sing = np.array([-1.0, -0.7, 0.0, 0.6, 1.0])
+    gains = np.r_[lam, K, np.full(3, gamma), nu, spread, kf, phi_f, np.zeros(3)]
+    for seed in range(6):
+        q, dq, r = _point3(seed)
+        T = np.random.default_rng(seed).normal(size=(3, 27))
+        tau, s, z1 = _step3(laws3, 3, gains, T.ravel(), q, dq, r, inputs=inputs, singletons=sing)
+        e, de = q[:3] - r[:3], dq[:3] - r[3:6]
+        sh = de + lam * e
+        x = np.clip((sh, e, de)[inputs] / spread, -1, 1)
+        mu = np.stack([np.maximum(-x, 0), 1 - np.abs(x), np.maximum(x, 0)], axis=1)     # (joint, N/Z/P)
+        W = np.einsum("i,j,k->ijk", mu[0], mu[1], mu[2]).ravel()      # rule (i, j, k) = 9 i + 3 j + k
+        Z = np.tanh(0.5 * W / W.sum())
+        fuzzy = kf * np.interp(sh / phi_f, [-1, -0.5, 0, 0.5, 1], sing)
+        v = T @ Z - K * sh - fuzzy
+        M, h = _hand_equivalent(laws3.model, q, dq, "reduced")
+        np.testing.assert_allclose(tau, M @ (r[6:] - lam * de + v) + h, rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(z1.reshape(3, 27), T - 1e-3 * gamma * (np.outer(sh, Z) + nu[:, None] * T),
+                                   rtol=1e-12, atol=1e-14)
+
+
+def test_c_composite_for_three_joints(laws3):
+    lam, k1, k2, phi = np.array([3.0, 4.0, 5.0]), np.array([10.0, 11.0, 12.0]), np.array([50, 55, 60.0]), 0.05
+    G = np.random.default_rng(9).normal(size=(3, _ND3))
+    Klin = np.array([1.0, 2.0, 3.0])
+    gains = np.r_[lam, k1, k2, np.full(3, phi), np.zeros(3), G.T.ravel(), Klin]     # G by columns
+    m = laws3.model
+    for seed in range(6):
+        q, dq, r = _point3(seed)
+        z = np.random.default_rng(seed).normal(size=6)
+        tau, s, z1 = _step3(laws3, 4, gains, z, q, dq, r)
+        dc = 0.5 * np.sin(q[1]) * np.einsum("i,kij,j->k", dq, m["G"], dq) / m["Kd"][3:]
+        gd, gdd = G @ (q[3:] - dc), G @ dq[3:]
+        de = dq[:3] - r[3:6]
+        sh = de + lam * (q[:3] - r[:3]) - gd - lam * z[3:]
+        a_r = r[6:] - lam * de + gdd + lam * gd
+        sw = np.clip(sh / phi, -1, 1)
+        v = -k1 * np.sqrt(np.abs(sh)) * sw + z[:3] - Klin * sh
+        M, h = _hand_equivalent(m, q, dq, "reduced")
+        np.testing.assert_allclose(s, sh, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(tau, M @ (a_r + v) + h, rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(z1, z + 1e-3 * np.r_[-k2 * sw, gd], rtol=1e-12, atol=1e-15)

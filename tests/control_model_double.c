@@ -1,0 +1,117 @@
+/*
+ * control_model_double.c -- a test model for fmu/arm_control.c at any ARM_NL (tests/test_engine.py).
+ *
+ * arm_control.c reaches the arm only through the functions of arm_model.h. This file gives them
+ * a model simple enough to redo by hand in the test: B(q) = A0 (constant, symmetric positive
+ * definite), h(q, dq)_i = A1[i][i] dq_i^2, K = diag(Kd), D = diag(0.01 (i + 1)), viscous joint
+ * friction f_i = p[0] dq_i, tip deflection of link i = its first delta. With it the laws, the
+ * per-joint gain layout and the Schur complement over the NL joint block are checked for a
+ * number of joints that the arm model of the build does not have yet.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "arm_control.h"
+
+static double B0[ARM_NQ * ARM_NQ], hc[ARM_NQ];
+static ArmData data;
+
+/* The model's numbers: B0 (row-major), c, Kd and the first-order G_k (composite law). */
+void double_set(const double *B, const double *c, const double *Kd, const double *G)
+{
+    memset(&data, 0, sizeof data);
+    memcpy(B0, B, sizeof B0);
+    memcpy(hc, c, sizeof hc);
+    memcpy(data.Kd, Kd, sizeof data.Kd);
+    memcpy(data.G, G, sizeof data.G);
+}
+
+void arm_model_init_data(ArmModel *m, const ArmData *d, const double p[ARM_NP])
+{
+    int i;
+    m->d = d;
+    memcpy(m->p, p, sizeof m->p);
+    for (i = 0; i < ARM_NQ; i++) m->Dd[i] = 0.01 * (i + 1);
+    m->has_friction = p[0] != 0.0;
+}
+
+void arm_mass_matrix(const ArmModel *m, const double q[ARM_NQ], double B[ARM_NQ * ARM_NQ])
+{
+    (void)q;
+    (void)m;
+    memcpy(B, B0, sizeof B0);
+}
+
+void arm_bias_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ], double h[ARM_NQ])
+{
+    int i;
+    (void)q;
+    (void)m;
+    for (i = 0; i < ARM_NQ; i++) h[i] = hc[i] * dq[i] * dq[i];
+}
+
+void arm_friction(const ArmModel *m, const double dq[ARM_NQ], double f[ARM_NL])
+{
+    int i;
+    for (i = 0; i < ARM_NL; i++) f[i] = m->p[0] * dq[i];
+}
+
+void arm_tip_deflections(const ArmModel *m, const double q[ARM_NQ], double w[ARM_NL])
+{
+    int i;
+    (void)m;
+    for (i = 0; i < ARM_NL; i++) w[i] = q[ARM_NL + i];
+}
+
+int arm_cholesky_factor(double *A, int n)
+{
+    int i, j, k;
+    for (j = 0; j < n; j++) {
+        double s = A[j * n + j];
+        for (k = 0; k < j; k++) s -= A[j * n + k] * A[j * n + k];
+        if (!(s > 0.0)) return 0;
+        A[j * n + j] = sqrt(s);
+        for (i = j + 1; i < n; i++) {
+            double t = A[i * n + j];
+            for (k = 0; k < j; k++) t -= A[i * n + k] * A[j * n + k];
+            A[i * n + j] = t / A[j * n + j];
+        }
+    }
+    return 1;
+}
+
+void arm_cholesky_solve(const double *L, double *b, int n)
+{
+    int i, k;
+    for (i = 0; i < n; i++) {
+        for (k = 0; k < i; k++) b[i] -= L[i * n + k] * b[k];
+        b[i] /= L[i * n + i];
+    }
+    for (i = n - 1; i >= 0; i--) {
+        for (k = i + 1; k < n; k++) b[i] -= L[k * n + i] * b[k];
+        b[i] /= L[i * n + i];
+    }
+}
+
+/* The test's entry point: one controller from flat arrays, ctrl_step (rate = the state change / Ts). */
+int double_step(int kind, int decoupling, int inputs, double prediction, const double *tau_max,
+                const double *singletons, const double *gains, const double *p, double *z, const double *q,
+                const double *dq, const double *r, double Ts, double *tau, double *s)
+{
+    ArmController c;
+    int i;
+    memset(&c, 0, sizeof c);
+    c.kind = (CtrlKind)kind;
+    c.decoupling = (CtrlDecoupling)decoupling;
+    c.inputs = (CtrlNetworkInput)inputs;
+    c.prediction = prediction;
+    for (i = 0; i < ARM_NL; i++) c.tau_max[i] = tau_max[i];
+    for (i = 0; i < 5; i++) c.singletons[i] = singletons[i];
+    for (i = 0; i < ctrl_n_gains(kind); i++) c.g[i] = gains[i];
+    arm_model_init_data(&c.model, &data, p);
+    return (int)ctrl_step(&c, z, q, dq, r, Ts, tau, s);
+}
+
+int double_n_gains(int kind) { return ctrl_n_gains(kind); }
+int double_n_states(int kind) { return ctrl_n_states(kind); }
+void double_reference(double t, const double *ref, double *r) { ctrl_reference(t, ref, ref + ARM_NL, ref + 2 * ARM_NL, r); }
