@@ -1,5 +1,6 @@
 """The benchmark command: it runs and prints a table (timings are never asserted)."""
 
+import numpy as np
 import pytest
 
 from flexctl import bench
@@ -43,3 +44,18 @@ def test_engine_batch_throughput_is_runs_per_second():
 
     rate = batch_throughput(1, nb=2, name="SMC")
     assert math.isfinite(rate) and rate > 0
+
+
+def test_links_suite_times_the_two_link_arm_and_says_why_not_for_three():
+    """One row per arm of the links suite: a time, or 'unavailable' with the reason (never silently absent)."""
+    from flexctl.benchmarks import links
+
+    rows = links.run(1)
+    by_arm = {name: [r for r in rows if name in r.name] for name in links.ARMS}
+    two = by_arm["two-link (paper, first-order)"]
+    assert len(two) == 1 and two[0].unit == "ms" and 0 < two[0].value < float("inf")
+    for name, found in by_arm.items():
+        assert len(found) == 1, name
+        assert np.isfinite(found[0].value) or found[0].note.startswith("unavailable: ")
+    ratio = [r for r in rows if "three-link / two-link" in r.name]
+    assert len(ratio) == int(all(np.isfinite(f[0].value) for f in by_arm.values()))

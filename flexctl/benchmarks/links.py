@@ -1,0 +1,70 @@
+"""The engine against the number of links: one 10 s STA closed loop of the two- and the three-link arm.
+
+One run of `flexctl.engine.run` (1 kHz, 10 s, eq. 41 move of every joint
+from 0 to 0.5 rad in 3 s, no disturbance, one thread, trajectories
+recorded) of the super-twisting law on the paper's two-link arm (first-order
+model) and on three 0.5 m paper links of 2 modes each (exact model); the
+target of issue 16 is a three-link run at most 3 times the two-link one.
+A row whose arm the compiled engine or the laws cannot run yet says why
+instead of a time.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..bench import Row, median_time
+from ..params import ArmParameters
+
+__all__ = ["run", "sta_run_time", "ARMS"]
+
+#: the measured arms: the paper's two-link arm and three paper links (0.5 m, 2 modes each)
+ARMS = {"two-link (paper, first-order)": ArmParameters(model="first_order"),
+        "three-link (3 x 0.5 m, 2 modes each, exact)": ArmParameters.uniform(3, model="exact")}
+#: 10 s at 1 kHz
+_T = np.arange(10001) * 1e-3
+
+
+def sta_run_time(params: ArmParameters, repeats: int) -> float:
+    """Median wall time [s] of one 10 s STA closed loop of the arm `params` on the engine (one thread).
+
+    Raises whatever the engine or the law raises for an arm they cannot run.
+    """
+    from ..controllers import super_twisting
+    from ..engine import law_spec, pack_gains, reference_vector, run
+
+    law = super_twisting(params, dt=1e-3).law
+    spec = law_spec(law)
+    n, nq = params.n_links, params.n_links + params.n_delta
+    gains = pack_gains(spec, law.defaults)[None]
+    d, x0 = np.zeros((1, n, _T.size)), np.zeros((1, 2 * nq))
+    z0 = np.asarray(law.initial_state(), dtype=float)[None]
+    ref = reference_vector(0.0, 0.5, 3.0, n)
+
+    def once() -> None:
+        out = run(spec, _T, gains, d, x0, z0, [params], ref, threads=1)
+        if out.status[0] != 0:
+            raise RuntimeError(f"the {n}-link STA run failed at sample {out.k_fail[0]} (status {out.status[0]})")
+
+    return median_time(once, max(repeats, 3))
+
+
+def run(repeats: int) -> list[Row]:
+    """The two- and three-link run times and their ratio (target <= 3)."""
+    load = "load avg {:.2f}".format(os.getloadavg()[0])
+    times: dict[str, float] = {}
+    rows = []
+    for name, params in ARMS.items():
+        try:
+            times[name] = sta_run_time(params, repeats)
+        except Exception as exc:        # noqa: BLE001 -- reported in the table, not hidden
+            rows.append(Row(f"10 s STA run on the engine, {name}", float("nan"), "ms",
+                            note=f"unavailable: {type(exc).__name__}: {str(exc)[:120]}"))
+            continue
+        rows.append(Row(f"10 s STA run on the engine, {name}", 1e3 * times[name], "ms", note=f"1 thread, {load}"))
+    two, three = (times.get(k) for k in ARMS)
+    if two and three:
+        rows.append(Row("  three-link / two-link run time", three / two, "x", 3.0, note=load))
+    return rows
