@@ -1039,7 +1039,8 @@ def controller_inputs(n_modes: int | Sequence[int] = 2, n_links: int = 2) -> lis
     >>> controller_inputs(1, n_links=3)[:4]
     ['theta[0]', 'theta[1]', 'theta[2]', 'dtheta[0]']
     """
-    return [s for s in plant_signals(n_modes, n_links).names("outputs") if s.split("[")[0] in ("theta", "dtheta", "delta", "ddelta")]
+    measured = ("theta", "dtheta", "delta", "ddelta")
+    return [s for s in plant_signals(n_modes, n_links).names("outputs") if s.split("[")[0] in measured]
 
 
 @dataclass(frozen=True)
@@ -1214,10 +1215,10 @@ def build_controller(path: str | os.PathLike, controller: str = "sta", gains: Ma
 
     The FMU runs ``ctrl_step`` / ``ctrl_reference`` of ``fmu/arm_control.c``,
     the C twins of `flexctl.controllers` and of eq. 41 that the closed-loop
-    engine runs: no second copy of a control law. Its inputs are the plant
-    outputs it needs, by the plant's names (``theta[0..1]``,
-    ``dtheta[0..1]``, ``delta[*]``, ``ddelta[*]``); its outputs are
-    ``tau[0..1]`` and ``s[0..1]``. The gains and the reference are tunable
+    engine runs: no second copy of a control law. For an arm of ``n`` links
+    (``nominal.n_links``) its inputs are the plant outputs it needs, by the
+    plant's names (``theta[0..n-1]``, ``dtheta[0..n-1]``, ``delta[*]``,
+    ``ddelta[*]``); its outputs are ``tau[0..n-1]`` and ``s[0..n-1]``. The gains and the reference are tunable
     parameters, ``Ts`` a fixed one. See ``fmu/ctrl_instance.h`` for the
     sampling rule.
 
@@ -1231,15 +1232,15 @@ def build_controller(path: str | os.PathLike, controller: str = "sta", gains: Ma
         the sampled-data blocks do).
     gains : dict, optional
         Start values of the gains, by the law's gain names (the block's
-        defaults otherwise). Per-joint gains become ``name[0]``,
-        ``name[1]``; a scalar gain (NF-SMC's ``gamma``) one parameter.
+        defaults otherwise). Per-joint gains become ``name[0]`` ..
+        ``name[n-1]``; a scalar gain (NF-SMC's ``gamma``) one parameter.
     nominal : ArmParameters or dict, optional
         The controller's nominal model of the arm (default arm).
     fmi_version : {2, 3}
     Ts : float
         Sample period [s], > 0.
-    theta0, thetaF, tf : float or pair
-        Start values of the reference parameters (eq. 41).
+    theta0, thetaF, tf : float or sequence of n floats
+        Start values of the reference parameters (eq. 41), per joint.
 
     Returns
     -------

@@ -10,7 +10,7 @@
 
 static const double gain_start[CTRL_N_G] = CTRL_G_START;
 static const int gain_first[CTRL_N_GAIN_PARAMS] = CTRL_GAIN_FIRST;    /* first entry of g */
-static const int gain_count[CTRL_N_GAIN_PARAMS] = CTRL_GAIN_COUNT;    /* 1 or 2 entries */
+static const int gain_count[CTRL_N_GAIN_PARAMS] = CTRL_GAIN_COUNT;    /* 1 or NL entries */
 static const int gain_positive[CTRL_N_GAIN_PARAMS] = CTRL_GAIN_POSITIVE;
 static const char *const gain_name[CTRL_N_GAIN_PARAMS] = CTRL_GAIN_NAMES;
 static const double ref_start[3 * CTRL_NL] = CTRL_REF_START;
