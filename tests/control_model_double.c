@@ -6,7 +6,10 @@
  * definite), h(q, dq)_i = A1[i][i] dq_i^2, K = diag(Kd), D = diag(0.01 (i + 1)), viscous joint
  * friction f_i = p[0] dq_i, tip deflection of link i = its first delta. With it the laws, the
  * per-joint gain layout and the Schur complement over the NL joint block are checked for a
- * number of joints that the arm model of the build does not have yet.
+ * number of joints that the arm model of the build does not have yet. The plant functions of the
+ * engine (arm_rhs, arm_rhs_lanes, arm_check_validity) are the same model's forward dynamics,
+ * B0 ddq = [tau + d; 0] - h - D dq - K q - [f; 0], so that the engine's sample loop for NL joints
+ * can be held to a zero-order-hold loop written in the test.
  */
 #include <math.h>
 #include <string.h>
@@ -92,6 +95,72 @@ void arm_cholesky_solve(const double *L, double *b, int n)
         b[i] /= L[i * n + i];
     }
 }
+
+static void double_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ], const double u[ARM_NL],
+                          double rhs[ARM_NQ])
+{
+    double h[ARM_NQ], f[ARM_NL];
+    int i;
+    arm_bias_forces(m, q, dq, h);
+    arm_friction(m, dq, f);
+    for (i = 0; i < ARM_NQ; i++) rhs[i] = -h[i] - m->Dd[i] * dq[i] - m->d->Kd[i] * q[i];
+    for (i = 0; i < ARM_NL; i++) rhs[i] += u[i] - f[i];
+}
+
+ArmResult arm_rhs(const ArmModel *m, const double x[ARM_NX], const double u[ARM_NU], double dx[ARM_NX])
+{
+    double L[ARM_NQ * ARM_NQ], b[ARM_NQ], w[ARM_NL];
+    int i;
+    for (i = 0; i < ARM_NL; i++) w[i] = u[i] + u[ARM_NL + i];
+    double_forces(m, x, x + ARM_NQ, w, b);
+    memcpy(L, B0, sizeof L);
+    if (!arm_cholesky_factor(L, ARM_NQ)) return ARM_NOT_POSITIVE_DEFINITE;
+    arm_cholesky_solve(L, b, ARM_NQ);
+    for (i = 0; i < ARM_NQ; i++) {
+        dx[i] = x[ARM_NQ + i];
+        dx[ARM_NQ + i] = b[i];
+    }
+    for (i = 0; i < ARM_NX; i++)
+        if (!isfinite(dx[i])) return ARM_NOT_FINITE;
+    return ARM_OK;
+}
+
+void arm_rhs_lanes(const ArmModel *const *m, const double *x, const double *u, double *dx, ArmResult *res, int W)
+{
+    int l, i;
+    for (l = 0; l < W; l++) {
+        double xl[ARM_NX], ul[ARM_NU], dl[ARM_NX];
+        for (i = 0; i < ARM_NX; i++) xl[i] = x[i * W + l];
+        for (i = 0; i < ARM_NU; i++) ul[i] = u[i * W + l];
+        res[l] = arm_rhs(m[l], xl, ul, dl);
+        for (i = 0; i < ARM_NX; i++) dx[i * W + l] = res[l] == ARM_OK ? dl[i] : 0.0;
+    }
+}
+
+/* The model's range: |delta| <= 1 (never reached by the test's runs). */
+ArmResult arm_check_validity(const ArmModel *m, const double q[ARM_NQ])
+{
+    int i;
+    (void)m;
+    for (i = ARM_NL; i < ARM_NQ; i++)
+        if (fabs(q[i]) > 1.0) return ARM_DEFLECTION_OUT_OF_RANGE;
+    return ARM_OK;
+}
+
+void arm_outputs(const ArmModel *m, const double x[ARM_NX], double y[ARM_NY])
+{
+    (void)m;
+    y[0] = x[0];
+}
+
+const char *arm_result_text(ArmResult r)
+{
+    return r == ARM_OK ? "ok" : "failed";
+}
+
+/* The model's ArmData as the flat array the engine takes (plant_data, model_data). */
+void double_data(double *out) { memcpy(out, &data, sizeof data); }
+int double_data_size(void) { return (int)(sizeof data / sizeof(double)); }
 
 /* The test's entry point: one controller from flat arrays, ctrl_step (rate = the state change / Ts). */
 int double_step(int kind, int decoupling, int inputs, double prediction, const double *tau_max,

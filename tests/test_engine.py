@@ -300,12 +300,14 @@ def laws3(tmp_path_factory):
     for name in ("arm_control.h", "arm_control.c"):
         (tmp / name).write_bytes((src / name).read_bytes())
     # the per-link arrays of the model header sized ARM_NL, as the n-link model declares them (a no-op then)
-    header = (src / "arm_model.h").read_text()
-    (tmp / "arm_model.h").write_text(re.sub(r"\b(length|w_max|link_mass|f|w|wp|angles)\[2\]", r"\1[ARM_NL]",
-                                            header))
+    header = re.sub(r"\b(length|w_max|link_mass|f|w|wp|angles)\[2\]", r"\1[ARM_NL]",
+                    (src / "arm_model.h").read_text())
+    (tmp / "arm_model.h").write_text(header.replace("3 * ARM_ND + 6)", "3 * ARM_ND + 3 * ARM_NL)"))
+    for name in ("arm_engine.h", "arm_engine.c"):
+        (tmp / name).write_bytes((src / name).read_bytes())
     lib = tmp / "laws3.so"
-    cmd = [cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-O2", "-D_DEFAULT_SOURCE", "-shared",
-           f"-I{tmp}", "-o", str(lib), str(tmp / "arm_control.c"),
+    cmd = [cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-O2", "-D_DEFAULT_SOURCE", "-pthread", "-shared",
+           f"-I{tmp}", "-o", str(lib), str(tmp / "arm_control.c"), str(tmp / "arm_engine.c"),
            str(Path(__file__).with_name("control_model_double.c")), "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     so = ctypes.CDLL(str(lib))
@@ -313,6 +315,9 @@ def laws3(tmp_path_factory):
         [ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
     so.double_set.argtypes = [ctypes.c_void_p] * 4
     so.double_reference.argtypes = [ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
+    so.double_data.argtypes = [ctypes.c_void_p]
+    vp, ip = ctypes.c_void_p, ctypes.c_int
+    so.arm_engine_run_sensed.argtypes = [ip, ip, vp, ctypes.c_double, ip, vp] + [vp] * 20 + [ip]
     rng = np.random.default_rng(3)
     A = rng.normal(size=(_NQ3, _NQ3))
     model = {"B": A @ A.T + _NQ3 * np.eye(_NQ3), "c": rng.uniform(0.1, 1.0, _NQ3),
@@ -481,3 +486,100 @@ def test_c_composite_for_three_joints(laws3):
         np.testing.assert_allclose(s, sh, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(tau, M @ (a_r + v) + h, rtol=1e-11, atol=1e-12)
         np.testing.assert_allclose(z1, z + 1e-3 * np.r_[-k2 * sw, gd], rtol=1e-12, atol=1e-15)
+
+
+def _hand_zoh_loop3(model, T, d, ref, lam, K, substeps, delay, quantum=0.0, noise=None):
+    """The sampled-data loop of the test model with the computed-torque PD law, in numpy.
+
+    At t_k: the measurement (joint angles rounded to `quantum`, noise[k] added to delta and
+    ddelta), eq. 41 per joint, tau_k = M (theta_d'' - lam e' - K s) + h (reduced decoupling, no
+    prediction); tau_k (or tau_k-1 with a delay) + d_k held over the period, `substeps` RK4 steps.
+    """
+    nl, nq = _NL3, _NQ3
+    B = model["B"]
+
+    def rhs(x, u):
+        q, dq = x[:nq], x[nq:]
+        F = -model["c"] * dq ** 2 - model["Dd"] * dq - model["Kd"] * q
+        F[:nl] += u - model["viscous"] * dq[:nl]
+        return np.r_[dq, np.linalg.solve(B, F)]
+
+    x = np.zeros(2 * nq)
+    Ts, h = T[1] - T[0], (T[1] - T[0]) / substeps
+    held = np.zeros(nl)
+    qs, taus = [], []
+    for k, t in enumerate(T):
+        per = [[float(v[0]) for v in trajectory(t, ref[j], ref[nl + j], ref[2 * nl + j])] for j in range(nl)]
+        r = np.array(per).T.ravel()           # theta_d[0..2], dtheta_d[0..2], ddtheta_d[0..2]
+        xm = x.copy()
+        if quantum:
+            xm[:nl] = quantum * np.rint(x[:nl] / quantum)
+        if noise is not None:
+            xm[nl:nq] += noise[k, :nq - nl]
+            xm[nq + nl:] += noise[k, nq - nl:]
+        e, de = xm[:nl] - r[:nl], xm[nq:nq + nl] - r[nl:2 * nl]
+        s = de + lam * e
+        M, hh = _hand_equivalent(model, xm[:nq], xm[nq:], "reduced")
+        tau = M @ (r[2 * nl:] - lam * de - K * s) + hh
+        if delay:
+            tau, held = held, tau
+        qs.append(x[:nq].copy())
+        taus.append(tau)
+        u = tau + d[:, k]
+        for _ in range(substeps):
+            k1 = rhs(x, u)
+            k2 = rhs(x + h / 2 * k1, u)
+            k3 = rhs(x + h / 2 * k2, u)
+            k4 = rhs(x + h * k3, u)
+            x = x + h / 6 * (k1 + 2 * (k2 + k3) + k4)
+    return np.array(qs), np.array(taus)
+
+
+@pytest.mark.parametrize("delay, quantum, noisy", [(0, 0.0, False), (1, 0.0, False), (0, 2e-3, True)])
+def test_engine_loop_for_three_joints_equals_hand_zoh_loop(laws3, delay, quantum, noisy):
+    """The engine's sample loop for NL = 3 (eq. 41 and disturbance per joint, two runs in one batch,
+    torque delay, encoder quantization, modal noise) against the same loop written in numpy, on the
+    test model."""
+    import ctypes
+
+    nl, nq, nb = _NL3, _NQ3, 2
+    T = np.arange(1501) * 1e-3
+    lam, K = np.array([4.0, 5.0, 6.0]), np.array([8.0, 10.0, 12.0])
+    gains = np.r_[lam, K, np.zeros(3), np.zeros(3), np.zeros(3)]          # SMC with kc = 0: the PD law
+    ref = np.array([0.0, 0.1, -0.2, 0.5, -0.3, 0.4, 1.0, 1.2, 0.8])
+    d = np.random.default_rng(5).normal(0.0, 0.5, (nb, nl, T.size))
+    size = laws3.double_data_size()
+    assert size == laws3.engine_data_size()
+    data = np.zeros(size)
+    laws3.double_data(data.ctypes.data)
+    st = engine._engine_law_type(nl)()
+    st.kind, st.decoupling, st.inputs, st.prediction = 0, 0, 0, 0.0
+    for i in range(nl):
+        st.tau_max[i] = np.inf
+
+    class Sensors(ctypes.Structure):
+        _fields_ = [("quantum", ctypes.c_double), ("delay", ctypes.c_int)]
+
+    sens = Sensors(quantum, delay)
+    noise = np.random.default_rng(6).normal(0.0, 1e-4, (nb, T.size, 2 * _ND3)) if noisy else None
+    c = np.ascontiguousarray
+    plant_data, plant_p, p = c(np.tile(data, (nb, 1))), c(np.full((nb, 1), laws3.model["viscous"])), \
+        np.array([laws3.model["viscous"]])
+    G, x0, z0 = c(np.tile(gains, (nb, 1))), np.zeros((nb, 2 * nq)), np.zeros((nb, 1))
+    q, dq = np.empty((nb, T.size, nq)), np.empty((nb, T.size, nq))
+    tau, s = np.empty((nb, T.size, nl)), np.empty((nb, T.size, nl))
+    z, status, k_fail, x_fail = np.empty((nb, 1)), np.zeros(nb, np.intc), np.zeros(nb, np.intc), np.empty((nb, 12))
+    failed = laws3.arm_engine_run_sensed(
+        nb, T.size, T.ctypes.data, 1e-3, 2, ctypes.addressof(st), plant_data.ctypes.data, plant_p.ctypes.data,
+        data.ctypes.data, p.ctypes.data, G.ctypes.data, ref.ctypes.data, None, ctypes.addressof(sens),
+        None if noise is None else noise.ctypes.data,
+        x0.ctypes.data, z0.ctypes.data, c(d).ctypes.data, q.ctypes.data, dq.ctypes.data, tau.ctypes.data,
+        s.ctypes.data, z.ctypes.data, status.ctypes.data, k_fail.ctypes.data, x_fail.ctypes.data, 2)
+    assert failed == 0 and status.tolist() == [0, 0]
+    for b in range(nb):
+        q_hand, tau_hand = _hand_zoh_loop3(laws3.model, T, d[b], ref, lam, K, 2, delay, quantum,
+                                           None if noise is None else noise[b])
+        np.testing.assert_allclose(tau[b], tau_hand, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(q[b], q_hand, rtol=0, atol=1e-11)
+    assert abs(q[0, -1, 1] - ref[4]) < 0.05          # the move is made: joint 1 near thetaF[1]
+    assert np.max(np.abs(q[0] - q[1])) > 1e-5        # the runs saw their own disturbance
