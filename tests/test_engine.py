@@ -332,7 +332,7 @@ def laws3(tmp_path_factory):
 
 
 def _step3(so, kind, gains, z, q, dq, r, decoupling=0, inputs=0, prediction=0.0, tau_max=np.inf,
-           singletons=np.zeros(5), Ts=1e-3):
+           singletons=(0.0,) * 5, Ts=1e-3):
     arrs = [np.array(a, dtype=float) for a in            # copies: z is updated in place
             (np.broadcast_to(tau_max, (_NL3,)), singletons, gains, [so.model["viscous"]], z, q, dq, r)]
     tau, s = np.zeros(_NL3), np.zeros(_NL3)
@@ -416,7 +416,7 @@ def test_c_smc_and_torque_limit_for_three_joints(laws3):
     tau_max = np.array([np.inf, 0.5, 0.2])
     for seed in range(10):
         q, dq, r = _point3(seed)
-        tau, s, _ = _step3(laws3, 0, gains, np.zeros(0), q, dq, r, tau_max=tau_max)
+        tau, _, _ = _step3(laws3, 0, gains, np.zeros(0), q, dq, r, tau_max=tau_max)
         e, de = q[:3] - r[:3], dq[:3] - r[3:6]
         sh = de + lam * e
         M, h = _hand_equivalent(laws3.model, q, dq, "reduced")
@@ -431,7 +431,7 @@ def test_c_saturated_sta_for_three_joints(laws3):
     for seed in range(10):
         q, dq, r = _point3(seed)
         z = np.random.default_rng(seed).uniform(-1.5, 1.5, 3)     # |u| > 1 and < 1 both occur
-        tau, s, z1 = _step3(laws3, 2, gains, z, q, dq, r)
+        tau, _, z1 = _step3(laws3, 2, gains, z, q, dq, r)
         sh = dq[:3] - r[3:6] + lam * (q[:3] - r[:3])
         u = z - lam_u * np.minimum(np.abs(sh), s0) ** rho * np.sign(sh)
         rate = np.where(np.abs(u) > 1.0, -u, -W * np.sign(sh))
@@ -450,7 +450,7 @@ def test_c_nfsmc_for_three_joints_has_27_product_rules(laws3, inputs):
     for seed in range(6):
         q, dq, r = _point3(seed)
         T = np.random.default_rng(seed).normal(size=(3, 27))
-        tau, s, z1 = _step3(laws3, 3, gains, T.ravel(), q, dq, r, inputs=inputs, singletons=sing)
+        tau, _, z1 = _step3(laws3, 3, gains, T.ravel(), q, dq, r, inputs=inputs, singletons=sing)
         e, de = q[:3] - r[:3], dq[:3] - r[3:6]
         sh = de + lam * e
         x = np.clip((sh, e, de)[inputs] / spread, -1, 1)
@@ -505,7 +505,7 @@ def _hand_zoh_loop3(model, T, d, ref, lam, K, substeps, delay, quantum=0.0, nois
         return np.r_[dq, np.linalg.solve(B, F)]
 
     x = np.zeros(2 * nq)
-    Ts, h = T[1] - T[0], (T[1] - T[0]) / substeps
+    h = (T[1] - T[0]) / substeps
     held = np.zeros(nl)
     qs, taus = [], []
     for k, t in enumerate(T):

@@ -18,7 +18,7 @@ import numpy as np
 from ..bench import Row, median_time
 from ..params import ArmParameters
 
-__all__ = ["run", "sta_run_time", "ARMS"]
+__all__ = ["ARMS", "run", "sta_run_time"]
 
 #: the measured arms: the paper's two-link arm and three paper links (0.5 m, 2 modes each)
 ARMS = {"two-link (paper, first-order)": ArmParameters(model="first_order"),
@@ -53,7 +53,7 @@ def sta_run_time(params: ArmParameters, repeats: int) -> float:
 
 def run(repeats: int) -> list[Row]:
     """The two- and three-link run times and their ratio (target <= 3)."""
-    load = "load avg {:.2f}".format(os.getloadavg()[0])
+    load = f"load avg {os.getloadavg()[0]:.2f}"
     times: dict[str, float] = {}
     rows = []
     for name, params in ARMS.items():
