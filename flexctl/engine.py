@@ -465,8 +465,8 @@ def reference_vector(theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0, n_join
     from .reference import per_joint
 
     n = int(n_joints)
-    return np.concatenate((per_joint("theta0", theta0, n_joints=n), per_joint("thetaF", thetaF, n_joints=n),
-                           per_joint("tf", tf, positive=True, n_joints=n)))
+    return np.concatenate((per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n),
+                           per_joint("tf", tf, positive=True, n=n)))
 
 
 def reference(t: float, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,

@@ -44,8 +44,8 @@ SCALINGS = ("torque", "acceleration")
 
 
 def per_joint(name: str, value: float | Sequence[float], positive: bool = False,
-              nonnegative: bool = False, n_joints: int = 2) -> np.ndarray:
-    """Validate a per-joint value: a scalar (used for every joint) or shape (n_joints,), finite.
+              nonnegative: bool = False, n: int = 2) -> np.ndarray:
+    """Validate a per-joint value: a scalar (used for every joint) or shape (n,), finite.
 
     Raises
     ------
@@ -58,14 +58,14 @@ def per_joint(name: str, value: float | Sequence[float], positive: bool = False,
     >>> from flexctl.reference import per_joint
     >>> per_joint("tf", 3.0, positive=True).tolist()
     [3.0, 3.0]
-    >>> per_joint("thetaF", [0.5, 0.4, 0.3], n_joints=3).tolist()
-    [0.5, 0.4, 0.3]
+    >>> per_joint("lam", [5.0, 6.0, 7.0], n=3).tolist()
+    [5.0, 6.0, 7.0]
     """
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 0:
-        arr = np.full(n_joints, float(arr))
-    if arr.shape != (n_joints,):
-        raise ValueError(f"{name} must be a scalar or have shape ({n_joints},), got shape {arr.shape}")
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr}")
     if positive and not np.all(arr > 0):

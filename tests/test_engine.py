@@ -583,3 +583,43 @@ def test_engine_loop_for_three_joints_equals_hand_zoh_loop(laws3, delay, quantum
         np.testing.assert_allclose(q[b], q_hand, rtol=0, atol=1e-11)
     assert abs(q[0, -1, 1] - ref[4]) < 0.05          # the move is made: joint 1 near thetaF[1]
     assert np.max(np.abs(q[0] - q[1])) > 1e-5        # the runs saw their own disturbance
+
+
+# ------------------------------------- three links on the arm model of the build
+def _three_link_engine_or_skip(p):
+    try:
+        engine._library(p)
+    except engine.EngineUnavailable as exc:          # the n-link C model is not in this build
+        pytest.skip(f"no three-link engine in this build: {exc}")
+
+
+@pytest.mark.parametrize("name", ["STA", "SMC", "NF-SMC"])
+def test_engine_equals_interconnect_for_three_links(name):
+    """The engine's closed loop of the three-link exact arm against the python-control loop
+    (Python law blocks, ZOH plant), eq. 41 per joint: the same run to rounding."""
+    import control as ct
+
+    from flexctl.loops import zoh_plant
+    from flexctl.plant import arm_plant
+    from flexctl.reference import reference
+
+    three = ArmParameters(n_links=3, model="exact")
+    _three_link_engine_or_skip(three)
+    ctrl = {"STA": lambda: super_twisting(three), "SMC": lambda: smc(three, kc=1.0, phi=0.05),
+            "NF-SMC": lambda: nf_smc(three)}[name]()
+    thF, tf = np.array([0.1, -0.1, 0.1]), 0.5
+    T = np.arange(0, 0.6, 1e-3)
+    outputs = [f"theta[{i}]" for i in range(3)] + [f"tau[{i}]" for i in range(3)]
+    loop = ct.interconnect([reference(0.0, thF, tf, n_links=3), ctrl, zoh_plant(arm_plant(three), 1e-3)],
+                           inputs=[f"d[{i}]" for i in range(3)], outputs=outputs, check_unused=False)
+    y = ct.input_output_response(loop, T, np.zeros((3, T.size))).outputs
+    law = ctrl.law
+    spec = engine.law_spec(law)
+    nq = 3 + three.n_delta
+    out = engine.run(spec, T, engine.pack_gains(spec, law.defaults)[None], np.zeros((1, 3, T.size)),
+                     np.zeros((1, 2 * nq)), np.asarray(law.initial_state(), dtype=float)[None], [three],
+                     engine.reference_vector(0.0, thF, tf, 3), threads=1)
+    assert out.status.tolist() == [0]
+    np.testing.assert_allclose(out.q[0, :, :3].T, y[:3], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out.tau[0].T, y[3:6], rtol=0, atol=1e-11)
+    assert np.abs(y[:3, T > 0.45] - thF[:, None]).max() < 5e-3           # it made the move

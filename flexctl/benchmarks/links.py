@@ -1,10 +1,13 @@
 """The engine against the number of links: one 10 s STA closed loop of the two- and the three-link arm.
 
-One run of `flexctl.engine.run` (1 kHz, 10 s, eq. 41 move of every joint
-from 0 to 0.5 rad in 3 s, no disturbance, one thread, trajectories
-recorded) of the super-twisting law on the paper's two-link arm (first-order
-model) and on three 0.5 m paper links of 2 modes each (exact model); the
-target of issue 16 is a three-link run at most 3 times the two-link one.
+One run of `flexctl.engine.run` (1 kHz, 10 s, an eq. 41 move of every
+joint, no disturbance, one thread, trajectories recorded) of the
+super-twisting law with its default gains on the paper's two-link arm
+(first-order model; the paper's move, 0 -> 0.5 rad in 3 s) and on three
+0.5 m paper links of 2 modes each (exact model; 0 -> (0.1, -0.1, 0.1) rad
+in 1 s: with the two-link arm's gains the three-link chain leaves the
+model's deflection range on the 0.5 rad move). The target of issue 16 is
+a three-link run at most 3 times the two-link one.
 A row whose arm the compiled engine or the laws cannot run yet says why
 instead of a time.
 """
@@ -12,6 +15,7 @@ instead of a time.
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 
@@ -20,15 +24,18 @@ from ..params import ArmParameters
 
 __all__ = ["ARMS", "run", "sta_run_time"]
 
-#: the measured arms: the paper's two-link arm and three paper links (0.5 m, 2 modes each)
-ARMS = {"two-link (paper, first-order)": ArmParameters(model="first_order"),
-        "three-link (3 x 0.5 m, 2 modes each, exact)": ArmParameters.uniform(3, model="exact")}
+#: the measured arms and their moves (thetaF, tf): the paper's two-link arm, three paper links
+ARMS = {"two-link (paper, first-order)": (ArmParameters(model="first_order"), 0.5, 3.0),
+        "three-link (3 x 0.5 m, 2 modes each, exact)": (ArmParameters.uniform(3, model="exact"),
+                                                        (0.1, -0.1, 0.1), 1.0)}
 #: 10 s at 1 kHz
 _T = np.arange(10001) * 1e-3
 
 
-def sta_run_time(params: ArmParameters, repeats: int) -> float:
+def sta_run_time(params: ArmParameters, repeats: int, thetaF: Any = 0.5, tf: Any = 3.0) -> float:
     """Median wall time [s] of one 10 s STA closed loop of the arm `params` on the engine (one thread).
+
+    The move is eq. 41 from 0 to `thetaF` in `tf` per joint.
 
     Raises whatever the engine or the law raises for an arm they cannot run.
     """
@@ -41,7 +48,7 @@ def sta_run_time(params: ArmParameters, repeats: int) -> float:
     gains = pack_gains(spec, law.defaults)[None]
     d, x0 = np.zeros((1, n, _T.size)), np.zeros((1, 2 * nq))
     z0 = np.asarray(law.initial_state(), dtype=float)[None]
-    ref = reference_vector(0.0, 0.5, 3.0, n)
+    ref = reference_vector(0.0, thetaF, tf, n)
 
     def once() -> None:
         out = run(spec, _T, gains, d, x0, z0, [params], ref, threads=1)
@@ -56,9 +63,9 @@ def run(repeats: int) -> list[Row]:
     load = f"load avg {os.getloadavg()[0]:.2f}"
     times: dict[str, float] = {}
     rows = []
-    for name, params in ARMS.items():
+    for name, (params, thetaF, tf) in ARMS.items():
         try:
-            times[name] = sta_run_time(params, repeats)
+            times[name] = sta_run_time(params, repeats, thetaF, tf)
         except Exception as exc:        # noqa: BLE001 -- reported in the table, not hidden
             rows.append(Row(f"10 s STA run on the engine, {name}", float("nan"), "ms",
                             note=f"unavailable: {type(exc).__name__}: {str(exc)[:120]}"))
