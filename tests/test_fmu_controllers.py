@@ -227,3 +227,52 @@ def test_model_exchange_is_refused(fmus):
                                     ctypes.byref(cb), fmpy.fmi2.fmi2False, fmpy.fmi2.fmi2False)
     assert not component
     assert any("co-simulation only" in m for m in messages)
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_three_link_controller_fmu_has_per_joint_variables_and_the_engine_law(tmp_path, fmi_version):
+    """A controller FMU for a three-link nominal arm: tau[0..2], s[0..2], per-joint gains and
+    reference; at t = 0 its torque is the C law of the engine (CController) on the same inputs."""
+    from flexctl import engine
+    from flexctl.params import ArmParameters
+
+    three = ArmParameters(n_links=3, model="exact")
+    try:
+        engine._library(three)
+    except engine.EngineUnavailable as exc:          # the n-link C model is not in this build
+        pytest.skip(f"no three-link model in this build: {exc}")
+    k1, thF = [10.0, 11.0, 12.0], [0.1, -0.1, 0.1]
+    out = build_controller(tmp_path / "sta3.fmu", "sta", gains={"k1": k1}, nominal=three, fmi_version=fmi_version,
+                           thetaF=thF, tf=1.0)
+    md = read_model_description(out)
+    assert [v.name for v in md.modelVariables if v.causality == "output"] == \
+        ["tau[0]", "tau[1]", "tau[2]", "s[0]", "s[1]", "s[2]"]
+    names = [v.name for v in md.modelVariables]
+    assert {"k1[0]", "k1[1]", "k1[2]", "thetaF[2]", "tf[2]"} <= set(names)
+    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    assert inputs == controller_inputs(three.n_modes, 3)
+    rng = np.random.default_rng(1)
+    nq = 3 + three.n_delta
+    q, dq = rng.normal(0, 0.1, nq), rng.normal(0, 0.1, nq)
+    q[3:] *= 1e-3
+    dq[3:] *= 1e-2
+    law = super_twisting(three, dt=TS, k1=k1).law
+    tau, s, _ = engine.CController(law).evaluate(np.zeros(3), q, dq, engine.reference(0.0, 0.0, thF, 1.0, arm=three),
+                                                 law.validate({**law.defaults, "k1": k1}))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = fmpy.instantiate_fmu(extract(out, unzipdir=tmp_path / "x"), md)
+    try:
+        if fmi_version == 2:
+            fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        values = dict(zip(inputs, np.r_[q[:3], dq[:3], q[3:], dq[3:]]))     # theta, dtheta, delta, ddelta
+        fmu.setFloat64([vr[n] for n in values], list(values.values())) if fmi_version == 3 else \
+            fmu.setReal([vr[n] for n in values], list(values.values()))
+        fmu.exitInitializationMode()
+        refs = [vr[f"tau[{i}]"] for i in range(3)] + [vr[f"s[{i}]"] for i in range(3)]
+        y = fmu.getFloat64(refs) if fmi_version == 3 else fmu.getReal(refs)
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+    np.testing.assert_array_equal(y[:3], tau)
+    np.testing.assert_array_equal(y[3:], s)
