@@ -280,9 +280,10 @@ static void law_nfsmc(const ArmController *c, const double *z, const double e[NL
 }
 
 /* composite.CompositeLaw: the surface moves to theta_d + theta_f (states z[NL..2NL-1]), with
- * theta_f' = G (delta - delta_c), delta_c[k] = sin(theta2) dq^T G_k dq / (2 K_k) (the first-order
- * model's G_k: the composite law is defined on the two-link first-order model); then the simplified
- * STA with the linear reaching term -K s, per joint. */
+ * theta_f' = G (delta - delta_c), delta_c[k] = dq^T (dB/d delta_k) dq / (2 K_k) (centrifugal_deflection:
+ * sin(theta2) G_k for the first-order model; for the exact model, where the model header defines
+ * ARM_MODEL_EXACT, dB/d delta_k is arm_mass_matrix_tangent along delta_k); then the simplified STA
+ * with the linear reaching term -K s, per joint. */
 static void law_composite(const ArmController *c, const double *z, const double q[NQ], const double dq[NQ],
                           double s[NL], double a_r[NL], double v[NL], double *rate)
 {
@@ -290,6 +291,23 @@ static void law_composite(const ArmController *c, const double *z, const double 
     const ArmData *d = c->model.d;
     double dc[ND], gd[NL], gdd[NL], half_s2 = 0.5 * sin(q[1]);
     int i, j, k;
+#ifdef ARM_MODEL_EXACT
+    if (d->model == ARM_MODEL_EXACT) {
+        double t[NQ] = {0.0}, tB[NQ * NQ];
+        for (k = 0; k < ND; k++) {   /* dT/d delta_k / K_k, dT/d delta_k = dq^T (dB/d delta_k) dq / 2 */
+            double acc = 0.0;
+            t[NL + k] = 1.0;
+            arm_mass_matrix_tangent(&c->model, q, t, tB);
+            t[NL + k] = 0.0;
+            for (i = 0; i < NQ; i++) {
+                double row = 0.0;
+                for (j = 0; j < NQ; j++) row += tB[i * NQ + j] * dq[j];
+                acc += dq[i] * row;
+            }
+            dc[k] = 0.5 * acc / d->Kd[NL + k];
+        }
+    } else
+#endif
     for (k = 0; k < ND; k++) {       /* centrifugal_deflection */
         const double *Gk = d->G + (long)k * NQ * NQ;
         double acc = 0.0;

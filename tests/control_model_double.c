@@ -45,6 +45,16 @@ void arm_mass_matrix(const ArmModel *m, const double q[ARM_NQ], double B[ARM_NQ 
     memcpy(B, B0, sizeof B0);
 }
 
+/* B is constant: its derivative along any direction is zero. */
+void arm_mass_matrix_tangent(const ArmModel *m, const double q[ARM_NQ], const double tq[ARM_NQ],
+                             double tB[ARM_NQ * ARM_NQ])
+{
+    (void)m;
+    (void)q;
+    (void)tq;
+    memset(tB, 0, sizeof(double) * ARM_NQ * ARM_NQ);
+}
+
 void arm_bias_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ], double h[ARM_NQ])
 {
     int i;
