@@ -192,8 +192,8 @@ def responses():
 def test_moves_reach_their_deflections(responses):
     """The moves are what the issue asks for: ~1 % and ~15 % peak tip deflection of link 0."""
     p = ArmParameters()
-    assert 0.009 < responses["small"]["ref"]["w"][:, 0].__abs__().max() / p.l1 < 0.011
-    assert 0.14 < responses["large"]["ref"]["w"][:, 0].__abs__().max() / p.l1 < 0.16
+    assert 0.009 < np.abs(responses["small"]["ref"]["w"][:, 0]).max() / p.l1 < 0.011
+    assert 0.14 < np.abs(responses["large"]["ref"]["w"][:, 0]).max() / p.l1 < 0.16
 
 
 @pytest.mark.parametrize("model", ["exact", "first_order"])
@@ -214,9 +214,10 @@ def test_small_move_matches_reference(responses, model):
 
 @pytest.mark.xfail(strict=True, reason=(
     "Not met: on the 15 % move link 0's RMS tip-deflection error is 4.2 % of the peak for the exact "
-    "model and 1.4 % for the first-order one (link 1: 5.2 % vs 9.0 %). The exact kinetic energy brings "
-    "the centrifugal softening -omega^2 M_phi delta but no potential energy brings the matching "
-    "geometric stiffening; see docs/model_reference.md."))
+    "model and 1.4 % for the first-order one (link 1: 5.2 % vs 9.0 %). The assumed-modes field has no "
+    "foreshortening (the reference's tip is at 0.9865 l at the peak): the exact kinetic energy keeps the "
+    "w^2 inertia and the centrifugal softening -omega^2 M_phi delta without the foreshortening and the "
+    "geometric stiffening that offset them; see docs/model_reference.md."))
 def test_exact_model_three_times_closer_on_large_move(responses):
     """The issue's target: on the large move the exact model's tip-deflection error is <= 1/3 of the first-order one's."""
     ref = responses["large"]["ref"]
