@@ -224,3 +224,40 @@ def test_exact_model_three_times_closer_on_large_move(responses):
     exact = relative_errors(responses["large"]["exact"], ref)["rms"]
     first = relative_errors(responses["large"]["first_order"], ref)["rms"]
     assert np.all(exact <= first / 3.0), (exact, first)
+
+
+def study(figure: str | None = "docs/figures/reference_exudyn.png") -> None:
+    """The study of docs/model_reference.md: the error table of the three moves and the figure (~5 min)."""
+    rows = []
+    for move in MOVES:
+        ref = reference_response(move, n_elements=8)
+        runs = {(m, k): flexctl_response(move, m, k, ref["t"]) for m in ("exact", "first_order") for k in (2, 4)}
+        for (m, k), run in runs.items():
+            r = relative_errors(run, ref)
+            rows.append(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m}, {k} | {r['rms'][0]:.2%} | {r['max'][0]:.2%} "
+                        f"| {r['rms'][1]:.2%} | {r['max'][1]:.2%} | {r['theta'].max():.1e} |")
+        if move == "large" and figure:
+            _plot(ref, runs[("exact", 4)], runs[("first_order", 4)], figure)
+    print("\n".join(rows))
+
+
+def _plot(ref: dict, exact: dict, first: dict, path: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for i, ax in enumerate(axs):
+        ax.plot(ref["t"], 100 * ref["w"][:, i] / 0.5, "k", lw=2.2, label="Exudyn ANCF reference (8 elements/link)")
+        ax.plot(exact["t"], 100 * exact["w"][:, i] / 0.5, "C0--", label='flexctl model="exact", 4 modes/link')
+        ax.plot(first["t"], 100 * first["w"][:, i] / 0.5, "C3-.", label='flexctl model="first_order", 4 modes/link')
+        ax.set_ylabel(f"tip_deflection[{i}] / l{i + 1}  [%]")
+        ax.grid(alpha=0.3)
+    axs[0].legend(fontsize=8)
+    axs[1].set_xlabel("t [s]")
+    axs[0].set_title("Large move (15 % peak tip deflection of link 0), zeta = 0")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+if __name__ == "__main__":
+    study()
