@@ -239,3 +239,43 @@ def test_the_mass_of_a_batch_is_positive_definite_at_large_deflections(rng):
     q, _ = _batch_states(arm, rng, nb=50)
     q[:, 3:] *= 10.0 * 0.1 / np.abs(q[:, 3:] @ arm._tip_phi[:, 3:].T).max()     # tips up to 0.1 m
     assert np.all(np.linalg.eigvalsh(arm.kinetics.mass(q)) > 0)
+
+
+# -- energy conservation on the C twin -----------------------------------------------
+# Undamped, frictionless, unforced: E = T + U must stay constant. The right-hand side is the C model
+# (held equal to FlexibleArm to 1e-12 by tests/test_arm_model_c.py), so DOP853 at rtol 1e-12 is affordable.
+# Over 10 s the drift is 1e-14 with 1-2 modes per link. With 3-4 modes the 100-230 Hz modes need ~1e6 steps,
+# and the accumulated rounding of the integrator sets a floor of ~6e-12 (rtol 1e-12, 5e-13 and 2.5e-13 all give
+# 6e-12 to 1.1e-11 on the 4-mode arm): those arms are checked over 1 s, where the floor is below 1e-12.
+ENERGY_CASES = [  # (n_links, modes, model, horizon)
+    (2, 1, "first_order", 10.0), (2, 2, "first_order", 10.0), (2, 1, "exact", 10.0), (2, 2, "exact", 10.0),
+    (3, 1, "exact", 10.0), (3, 2, "exact", 10.0), (4, 1, "exact", 10.0),
+    (2, 3, "first_order", 1.0), (2, 4, "first_order", 1.0), (2, 3, "exact", 1.0), (2, 4, "exact", 1.0),
+    (3, (1, 2, 3), "exact", 1.0), (4, 2, "exact", 1.0),
+]
+
+
+@pytest.mark.parametrize("n_links, modes, model, horizon", ENERGY_CASES,
+                         ids=[f"{n}-links-{m}-modes-{k}-{h:g}s" for n, m, k, h in ENERGY_CASES])
+def test_energy_is_conserved(n_links, modes, model, horizon):
+    from scipy.integrate import solve_ivp
+
+    from flexctl.engine import CPlant, EngineUnavailable
+
+    p = ArmParameters(n_links=n_links, n_modes=modes, model=model)
+    p = p.replace(**{f"zeta{i + 1}": 0.0 for i in range(n_links)})
+    arm = FlexibleArm(p)
+    try:
+        plant = CPlant(arm)
+    except EngineUnavailable as exc:      # pragma: no cover - CI has a compiler
+        pytest.skip(str(exc))
+    N = arm.n_q
+    x0 = np.zeros(2 * N)
+    x0[1], x0[n_links:N], x0[N], x0[N + 1] = 0.3, 5e-4, 0.5, -1.0
+    u = np.zeros(2 * n_links)
+    sol = solve_ivp(lambda t, x: plant.rhs(x, u), (0.0, horizon), x0, method="DOP853", rtol=1e-12, atol=1e-14)
+    assert sol.success
+    E = np.array([arm.energy(x[:N], x[N:]).total for x in sol.y.T])
+    assert np.abs(E - E[0]).max() / E[0] <= 1e-12
+    elastic = np.array([arm.energy(x[:N], x[N:]).elastic for x in sol.y.T])
+    assert elastic.max() - elastic.min() > 0.5 * elastic.max()   # energy moves between motion and deformation

@@ -50,36 +50,8 @@ __all__ = ["EquivalentControl", "VARIANTS", "nominal_model"]
 VARIANTS = ("reduced", "rigid", "collocated")
 
 
-class _ArmRows:
-    """`BatchedArm`'s interface for an arm it does not batch (n links, exact model), one state at a time.
-
-    Each row is `FlexibleArm`'s own single-state evaluation (``B(q)`` and
-    ``-generalized_forces`` at zero torque), so there is no second copy of
-    the equations.
-    """
-
-    def __init__(self, arm: FlexibleArm) -> None:
-        self.arm = arm
-        self.n_q, self.n_delta = arm.n_q, arm.n_delta
-        self.tip_phi = arm._tip_phi.copy()
-        self.lengths = arm._lengths.copy()
-        self.w_max = arm._w_max.copy()
-        self._zero_u = np.zeros(arm.n_links)
-
-    def mass(self, q: np.ndarray) -> np.ndarray:
-        """Inertia matrices ``B(q)``, shape (nb, n_q, n_q)."""
-        return np.array([self.arm._mass(qi) for qi in q])
-
-    def nonlinear_forces(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """``n = h + D q' + K q + [f(theta'); 0]``, so that ``B q'' + n = Q u``, shape (nb, n_q)."""
-        return np.array([-self.arm._forces(qi, dqi, self._zero_u) for qi, dqi in zip(q, dq)])
-
-
-def nominal_model(nominal: ArmParameters | FlexibleArm | None = None) -> BatchedArm | _ArmRows:
-    """The batched model a law evaluates: `BatchedArm` for the paper's first-order two-link arm.
-
-    Other arms (n links, the exact model) are evaluated row by row through
-    `FlexibleArm` (the same equations, one state at a time).
+def nominal_model(nominal: ArmParameters | FlexibleArm | None = None) -> BatchedArm:
+    """The batched model a law evaluates: `BatchedArm` of the nominal arm (any links, either model).
 
     Examples
     --------
@@ -88,10 +60,7 @@ def nominal_model(nominal: ArmParameters | FlexibleArm | None = None) -> Batched
     >>> type(nominal_model()).__name__, nominal_model(ArmParameters(n_links=3)).n_q
     ('BatchedArm', 9)
     """
-    arm = nominal if isinstance(nominal, FlexibleArm) else FlexibleArm(nominal)
-    if arm.model == "first_order":
-        return BatchedArm(arm)
-    return _ArmRows(arm)
+    return BatchedArm(nominal if isinstance(nominal, FlexibleArm) else FlexibleArm(nominal))
 
 
 class EquivalentControl:
