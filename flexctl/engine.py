@@ -43,7 +43,8 @@ import numpy as np
 from .arm import FlexibleArm, ModelValidityError
 from .params import ArmParameters
 
-__all__ = ["EngineUnavailable", "EngineRun", "engine_library", "cache_dir", "pack_arm", "pack_params",
+__all__ = ["EngineUnavailable", "EngineRun", "engine_library", "model_library", "cache_dir", "pack_arm",
+           "pack_params",
            "LawSpec", "law_spec", "pack_gains", "run", "reference", "default_threads", "CPlant", "CController",
            "failure_message", "KINDS"]
 
@@ -53,6 +54,9 @@ _DECOUPLING = {"reduced": 0, "rigid": 1, "collocated": 2}
 _INPUTS = {"s": 0, "e": 1, "de": 2}
 _SOURCES = ("arm_model.h", "arm_model.c", "arm_control.h", "arm_control.c", "arm_engine.h", "arm_engine.c")
 _C_SOURCES = ("arm_model.c", "arm_control.c", "arm_engine.c")
+#: The model library (`model_library`): the C model alone, with its flat entry points.
+_MODEL_SOURCES = ("arm_model.h", "arm_model.c", "arm_flat.c")
+_MODEL_C_SOURCES = ("arm_model.c", "arm_flat.c")
 _CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-O3", "-D_DEFAULT_SOURCE", "-pthread")
 #: status codes of the engine (ArmResult, and ENGINE_CONTROLLER_FAILED + ArmResult)
 _CONTROLLER_FAILED = 16
@@ -90,38 +94,109 @@ def cache_dir() -> Path:
     return Path(base) / "flexctl"
 
 
-def _compile(n_modes: int) -> Path:
+def _modes_per_link(n_modes: int | Sequence[int]) -> tuple[int, ...]:
+    """``2`` -> ``(2, 2)`` (the two-link arm), ``(1, 2, 3)`` -> itself (one count per link)."""
+    if isinstance(n_modes, (int, np.integer)) and not isinstance(n_modes, bool):
+        counts: tuple[int, ...] = (int(n_modes),) * 2
+    else:
+        try:
+            counts = tuple(int(n) for n in n_modes)
+        except TypeError:
+            raise ValueError(f"n_modes must be an int or one int per link, got {n_modes!r}") from None
+    if len(counts) < 1 or any(n < 1 for n in counts):
+        raise ValueError(f"n_modes must be >= 1 for every link, got {n_modes!r}")
+    return counts
+
+
+def _compile(n_modes: int | Sequence[int], sources: Sequence[str] = _SOURCES,
+             c_sources: Sequence[str] = _C_SOURCES, kind: str = "engine") -> Path:
     from . import fmu
 
+    counts = _modes_per_link(n_modes)
     cc = fmu.require_compiler()
     src = fmu.source_dir()
-    files = {name: (src / name).read_bytes() for name in _SOURCES}
-    files.update(fmu.model_headers(ArmParameters(n_modes=n_modes)))
+    files = {name: (src / name).read_bytes() for name in sources}
+    files.update(fmu.model_headers(ArmParameters(n_links=len(counts), n_modes=counts)))
     h = hashlib.sha256(repr((cc, _CFLAGS)).encode())
     for name in sorted(files):
         h.update(name.encode() + b"\0" + files[name])
-    lib = cache_dir() / f"engine-{n_modes}modes-{h.hexdigest()[:16]}.so"
+    tag = f"{counts[0]}modes" if counts == (counts[0],) * 2 else "modes" + "-".join(map(str, counts))
+    lib = cache_dir() / f"{kind}-{tag}-{h.hexdigest()[:16]}.so"
     if lib.exists():
         return lib
     lib.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="flexctl-engine-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"flexctl-{kind}-") as tmp:
         for name, data in files.items():
             (Path(tmp) / name).write_bytes(data)
-        out = Path(tmp) / "engine.so"
-        cmd = [cc, *_CFLAGS, "-shared", f"-I{tmp}", "-o", str(out), *(str(Path(tmp) / s) for s in _C_SOURCES),
+        out = Path(tmp) / f"{kind}.so"
+        cmd = [cc, *_CFLAGS, "-shared", f"-I{tmp}", "-o", str(out), *(str(Path(tmp) / s) for s in c_sources),
                "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
-            raise EngineUnavailable(f"flexctl.engine: compiling the engine failed: {proc.stderr.strip()}")
+            raise EngineUnavailable(f"flexctl.engine: compiling the {kind} failed: {proc.stderr.strip()}")
         tmp_lib = lib.with_name(lib.name + f".{os.getpid()}.tmp")
         tmp_lib.write_bytes(out.read_bytes())
         os.replace(tmp_lib, lib)        # atomic: concurrent first uses never load half a file
     return lib
 
 
+def _load(n_modes: int | Sequence[int], *args: Any) -> ctypes.CDLL:
+    try:
+        path = _compile(n_modes, *args)
+    except EngineUnavailable:
+        raise
+    except Exception as exc:            # BuildError of flexctl.fmu: no compiler
+        raise EngineUnavailable(f"flexctl.engine needs a C compiler: {exc} "
+                                "(or pass backend='numpy' to simulate_batch)") from None
+    return ctypes.CDLL(str(path))
+
+
+def model_library(n_modes: int | Sequence[int] = 2) -> ctypes.CDLL:
+    """The compiled C model alone (``fmu/arm_model.c`` and ``fmu/arm_flat.c``), for any number of links.
+
+    Parameters
+    ----------
+    n_modes : int or sequence of int
+        Modes per link: an int for the two-link arm, else one count per link
+        (``(1, 2, 3)``: three links). One library serves both models
+        (``ArmData.model`` is chosen at run time).
+
+    Raises
+    ------
+    EngineUnavailable
+        Without a C compiler, or if compiling fails.
+
+    Examples
+    --------
+    >>> from flexctl.engine import model_library
+    >>> lib = model_library((1, 2, 3))
+    >>> lib.arm_flat_nl(), lib.arm_flat_nq()
+    (3, 9)
+    """
+    return _model_library(_modes_per_link(n_modes))
+
+
+@lru_cache(maxsize=16)
+def _model_library(counts: tuple[int, ...]) -> ctypes.CDLL:
+    lib = _load(counts, _MODEL_SOURCES, _MODEL_C_SOURCES, "model")
+    vp, ip, dp = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    sigs = {"arm_flat_mass_matrix": ([vp] * 4, None), "arm_flat_bias_forces": ([vp] * 5, None),
+            "arm_flat_rhs": ([vp] * 5, ip), "arm_flat_outputs": ([vp] * 4, None),
+            "arm_flat_mass_matrix_tangent": ([vp] * 5, None), "arm_flat_bias_forces_tangent": ([vp] * 7, None),
+            "arm_flat_rhs_tangent": ([vp] * 7, ip), "arm_flat_outputs_tangent": ([vp] * 5, None),
+            "arm_flat_rhs_time": ([vp] * 4 + [ip], dp)}
+    for name, (args, res) in sigs.items():
+        fn = getattr(lib, name)
+        fn.argtypes, fn.restype = args, res
+    return lib
+
+
 @lru_cache(maxsize=8)
-def engine_library(n_modes: int = 2) -> ctypes.CDLL:
+def engine_library(n_modes: int | Sequence[int] = 2) -> ctypes.CDLL:
     """The compiled engine for `n_modes` modes per link (built on first use, then cached).
+
+    `n_modes` is an int for the two-link arm, else the modes of each link
+    (``engine_library((2, 3))``); the library is keyed by these counts.
 
     Raises
     ------
@@ -133,16 +208,9 @@ def engine_library(n_modes: int = 2) -> ctypes.CDLL:
     >>> from flexctl.engine import engine_library
     >>> lib = engine_library(2)
     >>> lib.engine_nq(), lib.engine_data_size()
-    (6, 240)
+    (6, 314)
     """
-    try:
-        path = _compile(n_modes)
-    except EngineUnavailable:
-        raise
-    except Exception as exc:            # BuildError of flexctl.fmu: no compiler
-        raise EngineUnavailable(f"flexctl.engine needs a C compiler: {exc} "
-                                "(or pass backend='numpy' to simulate_batch)") from None
-    lib = ctypes.CDLL(str(path))
+    lib = _load(_modes_per_link(n_modes))
     vp, ip, dp = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
     lib.arm_engine_run.argtypes = [ip, ip, vp, dp, ip, vp] + [vp] * 17 + [ip]
     lib.arm_engine_run.restype = ip
@@ -183,13 +251,13 @@ def pack_arm(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
     --------
     >>> from flexctl.engine import pack_arm
     >>> pack_arm(None).shape
-    (240,)
+    (314,)
     """
     return _packed_arm(_params(arm))
 
 
 def pack_params(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
-    """The tunable parameters (``flexctl.fmu.TUNABLE`` order) of a parameter set.
+    """The tunable parameters (``flexctl.fmu.tunable(n_links)`` order) of a parameter set.
 
     Examples
     --------
@@ -197,10 +265,10 @@ def pack_params(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
     >>> pack_params(None).tolist()
     [0.01, 0.01, 0.0, 0.0, 0.0, 0.0, 0.01]
     """
-    from .fmu import TUNABLE
+    from .fmu import tunable
 
     p = _params(arm)
-    return np.array([getattr(p, f) for f in TUNABLE], dtype=float)
+    return np.array([getattr(p, f) for f in tunable(p.n_links)], dtype=float)
 
 
 def _params(arm: Any) -> ArmParameters:
@@ -443,8 +511,10 @@ def failure_message(code: int, x: np.ndarray, arm: FlexibleArm | ArmParameters |
 class CPlant:
     """The plant's right-hand side, outputs and ZOH step through the C model.
 
-    Raises `flexctl.ModelValidityError` (the message of `FlexibleArm`) where
-    the C model reports a state outside its range.
+    Any number of links and either model (`model_library`); the ZOH step runs
+    on the closed-loop engine (`engine_library`). Raises
+    `flexctl.ModelValidityError` (the message of `FlexibleArm`) where the C
+    model reports a state outside its range.
 
     Examples
     --------
@@ -460,11 +530,11 @@ class CPlant:
 
     def __init__(self, arm: FlexibleArm | ArmParameters | None = None) -> None:
         self.params = _params(arm)
-        self.lib = engine_library(self.params.n_modes)
-        self.nx = 2 * (2 + 2 * self.params.n_modes)
-        self.ny = self.lib.engine_ny()
+        self.lib = model_library(self.params.modes_per_link)
+        self.nx = 2 * (self.params.n_links + self.params.n_delta)
+        self.ny = self.lib.arm_flat_ny()
         self._data, self._p = pack_arm(self.params), pack_params(self.params)
-        self._x, self._u = np.zeros(self.nx), np.zeros(4)
+        self._x, self._u = np.zeros(self.nx), np.zeros(2 * self.params.n_links)
         self._ptrs = (self._data.ctypes.data, self._p.ctypes.data, self._x.ctypes.data, self._u.ctypes.data)
         self._dx, self._y = np.zeros(self.nx), np.zeros(self.ny)
         self._dx_ptr, self._y_ptr = self._dx.ctypes.data, self._y.ctypes.data
@@ -478,7 +548,7 @@ class CPlant:
     def rhs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``dx/dt`` for state `x` and inputs ``u = [tau, d]``."""
         self._x[:], self._u[:] = x, u
-        code = self.lib.engine_plant_rhs(*self._ptrs, self._dx_ptr)
+        code = self.lib.arm_flat_rhs(*self._ptrs, self._dx_ptr)
         if code:
             self._fail(code, self._x)
         return self._dx.copy()
@@ -486,13 +556,13 @@ class CPlant:
     def outputs(self, x: np.ndarray) -> np.ndarray:
         """The plant outputs (`flexctl.plant.plant_signals` order)."""
         self._x[:] = x
-        self.lib.engine_plant_outputs(self._ptrs[0], self._ptrs[2], self._y_ptr)
+        self.lib.arm_flat_outputs(self._ptrs[0], self._ptrs[1], self._ptrs[2], self._y_ptr)
         return self._y.copy()
 
     def zoh_step(self, x: np.ndarray, u: np.ndarray, Ts: float, substeps: int) -> np.ndarray:
         """The state after one ZOH period (`flexctl.loops.zoh_plant`'s RK4), in C."""
         self._x[:], self._u[:] = x, u
-        code = self.lib.engine_plant_zoh(*self._ptrs, Ts, substeps)
+        code = engine_library(self.params.modes_per_link).engine_plant_zoh(*self._ptrs, Ts, substeps)
         if code:                    # the C step leaves the state unchanged on failure
             self._fail(code, self._x)
         return self._x.copy()

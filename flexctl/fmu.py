@@ -28,6 +28,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -43,7 +44,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .arm import MAX_TIP_DEFLECTION_RATIO, FlexibleArm
-from .params import UNITS, ArmParameters
+from .params import ArmParameters, unit_of
 from .plant import plant_signals
 
 __all__ = [
@@ -68,6 +69,7 @@ __all__ = [
     "controller_inputs",
     "CONTROLLERS",
     "arm_data_parts",
+    "tunable",
     "model_headers",
     "require_compiler",
     "ModelProbe",
@@ -76,17 +78,34 @@ __all__ = [
 
 MODEL_IDENTIFIER = "flexarm"
 
-#: Tunable parameters: field -> (lower bound, lower strict, upper bound, upper strict).
-#: The bounds are those of `ArmParameters` (tests hold them to it).
-TUNABLE: dict[str, tuple[float, bool, float, bool]] = {
-    "zeta1": (0.0, False, 1.0, True),
-    "zeta2": (0.0, False, 1.0, True),
-    "viscous1": (0.0, False, float("inf"), False),
-    "viscous2": (0.0, False, float("inf"), False),
-    "coulomb1": (0.0, False, float("inf"), False),
-    "coulomb2": (0.0, False, float("inf"), False),
-    "coulomb_velocity": (0.0, True, float("inf"), False),
+_TUNABLE_RULES: dict[str, tuple[float, bool, float, bool]] = {
+    "zeta": (0.0, False, 1.0, True),
+    "viscous": (0.0, False, float("inf"), False),
+    "coulomb": (0.0, False, float("inf"), False),
 }
+
+
+def tunable(n_links: int = 2) -> dict[str, tuple[float, bool, float, bool]]:
+    """Tunable parameters of an arm of `n_links` links, in C order (``ARM_P_*``).
+
+    field -> (lower bound, lower strict, upper bound, upper strict), the bounds
+    of `ArmParameters`: ``zeta1..n, viscous1..n, coulomb1..n,
+    coulomb_velocity``.
+
+    Examples
+    --------
+    >>> from flexctl.fmu import tunable
+    >>> list(tunable(3))[:4], list(tunable(3))[-1]
+    (['zeta1', 'zeta2', 'zeta3', 'viscous1'], 'coulomb_velocity')
+    """
+    out = {f"{base}{i + 1}": rule for base, rule in _TUNABLE_RULES.items() for i in range(n_links)}
+    out["coulomb_velocity"] = (0.0, True, float("inf"), False)
+    return out
+
+
+#: Tunable parameters of the two-link arm: field -> (lower bound, lower strict, upper bound, upper
+#: strict). The bounds are those of `ArmParameters` (tests hold them to it). `tunable` for n links.
+TUNABLE: dict[str, tuple[float, bool, float, bool]] = tunable(2)
 
 #: Integrator settings: name -> (start value, unit, description).
 SOLVER_SETTINGS: dict[str, tuple[float, str, str]] = {
@@ -202,13 +221,13 @@ def _der_unit(unit: str) -> str:
     return unit[:-2] + "/s2" if unit.endswith("/s") else unit + "/s"
 
 
-def _expected_plant_layout(n_modes: int) -> tuple[list[str], list[str]]:
+def _expected_plant_layout(modes_per_link: Sequence[int]) -> tuple[list[str], list[str]]:
     """The state and output order that fmu/arm_model.c implements."""
-    nd = 2 * n_modes
+    nl, nd = len(modes_per_link), sum(modes_per_link)
     vec = lambda base, n: [f"{base}[{i}]" for i in range(n)]  # noqa: E731
-    states = vec("theta", 2) + vec("delta", nd) + vec("dtheta", 2) + vec("ddelta", nd)
-    outputs = (vec("theta", 2) + vec("dtheta", 2) + vec("delta", nd) + vec("ddelta", nd)
-               + vec("tip", 2) + vec("tip_angle", 2) + vec("tip_deflection", 2))
+    states = vec("theta", nl) + vec("delta", nd) + vec("dtheta", nl) + vec("ddelta", nd)
+    outputs = (vec("theta", nl) + vec("dtheta", nl) + vec("delta", nd) + vec("ddelta", nd)
+               + vec("tip", 2) + vec("tip_angle", nl) + vec("tip_deflection", nl))
     return states, outputs
 
 
@@ -221,8 +240,8 @@ def nominal_values(params: ArmParameters | None = None) -> dict[str, float]:
       under a joint acceleration of 1 rad/s2 at both joints,
       ``sum_k |A0[j, k]| / (m_i omega_ij^2)``. ``A0[j, k]`` is the
       inertial coupling of the mode shape with the rigid motion of joint k
-      (the mode-shape scale), ``m_i omega_ij^2`` the modal stiffness
-      ``K_jj``.
+      (the mode-shape scale; for the exact model ``B(0)[j, k]``),
+      ``m_i omega_ij^2`` the modal stiffness ``K_jj``.
     - ``ddelta[j]`` and ``der(delta[j])``: ``omega_ij`` times that,
       ``der(ddelta[j])``: ``omega_ij^2`` times that (harmonic motion at the
       clamped-mass frequency).
@@ -238,14 +257,15 @@ def nominal_values(params: ArmParameters | None = None) -> dict[str, float]:
     """
     p = _params(params)
     arm = FlexibleArm(p)
-    nq, n = arm.n_q, p.n_modes
-    omega = np.concatenate([arm.link1.omega, arm.link2.omega])
-    static = np.abs(arm.A0[2:, :2]).sum(axis=1) / np.diag(arm.K)[2:]
+    nq, nl = arm.n_q, arm.n_links
+    omega = np.concatenate([lm.omega for lm in arm.link_modes])
+    coupling = arm.A0 if arm.model == "first_order" else arm.mass_matrix(np.zeros(nq))
+    static = np.abs(coupling[nl:, :nl]).sum(axis=1) / np.diag(arm.K)[nl:]
     r = lambda v: float(f"{v:.2g}")  # noqa: E731
-    scale = ([1.0, 1.0] + [r(d) for d in static]            # q
-             + [1.0, 1.0] + [r(w * d) for w, d in zip(omega, static)])  # dq
-    der = scale[nq:] + [1.0, 1.0] + [r(w * w * d) for w, d in zip(omega, static)]
-    states = plant_signals(n).names("states")
+    scale = ([1.0] * nl + [r(d) for d in static]            # q
+             + [1.0] * nl + [r(w * d) for w, d in zip(omega, static)])  # dq
+    der = scale[nq:] + [1.0] * nl + [r(w * w * d) for w, d in zip(omega, static)]
+    states = plant_signals(p.n_modes, nl).names("states")
     out = dict(zip(states, scale))
     out.update({f"der({s})": v for s, v in zip(states, der)})
     return out
@@ -277,9 +297,9 @@ def model_variables(params: ArmParameters | None = None, fmi_version: int = 2) -
 
 
 def _layout(p: ArmParameters, fmi_version: int) -> _Layout:
-    sig = plant_signals(p.n_modes)
+    sig = plant_signals(p.n_modes, p.n_links)
     states, outputs = sig.names("states"), sig.names("outputs")
-    exp_states, exp_outputs = _expected_plant_layout(p.n_modes)
+    exp_states, exp_outputs = _expected_plant_layout(p.modes_per_link)
     if states != exp_states or outputs != exp_outputs:
         raise BuildError("flexctl.fmu: plant_signals() no longer matches the state/output layout of "
                          "fmu/arm_model.c (arm_rhs, arm_outputs); update both together")
@@ -320,17 +340,17 @@ def _layout(p: ArmParameters, fmi_version: int) -> _Layout:
             start=None, unit=_der_unit(s.unit), description=f"time derivative of {s.name}",
             derivative=s.name, nominal=nominal[f"der({s.name})"])
     flush("DERIVATIVE")
-    for f in TUNABLE:
+    for f in tunable(p.n_links):
         add(name=f, causality="parameter", variability="tunable", initial="exact", start=getattr(p, f),
-            unit=UNITS[f], description=_field_doc(f))
+            unit=unit_of(f), description=_field_doc(f))
     flush("PARAM")
     for name, (start, unit, doc) in SOLVER_SETTINGS.items():
         add(name=name, causality="parameter", variability="tunable", initial="exact", start=start,
             unit=unit, description=doc)
     flush("SOLVER")
-    for f in _constant_fields():
+    for f in _constant_fields(p.n_links):
         add(name=f, causality="local", variability="constant", initial="exact", start=getattr(p, f),
-            unit=UNITS[f], description=_field_doc(f) + " (fixed when the FMU was built)")
+            unit=unit_of(f), description=_field_doc(f) + " (fixed when the FMU was built)")
     flush("CONST")
     add(name="time", causality="independent", variability="continuous", initial=None, start=None,
         unit="s", description="simulation time")
@@ -416,24 +436,28 @@ def model_dependencies(params: ArmParameters | None = None, fmi_version: int = 2
     arm = FlexibleArm(p)
     lay = _layout(p, version)
     order = {v.name: v.vr for v in lay.variables}
-    n, nq = p.n_modes, 2 + 2 * p.n_modes
-    states = plant_signals(n).names("states")
+    nl, nq = arm.n_links, arm.n_q
+    states = plant_signals(p.n_modes, nl).names("states")
     qn, dqn = states[:nq], states[nq:]
-    link_of = [None, None] + [j // n for j in range(2 * n)]  # the link of each coordinate
-    # coordinates B(q) depends on
-    b_dep = [j for j in range(1, nq) if (j == 1 and np.any(arm.A1)) or (j >= 2 and np.any(arm.G[j - 2]))]
+    link_of = [None] * nl + [i for i, sl in enumerate(arm.link_slices) for _ in range(sl.start, sl.stop)]
+    exact = arm.model == "exact"
+    # coordinates B(q) depends on (the exact B: on all but theta[0], a rotation of the whole arm)
+    b_dep = [j for j in range(1, nq) if exact or (j == 1 and np.any(arm.A1)) or (j >= 2 and np.any(arm.G[j - 2]))]
     # rows of the right-hand side
     rows: list[set[str]] = []
     for s in range(nq):
         deps = {qn[j] for j in b_dep} | (set(dqn) if b_dep else set())
-        if s < 2:
+        if s < nl:
             deps |= {f"tau[{s}]", f"d[{s}]", dqn[s], f"viscous{s + 1}", f"coulomb{s + 1}", "coulomb_velocity"}
         else:
             deps |= {dqn[s], f"zeta{link_of[s] + 1}"}
             if arm.K[s, s] != 0:
                 deps.add(qn[s])
         rows.append(deps)
-    pattern = (arm.A0 != 0) | (arm.A1 != 0) | np.any(arm.G != 0, axis=0) | np.eye(nq, dtype=bool)
+    if exact:
+        pattern = np.ones((nq, nq), dtype=bool)
+    else:
+        pattern = (arm.A0 != 0) | (arm.A1 != 0) | np.any(arm.G != 0, axis=0) | np.eye(nq, dtype=bool)
     reach = pattern
     while True:  # transitive closure: the structural fill of B^-1
         nxt = (reach.astype(int) @ reach.astype(int)) > 0
@@ -447,16 +471,18 @@ def model_dependencies(params: ArmParameters | None = None, fmi_version: int = 2
         for s in np.flatnonzero(reach[r]):
             acc |= rows[s]
         full[f"der({dqn[r]})"] = acc
-    phi = np.concatenate([arm.phi1, arm.phi2])
-    dphi = np.concatenate([arm.dphi1, arm.dphi2])
-    link_delta = [[f"delta[{i * n + k}]" for k in range(n) if phi[i * n + k] != 0] for i in (0, 1)]
-    slope1 = [f"delta[{k}]" for k in range(n) if phi[k] != 0 or dphi[k] != 0]
+    phi, dphi = arm._tip_phi.sum(axis=0), arm._tip_dphi.sum(axis=0)    # (n_q,): each coordinate's
+    link_delta = [[qn[j] for j in range(sl.start, sl.stop) if phi[j] != 0] for sl in arm.link_slices]
+    # the end effector: every joint, the tip values of every link and the tip slopes of all but the last
+    tip = {qn[j] for j in range(nl)} | {qn[j] for j in range(nl, nq)
+                                        if phi[j] != 0 or (dphi[j] != 0 and link_of[j] < nl - 1)}
     out: dict[str, set[str]] = {name: {name} for name in states}
-    for i in (0, 1):
+    for i in range(nl):
         out[f"tip_deflection[{i}]"] = set(link_delta[i])
         out[f"tip_angle[{i}]"] = {f"theta[{i}]"} | set(link_delta[i])
-        out[f"tip[{i}]"] = {"theta[0]", "theta[1]"} | set(slope1) | set(link_delta[1])
-    params_ = set(TUNABLE)
+    for i in (0, 1):
+        out[f"tip[{i}]"] = set(tip)
+    params_ = set(tunable(nl))
 
     def known(names: set[str], with_params: bool) -> list[str]:
         keep = {x for x in names if with_params or x not in params_}
@@ -473,8 +499,13 @@ def model_dependencies(params: ArmParameters | None = None, fmi_version: int = 2
     )
 
 
-def _constant_fields() -> list[str]:
-    return [f for f in ArmParameters.flat_names(2) if f not in TUNABLE]
+def _constant_fields(n_links: int = 2) -> list[str]:
+    return [f for f in ArmParameters.flat_names(n_links) if f not in tunable(n_links)]
+
+
+_FIELD_DOCS = {"l": "length of link {}", "rho": "linear density of link {}", "EI": "flexural rigidity of link {}",
+               "zeta": "modal damping ratio of link {}", "Jh": "hub inertia of joint {}", "mh": "mass of hub {}",
+               "viscous": "viscous friction of joint {}", "coulomb": "Coulomb friction of joint {}"}
 
 
 def _field_doc(name: str) -> str:
@@ -489,7 +520,10 @@ def _field_doc(name: str) -> str:
         "coulomb1": "Coulomb friction of joint 1", "coulomb2": "Coulomb friction of joint 2",
         "coulomb_velocity": "velocity scale of the smooth Coulomb law",
     }
-    return doc.get(name, name)
+    if name in doc:
+        return doc[name]
+    m = re.fullmatch(r"([A-Za-z]+?)(\d+)", name)
+    return _FIELD_DOCS[m.group(1)].format(m.group(2)) if m and m.group(1) in _FIELD_DOCS else name
 
 
 def _params(params: ArmParameters | Mapping[str, Any] | None) -> ArmParameters:
@@ -520,7 +554,10 @@ def _c_string(s: str) -> str:
 
 
 def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
-    n = p.n_modes
+    counts, nl = p.modes_per_link, p.n_links
+    nd, nq = sum(counts), p.n_links + sum(counts)
+    offsets = np.cumsum((nl,) + counts)[:-1]
+    uniform = len(set(counts)) == 1
     b = lay.blocks
     lines = [
         "/* arm_config.h -- generated by flexctl.fmu; do not edit. Sizes, value references",
@@ -529,8 +566,14 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
         "/* strict C99 <math.h> has no M_PI (POSIX and MSVC's _USE_MATH_DEFINES do) */",
         "#ifndef M_PI", "#define M_PI 3.14159265358979323846", "#endif", "",
         f"#define ARM_GUID {_c_string(guid)}",
-        f"#define ARM_N_MODES {n}", f"#define ARM_NQ {2 + 2 * n}", f"#define ARM_ND {2 * n}",
-        f"#define ARM_NX {2 * (2 + 2 * n)}", "#define ARM_NU 4", f"#define ARM_NY {len(plant_signals(n).outputs)}",
+        "/* modes per link: ARM_N_MODES if every link has as many, else 0 */",
+        f"#define ARM_N_MODES {counts[0] if uniform else 0}",
+        f"#define ARM_NQ {nq}", f"#define ARM_NL {nl}", f"#define ARM_ND {nd}",
+        f"#define ARM_NX {2 * nq}", f"#define ARM_NU {2 * nl}",
+        f"#define ARM_NY {len(plant_signals(p.n_modes, nl).outputs)}",
+        "/* modes of each link, and the index in q of each link's first modal coordinate */",
+        "#define ARM_LINK_MODES {" + ", ".join(map(str, counts)) + "}",
+        "#define ARM_LINK_OFFSET {" + ", ".join(str(int(o)) for o in offsets) + "}",
         f"#define ARM_NYE {b['OUTPUT'][1]}",
         "#define ARM_OUTPUT_EXTRA_INDEX {" + ", ".join(map(str, lay.extra_output_index)) + "}", "",
         "/* value-reference blocks */",
@@ -541,7 +584,7 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
     der0 = b["DERIVATIVE"][0]
     lines += [f"#define ARM_VR_DERIVATIVE {der0}", f"#define ARM_N_DER {b['DERIVATIVE'][1]}",
               f"#define ARM_VR_PARAM {b['PARAM'][0]}", f"#define ARM_NP {b['PARAM'][1]}"]
-    lines += [f"#define ARM_P_{f} {k}" for k, f in enumerate(TUNABLE)]
+    lines += [f"#define ARM_P_{f} {k}" for k, f in enumerate(tunable(nl))]
     s0 = b["SOLVER"][0]
     lines += [f"#define ARM_VR_{name.upper()} {s0 + k}" for k, name in enumerate(SOLVER_SETTINGS)]
     lines += [f"#define ARM_VR_CONST {b['CONST'][0]}", f"#define ARM_NC {b['CONST'][1]}",
@@ -549,7 +592,7 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
     lines += [f"#define ARM_DEFAULT_RTOL {DEFAULT_TOLERANCE!r}",
               f"#define ARM_DEFAULT_ATOL {SOLVER_SETTINGS['solver_atol'][0]!r}",
               f"#define ARM_DEFAULT_H_MAX {SOLVER_SETTINGS['solver_h_max'][0]!r}",
-              f"#define ARM_L1 {p.l1!r}", f"#define ARM_L2 {p.l2!r}",
+              "#define ARM_LENGTHS {" + ", ".join(repr(float(link.length)) for link in p.links) + "}",
               f"#define ARM_MAX_TIP_DEFLECTION_RATIO {MAX_TIP_DEFLECTION_RATIO!r}", ""]
     nominal = [v.nominal for v in lay.variables[b["STATE"][0]:b["STATE"][0] + b["STATE"][1]]]
     lines += ["/* nominal values of the states (flexctl.fmu.nominal_values) */",
@@ -567,20 +610,43 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
 
     Concatenated, they are the flat ``ARM_DATA_SIZE`` array that the
     closed-loop engine (`flexctl.engine`) passes for each plant and model.
+    The first ten are the first-order model's (``A0, A1, G`` zero for the
+    exact model) and the per-link data; then the model kind (0 first
+    order, 1 exact) and the exact model's data of `flexctl.kinetics`
+    (``B0``, the frame-angle matrix ``A``, per link ``S`` and ``m_i`` plus
+    the hub mass at its origin, ``V``, the block-diagonal ``M_phi``, the
+    payload mass), zero for the first-order model.
 
     Examples
     --------
-    >>> from flexctl import FlexibleArm
+    >>> from flexctl import ArmParameters, FlexibleArm
     >>> from flexctl.fmu import arm_data_parts
-    >>> [part.size for part in arm_data_parts(FlexibleArm())]
-    [36, 36, 144, 6, 2, 4, 4, 4, 2, 2]
+    >>> [part.size for part in arm_data_parts(FlexibleArm(ArmParameters(model="first_order")))]
+    [36, 36, 144, 6, 2, 4, 4, 4, 2, 2, 1, 36, 12, 2, 2, 4, 16, 1]
     """
-    p = arm.params
-    parts = [arm.A0, arm.A1, arm.G, np.diag(arm.K), [p.m1, p.m2],
-             np.concatenate([arm.link1.omega, arm.link2.omega]),
-             np.concatenate([arm.phi1, arm.phi2]), np.concatenate([arm.dphi1, arm.dphi2]),
-             [p.l1, p.l2], arm._w_max]
+    p, nq, nl, nd = arm.params, arm.n_q, arm.n_links, arm.n_delta
+    cat = lambda xs: np.concatenate([np.asarray(x, dtype=float) for x in xs])  # noqa: E731
+    first = arm.model == "first_order"
+    zeros = np.zeros
+    parts = [arm.A0 if first else zeros((nq, nq)), arm.A1 if first else zeros((nq, nq)),
+             arm.G if first else zeros((nd, nq, nq)), np.diag(arm.K), [link.mass for link in p.links],
+             cat(lm.omega for lm in arm.link_modes), cat(lm.phi_e for lm in arm.link_modes),
+             cat(lm.dphi_e for lm in arm.link_modes), arm._lengths, arm._w_max, [0.0 if first else 1.0]]
+    if first:
+        parts += [zeros((nq, nq)), zeros((nl, nq)), zeros(nl), zeros(nl), zeros(nd), zeros((nd, nd)), [0.0]]
+    else:
+        k = arm.kinetics
+        Mphi = zeros((nd, nd))
+        for L in k.links:
+            sl = slice(L.sl.start - nl, L.sl.stop - nl)
+            Mphi[sl, sl] = L.Mphi
+        parts += [k.B0, k.A, [L.S for L in k.links], [L.m + L.hub_mass for L in k.links],
+                  cat(L.V for L in k.links), Mphi, [k.mp]]
     return [np.ravel(np.asarray(x, dtype=float)) for x in parts]
+
+
+#: The ArmData members (indices in `arm_data_parts`) that are scalars: model, mp.
+_DATA_SCALARS = (10, 17)
 
 
 def model_headers(params: ArmParameters | None = None) -> dict[str, bytes]:
@@ -602,11 +668,12 @@ def model_headers(params: ArmParameters | None = None) -> dict[str, bytes]:
 
 def _data_header(arm: FlexibleArm) -> str:
     p = arm.params
-    lo = [TUNABLE[f][0] for f in TUNABLE]
-    hi = [TUNABLE[f][2] for f in TUNABLE]
+    tun = tunable(p.n_links)
+    lo = [tun[f][0] for f in tun]
+    hi = [tun[f][2] for f in tun]
 
     def rule(f: str) -> str:
-        a, a_strict, b, b_strict = TUNABLE[f]
+        a, a_strict, b, b_strict = tun[f]
         text = f"{f} must be {'>' if a_strict else '>='} {a:g}"
         if np.isfinite(b):
             text += f" and {'<' if b_strict else '<='} {b:g}"
@@ -617,21 +684,24 @@ def _data_header(arm: FlexibleArm) -> str:
         "/* arm_data.h -- generated by flexctl.fmu from", f" * {p!r}",
         " * do not edit. Included by arm_model.c only. Matrices are row-major. */",
         "#ifndef ARM_DATA_H", "#define ARM_DATA_H", "",
-        "/* the ArmData of this build (arm_model.h): A0, A1, G, diag K, link masses,",
-        " * clamped-mass frequencies, tip values and slopes of the mode shapes, lengths, w_max */",
+        "/* the ArmData of this build (arm_model.h, flexctl.fmu.arm_data_parts): A0, A1, G, diag K,",
+        " * link masses, clamped-mass frequencies, tip values and slopes of the mode shapes, lengths,",
+        " * w_max, the model kind, B0, A, S, m + hub mass, V, M_phi, mp */",
         "static const ArmData arm_default_data = {\n    "
-        + ",\n    ".join("{" + ", ".join(repr(float(v)) for v in part) + "}" for part in arm_data_parts(arm))
+        + ",\n    ".join(repr(float(part[0])) if k in _DATA_SCALARS else
+                           "{" + ", ".join(repr(float(v)) for v in part) + "}"
+                           for k, part in enumerate(arm_data_parts(arm)))
         + "\n};\n",
         "/* tunable parameters: start values and admissible ranges (ArmParameters rules) */",
-        _c_array("arm_param_start", [getattr(p, f) for f in TUNABLE]),
+        _c_array("arm_param_start", [getattr(p, f) for f in tun]),
         _c_array("arm_param_min", lo),
-        _c_array("arm_param_min_strict", [TUNABLE[f][1] for f in TUNABLE], "int"),
+        _c_array("arm_param_min_strict", [tun[f][1] for f in tun], "int"),
         _c_array("arm_param_max", [min(v, big) for v in hi]),
-        _c_array("arm_param_max_strict", [TUNABLE[f][3] for f in TUNABLE], "int"),
+        _c_array("arm_param_max_strict", [tun[f][3] for f in tun], "int"),
         "static const char *const arm_param_rule_text[ARM_NP] = {\n    "
-        + ",\n    ".join(_c_string(rule(f)) for f in TUNABLE) + "\n};\n",
-        "/* build-time parameters, in value-reference order: " + ", ".join(_constant_fields()) + " */",
-        _c_array("arm_constant_value", [getattr(p, f) for f in _constant_fields()]),
+        + ",\n    ".join(_c_string(rule(f)) for f in tun) + "\n};\n",
+        "/* build-time parameters, in value-reference order: " + ", ".join(_constant_fields(p.n_links)) + " */",
+        _c_array("arm_constant_value", [getattr(p, f) for f in _constant_fields(p.n_links)]),
         "#endif /* ARM_DATA_H */", "",
     ]
     return "\n".join(parts)

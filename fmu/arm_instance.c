@@ -2,6 +2,7 @@
  * value reference, model exchange and the communication step of the arm model. The
  * model-independent half is fmi_common.c. */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "arm_instance.h"
@@ -190,13 +191,23 @@ ArmStatus arm_get_states(ArmInstance *a, double x[], size_t n)
 
 static void log_model_error(const ArmInstance *a, const char *where, ArmResult r, const double x[ARM_NX])
 {
-    double w[2];
+    static const double length[ARM_NL] = ARM_LENGTHS;
+    double w[ARM_NL];
+    char parts[ARM_NL * 64], theta[ARM_NL * 24];
+    size_t n = 0, t = 0;
+    int i;
     arm_tip_deflections(&a->s.model, x, w);
+    parts[0] = theta[0] = '\0';
+    for (i = 0; i < ARM_NL; i++) {
+        n += (size_t)snprintf(parts + n, sizeof parts - n, "%stip_deflection[%d] = %.4g m (%.1f%% of link %d)",
+                              i ? ", " : "", i, w[i], 100.0 * fabs(w[i]) / length[i], i);
+        t += (size_t)snprintf(theta + t, sizeof theta - t, "%s%.4g", i ? ", " : "", x[i]);
+    }
     arm_log(a, ARM_STATUS_ERROR, ARM_CAT_logStatusError,
-            "%s at t = %.17g: %s: tip_deflection[0] = %.4g m (%.1f%% of link 0), tip_deflection[1] = %.4g m (%.1f%% of link 1); "
-            "the first-order model is valid for |w_e| <= %.0f%% of the link length; theta = [%.4g, %.4g]",
-            where, a->s.time, arm_result_text(r), w[0], 100.0 * fabs(w[0]) / ARM_L1, w[1],
-            100.0 * fabs(w[1]) / ARM_L2, 100.0 * ARM_MAX_TIP_DEFLECTION_RATIO, x[0], x[1]);
+            "%s at t = %.17g: %s: %s; the %s model is valid for |w_e| <= %.0f%% of the link length; theta = [%s]",
+            where, a->s.time, arm_result_text(r), parts,
+            a->s.model.d->model == ARM_MODEL_EXACT ? "exact" : "first-order",
+            100.0 * ARM_MAX_TIP_DEFLECTION_RATIO, theta);
 }
 
 ArmStatus arm_get_derivatives(ArmInstance *a, double dx[], size_t n)

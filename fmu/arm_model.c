@@ -6,13 +6,23 @@
  * summation order of numpy/BLAS).
  */
 #include <math.h>
+#include <stddef.h>
 
 #include "arm_model.h"
 #include "arm_data.h"
 
 #define NQ ARM_NQ
 #define ND ARM_ND
-#define NM ARM_N_MODES
+#define NL ARM_NL
+
+/* Modes of each link and the index of its first modal coordinate in q (arm_config.h). */
+static const int link_nm[NL] = ARM_LINK_MODES;
+static const int link_off[NL] = ARM_LINK_OFFSET;
+
+static int is_exact(const ArmModel *m)
+{
+    return m->d->model == ARM_MODEL_EXACT;
+}
 
 void arm_model_init(ArmModel *m)
 {
@@ -34,16 +44,16 @@ void arm_model_init_data(ArmModel *m, const ArmData *d, const double p[ARM_NP])
 
 void arm_model_update(ArmModel *m)
 {
-    /* FlexibleArm._damping: 2 zeta_i m_i omega_ij on the modal coordinates. */
-    int k;
-    m->Dd[0] = 0.0;
-    m->Dd[1] = 0.0;
-    for (k = 0; k < NM; k++) {
-        m->Dd[2 + k] = 2 * m->p[ARM_P_zeta1] * m->d->link_mass[0] * m->d->omega[k];
-        m->Dd[2 + NM + k] = 2 * m->p[ARM_P_zeta2] * m->d->link_mass[1] * m->d->omega[NM + k];
+    /* FlexibleArm._damping: 2 zeta_i m_i omega_ij on the modal coordinates. The tunable
+     * parameters are zeta_1..n, viscous_1..n, coulomb_1..n, coulomb_velocity (flexctl.fmu.tunable). */
+    int i, k;
+    for (i = 0; i < NL; i++) m->Dd[i] = 0.0;
+    m->has_friction = 0;
+    for (i = 0; i < NL; i++) {
+        for (k = 0; k < link_nm[i]; k++)
+            m->Dd[link_off[i] + k] = 2 * m->p[ARM_P_zeta1 + i] * m->d->link_mass[i] * m->d->omega[link_off[i] - NL + k];
+        if (m->p[ARM_P_viscous1 + i] != 0.0 || m->p[ARM_P_coulomb1 + i] != 0.0) m->has_friction = 1;
     }
-    m->has_friction = m->p[ARM_P_viscous1] != 0.0 || m->p[ARM_P_viscous2] != 0.0
-                   || m->p[ARM_P_coulomb1] != 0.0 || m->p[ARM_P_coulomb2] != 0.0;
 }
 
 int arm_param_valid(int k, double value)
@@ -67,6 +77,277 @@ double arm_constant(int k)
 double arm_param_default(int k)
 {
     return (k >= 0 && k < ARM_NP) ? arm_param_start[k] : NAN;
+}
+
+/* ------------------------------------------------------------ exact model
+ * The twin of flexctl/kinetics.py (ExactKinetics). Planar vectors are complex numbers written
+ * out in real arithmetic: z_i = e^{j alpha_i} = (zr, zi), the tip of link i in its own frame
+ * e_i = l_i + j w_ie, the origin Jacobians Jr_0 = 0, Jr_{i+1} = Jr_i + j z_i (e_i A_i + phi_e P_i)
+ * as (Jre, Jim). Every function below computes, when its flag T is set, the derivative of each
+ * quantity along (tq, tdq) next to it (forward mode by hand: the line "t..." after a line is its
+ * tangent); the value path is the T = 0 copy, with the tangent lines compiled away. */
+
+typedef struct {
+    double zr[NL], zi[NL];              /* e^{j alpha_i} */
+    double we[NL];                      /* tip deflections (e_i = l_i + j we_i) */
+    double Jre[NL + 1][NQ], Jim[NL + 1][NQ];
+} Frames;
+
+/* sum_j c[o + j] v[off_i + j] over the modes of link i (c indexed from 0 over all modes). */
+static inline double link_dot(const double *c, const double *v, int i)
+{
+    double s = 0.0;
+    int k;
+    for (k = 0; k < link_nm[i]; k++) s += c[link_off[i] - NL + k] * v[link_off[i] + k];
+    return s;
+}
+
+static inline double row_dot(const double *a, const double *v)
+{
+    double s = 0.0;
+    int k;
+    for (k = 0; k < NQ; k++) s += a[k] * v[k];
+    return s;
+}
+
+/* ExactKinetics._frames (and its tangent tF along tq if T). */
+static inline void exact_frames(const ArmData *d, const double *q, const double *tq, Frames *F, Frames *tF,
+                                const int T)
+{
+    int i, k;
+    for (k = 0; k < NQ; k++) {
+        F->Jre[0][k] = 0.0;
+        F->Jim[0][k] = 0.0;
+        if (T) tF->Jre[0][k] = tF->Jim[0][k] = 0.0;
+    }
+    for (i = 0; i < NL; i++) {
+        const double *A = d->alpha + i * NQ;
+        const double a = row_dot(A, q), zr = cos(a), zi = sin(a), we = link_dot(d->phi_e, q, i);
+        const double er = d->length[i], ser = zr * er - zi * we, sei = zr * we + zi * er;   /* z e */
+        double ta = 0.0, tzr = 0.0, tzi = 0.0, twe = 0.0, tser = 0.0, tsei = 0.0;
+        F->zr[i] = zr;
+        F->zi[i] = zi;
+        F->we[i] = we;
+        if (T) {
+            ta = row_dot(A, tq);
+            tzr = -zi * ta;
+            tzi = zr * ta;
+            twe = link_dot(d->phi_e, tq, i);
+            tser = tzr * er - tzi * we - zi * twe;
+            tsei = tzr * we + zr * twe + tzi * er;
+            tF->zr[i] = tzr;
+            tF->zi[i] = tzi;
+            tF->we[i] = twe;
+        }
+        /* j z (e A + Phi_e): re = -(sei A + zi Phi), im = ser A + zr Phi */
+        for (k = 0; k < NQ; k++) {
+            F->Jre[i + 1][k] = F->Jre[i][k] - sei * A[k];
+            F->Jim[i + 1][k] = F->Jim[i][k] + ser * A[k];
+            if (T) {
+                tF->Jre[i + 1][k] = tF->Jre[i][k] - tsei * A[k];
+                tF->Jim[i + 1][k] = tF->Jim[i][k] + tser * A[k];
+            }
+        }
+        for (k = 0; k < link_nm[i]; k++) {
+            const int c = link_off[i] + k;
+            const double ph = d->phi_e[c - NL];
+            F->Jre[i + 1][c] -= zi * ph;
+            F->Jim[i + 1][c] += zr * ph;
+            if (T) {
+                tF->Jre[i + 1][c] -= tzi * ph;
+                tF->Jim[i + 1][c] += tzr * ph;
+            }
+        }
+    }
+}
+
+/* d^T Mphi_i v over link i's block (Mphi is ND x ND, indexed from 0 over all modes). */
+static inline double link_form(const double *Mphi, const double *u, const double *v, int i)
+{
+    double s = 0.0;
+    int a, b;
+    const int o = link_off[i] - NL;
+    for (a = 0; a < link_nm[i]; a++) {
+        double r = 0.0;
+        for (b = 0; b < link_nm[i]; b++) r += Mphi[(o + a) * ND + o + b] * v[link_off[i] + b];
+        s += u[link_off[i] + a] * r;
+    }
+    return s;
+}
+
+/* ExactKinetics.mass: B (lower triangle if `lower`, else full) and, if T, its tangent tB (full). */
+static inline void exact_mass(const ArmData *d, const double *q, const double *tq, double *B, double *tB,
+                              const int lower, const int T)
+{
+    Frames F, tF;
+    int i, r, c;
+    exact_frames(d, q, tq, &F, &tF, T);
+    for (r = 0; r < NQ * NQ; r++) B[r] = d->B0[r];
+    if (T)
+        for (r = 0; r < NQ * NQ; r++) tB[r] = 0.0;
+    for (i = 0; i < NL; i++) {
+        const double *A = d->alpha + i * NQ;
+        const double dMd = link_form(d->Mphi, q, q, i), tdMd = T ? 2.0 * link_form(d->Mphi, q, tq, i) : 0.0;
+        const double *Jr = F.Jre[i], *Ji = F.Jim[i], *tJr = tF.Jre[i], *tJi = tF.Jim[i];
+        const double zr = F.zr[i], zi = F.zi[i], mo = d->mass_o[i], S = d->S[i];
+        double cr[NQ], ci[NQ], tcr[NQ], tci[NQ], Vd = 0.0, tVd = 0.0, sr, si, tsr = 0.0, tsi = 0.0;
+        int k;
+        for (r = 0; r < NQ; r++)
+            for (c = 0; c < (lower ? r + 1 : NQ); c++) B[r * NQ + c] += dMd * (A[r] * A[c]);
+        if (T)
+            for (r = 0; r < NQ; r++)
+                for (c = 0; c < NQ; c++) tB[r * NQ + c] += tdMd * (A[r] * A[c]);
+        if (i == 0) continue;               /* Jr_0 = 0 */
+        /* c = j z ((S + j V.d) A + V_row): re = -(si A + zi V_row), im = sr A + zr V_row, s = z (S + j Vd) */
+        Vd = link_dot(d->V, q, i);
+        sr = zr * S - zi * Vd;
+        si = zr * Vd + zi * S;
+        if (T) {
+            tVd = link_dot(d->V, tq, i);
+            tsr = tF.zr[i] * S - tF.zi[i] * Vd - zi * tVd;
+            tsi = tF.zr[i] * Vd + zr * tVd + tF.zi[i] * S;
+        }
+        for (k = 0; k < NQ; k++) {
+            cr[k] = -si * A[k];
+            ci[k] = sr * A[k];
+            if (T) {
+                tcr[k] = -tsi * A[k];
+                tci[k] = tsr * A[k];
+            }
+        }
+        for (k = 0; k < link_nm[i]; k++) {
+            const int j = link_off[i] + k;
+            const double v = d->V[j - NL];
+            cr[j] -= zi * v;
+            ci[j] += zr * v;
+            if (T) {
+                tcr[j] -= tF.zi[i] * v;
+                tci[j] += tF.zr[i] * v;
+            }
+        }
+        /* mo Re(conj(J) J^T) + X + X^T, X = Re(conj(J) c^T) */
+        for (r = 0; r < NQ; r++)
+            for (c = 0; c < (lower ? r + 1 : NQ); c++)
+                B[r * NQ + c] += mo * (Jr[r] * Jr[c] + Ji[r] * Ji[c])
+                               + ((Jr[r] * cr[c] + Ji[r] * ci[c]) + (Jr[c] * cr[r] + Ji[c] * ci[r]));
+        if (T)
+            for (r = 0; r < NQ; r++)
+                for (c = 0; c < NQ; c++)
+                    tB[r * NQ + c] += mo * (tJr[r] * Jr[c] + Jr[r] * tJr[c] + tJi[r] * Ji[c] + Ji[r] * tJi[c])
+                                    + (tJr[r] * cr[c] + Jr[r] * tcr[c] + tJi[r] * ci[c] + Ji[r] * tci[c])
+                                    + (tJr[c] * cr[r] + Jr[c] * tcr[r] + tJi[c] * ci[r] + Ji[c] * tci[r]);
+    }
+    {
+        const double *Jr = F.Jre[NL], *Ji = F.Jim[NL], *tJr = tF.Jre[NL], *tJi = tF.Jim[NL], mp = d->mp;
+        for (r = 0; r < NQ; r++)
+            for (c = 0; c < (lower ? r + 1 : NQ); c++) B[r * NQ + c] += mp * (Jr[r] * Jr[c] + Ji[r] * Ji[c]);
+        if (T)
+            for (r = 0; r < NQ; r++)
+                for (c = 0; c < NQ; c++)
+                    tB[r * NQ + c] += mp * (tJr[r] * Jr[c] + Jr[r] * tJr[c] + tJi[r] * Ji[c] + Ji[r] * tJi[c]);
+    }
+}
+
+/* ExactKinetics.bias: h(q, dq) and, if T, its tangent th along (tq, tdq). */
+static inline void exact_bias(const ArmData *d, const double *q, const double *dq, const double *tq,
+                              const double *tdq, double *h, double *th, const int T)
+{
+    Frames F, tF;
+    double a0r = 0.0, a0i = 0.0, ta0r = 0.0, ta0i = 0.0;    /* velocity-product acceleration of r_i */
+    int i, k;
+    exact_frames(d, q, tq, &F, &tF, T);
+    for (k = 0; k < NQ; k++) {
+        h[k] = 0.0;
+        if (T) th[k] = 0.0;
+    }
+    for (i = 0; i < NL; i++) {
+        const double *A = d->alpha + i * NQ;
+        const double zr = F.zr[i], zi = F.zi[i], w = row_dot(A, dq), S = d->S[i], mo = d->mass_o[i];
+        const double tzr = T ? tF.zr[i] : 0.0, tzi = T ? tF.zi[i] : 0.0, tw = T ? row_dot(A, tdq) : 0.0;
+        /* b = conj(z) a0, in link i's frame */
+        const double br = zr * a0r + zi * a0i, bi = zr * a0i - zi * a0r;
+        const double tbr = T ? tzr * a0r + zr * ta0r + tzi * a0i + zi * ta0i : 0.0;
+        const double tbi = T ? tzr * a0i + zr * ta0i - tzi * a0r - zi * ta0r : 0.0;
+        const double Vd = link_dot(d->V, q, i), Vdd = link_dot(d->V, dq, i);
+        const double dMdd = link_form(d->Mphi, q, dq, i), pdd = link_dot(d->phi_e, dq, i);
+        const double tVd = T ? link_dot(d->V, tq, i) : 0.0, tVdd = T ? link_dot(d->V, tdq, i) : 0.0;
+        const double tdMdd = T ? link_form(d->Mphi, tq, dq, i) + link_form(d->Mphi, q, tdq, i) : 0.0;
+        const double tpdd = T ? link_dot(d->phi_e, tdq, i) : 0.0;
+        const double coef = -Vd * br + S * bi + 2.0 * w * dMdd;
+        const double tcoef = T ? -tVd * br - Vd * tbr + S * tbi + 2.0 * (tw * dMdd + w * tdMdd) : 0.0;
+        const double er = d->length[i], ei = F.we[i], tei = T ? tF.we[i] : 0.0;
+        double nr, ni, tnr, tni;
+        if (i > 0) {
+            /* F = mo b - w^2 (S + j Vd) - 2 w V.dd, h += Re(conj(Jr_i) z F) */
+            const double Fr = mo * br - w * w * S - 2.0 * w * Vdd, Fi = mo * bi - w * w * Vd;
+            const double zFr = zr * Fr - zi * Fi, zFi = zr * Fi + zi * Fr;
+            const double *Jr = F.Jre[i], *Ji = F.Jim[i];
+            for (k = 0; k < NQ; k++) h[k] += Jr[k] * zFr + Ji[k] * zFi;
+            if (T) {
+                const double tFr = mo * tbr - 2.0 * w * tw * S - 2.0 * (tw * Vdd + w * tVdd);
+                const double tFi = mo * tbi - 2.0 * w * tw * Vd - w * w * tVd;
+                const double tzFr = tzr * Fr + zr * tFr - tzi * Fi - zi * tFi;
+                const double tzFi = tzr * Fi + zr * tFi + tzi * Fr + zi * tFr;
+                const double *tJr = tF.Jre[i], *tJi = tF.Jim[i];
+                for (k = 0; k < NQ; k++) th[k] += tJr[k] * zFr + Jr[k] * tzFr + tJi[k] * zFi + Ji[k] * tzFi;
+            }
+        }
+        for (k = 0; k < NQ; k++) h[k] += coef * A[k];
+        if (T)
+            for (k = 0; k < NQ; k++) th[k] += tcoef * A[k];
+        {
+            const int o = link_off[i] - NL;
+            int a, b;
+            for (a = 0; a < link_nm[i]; a++) {
+                double Md = 0.0, tMd = 0.0;
+                for (b = 0; b < link_nm[i]; b++) {
+                    Md += d->Mphi[(o + a) * ND + o + b] * q[link_off[i] + b];
+                    if (T) tMd += d->Mphi[(o + a) * ND + o + b] * tq[link_off[i] + b];
+                }
+                h[link_off[i] + a] += d->V[o + a] * bi - w * w * Md;
+                if (T) th[link_off[i] + a] += d->V[o + a] * tbi - 2.0 * w * tw * Md - w * w * tMd;
+            }
+        }
+        /* a0 += z (-w^2 e - 2 w phi_e.dd) */
+        nr = -w * w * er - 2.0 * w * pdd;
+        ni = -w * w * ei;
+        if (T) {
+            tnr = -2.0 * w * tw * er - 2.0 * (tw * pdd + w * tpdd);
+            tni = -2.0 * w * tw * ei - w * w * tei;
+            ta0r += tzr * nr + zr * tnr - tzi * ni - zi * tni;
+            ta0i += tzr * ni + zr * tni + tzi * nr + zi * tnr;
+        }
+        a0r += zr * nr - zi * ni;
+        a0i += zr * ni + zi * nr;
+    }
+    for (k = 0; k < NQ; k++) h[k] += d->mp * (F.Jre[NL][k] * a0r + F.Jim[NL][k] * a0i);
+    if (T)
+        for (k = 0; k < NQ; k++)
+            th[k] += d->mp * (tF.Jre[NL][k] * a0r + F.Jre[NL][k] * ta0r + tF.Jim[NL][k] * a0i + F.Jim[NL][k] * ta0i);
+}
+
+/* ExactKinetics.link_tips: tips[2 i], tips[2 i + 1] of link i; and, if T, their tangent along tq. */
+static inline void exact_link_tips(const ArmData *d, const double *q, const double *tq, double *tips,
+                                   double *ttips, const int T)
+{
+    double rr = 0.0, ri = 0.0, trr = 0.0, tri = 0.0;
+    int i;
+    for (i = 0; i < NL; i++) {
+        const double a = row_dot(d->alpha + i * NQ, q), zr = cos(a), zi = sin(a);
+        const double er = d->length[i], ei = link_dot(d->phi_e, q, i);
+        rr += zr * er - zi * ei;
+        ri += zr * ei + zi * er;
+        tips[2 * i] = rr;
+        tips[2 * i + 1] = ri;
+        if (T) {
+            const double ta = row_dot(d->alpha + i * NQ, tq), tzr = -zi * ta, tzi = zr * ta;
+            const double tei = link_dot(d->phi_e, tq, i);
+            trr += tzr * er - tzi * ei - zi * tei;
+            tri += tzr * ei + zr * tei + tzi * er;
+            ttips[2 * i] = trr;
+            ttips[2 * i + 1] = tri;
+        }
+    }
 }
 
 /* ------------------------------------------------------------------ lanes
@@ -103,8 +384,48 @@ static inline void mass_lanes(const ArmModel *const *m, const double *q, const d
 
 void arm_mass_matrix(const ArmModel *m, const double q[NQ], double B[NQ * NQ])
 {
-    double c2 = cos(q[1]), s2 = sin(q[1]);
+    double c2, s2;
+    if (is_exact(m)) {
+        exact_mass(m->d, q, NULL, B, NULL, 0, 0);
+        return;
+    }
+    c2 = cos(q[1]);
+    s2 = sin(q[1]);
     mass_lanes(&m, q, &c2, &s2, B, 0, 1);
+}
+
+/* Lane l of an entry-major array (n x W) to a plain vector, and back. */
+static inline void lane_get(const double *a, int n, int l, int W, double *v)
+{
+    int i;
+    for (i = 0; i < n; i++) v[i] = a[i * W + l];
+}
+
+static inline void lane_put(double *a, int n, int l, int W, const double *v)
+{
+    int i;
+    for (i = 0; i < n; i++) a[i * W + l] = v[i];
+}
+
+/* B of every lane (lower triangle): the first-order lanes side by side, the exact ones each. */
+static inline void mass_model_lanes(const ArmModel *const *m, const double *q, const double *c2, const double *s2,
+                                    double *B, const int W)
+{
+    int l, any_first = 0;
+    for (l = 0; l < W; l++)
+        if (!is_exact(m[l])) any_first = 1;
+    if (any_first) mass_lanes(m, q, c2, s2, B, 1, W);
+    for (l = 0; l < W; l++) {
+        if (!is_exact(m[l])) continue;
+        if (W == 1) {
+            exact_mass(m[0]->d, q, NULL, B, NULL, 1, 0);
+        } else {
+            double ql[NQ], Bl[NQ * NQ];
+            lane_get(q, NQ, l, W, ql);
+            exact_mass(m[l]->d, ql, NULL, Bl, NULL, 1, 0);
+            lane_put(B, NQ * NQ, l, W, Bl);
+        }
+    }
 }
 
 static inline void bias_lanes(const ArmModel *const *m, const double *q, const double *dq, const double *c2,
@@ -157,41 +478,59 @@ static inline void bias_lanes(const ArmModel *const *m, const double *q, const d
 
 void arm_bias_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], double h[NQ])
 {
-    double c2 = cos(q[1]), s2 = sin(q[1]);
+    double c2, s2;
+    if (is_exact(m)) {
+        exact_bias(m->d, q, dq, NULL, NULL, h, NULL, 0);
+        return;
+    }
+    c2 = cos(q[1]);
+    s2 = sin(q[1]);
     bias_lanes(&m, q, dq, &c2, &s2, h, 1);
 }
 
-void arm_friction(const ArmModel *m, const double dq[NQ], double f[2])
+void arm_friction(const ArmModel *m, const double dq[NQ], double f[NL])
 {
-    f[0] = m->p[ARM_P_viscous1] * dq[0] + m->p[ARM_P_coulomb1] * tanh(dq[0] / m->p[ARM_P_coulomb_velocity]);
-    f[1] = m->p[ARM_P_viscous2] * dq[1] + m->p[ARM_P_coulomb2] * tanh(dq[1] / m->p[ARM_P_coulomb_velocity]);
+    int i;
+    for (i = 0; i < NL; i++)
+        f[i] = m->p[ARM_P_viscous1 + i] * dq[i] + m->p[ARM_P_coulomb1 + i] * tanh(dq[i] / m->p[ARM_P_coulomb_velocity]);
 }
 
-/* rhs = Q u - h - D dq - K q - f (u: 2 x W). */
+/* rhs = Q u - h - D dq - K q - f (u: NL x W). */
 static inline void forces_lanes(const ArmModel *const *m, const double *q, const double *dq, const double *u,
                                 const double *c2, const double *s2, double *rhs, const int W)
 {
     double h[NQ * ARM_LANES];
-    int i, l;
-    bias_lanes(m, q, dq, c2, s2, h, W);
+    int i, l, any_first = 0;
+    for (l = 0; l < W; l++)
+        if (!is_exact(m[l])) any_first = 1;
+    if (any_first) bias_lanes(m, q, dq, c2, s2, h, W);
+    for (l = 0; l < W; l++) {
+        if (!is_exact(m[l])) continue;
+        if (W == 1) {
+            exact_bias(m[0]->d, q, dq, NULL, NULL, h, NULL, 0);
+        } else {
+            double ql[NQ], dql[NQ], hl[NQ];
+            lane_get(q, NQ, l, W, ql);
+            lane_get(dq, NQ, l, W, dql);
+            exact_bias(m[l]->d, ql, dql, NULL, NULL, hl, NULL, 0);
+            lane_put(h, NQ, l, W, hl);
+        }
+    }
     for (i = 0; i < NQ; i++)
         for (l = 0; l < W; l++)
             rhs[i * W + l] = -h[i * W + l] - m[l]->Dd[i] * dq[i * W + l] - m[l]->d->Kd[i] * q[i * W + l];
     for (l = 0; l < W; l++) {
-        rhs[l] += u[l];
-        rhs[W + l] += u[W + l];
+        for (i = 0; i < NL; i++) rhs[i * W + l] += u[i * W + l];
         if (m[l]->has_friction) {
-            double v[NQ] = {0.0}, f[2];
-            v[0] = dq[l];
-            v[1] = dq[W + l];
+            double v[NQ] = {0.0}, f[NL];
+            for (i = 0; i < NL; i++) v[i] = dq[i * W + l];
             arm_friction(m[l], v, f);
-            rhs[l] -= f[0];
-            rhs[W + l] -= f[1];
+            for (i = 0; i < NL; i++) rhs[i * W + l] -= f[i];
         }
     }
 }
 
-void arm_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], const double u[2], double rhs[NQ])
+void arm_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], const double u[NL], double rhs[NQ])
 {
     double c2 = cos(q[1]), s2 = sin(q[1]);
     forces_lanes(&m, q, dq, u, &c2, &s2, rhs, 1);
@@ -272,7 +611,7 @@ static int cholesky_solve(double A[NQ * NQ], double b[NQ])
     return 1;
 }
 
-/* arm_forward_dynamics per lane: q, dq NQ x W, u 2 x W, ddq NQ x W (written for ARM_OK lanes only). */
+/* arm_forward_dynamics per lane: q, dq NQ x W, u NL x W, ddq NQ x W (written for ARM_OK lanes only). */
 static inline void forward_dynamics_lanes(const ArmModel *const *m, const double *q, const double *dq,
                                           const double *u, double *ddq, ArmResult *res, const int W)
 {
@@ -282,11 +621,15 @@ static inline void forward_dynamics_lanes(const ArmModel *const *m, const double
         double ql[NQ];
         for (i = 0; i < NQ; i++) ql[i] = q[i * W + l];
         res[l] = arm_check_validity(m[l], ql);
-        c2[l] = cos(q[W + l]);      /* theta2's cosine and sine once, for B and h */
-        s2[l] = sin(q[W + l]);
+        if (is_exact(m[l])) {
+            c2[l] = s2[l] = 0.0;    /* unused */
+        } else {
+            c2[l] = cos(q[W + l]);  /* theta2's cosine and sine once, for B and h */
+            s2[l] = sin(q[W + l]);
+        }
     }
     if (W == 1 && res[0] != ARM_OK) return;
-    mass_lanes(m, q, c2, s2, B, 1, W);
+    mass_model_lanes(m, q, c2, s2, B, W);
     forces_lanes(m, q, dq, u, c2, s2, x, W);
     cholesky_lanes(B, NQ, ok, W);
     if (W > 1 || ok[0]) cholesky_solve_lanes(B, x, NQ, W);
@@ -296,7 +639,8 @@ static inline void forward_dynamics_lanes(const ArmModel *const *m, const double
             res[l] = ARM_NOT_POSITIVE_DEFINITE;
             for (i = 0; i < NQ; i++)
                 if (!isfinite(q[i * W + l]) || !isfinite(dq[i * W + l])) res[l] = ARM_NOT_FINITE;
-            if (!isfinite(u[l]) || !isfinite(u[W + l])) res[l] = ARM_NOT_FINITE;
+            for (i = 0; i < NL; i++)
+                if (!isfinite(u[i * W + l])) res[l] = ARM_NOT_FINITE;
             continue;
         }
         for (i = 0; i < NQ; i++)
@@ -307,7 +651,7 @@ static inline void forward_dynamics_lanes(const ArmModel *const *m, const double
 }
 
 ArmResult arm_forward_dynamics(const ArmModel *m, const double q[NQ], const double dq[NQ],
-                               const double u[2], double ddq[NQ])
+                               const double u[NL], double ddq[NQ])
 {
     ArmResult r;
     forward_dynamics_lanes(&m, q, dq, u, ddq, &r, 1);
@@ -318,12 +662,10 @@ ArmResult arm_forward_dynamics(const ArmModel *m, const double q[NQ], const doub
 static inline void rhs_lanes(const ArmModel *const *m, const double *x, const double *u, double *dx,
                              ArmResult *res, const int W)
 {
-    double ut[2 * ARM_LANES];
+    double ut[NL * ARM_LANES];
     int i, l;
-    for (l = 0; l < W; l++) {
-        ut[l] = u[l] + u[2 * W + l];            /* tau + d */
-        ut[W + l] = u[W + l] + u[3 * W + l];
-    }
+    for (i = 0; i < NL; i++)
+        for (l = 0; l < W; l++) ut[i * W + l] = u[i * W + l] + u[(NL + i) * W + l];   /* tau + d */
     for (i = 0; i < NQ * W; i++) dx[i] = x[NQ * W + i];
     forward_dynamics_lanes(m, x, x + NQ * W, ut, dx + NQ * W, res, W);
 }
@@ -347,41 +689,39 @@ void arm_rhs_lanes(const ArmModel *const *m, const double *x, const double *u, d
 
 ArmResult arm_check_validity(const ArmModel *m, const double q[NQ])
 {
-    double w[2];
+    double w[NL];
+    int i;
     arm_tip_deflections(m, q, w);
-    if (!isfinite(w[0]) || !isfinite(w[1])) return ARM_NOT_FINITE;
-    if (fabs(w[0]) > m->d->w_max[0] || fabs(w[1]) > m->d->w_max[1]) return ARM_DEFLECTION_OUT_OF_RANGE;
+    for (i = 0; i < NL; i++)
+        if (!isfinite(w[i])) return ARM_NOT_FINITE;
+    for (i = 0; i < NL; i++)
+        if (fabs(w[i]) > m->d->w_max[i]) return ARM_DEFLECTION_OUT_OF_RANGE;
     return ARM_OK;
 }
 
-/* sum_j c_1j delta_1j and sum_j c_2j delta_2j, for c = tip values or tip slopes. */
-static void link_sums(const double c[ND], const double q[NQ], double out[2])
+/* sum_j c_ij delta_ij for every link i, for c = tip values or tip slopes. */
+static void link_sums(const double c[ND], const double q[NQ], double out[NL])
 {
-    int k;
-    out[0] = 0.0;
-    out[1] = 0.0;
-    for (k = 0; k < NM; k++) {
-        out[0] += c[k] * q[2 + k];
-        out[1] += c[NM + k] * q[2 + NM + k];
-    }
+    int i;
+    for (i = 0; i < NL; i++) out[i] = link_dot(c, q, i);
 }
 
-void arm_tip_deflections(const ArmModel *m, const double q[NQ], double w[2])
+void arm_tip_deflections(const ArmModel *m, const double q[NQ], double w[NL])
 {
     link_sums(m->d->phi_e, q, w);
 }
 
-void arm_tip_slopes(const ArmModel *m, const double q[NQ], double wp[2])
+void arm_tip_slopes(const ArmModel *m, const double q[NQ], double wp[NL])
 {
     link_sums(m->d->dphi_e, q, wp);
 }
 
-void arm_tip_angles(const ArmModel *m, const double q[NQ], double angles[2])
+void arm_tip_angles(const ArmModel *m, const double q[NQ], double angles[NL])
 {
-    double w[2];
+    double w[NL];
+    int i;
     arm_tip_deflections(m, q, w);
-    angles[0] = q[0] + w[0] / m->d->length[0];
-    angles[1] = q[1] + w[1] / m->d->length[1];
+    for (i = 0; i < NL; i++) angles[i] = q[i] + w[i] / m->d->length[i];
 }
 
 /* (re, im) complex product, as numpy computes it. */
@@ -391,13 +731,18 @@ static void cmul(double ar, double ai, double br, double bi, double *re, double 
     *im = ar * bi + ai * br;
 }
 
-void arm_link_tips(const ArmModel *m, const double q[NQ], double tips[4])
+void arm_link_tips(const ArmModel *m, const double q[NQ], double tips[2 * NL])
 {
-    /* FlexibleArm._complex_parts / link_tips:
+    /* First order (NL == 2), FlexibleArm._complex_parts / link_tips:
      * tip1 = E1 a, tip2 = E1 (a + b E2 c), E_i = exp(j theta_i),
      * a = l1 + j w1e, b = 1 + j w1e', c = l2 + j w2e. */
-    double w[2], wp[2], e1r = cos(q[0]), e1i = sin(q[0]), e2r = cos(q[1]), e2i = sin(q[1]);
+    double w[NL], wp[NL], e1r, e1i, e2r, e2i;
     double ar, ai, br, bi, cr, ci, tr, ti, sr, si;
+    if (is_exact(m)) {
+        exact_link_tips(m->d, q, NULL, tips, NULL, 0);
+        return;
+    }
+    e1r = cos(q[0]); e1i = sin(q[0]); e2r = cos(q[1]); e2i = sin(q[1]);
     arm_tip_deflections(m, q, w);
     arm_tip_slopes(m, q, wp);
     ar = m->d->length[0]; ai = w[0];
@@ -419,20 +764,18 @@ ArmResult arm_rhs(const ArmModel *m, const double x[ARM_NX], const double u[ARM_
 void arm_outputs(const ArmModel *m, const double x[ARM_NX], double y[ARM_NY])
 {
     /* theta, dtheta, delta, ddelta, tip (end effector), tip_angle, tip_deflection */
-    double tips[4], w[2];
+    double tips[2 * NL], w[NL];
     int i, n = 0;
-    for (i = 0; i < 2; i++) y[n++] = x[i];
-    for (i = 0; i < 2; i++) y[n++] = x[NQ + i];
-    for (i = 0; i < ND; i++) y[n++] = x[2 + i];
-    for (i = 0; i < ND; i++) y[n++] = x[NQ + 2 + i];
+    for (i = 0; i < NL; i++) y[n++] = x[i];
+    for (i = 0; i < NL; i++) y[n++] = x[NQ + i];
+    for (i = 0; i < ND; i++) y[n++] = x[NL + i];
+    for (i = 0; i < ND; i++) y[n++] = x[NQ + NL + i];
     arm_link_tips(m, x, tips);
-    y[n++] = tips[2];
-    y[n++] = tips[3];
+    y[n++] = tips[2 * NL - 2];
+    y[n++] = tips[2 * NL - 1];
     arm_tip_deflections(m, x, w);
-    y[n++] = x[0] + w[0] / m->d->length[0];
-    y[n++] = x[1] + w[1] / m->d->length[1];
-    y[n++] = w[0];
-    y[n++] = w[1];
+    for (i = 0; i < NL; i++) y[n++] = x[i] + w[i] / m->d->length[i];
+    for (i = 0; i < NL; i++) y[n++] = w[i];
 }
 
 /* ------------------------------------------------------------- tangents */
@@ -442,6 +785,11 @@ void arm_mass_matrix_tangent(const ArmModel *m, const double q[NQ], const double
     /* d/dq of A0 + c2 A1 + s2 sum_k delta_k G_k along tq */
     double c2 = cos(q[1]), s2 = sin(q[1]);
     int i, k;
+    if (is_exact(m)) {
+        double B[NQ * NQ];
+        exact_mass(m->d, q, tq, B, tB, 0, 1);
+        return;
+    }
     for (i = 0; i < NQ * NQ; i++) {
         double g = 0.0, tg = 0.0;
         for (k = 0; k < ND; k++) {
@@ -459,6 +807,11 @@ void arm_bias_forces_tangent(const ArmModel *m, const double q[NQ], const double
     double c2 = cos(q[1]), s2 = sin(q[1]), tc2 = -s2 * tq[1], ts2 = c2 * tq[1];
     double P[ND + 1][NQ], tP[ND + 1][NQ], w[ND + 1], tw[ND + 1], Pd[ND + 1], tPd[ND + 1], a, ta, b, tb;
     int i, j, k;
+    if (is_exact(m)) {
+        double h[NQ];
+        exact_bias(m->d, q, dq, tq, tdq, h, th, 1);
+        return;
+    }
     for (k = 0; k < ND + 1; k++)
         for (j = 0; j < NQ; j++) {
             const double *row = k == 0 ? m->d->A1 + j * NQ : m->d->G + ((k - 1) * NQ + j) * NQ;
@@ -503,13 +856,13 @@ void arm_bias_forces_tangent(const ArmModel *m, const double q[NQ], const double
     for (k = 0; k < ND; k++) th[2 + k] -= 0.5 * (ts2 * Pd[k + 1] + s2 * tPd[k + 1]);
 }
 
-void arm_friction_tangent(const ArmModel *m, const double dq[NQ], const double tdq[NQ], double tf[2])
+void arm_friction_tangent(const ArmModel *m, const double dq[NQ], const double tdq[NQ], double tf[NL])
 {
     int i;
-    for (i = 0; i < 2; i++) {
+    for (i = 0; i < NL; i++) {
         double cv = m->p[ARM_P_coulomb_velocity], th = tanh(dq[i] / cv);
-        double visc = m->p[i == 0 ? ARM_P_viscous1 : ARM_P_viscous2];
-        double coul = m->p[i == 0 ? ARM_P_coulomb1 : ARM_P_coulomb2];
+        double visc = m->p[ARM_P_viscous1 + i];
+        double coul = m->p[ARM_P_coulomb1 + i];
         tf[i] = visc * tdq[i] + coul * (1.0 - th * th) * tdq[i] / cv;
     }
 }
@@ -520,7 +873,7 @@ ArmResult arm_rhs_tangent(const ArmModel *m, const double x[ARM_NX], const doubl
 {
     /* dx = [dq, a] with B a = r:  B ta = tr - tB a. */
     const double *q = x, *dq = x + NQ, *tq = tx, *tdq = tx + NQ, *acc = dx + NQ;
-    double B[NQ * NQ], tB[NQ * NQ], th[NQ], tf[2], t[NQ];
+    double B[NQ * NQ], tB[NQ * NQ], th[NQ], tf[NL], t[NQ];
     int i, j;
     (void)u;
     arm_mass_matrix(m, q, B);
@@ -531,12 +884,10 @@ ArmResult arm_rhs_tangent(const ArmModel *m, const double x[ARM_NX], const doubl
         for (j = 0; j < NQ; j++) s -= tB[i * NQ + j] * acc[j];
         t[i] = s;
     }
-    t[0] += tu[0] + tu[2];
-    t[1] += tu[1] + tu[3];
+    for (i = 0; i < NL; i++) t[i] += tu[i] + tu[NL + i];
     if (m->has_friction) {
         arm_friction_tangent(m, dq, tdq, tf);
-        t[0] -= tf[0];
-        t[1] -= tf[1];
+        for (i = 0; i < NL; i++) t[i] -= tf[i];
     }
     if (!cholesky_solve(B, t)) return ARM_NOT_POSITIVE_DEFINITE;
     for (i = 0; i < NQ; i++) {
@@ -551,10 +902,21 @@ void arm_outputs_tangent(const ArmModel *m, const double x[ARM_NX], const double
     /* Everything but the end-effector position is linear in x. For the tip,
      * p = E1 (a + b E2 c) with E_i = exp(j theta_i), a = l1 + j w1e, b = 1 + j w1e', c = l2 + j w2e:
      * dp = j dth1 p + E1 (da + db E2 c + b j dth2 E2 c + b E2 dc). */
-    double w[2], wp[2], tw[2], twp[2];
-    double e1r = cos(x[0]), e1i = sin(x[0]), e2r = cos(x[1]), e2i = sin(x[1]);
+    double w[NL], wp[NL], tw[NL], twp[NL], e1r, e1i, e2r, e2i;
     double ar, ai, br, bi, cr, ci, pr, pi, sr, si, ur, ui, vr, vi, zr, zi;
+    int i;
     arm_outputs(m, tx, ty);  /* the linear part, and the state outputs */
+    if (is_exact(m)) {
+        double tips[2 * NL], ttips[2 * NL];
+        exact_link_tips(m->d, x, tx, tips, ttips, 1);
+        ty[2 * NQ] = ttips[2 * NL - 2];
+        ty[2 * NQ + 1] = ttips[2 * NL - 1];
+        arm_tip_deflections(m, tx, tw);
+        for (i = 0; i < NL; i++) ty[2 * NQ + 2 + i] = tx[i] + tw[i] / m->d->length[i];
+        for (i = 0; i < NL; i++) ty[2 * NQ + 2 + NL + i] = tw[i];
+        return;
+    }
+    e1r = cos(x[0]); e1i = sin(x[0]); e2r = cos(x[1]); e2i = sin(x[1]);
     arm_tip_deflections(m, x, w);
     arm_tip_slopes(m, x, wp);
     arm_tip_deflections(m, tx, tw);

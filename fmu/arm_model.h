@@ -1,14 +1,21 @@
 /*
  * arm_model.h -- the C twin of flexctl/arm.py (FlexibleArm), function for function.
  *
- * Generalized coordinates q = [theta1, theta2, delta_1(1..n), delta_2(1..n)],
- * state x = [q, dq] in the order of flexctl.plant.plant_signals(), inputs
- * u = [tau[0], tau[1], d[0], d[1]]. The equations of motion are
+ * Generalized coordinates q = [theta_0..theta_{NL-1}, delta of link 0, delta of link 1, ...]
+ * (ARM_LINK_MODES modes per link, starting at ARM_LINK_OFFSET in q), state x = [q, dq] in the
+ * order of flexctl.plant.plant_signals(), inputs u = [tau[0..NL-1], d[0..NL-1]]. The equations
+ * of motion are
  *
- *     B(q) q'' + h(q, q') + D q' + K q + f(theta') = Q (tau + d),
- *     B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k.
+ *     B(q) q'' + h(q, q') + D q' + K q + f(theta') = Q (tau + d).
  *
- * A0, A1, G, K and the modal data of one parameter set form an ArmData. The
+ * Two kinetic energies, chosen at run time by ArmData.model (flexctl.params.ArmParameters.model):
+ *   - first order (ARM_NL == 2 only, the paper's closed form; FlexibleArm._mass/_bias):
+ *         B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k;
+ *   - exact (any number of links; the twin of flexctl/kinetics.py, ExactKinetics): B is the Gram
+ *     matrix of the origin Jacobians of the link frames plus the constant part B0, h is
+ *     d'Alembert's sum of J^T a_0 over the velocity-product accelerations.
+ *
+ * The matrices, K and the modal data of one parameter set form an ArmData. The
  * FMU bakes its ArmData (computed by flexctl when the FMU is built) into the
  * generated header arm_data.h as arm_default_data; the closed-loop engine
  * (arm_engine.h) fills ArmData at run time, one per true plant and one per
@@ -18,8 +25,8 @@
  * its own. There are no globals (arm_default_data is a constant).
  *
  *   arm.py                          here
- *   FlexibleArm._mass               arm_mass_matrix
- *   FlexibleArm._bias               arm_bias_forces
+ *   FlexibleArm._mass               arm_mass_matrix (ExactKinetics.mass for the exact model)
+ *   FlexibleArm._bias               arm_bias_forces (ExactKinetics.bias)
  *   FlexibleArm.friction            arm_friction
  *   FlexibleArm._forces             arm_forces
  *   FlexibleArm._accel              arm_forward_dynamics (Cholesky solve)
@@ -49,22 +56,39 @@ typedef enum {
     ARM_STEP_SIZE_UNDERFLOW = 4      /* arm_solver: error control cannot meet the tolerance */
 } ArmResult;
 
-/* The numbers of one parameter set (FlexibleArm.A0, .A1, .G, diag K, ...), row-major.
+/* ArmData.model: which kinetic energy (ArmParameters.model). */
+#define ARM_MODEL_FIRST_ORDER 0.0
+#define ARM_MODEL_EXACT 1.0
+
+/* The numbers of one parameter set (flexctl.fmu.arm_data_parts), row-major.
  * All members are doubles, so an ArmData has the memory layout of one flat double
- * array of ARM_DATA_SIZE entries in member order (flexctl.engine packs it so). */
+ * array of ARM_DATA_SIZE entries in member order (flexctl.engine packs it so).
+ * The members up to w_max are those of the two-link first-order ArmData of before (same
+ * offsets for ARM_NL == 2); the exact model's data follow. Members of the model not in use
+ * are zero. */
 typedef struct {
-    double A0[ARM_NQ * ARM_NQ];       /* B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k */
+    double A0[ARM_NQ * ARM_NQ];       /* first order: B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k */
     double A1[ARM_NQ * ARM_NQ];
     double G[ARM_ND * ARM_NQ * ARM_NQ];
     double Kd[ARM_NQ];                /* diagonal of K */
-    double link_mass[2];              /* m1, m2 (for D = 2 zeta m omega) */
-    double omega[ARM_ND];             /* clamped-mass frequencies, link 1 then link 2 */
+    double link_mass[ARM_NL];         /* m_i = rho_i l_i (for D = 2 zeta m omega) */
+    double omega[ARM_ND];             /* clamped-mass frequencies, link 0 first */
     double phi_e[ARM_ND];             /* tip values of the mode shapes */
     double dphi_e[ARM_ND];            /* tip slopes of the mode shapes */
-    double length[2];                 /* l1, l2 */
-    double w_max[2];                  /* MAX_TIP_DEFLECTION_RATIO * l_i */
+    double length[ARM_NL];            /* l_i */
+    double w_max[ARM_NL];             /* MAX_TIP_DEFLECTION_RATIO * l_i */
+    double model;                     /* ARM_MODEL_FIRST_ORDER or ARM_MODEL_EXACT */
+    /* exact model (ExactKinetics) */
+    double B0[ARM_NQ * ARM_NQ];       /* the constant part of B */
+    double alpha[ARM_NL * ARM_NQ];    /* frame angles alpha = A q, row i = link i */
+    double S[ARM_NL];                 /* int rho x dx of each link */
+    double mass_o[ARM_NL];            /* m_i + hub mass at link i's origin (0 hub for link 0) */
+    double V[ARM_ND];                 /* int rho phi dx */
+    double Mphi[ARM_ND * ARM_ND];     /* int rho phi phi^T dx, block diagonal (one block per link) */
+    double mp;                        /* payload mass */
 } ArmData;
-#define ARM_DATA_SIZE (2 * ARM_NQ * ARM_NQ + ARM_ND * ARM_NQ * ARM_NQ + ARM_NQ + 3 * ARM_ND + 6)
+#define ARM_DATA_SIZE (2 * ARM_NQ * ARM_NQ + ARM_ND * ARM_NQ * ARM_NQ + ARM_NQ + 3 * ARM_ND + 3 * ARM_NL \
+                       + 1 + ARM_NQ * ARM_NQ + ARM_NL * ARM_NQ + 2 * ARM_NL + ARM_ND + ARM_ND * ARM_ND + 1)
 
 /* One instance's model: its data, the tunable parameters and what depends on them. */
 typedef struct {
@@ -93,24 +117,24 @@ double arm_param_default(int k);
 
 /* B(q), row-major ARM_NQ x ARM_NQ. */
 void arm_mass_matrix(const ArmModel *m, const double q[ARM_NQ], double B[ARM_NQ * ARM_NQ]);
-/* h(q, dq) = B' dq - 1/2 d(dq^T B dq)/dq. */
+/* h(q, dq) = B' dq - 1/2 d(dq^T B dq)/dq (Coriolis and centrifugal forces). */
 void arm_bias_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ], double h[ARM_NQ]);
-/* Joint friction: viscous * w + coulomb * tanh(w / coulomb_velocity), w = dq[0..1]. */
-void arm_friction(const ArmModel *m, const double dq[ARM_NQ], double f[2]);
-/* rhs = Q u - h - D dq - K q - f, with u = tau + d (2 entries). */
+/* Joint friction: viscous * w + coulomb * tanh(w / coulomb_velocity), w = dq[0..NL-1]. */
+void arm_friction(const ArmModel *m, const double dq[ARM_NQ], double f[ARM_NL]);
+/* rhs = Q u - h - D dq - K q - f, with u = tau + d (ARM_NL entries). */
 void arm_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ],
-                const double u[2], double rhs[ARM_NQ]);
+                const double u[ARM_NL], double rhs[ARM_NQ]);
 /* Solve B(q) ddq = arm_forces(...) by Cholesky. ddq is written only on ARM_OK. */
 ArmResult arm_forward_dynamics(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ],
-                               const double u[2], double ddq[ARM_NQ]);
+                               const double u[ARM_NL], double ddq[ARM_NQ]);
 /* ARM_DEFLECTION_OUT_OF_RANGE if a tip deflection leaves the model's range. */
 ArmResult arm_check_validity(const ArmModel *m, const double q[ARM_NQ]);
 
-void arm_tip_deflections(const ArmModel *m, const double q[ARM_NQ], double w[2]);
-void arm_tip_slopes(const ArmModel *m, const double q[ARM_NQ], double wp[2]);
-void arm_tip_angles(const ArmModel *m, const double q[ARM_NQ], double angles[2]);
-/* Tips of link 1 and link 2: tips = [x1, y1, x2, y2]. */
-void arm_link_tips(const ArmModel *m, const double q[ARM_NQ], double tips[4]);
+void arm_tip_deflections(const ArmModel *m, const double q[ARM_NQ], double w[ARM_NL]);
+void arm_tip_slopes(const ArmModel *m, const double q[ARM_NQ], double wp[ARM_NL]);
+void arm_tip_angles(const ArmModel *m, const double q[ARM_NQ], double angles[ARM_NL]);
+/* Tips of every link: tips = [x_0, y_0, x_1, y_1, ...]; the last is the end effector. */
+void arm_link_tips(const ArmModel *m, const double q[ARM_NQ], double tips[2 * ARM_NL]);
 
 /* The plant block: dx = [dq, ddq] for u = [tau, d] (plant.py updfcn). */
 ArmResult arm_rhs(const ArmModel *m, const double x[ARM_NX], const double u[ARM_NU], double dx[ARM_NX]);
@@ -120,7 +144,7 @@ void arm_outputs(const ArmModel *m, const double x[ARM_NX], double y[ARM_NY]);
 void arm_mass_matrix_tangent(const ArmModel *m, const double q[ARM_NQ], const double tq[ARM_NQ], double tB[ARM_NQ * ARM_NQ]);
 void arm_bias_forces_tangent(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ], const double tq[ARM_NQ],
                              const double tdq[ARM_NQ], double th[ARM_NQ]);
-void arm_friction_tangent(const ArmModel *m, const double dq[ARM_NQ], const double tdq[ARM_NQ], double tf[2]);
+void arm_friction_tangent(const ArmModel *m, const double dq[ARM_NQ], const double tdq[ARM_NQ], double tf[ARM_NL]);
 /* Tangent of arm_rhs at (x, u) along (tx, tu); dx must hold arm_rhs(m, x, u). */
 ArmResult arm_rhs_tangent(const ArmModel *m, const double x[ARM_NX], const double u[ARM_NU],
                           const double dx[ARM_NX], const double tx[ARM_NX], const double tu[ARM_NU],
