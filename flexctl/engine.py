@@ -184,7 +184,7 @@ def _model_library(counts: tuple[int, ...]) -> ctypes.CDLL:
             "arm_flat_rhs": ([vp] * 5, ip), "arm_flat_outputs": ([vp] * 4, None),
             "arm_flat_mass_matrix_tangent": ([vp] * 5, None), "arm_flat_bias_forces_tangent": ([vp] * 7, None),
             "arm_flat_rhs_tangent": ([vp] * 7, ip), "arm_flat_outputs_tangent": ([vp] * 5, None),
-            "arm_flat_rhs_time": ([vp] * 4 + [ip], dp)}
+            "arm_flat_rhs_time": ([vp] * 4 + [ip], dp), "arm_flat_rhs_lanes": ([ip] + [vp] * 6, None)}
     for name, (args, res) in sigs.items():
         fn = getattr(lib, name)
         fn.argtypes, fn.restype = args, res

@@ -94,6 +94,25 @@ void arm_flat_outputs_tangent(const double *data, const double *p, const double 
     arm_outputs_tangent(&m, x, tx, ty);
 }
 
+/* arm_rhs_lanes for W <= ARM_LANES lanes: data (W x ARM_DATA_SIZE) and p (W x ARM_NP) lane by lane,
+ * x, u, dx entry-major (x[i * W + l]); res[l] is lane l's ArmResult. */
+void arm_flat_rhs_lanes(int W, const double *data, const double *p, const double *x, const double *u, double *dx,
+                        int *res)
+{
+    ArmData d[ARM_LANES];
+    ArmModel m[ARM_LANES];
+    const ArmModel *pm[ARM_LANES];
+    ArmResult r[ARM_LANES];
+    int l;
+    if (W < 1 || W > ARM_LANES) return;
+    for (l = 0; l < W; l++) {
+        init(&m[l], &d[l], data + (long)l * ARM_DATA_SIZE, p + (long)l * ARM_NP);
+        pm[l] = &m[l];
+    }
+    arm_rhs_lanes(pm, x, u, dx, r, W);
+    for (l = 0; l < W; l++) res[l] = (int)r[l];
+}
+
 /* Mean wall time [ns] of one arm_rhs call at (x, u) over n calls (for flexctl bench); the
  * state is perturbed by the result so that no call can be hoisted out of the loop. */
 double arm_flat_rhs_time(const double *data, const double *p, const double *x, const double *u, int n)
