@@ -878,10 +878,20 @@ def _header_attrs(model_name: str, description: str, epoch: int) -> dict[str, st
 
 def _model_description(p: ArmParameters, lay: _Layout, guid: str, fmi_version: int, sources: list[str],
                        epoch: int) -> bytes:
-    desc = (f"Two-link flexible arm (De Luca & Siciliano 1991), {p.n_modes} clamped-mass modes per link, "
-            "built by flexctl; inputs held constant over a communication step, Dormand-Prince 5(4) "
-            "with error control inside")
-    common = _header_attrs("flexctl two-link flexible arm", desc, epoch)
+    if p.n_links == 2 and p.model == "first_order":     # the FMU of before, word for word
+        desc = (f"Two-link flexible arm (De Luca & Siciliano 1991), {p.n_modes} clamped-mass modes per link, "
+                "built by flexctl; inputs held constant over a communication step, Dormand-Prince 5(4) "
+                "with error control inside")
+        title = "flexctl two-link flexible arm"
+    else:
+        modes = (f"{p.n_modes} clamped-mass modes per link" if isinstance(p.n_modes, int)
+                 else "clamped-mass modes per link " + "/".join(map(str, p.modes_per_link)))
+        desc = (f"Planar flexible arm of {p.n_links} links, exact assumed-modes kinetic energy"
+                if p.model == "exact" else "Two-link flexible arm (De Luca & Siciliano 1991), first-order model")
+        desc += (f", {modes}, built by flexctl; inputs held constant over a communication step, "
+                 "Dormand-Prince 5(4) with error control inside")
+        title = f"flexctl {p.n_links}-link flexible arm ({p.model.replace('_', '-')} model)"
+    common = _header_attrs(title, desc, epoch)
     index = {v.name: i + 1 for i, v in enumerate(lay.variables)}
     by_name = {v.name: v for v in lay.variables}
     deps = model_dependencies(p, fmi_version)
