@@ -175,21 +175,21 @@ static inline double link_form(const double *Mphi, const double *u, const double
     return s;
 }
 
-/* ExactKinetics.mass: B (lower triangle if `lower`, else full) and, if T, its tangent tB (full). */
-static inline void exact_mass(const ArmData *d, const double *q, const double *tq, double *B, double *tB,
-                              const int lower, const int T)
+/* ExactKinetics.mass: B (lower triangle if `lower`, else full) and, if T, its tangent tB (full), from
+ * the frames F = exact_frames(q) (and their tangent tF if T). */
+static inline void exact_mass(const ArmData *d, const Frames *Fp, const Frames *tFp, const double *q,
+                              const double *tq, double *B, double *tB, const int lower, const int T)
 {
-    Frames F, tF;
+    const Frames *F = Fp, *tF = T ? tFp : Fp;
     int i, r, c;
-    exact_frames(d, q, tq, &F, &tF, T);
     for (r = 0; r < NQ * NQ; r++) B[r] = d->B0[r];
     if (T)
         for (r = 0; r < NQ * NQ; r++) tB[r] = 0.0;
     for (i = 0; i < NL; i++) {
         const double *A = d->alpha + i * NQ;
         const double dMd = link_form(d->Mphi, q, q, i), tdMd = T ? 2.0 * link_form(d->Mphi, q, tq, i) : 0.0;
-        const double *Jr = F.Jre[i], *Ji = F.Jim[i], *tJr = tF.Jre[i], *tJi = tF.Jim[i];
-        const double zr = F.zr[i], zi = F.zi[i], mo = d->mass_o[i], S = d->S[i];
+        const double *Jr = F->Jre[i], *Ji = F->Jim[i], *tJr = tF->Jre[i], *tJi = tF->Jim[i];
+        const double zr = F->zr[i], zi = F->zi[i], mo = d->mass_o[i], S = d->S[i];
         double cr[NQ], ci[NQ], tcr[NQ], tci[NQ], Vd = 0.0, tVd = 0.0, sr, si, tsr = 0.0, tsi = 0.0;
         int k;
         for (r = 0; r < NQ; r++)
@@ -204,8 +204,8 @@ static inline void exact_mass(const ArmData *d, const double *q, const double *t
         si = zr * Vd + zi * S;
         if (T) {
             tVd = link_dot(d->V, tq, i);
-            tsr = tF.zr[i] * S - tF.zi[i] * Vd - zi * tVd;
-            tsi = tF.zr[i] * Vd + zr * tVd + tF.zi[i] * S;
+            tsr = tF->zr[i] * S - tF->zi[i] * Vd - zi * tVd;
+            tsi = tF->zr[i] * Vd + zr * tVd + tF->zi[i] * S;
         }
         for (k = 0; k < NQ; k++) {
             cr[k] = -si * A[k];
@@ -221,8 +221,8 @@ static inline void exact_mass(const ArmData *d, const double *q, const double *t
             cr[j] -= zi * v;
             ci[j] += zr * v;
             if (T) {
-                tcr[j] -= tF.zi[i] * v;
-                tci[j] += tF.zr[i] * v;
+                tcr[j] -= tF->zi[i] * v;
+                tci[j] += tF->zr[i] * v;
             }
         }
         /* mo Re(conj(J) J^T) + X + X^T, X = Re(conj(J) c^T) */
@@ -238,7 +238,7 @@ static inline void exact_mass(const ArmData *d, const double *q, const double *t
                                     + (tJr[c] * cr[r] + Jr[c] * tcr[r] + tJi[c] * ci[r] + Ji[c] * tci[r]);
     }
     {
-        const double *Jr = F.Jre[NL], *Ji = F.Jim[NL], *tJr = tF.Jre[NL], *tJi = tF.Jim[NL], mp = d->mp;
+        const double *Jr = F->Jre[NL], *Ji = F->Jim[NL], *tJr = tF->Jre[NL], *tJi = tF->Jim[NL], mp = d->mp;
         for (r = 0; r < NQ; r++)
             for (c = 0; c < (lower ? r + 1 : NQ); c++) B[r * NQ + c] += mp * (Jr[r] * Jr[c] + Ji[r] * Ji[c]);
         if (T)
@@ -248,22 +248,22 @@ static inline void exact_mass(const ArmData *d, const double *q, const double *t
     }
 }
 
-/* ExactKinetics.bias: h(q, dq) and, if T, its tangent th along (tq, tdq). */
-static inline void exact_bias(const ArmData *d, const double *q, const double *dq, const double *tq,
-                              const double *tdq, double *h, double *th, const int T)
+/* ExactKinetics.bias: h(q, dq) and, if T, its tangent th along (tq, tdq), from the frames F (and tF). */
+static inline void exact_bias(const ArmData *d, const Frames *Fp, const Frames *tFp, const double *q,
+                              const double *dq, const double *tq, const double *tdq, double *h, double *th,
+                              const int T)
 {
-    Frames F, tF;
+    const Frames *F = Fp, *tF = T ? tFp : Fp;
     double a0r = 0.0, a0i = 0.0, ta0r = 0.0, ta0i = 0.0;    /* velocity-product acceleration of r_i */
     int i, k;
-    exact_frames(d, q, tq, &F, &tF, T);
     for (k = 0; k < NQ; k++) {
         h[k] = 0.0;
         if (T) th[k] = 0.0;
     }
     for (i = 0; i < NL; i++) {
         const double *A = d->alpha + i * NQ;
-        const double zr = F.zr[i], zi = F.zi[i], w = row_dot(A, dq), S = d->S[i], mo = d->mass_o[i];
-        const double tzr = T ? tF.zr[i] : 0.0, tzi = T ? tF.zi[i] : 0.0, tw = T ? row_dot(A, tdq) : 0.0;
+        const double zr = F->zr[i], zi = F->zi[i], w = row_dot(A, dq), S = d->S[i], mo = d->mass_o[i];
+        const double tzr = T ? tF->zr[i] : 0.0, tzi = T ? tF->zi[i] : 0.0, tw = T ? row_dot(A, tdq) : 0.0;
         /* b = conj(z) a0, in link i's frame */
         const double br = zr * a0r + zi * a0i, bi = zr * a0i - zi * a0r;
         const double tbr = T ? tzr * a0r + zr * ta0r + tzi * a0i + zi * ta0i : 0.0;
@@ -275,20 +275,20 @@ static inline void exact_bias(const ArmData *d, const double *q, const double *d
         const double tpdd = T ? link_dot(d->phi_e, tdq, i) : 0.0;
         const double coef = -Vd * br + S * bi + 2.0 * w * dMdd;
         const double tcoef = T ? -tVd * br - Vd * tbr + S * tbi + 2.0 * (tw * dMdd + w * tdMdd) : 0.0;
-        const double er = d->length[i], ei = F.we[i], tei = T ? tF.we[i] : 0.0;
+        const double er = d->length[i], ei = F->we[i], tei = T ? tF->we[i] : 0.0;
         double nr, ni, tnr, tni;
         if (i > 0) {
             /* F = mo b - w^2 (S + j Vd) - 2 w V.dd, h += Re(conj(Jr_i) z F) */
             const double Fr = mo * br - w * w * S - 2.0 * w * Vdd, Fi = mo * bi - w * w * Vd;
             const double zFr = zr * Fr - zi * Fi, zFi = zr * Fi + zi * Fr;
-            const double *Jr = F.Jre[i], *Ji = F.Jim[i];
+            const double *Jr = F->Jre[i], *Ji = F->Jim[i];
             for (k = 0; k < NQ; k++) h[k] += Jr[k] * zFr + Ji[k] * zFi;
             if (T) {
                 const double tFr = mo * tbr - 2.0 * w * tw * S - 2.0 * (tw * Vdd + w * tVdd);
                 const double tFi = mo * tbi - 2.0 * w * tw * Vd - w * w * tVd;
                 const double tzFr = tzr * Fr + zr * tFr - tzi * Fi - zi * tFi;
                 const double tzFi = tzr * Fi + zr * tFi + tzi * Fr + zi * tFr;
-                const double *tJr = tF.Jre[i], *tJi = tF.Jim[i];
+                const double *tJr = tF->Jre[i], *tJi = tF->Jim[i];
                 for (k = 0; k < NQ; k++) th[k] += tJr[k] * zFr + Jr[k] * tzFr + tJi[k] * zFi + Ji[k] * tzFi;
             }
         }
@@ -320,10 +320,10 @@ static inline void exact_bias(const ArmData *d, const double *q, const double *d
         a0r += zr * nr - zi * ni;
         a0i += zr * ni + zi * nr;
     }
-    for (k = 0; k < NQ; k++) h[k] += d->mp * (F.Jre[NL][k] * a0r + F.Jim[NL][k] * a0i);
+    for (k = 0; k < NQ; k++) h[k] += d->mp * (F->Jre[NL][k] * a0r + F->Jim[NL][k] * a0i);
     if (T)
         for (k = 0; k < NQ; k++)
-            th[k] += d->mp * (tF.Jre[NL][k] * a0r + F.Jre[NL][k] * ta0r + tF.Jim[NL][k] * a0i + F.Jim[NL][k] * ta0i);
+            th[k] += d->mp * (tF->Jre[NL][k] * a0r + F->Jre[NL][k] * ta0r + tF->Jim[NL][k] * a0i + F->Jim[NL][k] * ta0i);
 }
 
 /* ExactKinetics.link_tips: tips[2 i], tips[2 i + 1] of link i; and, if T, their tangent along tq. */
@@ -386,7 +386,9 @@ void arm_mass_matrix(const ArmModel *m, const double q[NQ], double B[NQ * NQ])
 {
     double c2, s2;
     if (is_exact(m)) {
-        exact_mass(m->d, q, NULL, B, NULL, 0, 0);
+        Frames F;
+        exact_frames(m->d, q, NULL, &F, NULL, 0);
+        exact_mass(m->d, &F, NULL, q, NULL, B, NULL, 0, 0);
         return;
     }
     c2 = cos(q[1]);
@@ -407,9 +409,10 @@ static inline void lane_put(double *a, int n, int l, int W, const double *v)
     for (i = 0; i < n; i++) a[i * W + l] = v[i];
 }
 
-/* B of every lane (lower triangle): the first-order lanes side by side, the exact ones each. */
+/* B of every lane (lower triangle): the first-order lanes side by side, the exact ones each from
+ * their frames F[l]. */
 static inline void mass_model_lanes(const ArmModel *const *m, const double *q, const double *c2, const double *s2,
-                                    double *B, const int W)
+                                    const Frames *F, double *B, const int W)
 {
     int l, any_first = 0;
     for (l = 0; l < W; l++)
@@ -418,11 +421,11 @@ static inline void mass_model_lanes(const ArmModel *const *m, const double *q, c
     for (l = 0; l < W; l++) {
         if (!is_exact(m[l])) continue;
         if (W == 1) {
-            exact_mass(m[0]->d, q, NULL, B, NULL, 1, 0);
+            exact_mass(m[0]->d, &F[0], NULL, q, NULL, B, NULL, 1, 0);
         } else {
             double ql[NQ], Bl[NQ * NQ];
             lane_get(q, NQ, l, W, ql);
-            exact_mass(m[l]->d, ql, NULL, Bl, NULL, 1, 0);
+            exact_mass(m[l]->d, &F[l], NULL, ql, NULL, Bl, NULL, 1, 0);
             lane_put(B, NQ * NQ, l, W, Bl);
         }
     }
@@ -480,7 +483,9 @@ void arm_bias_forces(const ArmModel *m, const double q[NQ], const double dq[NQ],
 {
     double c2, s2;
     if (is_exact(m)) {
-        exact_bias(m->d, q, dq, NULL, NULL, h, NULL, 0);
+        Frames F;
+        exact_frames(m->d, q, NULL, &F, NULL, 0);
+        exact_bias(m->d, &F, NULL, q, dq, NULL, NULL, h, NULL, 0);
         return;
     }
     c2 = cos(q[1]);
@@ -495,9 +500,9 @@ void arm_friction(const ArmModel *m, const double dq[NQ], double f[NL])
         f[i] = m->p[ARM_P_viscous1 + i] * dq[i] + m->p[ARM_P_coulomb1 + i] * tanh(dq[i] / m->p[ARM_P_coulomb_velocity]);
 }
 
-/* rhs = Q u - h - D dq - K q - f (u: NL x W). */
+/* rhs = Q u - h - D dq - K q - f (u: NL x W; F[l]: the frames of the exact lanes). */
 static inline void forces_lanes(const ArmModel *const *m, const double *q, const double *dq, const double *u,
-                                const double *c2, const double *s2, double *rhs, const int W)
+                                const double *c2, const double *s2, const Frames *F, double *rhs, const int W)
 {
     double h[NQ * ARM_LANES];
     int i, l, any_first = 0;
@@ -507,12 +512,12 @@ static inline void forces_lanes(const ArmModel *const *m, const double *q, const
     for (l = 0; l < W; l++) {
         if (!is_exact(m[l])) continue;
         if (W == 1) {
-            exact_bias(m[0]->d, q, dq, NULL, NULL, h, NULL, 0);
+            exact_bias(m[0]->d, &F[0], NULL, q, dq, NULL, NULL, h, NULL, 0);
         } else {
             double ql[NQ], dql[NQ], hl[NQ];
             lane_get(q, NQ, l, W, ql);
             lane_get(dq, NQ, l, W, dql);
-            exact_bias(m[l]->d, ql, dql, NULL, NULL, hl, NULL, 0);
+            exact_bias(m[l]->d, &F[l], NULL, ql, dql, NULL, NULL, hl, NULL, 0);
             lane_put(h, NQ, l, W, hl);
         }
     }
@@ -532,8 +537,15 @@ static inline void forces_lanes(const ArmModel *const *m, const double *q, const
 
 void arm_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], const double u[NL], double rhs[NQ])
 {
-    double c2 = cos(q[1]), s2 = sin(q[1]);
-    forces_lanes(&m, q, dq, u, &c2, &s2, rhs, 1);
+    double c2 = 0.0, s2 = 0.0;
+    Frames F;
+    if (is_exact(m)) {
+        exact_frames(m->d, q, NULL, &F, NULL, 0);
+    } else {
+        c2 = cos(q[1]);
+        s2 = sin(q[1]);
+    }
+    forces_lanes(&m, q, dq, u, &c2, &s2, &F, rhs, 1);
 }
 
 /* Cholesky factor L (lower triangle, overwriting A; n x n per lane) of W symmetric matrices;
@@ -616,6 +628,7 @@ static inline void forward_dynamics_lanes(const ArmModel *const *m, const double
                                           const double *u, double *ddq, ArmResult *res, const int W)
 {
     double B[NQ * NQ * ARM_LANES], x[NQ * ARM_LANES], c2[ARM_LANES], s2[ARM_LANES];
+    Frames F[ARM_LANES];
     int i, l, ok[ARM_LANES];
     for (l = 0; l < W; l++) {
         double ql[NQ];
@@ -623,14 +636,15 @@ static inline void forward_dynamics_lanes(const ArmModel *const *m, const double
         res[l] = arm_check_validity(m[l], ql);
         if (is_exact(m[l])) {
             c2[l] = s2[l] = 0.0;    /* unused */
+            exact_frames(m[l]->d, ql, NULL, &F[l], NULL, 0);   /* once, for B and h */
         } else {
             c2[l] = cos(q[W + l]);  /* theta2's cosine and sine once, for B and h */
             s2[l] = sin(q[W + l]);
         }
     }
     if (W == 1 && res[0] != ARM_OK) return;
-    mass_model_lanes(m, q, c2, s2, B, W);
-    forces_lanes(m, q, dq, u, c2, s2, x, W);
+    mass_model_lanes(m, q, c2, s2, F, B, W);
+    forces_lanes(m, q, dq, u, c2, s2, F, x, W);
     cholesky_lanes(B, NQ, ok, W);
     if (W > 1 || ok[0]) cholesky_solve_lanes(B, x, NQ, W);
     for (l = 0; l < W; l++) {
@@ -787,7 +801,9 @@ void arm_mass_matrix_tangent(const ArmModel *m, const double q[NQ], const double
     int i, k;
     if (is_exact(m)) {
         double B[NQ * NQ];
-        exact_mass(m->d, q, tq, B, tB, 0, 1);
+        Frames F, tF;
+        exact_frames(m->d, q, tq, &F, &tF, 1);
+        exact_mass(m->d, &F, &tF, q, tq, B, tB, 0, 1);
         return;
     }
     for (i = 0; i < NQ * NQ; i++) {
@@ -809,7 +825,9 @@ void arm_bias_forces_tangent(const ArmModel *m, const double q[NQ], const double
     int i, j, k;
     if (is_exact(m)) {
         double h[NQ];
-        exact_bias(m->d, q, dq, tq, tdq, h, th, 1);
+        Frames F, tF;
+        exact_frames(m->d, q, tq, &F, &tF, 1);
+        exact_bias(m->d, &F, &tF, q, dq, tq, tdq, h, th, 1);
         return;
     }
     for (k = 0; k < ND + 1; k++)
