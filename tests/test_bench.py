@@ -12,6 +12,12 @@ def test_plant_suite_prints_table(capsys):
     assert "plant rhs call" in out and " us " in out
 
 
+def test_model_suite_times_both_models(capsys):
+    assert bench.main(["--repeats", "1", "--suite", "model"]) == 0
+    out = capsys.readouterr().out
+    assert "C arm_rhs call, exact model, 3 links" in out and "exact / first-order cost" in out
+
+
 def test_rows_and_ratios():
     row = bench.Row("x", 20.0, "us", target=25.0)
     assert row.meets_target is True
