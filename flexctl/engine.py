@@ -14,15 +14,21 @@ How it is built. On first use, the C sources shipped with flexctl (the
 ``fmu/`` folder, installed as ``flexctl/fmu_src``) are compiled with the
 generated headers of `flexctl.fmu.model_headers` into a shared library in a
 user cache directory (``$FLEXCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/flexctl``,
-else ``~/.cache/flexctl``), one per number of modes, keyed by a hash of the
-sources, the headers, the compiler and its flags. Later uses load the cached
+else ``~/.cache/flexctl``), one per count of modes of each link (an int for the
+two-link arm, else a tuple, e.g. ``(1, 2, 3)``), keyed by a hash of the
+sources, the headers, the compiler and its flags. The kinetic energy
+(first order or exact, ``ArmParameters.model``) is a member of each
+``ArmData``, so one library serves a true plant of one model and a
+controller model of the other. `model_library` is the C model alone
+(``arm_model.c`` and its flat entry points ``arm_flat.c``), for any number
+of links; `CPlant` evaluates through it. Later uses load the cached
 library (a few ms). Without a C compiler the first use raises
 `EngineUnavailable` with a one-line message; ``simulate_batch(...,
 backend="numpy")`` is the documented fallback.
 
 Layout of the flat arrays (see ``fmu/arm_engine.h``): an ``ArmData`` is the
 concatenation of `flexctl.fmu.arm_data_parts`; the tunable parameters are
-those of `flexctl.fmu.TUNABLE` in order; the gains of a law are its
+those of `flexctl.fmu.tunable` (``n_links``) in order; the gains of a law are its
 ``gain_names`` in order, each as two per-joint entries.
 """
 
@@ -526,6 +532,10 @@ class CPlant:
     >>> ref = np.concatenate((x[6:], arm.forward_dynamics(x[:6], x[6:], u[:2])))
     >>> bool(np.allclose(c.rhs(x, u), ref, rtol=1e-12, atol=1e-12))
     True
+    >>> from flexctl import ArmParameters
+    >>> three = CPlant(ArmParameters(n_links=3, n_modes=(1, 2, 3)))    # the exact model
+    >>> three.nx, three.rhs(np.zeros(18), np.r_[0.1, 0, 0, 0, 0, 0]).shape
+    (18, (18,))
     """
 
     def __init__(self, arm: FlexibleArm | ArmParameters | None = None) -> None:

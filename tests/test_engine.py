@@ -176,6 +176,27 @@ def test_c_backed_plant_follows_params_overrides():
             assert np.max(np.abs(plant.dynamics(T[k], x, u, params={}) - a)) > 1e-6
 
 
+@pytest.mark.parametrize("p", [ArmParameters(model="exact", mp=0.2),
+                               ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3), coulomb2=0.01)],
+                         ids=["exact-2-links", "exact-3-links"])
+def test_c_backed_plant_of_n_links_equals_the_python_plant(p):
+    """arm_plant(backend="c") for the exact model: the right-hand side and outputs along a driven run."""
+    import control as ct
+
+    plant, ref = flexctl.arm_plant(p, backend="c"), flexctl.arm_plant(p)
+    nl = p.n_links
+    T = np.linspace(0, 0.5, 51)
+    U = np.zeros((2 * nl, T.size))
+    U[0], U[nl - 1] = 0.1, -0.05
+    states = ct.input_output_response(ref, T, U).states
+    assert np.abs(states[nl:plant.nstates // 2]).max() > 1e-5           # the links bend
+    for k in range(0, T.size, 5):
+        x, u = states[:, k], U[:, k]
+        a, b = plant.dynamics(T[k], x, u), ref.dynamics(T[k], x, u)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+        np.testing.assert_allclose(plant.output(T[k], x, u), ref.output(T[k], x, u), rtol=1e-13, atol=1e-15)
+
+
 # ----------------------------------------------- batches of different runs
 def test_per_run_mismatch_and_gains_equal_single_runs():
     T = T10[:5000]
