@@ -386,6 +386,8 @@ def model_dependencies(params: ArmParameters | None = None, fmi_version: int = 2
       ``theta[1]`` if ``A1 != 0`` and on ``delta[k]`` if ``G_k != 0``; so do the
       Coriolis and centrifugal forces ``h``, which are quadratic in every ``q'``.
       Nothing depends on ``theta[0]`` (a planar arm without gravity).
+      The exact model's ``B(q)`` (`flexctl.kinetics`, any number of links)
+      depends on every coordinate but ``theta[0]`` and is full.
     - Row ``s`` of the right-hand side adds ``tau[s]``, ``d[s]`` and the
       friction of joint ``s`` (``dtheta[s]``, ``viscous``, ``coulomb``,
       ``coulomb_velocity``) for a joint, and the damping
@@ -395,7 +397,7 @@ def model_dependencies(params: ArmParameters | None = None, fmi_version: int = 2
       connected to it in the sparsity graph of ``B`` (here: all of them).
     - The outputs: ``tip_deflection[i] = sum_j phi_ij(l_i) delta_ij``,
       ``tip_angle[i] = theta[i] + tip_deflection[i] / l_i`` and the tip
-      position, which also uses the tip slope of link 1.
+      position, which also uses the tip slopes of every link but the last.
 
     The knowns follow the standard. FMI 2 (``fmi2ModelDescription.xsd``):
     after initialization the inputs and the states; in initialization mode
