@@ -110,7 +110,19 @@ static inline double row_dot(const double *a, const double *v)
     return s;
 }
 
-/* ExactKinetics._frames (and its tangent tF along tq if T). */
+/* sum_{k >= 1} a[k] v[k]: a frame angle less theta_0 (every alpha_i holds theta_0 once). */
+static inline double row_dot_relative(const double *a, const double *v)
+{
+    double s = 0.0;
+    int k;
+    for (k = 1; k < NQ; k++) s += a[k] * v[k];
+    return s;
+}
+
+/* ExactKinetics._frames (and its tangent tF along tq if T), turned by -theta_0: every frame angle
+ * is alpha_i - theta_0. B and h are invariant under a rotation of the whole arm, so they are the
+ * same (to rounding) as from the frames of kinetics.py, and do not depend on theta_0 even in
+ * their rounding (the FMU's dependency lists say so: tests/test_fmu_n_links.py). */
 static inline void exact_frames(const ArmData *d, const double *q, const double *tq, Frames *F, Frames *tF,
                                 const int T)
 {
@@ -122,14 +134,14 @@ static inline void exact_frames(const ArmData *d, const double *q, const double 
     }
     for (i = 0; i < NL; i++) {
         const double *A = d->alpha + i * NQ;
-        const double a = row_dot(A, q), zr = cos(a), zi = sin(a), we = link_dot(d->phi_e, q, i);
+        const double a = row_dot_relative(A, q), zr = cos(a), zi = sin(a), we = link_dot(d->phi_e, q, i);
         const double er = d->length[i], ser = zr * er - zi * we, sei = zr * we + zi * er;   /* z e */
         double ta = 0.0, tzr = 0.0, tzi = 0.0, twe = 0.0, tser = 0.0, tsei = 0.0;
         F->zr[i] = zr;
         F->zi[i] = zi;
         F->we[i] = we;
         if (T) {
-            ta = row_dot(A, tq);
+            ta = row_dot_relative(A, tq);
             tzr = -zi * ta;
             tzi = zr * ta;
             twe = link_dot(d->phi_e, tq, i);

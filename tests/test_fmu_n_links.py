@@ -141,3 +141,43 @@ def test_directional_derivatives_match_differences_of_the_python_plant(fmus, key
     scale = np.abs(J_fd).max(axis=1, keepdims=True) + 1e-12
     assert np.all(np.abs(J - J_fd) <= 1e-6 * scale)
     assert np.abs(J).max() > (10 if version == 2 else 1)
+
+
+@pytest.mark.parametrize("key", ["3-2", "3-3"])
+def test_dependencies_match_the_binary_both_ways(fmus, key):
+    """Continuous-time mode: perturbing each state and input changes exactly the unknowns the XML lists."""
+    from test_fmu_dependencies import Model, measure, xml_dependencies
+
+    version = int(key[-1])
+    sig = plant_signals(THREE.n_modes, 3)
+    states, inputs = sig.names("states"), sig.names("inputs")
+    rng = np.random.default_rng(8)
+    x = np.r_[rng.normal(0, 0.5, 3), 1e-3 * rng.normal(size=6), rng.normal(0, 0.5, 3), 1e-2 * rng.normal(size=6)]
+    u = rng.normal(0, 0.05, 6)
+    p0 = {f: 0.01 * (k + 1) for k, f in enumerate(tunable(3))}      # every friction and damping term on
+    m = Model(fmus[key][1])
+    m.set({**dict(zip(inputs, u)), **p0})
+    m.start_continuous_time()
+    m.set_states(x)
+    xml = xml_dependencies(m.md)
+    outputs, derivatives = list(xml["outputs"]), list(xml["derivatives"])
+    assert derivatives == [f"der({s})" for s in states]
+
+    def set_known(name, value):
+        if name in states:
+            x[states.index(name)] = value
+            m.set_states(x)
+        elif name in inputs:
+            m.set({name: value})
+        else:
+            m.set_parameters({name: value})
+
+    knowns = {**dict(zip(states, x)), **dict(zip(inputs, u))}
+    if version == 3:
+        knowns.update(p0)
+    found = measure(m, knowns, outputs + derivatives, set_known)
+    assert {k: found[k] for k in outputs} == xml["outputs"]
+    diff = {k: (found[k] ^ xml["derivatives"][k], found[k] - xml["derivatives"][k]) for k in derivatives
+            if found[k] != xml["derivatives"][k]}
+    assert not diff, diff
+    assert "theta[0]" not in xml["derivatives"]["der(dtheta[0])"] and "theta[2]" in xml["outputs"]["tip[0]"]
