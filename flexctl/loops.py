@@ -777,22 +777,20 @@ def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarr
                   sampled: bool = False, sensors: SensorModel | None = None,
                   noise: np.ndarray | None = None) -> BatchResult:
     from . import engine
-    from .reference import per_joint
 
     spec = engine.law_spec(law)
     G = np.stack([engine.pack_gains(spec, g) for g in gains])
     z0 = np.tile(law.initial_state(), (D.shape[0], 1))
+    nj = plants[0].n_links
     if sampled:         # the reference read at each sample (arm_engine_run_sampled)
-        r6, r_samples = np.zeros(6), np.concatenate(ref, axis=0).T
+        r_move, r_samples = np.zeros(3 * nj), np.concatenate(ref, axis=0).T
     else:               # eq. 41 evaluated in C (ctrl_reference)
-        th0, thF = per_joint("theta0", move[0]), per_joint("thetaF", move[1])
-        r6, r_samples = np.concatenate((th0, thF, per_joint("tf", move[2], positive=True))), None
-    out = engine.run(spec, T, G, D, X0, z0, [p.params for p in plants], r6, substeps, threads=threads,
+        r_move, r_samples = engine.reference_vector(*move, n_joints=nj), None
+    out = engine.run(spec, T, G, D, X0, z0, [p.params for p in plants], r_move, substeps, threads=threads,
                      r_samples=r_samples, sensors=sensors, noise=noise)
     diverged = out.status != 0
     t_div = np.where(diverged, T[np.clip(out.k_fail, 0, T.size - 1)], np.nan)
     msgs = [engine.failure_message(int(c), xf, p) if c else "" for c, xf, p in zip(out.status, out.x_fail, plants)]
-    nj = plants[0].n_links
     return BatchResult(T, out.q[..., :nj], out.dq[..., :nj], out.q[..., nj:], out.dq[..., nj:], _tips(plants, out.q),
                        out.tau, out.s, ref[0].T, ref[1].T, diverged, out.z, msgs, t_div, law.tau_max.copy())
 
