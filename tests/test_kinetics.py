@@ -37,7 +37,7 @@ def material_points(arm: FlexibleArm, q: np.ndarray) -> tuple[list, list, list]:
     Each link's frame turns by the previous link's tip slope and sits at its
     deflected tip (the exact model's kinematics, written out directly).
     """
-    p, n = arm.params, arm.n_links
+    p = arm.params
     r, alpha = np.zeros(2), 0.0
     links, masses, angles = [], [], []
     for i, (lp, lm, sl) in enumerate(zip(p.links, arm.link_modes, arm.link_slices)):
