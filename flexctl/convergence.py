@@ -8,7 +8,10 @@ modes): the study isolates the plant's resolution, not a model mismatch.
 
 For every case it reports whether the run completed, and if not who failed
 (`flexctl.robustness.runs.who_failed`: the model's validity range, the
-actuator or the controller). It also gives the largest tip deflection, the
+actuator or the controller), checked by rerunning the case with the
+controller sampled 4x faster: a run that then completes failed in the
+sampled-data loop, even if it stopped at the model's range check
+(`ConvergenceCase.verdict`). It also gives the largest tip deflection, the
 precision, and the distance of theta(t) and of the tip deflections from the
 4-mode run of the same model and controller.
 """
@@ -52,6 +55,11 @@ class ConvergenceCase:
     d_theta, d_tip : float
         ``max_t |theta_n(t) - theta_4(t)|`` [rad] and ``max_t |w_n(t) - w_4(t)|`` [m]
         against the 4-mode run (NaN if either stopped).
+    quarter_ts : bool or None
+        For a stopped run: whether the same case completes with the controller
+        sampled 4x faster (Ts / 4). True means the sampled-data loop, not the
+        plant model, failed, even though the stop was the model's range check.
+        None for a completed run.
     """
 
     model: str
@@ -64,6 +72,16 @@ class ConvergenceCase:
     precision: float
     d_theta: float = math.nan
     d_tip: float = math.nan
+    quarter_ts: bool | None = None
+
+    @property
+    def verdict(self) -> str:
+        """Who failed, with the Ts / 4 check: ``"model"``, ``"controller (sampling)"``, ... or ``""``."""
+        if self.completed:
+            return ""
+        if self.quarter_ts:
+            return "controller (sampling)"
+        return self.who_failed
 
 
 @dataclass
@@ -80,7 +98,7 @@ class ConvergenceResult:
                 "| max Δθ vs 4 modes [rad] | max Δw vs 4 modes [mm] |\n|---|---|---|---|---|---|---|---|---|")
         rows = []
         for c in self.cases:
-            stop = f"{c.who_failed} ({c.t_stop:.2f} s)" if not c.completed else "—"
+            stop = f"{c.verdict} ({c.t_stop:.2f} s)" if not c.completed else "—"
             w = ", ".join(f"{v:.1%}" for v in c.max_deflection)
             rows.append(f"| {c.model.replace('_', '-')} | {c.n_modes} | {CONVERGENCE_CONTROLLERS[c.controller]} "
                         f"| {'yes' if c.completed else 'no'} | {stop} | {w} | {_fmt(c.precision)} "
@@ -112,14 +130,22 @@ def _fmt(x: float) -> str:
     return "—" if not math.isfinite(x) else f"{x:.2g}"
 
 
-def _controller(key: str, p: ArmParameters) -> Any:
+def _controller(key: str, p: ArmParameters, dt: float = _TS) -> Any:
     if key == "composite":
         from .controllers import composite_smc
 
-        return composite_smc(nominal=p, dt=_TS)
+        return composite_smc(nominal=p, dt=dt)
     from .gain_sets import controller
 
-    return controller(key, "untuned", nominal=p)
+    return controller(key, "untuned", nominal=p, dt=dt)
+
+
+def _completes(key: str, p: ArmParameters, horizon: float, dt: float, backend: str) -> bool:
+    from .loops import simulate_batch
+
+    T = np.arange(0.0, horizon, dt)
+    r = simulate_batch(_controller(key, p, dt), T, np.zeros((p.n_links, T.size)), arm=p, backend=backend)
+    return not bool(r.diverged[0])
 
 
 def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tuple(range(1, MAX_MODES + 1)),
@@ -145,7 +171,7 @@ def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tupl
     Examples
     --------
     >>> from flexctl.convergence import mode_convergence
-    >>> r = mode_convergence(models=["first_order"], modes=[1, 2], controllers=["pd"], horizon=5.0)
+    >>> r = mode_convergence(models=["exact"], modes=[1, 2], controllers=["pd"], horizon=5.0)
     >>> [(c.n_modes, c.completed) for c in r.cases]
     [(1, True), (2, True)]
     """
@@ -177,11 +203,12 @@ def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tupl
                 valid = np.all(np.isfinite(tip), axis=1)
                 t_stop = float(r.t_diverged[0]) if not ok else math.nan
                 who = "" if ok else who_failed(r.message[0], T, r.tau[0], None, t_stop)
+                quarter = None if ok else _completes(key, p, horizon, _TS / 4, backend)
                 e = r.theta_d - r.theta[0]
                 cases.append(dict(model=model, n_modes=n, controller=key, completed=ok, t_stop=t_stop,
                                   who_failed=who,
                                   max_deflection=tuple(float(v) for v in np.abs(tip[valid]).max(axis=0) / lengths),
-                                  precision=precision(T, e, 4.0) if ok else math.nan))
+                                  precision=precision(T, e, 4.0) if ok else math.nan, quarter_ts=quarter))
                 series[(model, n, key)] = (r.theta[0][valid], tip[valid])
     ref_n = max(modes)
     out = []
