@@ -277,10 +277,6 @@ def test_modes_of_a_three_link_arm_from_links_or_a_json_file(tmp_path, capsys):
     (["modes", "--links", "0"], ["--links", "integer >= 1"]),
     (["modes", "--links", "2", "--params", "a.json"], ["--links 2 and --params", "give one"]),
     (["modes", "--model", "lumped"], ["--model", "invalid choice"]),
-    (["simulate", "--controller", "sta", "--links", "3", "--t-end", "4.5"], ["--links/--params", "3-link"]),
-    (["sweep", "--controllers", "sta", "--links", "3", "--seeds", "1", "--sigma", "0", "--t-end", "4.5"],
-     ["--links/--params", "3-link"]),
-    (["atlas", "--controller", "pd", "--links", "3"], ["--links/--params", "3-link"]),
 ])
 def test_bad_arm_options_are_one_line_naming_the_option(argv, words, tmp_path, capsys):
     assert main([*argv, *(["--out", str(tmp_path / "o")] if argv[0] != "modes" else [])]) == 2
@@ -295,3 +291,13 @@ def test_params_file_errors_name_the_option_and_the_field(tmp_path, capsys):
     assert main(["modes", "--params", str(path)]) == 2
     err = capsys.readouterr().err
     assert "--params file" in err and "EI3" in err
+
+
+def test_a_three_link_arm_runs_through_simulate(tmp_path, capsys):
+    """The engine runs n-link arms: the paper's move (0.5 rad on every joint in 3 s) overloads link 0 of a
+    three-link chain, and the run says so, naming every link's deflection and the model's range."""
+    assert main(["simulate", "--controller", "sta", "--links", "3", "--t-end", "4.5", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "status: diverged" in out and "tip_deflection[2]" in out and "exact model is valid" in out
+    record = json.loads(next(tmp_path.glob("*.json")).read_text())
+    assert record["status"] == "diverged", record

@@ -24,6 +24,8 @@ from fmpy.validation import validate_fmu
 from flexctl import ArmParameters, FlexibleArm, arm_plant, plant_signals
 from flexctl.fmu import TUNABLE, BuildError, ModelProbe, build, fmi_headers_dir, main
 
+from conftest import check_directional_derivatives
+
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
                                 reason="needs a C compiler")
 
@@ -334,29 +336,9 @@ def test_directional_derivatives_match_finite_differences_of_the_python_plant(fm
     u = np.array([0.05, -0.02, 0.01, 0.0])
     s = Slave(fmus[version][1])
     s.init(**dict(zip(sig.names("states"), x)), **dict(zip(sig.names("inputs"), u)), **friction)
-    knowns = sig.names("states") + sig.names("inputs")
-    unknowns = ([f"der({n})" for n in sig.names("states")] if version == 2 else []) + sig.names("outputs")
-
-    def g(z):
-        xx, uu = z[:12], z[12:]
-        dx = plant.updfcn(0.0, xx, uu, plant.params)
-        y = plant.outfcn(0.0, xx, uu, plant.params)
-        return np.concatenate([dx, y]) if version == 2 else y
-
-    z0 = np.concatenate([x, u])
-    J_fd = np.empty((len(unknowns), len(knowns)))
-    for j in range(len(knowns)):
-        e = np.zeros_like(z0)
-        e[j] = 1e-6 * (1 + abs(z0[j]))
-        J_fd[:, j] = (g(z0 + e) - g(z0 - e)) / (2 * e[j])
-    uvr, kvr = [s.vr[n] for n in unknowns], [s.vr[n] for n in knowns]
-    J = np.column_stack([s.fmu.getDirectionalDerivative(uvr, kvr, list(np.eye(len(knowns))[j]))
-                         for j in range(len(knowns))])
-    scale = np.abs(J_fd).max(axis=1, keepdims=True) + 1e-12
-    assert np.abs(J - J_fd).max() > 0 and np.all(np.abs(J - J_fd) <= 1e-6 * scale)
-    assert np.abs(J).max() > (10 if version == 2 else 1)   # not a trivially small Jacobian
+    check_directional_derivatives(s, plant, sig, x, u, version)
     with pytest.raises(FMICallException):           # a parameter is not a known
-        s.fmu.getDirectionalDerivative(uvr[:1], [s.vr["zeta1"]], [1.0])
+        s.fmu.getDirectionalDerivative([s.vr[sig.names("outputs")[0]]], [s.vr["zeta1"]], [1.0])
 
 
 # --------------------------------------------------- state, instances

@@ -22,6 +22,7 @@ from flexctl import ArmParameters, FlexibleArm, arm_plant
 from flexctl.fmu import build, tunable
 from flexctl.plant import plant_signals
 
+from conftest import check_directional_derivatives
 from test_fmu import Slave
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
@@ -112,35 +113,14 @@ def test_directional_derivatives_match_differences_of_the_python_plant(fmus, key
     version = int(key[-1])
     friction = {"viscous1": 0.1, "coulomb3": 0.02, "coulomb_velocity": 0.05}
     p = THREE.replace(**friction)
-    plant, arm = arm_plant(p), FlexibleArm(p)
+    plant = arm_plant(p)
     sig = plant_signals(p.n_modes, 3)
     rng = np.random.default_rng(4)
-    n = arm.n_q
     x = np.r_[rng.normal(0, 0.5, 3), 1e-3 * rng.normal(size=6), rng.normal(0, 0.5, 3), 1e-2 * rng.normal(size=6)]
     u = rng.normal(0, 0.05, 6)
     s = Slave(fmus[key][1])
     s.init(**dict(zip(sig.names("states"), x)), **dict(zip(sig.names("inputs"), u)), **friction)
-    knowns = sig.names("states") + sig.names("inputs")
-    unknowns = ([f"der({m})" for m in sig.names("states")] if version == 2 else []) + sig.names("outputs")
-
-    def g(z):
-        xx, uu = z[:2 * n], z[2 * n:]
-        dx = plant.updfcn(0.0, xx, uu, plant.params)
-        y = plant.outfcn(0.0, xx, uu, plant.params)
-        return np.concatenate([dx, y]) if version == 2 else y
-
-    z0 = np.concatenate([x, u])
-    J_fd = np.empty((len(unknowns), len(knowns)))
-    for j in range(len(knowns)):
-        e = np.zeros_like(z0)
-        e[j] = 1e-6 * (1 + abs(z0[j]))
-        J_fd[:, j] = (g(z0 + e) - g(z0 - e)) / (2 * e[j])
-    uvr, kvr = [s.vr[m] for m in unknowns], [s.vr[m] for m in knowns]
-    J = np.column_stack([s.fmu.getDirectionalDerivative(uvr, kvr, list(np.eye(len(knowns))[j]))
-                         for j in range(len(knowns))])
-    scale = np.abs(J_fd).max(axis=1, keepdims=True) + 1e-12
-    assert np.all(np.abs(J - J_fd) <= 1e-6 * scale)
-    assert np.abs(J).max() > (10 if version == 2 else 1)
+    check_directional_derivatives(s, plant, sig, x, u, version)
 
 
 @pytest.mark.parametrize("key", ["3-2", "3-3"])
