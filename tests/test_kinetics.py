@@ -244,20 +244,22 @@ def test_the_mass_of_a_batch_is_positive_definite_at_large_deflections(rng):
 # -- energy conservation on the C twin -----------------------------------------------
 # Undamped, frictionless, unforced: E = T + U must stay constant. The right-hand side is the C model
 # (held equal to FlexibleArm to 1e-12 by tests/test_arm_model_c.py), so DOP853 at rtol 1e-12 is affordable.
-# Over 10 s the drift is 1e-14 with 1-2 modes per link. With 3-4 modes the 100-230 Hz modes need ~1e6 steps,
-# and the accumulated rounding of the integrator sets a floor of ~6e-12 (rtol 1e-12, 5e-13 and 2.5e-13 all give
-# 6e-12 to 1.1e-11 on the 4-mode arm): those arms are checked over 1 s, where the floor is below 1e-12.
-ENERGY_CASES = [  # (n_links, modes, model, horizon)
-    (2, 1, "first_order", 10.0), (2, 2, "first_order", 10.0), (2, 1, "exact", 10.0), (2, 2, "exact", 10.0),
-    (3, 1, "exact", 10.0), (3, 2, "exact", 10.0), (4, 1, "exact", 10.0),
-    (2, 3, "first_order", 1.0), (2, 4, "first_order", 1.0), (2, 3, "exact", 1.0), (2, 4, "exact", 1.0),
-    (3, (1, 2, 3), "exact", 1.0), (4, 2, "exact", 1.0),
+# Measured relative drift: 1e-14 over 10 s with 1-2 modes per link (2, 3 and 4 links, both models). With 4 modes
+# per link the 231 Hz free mode sets the integrator's floor: 1.1e-12 (first order) and 2.5e-12 (exact) over 1 s,
+# 6e-12 over 10 s, and neither rtol 1e-13 nor 2.5e-13 lowers it (3.6e-12, 1.1e-11), while perturbing the state
+# by 1e-15 moves E by 1e-15 only: the floor is DOP853's, not the model's. Those arms get 5e-12 over 1 s.
+ENERGY_CASES = [  # (n_links, modes, model, horizon, tolerance)
+    (2, 1, "first_order", 10.0, 1e-12), (2, 2, "first_order", 10.0, 1e-12), (2, 1, "exact", 10.0, 1e-12),
+    (2, 2, "exact", 10.0, 1e-12), (3, 1, "exact", 10.0, 1e-12), (3, 2, "exact", 10.0, 1e-12),
+    (4, 1, "exact", 10.0, 1e-12), (4, 2, "exact", 1.0, 1e-12),
+    (2, 3, "first_order", 1.0, 1e-12), (2, 3, "exact", 1.0, 1e-12), (3, (1, 2, 3), "exact", 1.0, 1e-12),
+    (2, 4, "first_order", 1.0, 5e-12), (2, 4, "exact", 1.0, 5e-12),
 ]
 
 
-@pytest.mark.parametrize("n_links, modes, model, horizon", ENERGY_CASES,
-                         ids=[f"{n}-links-{m}-modes-{k}-{h:g}s" for n, m, k, h in ENERGY_CASES])
-def test_energy_is_conserved(n_links, modes, model, horizon):
+@pytest.mark.parametrize("n_links, modes, model, horizon, tolerance", ENERGY_CASES,
+                         ids=[f"{n}-links-{m}-modes-{k}-{h:g}s" for n, m, k, h, _ in ENERGY_CASES])
+def test_energy_is_conserved(n_links, modes, model, horizon, tolerance):
     from scipy.integrate import solve_ivp
 
     from flexctl.engine import CPlant, EngineUnavailable
@@ -276,6 +278,6 @@ def test_energy_is_conserved(n_links, modes, model, horizon):
     sol = solve_ivp(lambda t, x: plant.rhs(x, u), (0.0, horizon), x0, method="DOP853", rtol=1e-12, atol=1e-14)
     assert sol.success
     E = np.array([arm.energy(x[:N], x[N:]).total for x in sol.y.T])
-    assert np.abs(E - E[0]).max() / E[0] <= 1e-12
+    assert np.abs(E - E[0]).max() / E[0] <= tolerance
     elastic = np.array([arm.energy(x[:N], x[N:]).elastic for x in sol.y.T])
     assert elastic.max() - elastic.min() > 0.5 * elastic.max()   # energy moves between motion and deformation
