@@ -24,6 +24,19 @@ and the bias forces are d'Alembert's ``h = sum int rho J_p^T a_p0`` with the
 velocity-product acceleration ``a_p0`` of every point (no Christoffel
 symbols needed). docs/model.md derives both.
 
+With ``params.foreshortening`` every point of link i also moves inward along
+the link by the inextensible beam's shortening::
+
+    p_i(x) = r_i + e^{i alpha_i} (x - s_i(x) + i w_i(x)),  s_i(x) = 1/2 delta_i^T H_i(x) delta_i,
+    H_i(x) = int_0^x phi_i' phi_i'^T,    r_{i+1} = r_i + e^{i alpha_i} (l_i - s_i(l_i) + i w_i(l_i)).
+
+Its kinetic energy is kept exactly too, by Gauss quadrature over each link
+(`_Shortening`): the integrand is quartic in delta, so B is summed as the
+Gram matrix of the Jacobians of the quadrature points, and h as d'Alembert's
+sum over them with the axial velocity-product acceleration
+``-delta'^T H(x) delta'``. The elastic energy stays the bending energy; the
+geometric stiffening comes out of this kinetic energy.
+
 This module is pure numpy and knows nothing of python-control.
 """
 
@@ -37,6 +50,9 @@ from .modes import LinkModes
 from .params import ArmParameters
 
 __all__ = ["ExactKinetics"]
+
+#: Gauss-Legendre points per link of the foreshortened model (B at delta = 0 equals the closed forms to 1e-15).
+SHORTENING_POINTS = 24
 
 
 @dataclass(frozen=True)
@@ -55,6 +71,30 @@ class _Link:
     AA: np.ndarray       # outer(A, A)
     Phi_e: np.ndarray    # phi_e placed in an (N,) row at sl
     V_row: np.ndarray    # V placed in an (N,) row at sl
+
+
+@dataclass(frozen=True)
+class _Shortening:
+    """Quadrature of one link for the foreshortened field: points, weights and ``H(x)`` there."""
+
+    x: np.ndarray        # (g,) points on [0, l]
+    rw: np.ndarray       # (g,) rho * weights
+    phi: np.ndarray      # (g, n_i) shapes at the points
+    H: np.ndarray        # (g, n_i, n_i) int_0^x phi' phi'^T
+    He: np.ndarray       # (n_i, n_i) H(l)
+
+    @classmethod
+    def of(cls, lm: LinkModes, points: int = SHORTENING_POINTS) -> "_Shortening":
+        nodes, weights = np.polynomial.legendre.leggauss(points)
+        half = 0.5 * lm.length
+        x = half * (nodes + 1.0)
+
+        def H(upper: float) -> np.ndarray:
+            xi = 0.5 * upper * (nodes + 1.0)        # the same rule on [0, upper]
+            d = lm.derivative(xi, 1)
+            return 0.5 * upper * (d * weights) @ d.T
+
+        return cls(x, lm.rho * half * weights, lm.shape(x).T, np.array([H(v) for v in x]), H(lm.length))
 
 
 class ExactKinetics:
@@ -85,6 +125,9 @@ class ExactKinetics:
         counts = [lm.n for lm in modes]
         N = n + sum(counts)
         self.n_links, self.n_q = n, N
+        #: The arm; ``params.foreshortening`` tells whether the field is foreshortened.
+        self.params = params
+        self.foreshortening = params.foreshortening
         A = np.zeros((n, N))
         starts = np.cumsum([n] + counts)
         slices = [slice(int(starts[i]), int(starts[i + 1])) for i in range(n)]
@@ -95,6 +138,7 @@ class ExactKinetics:
         self.A, self.slices = A, slices
         links = []
         B0 = np.zeros((N, N))
+        B_rotors = np.zeros((N, N))
         for i, (lp, lm) in enumerate(zip(params.links, modes)):
             x, wq = lm._quadrature()
             phi = lm.shape(x)
@@ -107,6 +151,7 @@ class ExactKinetics:
             Jo = lm.rho * lm.length**3 / 3.0
             # The constant part of B: rotor, link rotation, modal kinetic energy and the x-w' coupling.
             B0 += (lp.hub_inertia + Jo) * np.outer(A[i], A[i]) + P.T @ Mphi @ P
+            B_rotors += lp.hub_inertia * np.outer(A[i], A[i])
             B0 += np.outer(A[i], W_row) + np.outer(W_row, A[i])
             links.append(_Link(sl, lm.length, lm.rho * lm.length, 0.5 * lm.rho * lm.length**2,
                                lm.v, Mphi, lm.phi_e, lp.hub_mass if i > 0 else 0.0,
@@ -114,8 +159,13 @@ class ExactKinetics:
         a_p = A[n - 1].copy()
         a_p[slices[n - 1]] += modes[n - 1].dphi_e            # the payload turns with the last tip
         B0 += params.Jp * np.outer(a_p, a_p)
+        B_rotors += params.Jp * np.outer(a_p, a_p)
         self.B0, self.links, self.mp = B0, tuple(links), params.mp
         self._stack_links()
+        if self.foreshortening:
+            #: Rotors and payload inertia (the constant part of B of the foreshortened model).
+            self._B_rotors = B_rotors
+            self._short = tuple(_Shortening.of(lm) for lm in modes)
 
     def _stack_links(self) -> None:
         """The links' constants stacked (row i: link i), so that every method is a few array products
@@ -158,6 +208,9 @@ class ExactKinetics:
     def mass(self, q: np.ndarray) -> np.ndarray:
         """Inertia matrix ``B(q)``, shape ``(n_q, n_q)``; for a batch q (nb, n_q), (nb, n_q, n_q)."""
         qb = self._batch(q)
+        if self.foreshortening:
+            B = self._short_mass(qb)
+            return B[0] if np.ndim(q) == 1 else B
         alpha, w_e, Vd = self._projections(qb)
         z, tips, Jr = self._frames(alpha, w_e)
         Mq = qb @ self._M
@@ -172,6 +225,9 @@ class ExactKinetics:
     def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Velocity-product forces ``h(q, q')`` (Coriolis and centrifugal), shape (n_q,) or, for a batch, (nb, n_q)."""
         qb, dqb = self._batch(q), self._batch(dq)
+        if self.foreshortening:
+            h = self._short_bias(qb, dqb)
+            return h[0] if np.ndim(q) == 1 else h
         alpha, w_e, Vd = self._projections(qb)
         omega, dw_e, dVd = self._projections(dqb)
         z, tips, Jr = self._frames(alpha, w_e)
@@ -194,24 +250,106 @@ class ExactKinetics:
     def link_tips(self, q: np.ndarray) -> np.ndarray:
         """Planar positions of every link's tip [m], shape ``(n_links, 2)``; for a batch, (nb, n_links, 2)."""
         qb = self._batch(q)
-        alpha, w_e, _ = self._projections(qb)
-        r = np.cumsum(np.exp(1j * alpha) * (self._lengths + 1j * w_e), axis=1)
+        if self.foreshortening:
+            r = np.cumsum(self._short_frames(qb)[1], axis=1)
+        else:
+            alpha, w_e, _ = self._projections(qb)
+            r = np.cumsum(np.exp(1j * alpha) * (self._lengths + 1j * w_e), axis=1)
         out = np.stack([r.real, r.imag], axis=-1)
         return out[0] if np.ndim(q) == 1 else out
 
     def tip_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Jacobian of the end effector's position, shape ``(2, n_q)``; for a batch, (nb, 2, n_q)."""
         qb = self._batch(q)
-        J = self._frames(*self._projections(qb)[:2])[2][:, -1]
+        if self.foreshortening:
+            J = self._short_frames(qb)[2][:, -1]
+        else:
+            J = self._frames(*self._projections(qb)[:2])[2][:, -1]
         out = np.stack([J.real, J.imag], axis=1)
         return out[0] if np.ndim(q) == 1 else out
 
     def tip_bias_acceleration(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``J'(q, q') q'``: the end effector's acceleration at ``q'' = 0`` [m/s^2], shape (2,) (a batch: (nb, 2))."""
         qb, dqb = self._batch(q), self._batch(dq)
-        alpha, w_e, _ = self._projections(qb)
-        omega, dw_e, _ = self._projections(dqb)
-        tips = self._lengths + 1j * w_e
-        a = (np.exp(1j * alpha) * (-omega**2 * tips - 2.0 * omega * dw_e)).sum(axis=1)
+        if self.foreshortening:
+            a = self._short_frames(qb, dqb)[3].sum(axis=1)
+        else:
+            alpha, w_e, _ = self._projections(qb)
+            omega, dw_e, _ = self._projections(dqb)
+            tips = self._lengths + 1j * w_e
+            a = (np.exp(1j * alpha) * (-omega**2 * tips - 2.0 * omega * dw_e)).sum(axis=1)
         out = np.stack([a.real, a.imag], axis=-1)
         return out[0] if np.ndim(q) == 1 else out
+
+    # -- the foreshortened field -------------------------------------------------------
+    def _short_frames(self, qb: np.ndarray, dqb: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """Foreshortened chain, for a batch: rotations ``e^{i alpha_i}`` (nb, n), the tip vectors
+        ``e^{i alpha_i} (l_i - s_ie + i w_ie)`` (nb, n), the origin Jacobians ``Jr_0..Jr_n``
+        (nb, n + 1, N) and, given ``dqb``, the increments of the origins' velocity-product
+        acceleration ``e^{i alpha_i} (-omega^2 t_i + 2 i omega t_i' + t_i''^0)`` (nb, n)."""
+        nb, n = qb.shape[0], self.n_links
+        z = np.exp(1j * (qb @ self.A.T))
+        vec = np.empty((nb, n), dtype=complex)
+        Jr = np.zeros((nb, n + 1, self.n_q), dtype=complex)
+        da = None if dqb is None else np.empty((nb, n), dtype=complex)
+        omega = None if dqb is None else dqb @ self.A.T
+        for i, (k, sh) in enumerate(zip(self.links, self._short)):
+            d = qb[:, k.sl]
+            Hd = d @ sh.He
+            tip = k.length - 0.5 * np.sum(d * Hd, axis=1) + 1j * (d @ k.phi_e)
+            vec[:, i] = z[:, i] * tip
+            step = 1j * tip[:, None] * k.A
+            step[:, k.sl] += 1j * k.phi_e - Hd
+            Jr[:, i + 1] = Jr[:, i] + z[:, i, None] * step
+            if dqb is not None:
+                dd, w = dqb[:, k.sl], omega[:, i]
+                tip_dot = -np.sum(Hd * dd, axis=1) + 1j * (dd @ k.phi_e)
+                tip_dd0 = -np.sum((dd @ sh.He) * dd, axis=1)
+                da[:, i] = z[:, i] * (-w * w * tip + 2j * w * tip_dot + tip_dd0)
+        return z, vec, Jr, da
+
+    def _short_points(self, i: int, qb: np.ndarray, z: np.ndarray, Jr: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Link i's quadrature points: their Jacobians (nb, g, N), ``u = x - s + i w`` (nb, g) and
+        ``H(x) delta`` (nb, g, n_i)."""
+        k, sh = self.links[i], self._short[i]
+        d = qb[:, k.sl]
+        Hd = sh.H @ d[:, None, :, None]                             # (nb, g, n_i, 1)
+        u = sh.x - 0.5 * (d[:, None, None, :] @ Hd)[..., 0, 0] + 1j * (d @ sh.phi.T)
+        Hd = Hd[..., 0]
+        zi = z[:, i, None, None]
+        Jp = Jr[:, i, None, :] + (zi * 1j * u[..., None]) * k.A
+        Jp[..., k.sl] += zi * (1j * sh.phi - Hd)
+        return Jp, u, Hd
+
+    def _point_masses(self) -> np.ndarray:
+        """Masses at the origins r_0..r_n of the foreshortened chain: the hubs, and the payload last."""
+        return np.array([0.0] + [k.hub_mass for k in self.links[1:]] + [self.mp])
+
+    def _short_mass(self, qb: np.ndarray) -> np.ndarray:
+        """B of the foreshortened field: rotors plus the Gram matrix of every point's Jacobian."""
+        z, _, Jr, _ = self._short_frames(qb)
+        rows = [np.sqrt(self._point_masses())[:, None] * Jr]
+        for i, sh in enumerate(self._short):
+            rows.append(np.sqrt(sh.rw)[:, None] * self._short_points(i, qb, z, Jr)[0])
+        G = np.concatenate(rows, axis=1)
+        return self._B_rotors + np.real(G.conj().transpose(0, 2, 1) @ G)
+
+    def _short_bias(self, qb: np.ndarray, dqb: np.ndarray) -> np.ndarray:
+        """h of the foreshortened field by d'Alembert: ``sum m Re(conj(J_p)^T a_p^0)`` over the hubs,
+        the payload and the quadrature points, ``a_p^0`` their velocity-product accelerations."""
+        z, _, Jr, da = self._short_frames(qb, dqb)
+        nb, n = qb.shape[0], self.n_links
+        a0 = np.zeros((nb, n + 1), dtype=complex)
+        np.cumsum(da, axis=1, out=a0[:, 1:])
+        h = np.real(((self._point_masses() * a0)[:, None, :] @ Jr.conj())[:, 0])
+        omega = dqb @ self.A.T
+        for i, (k, sh) in enumerate(zip(self.links, self._short)):
+            Jp, u, Hd = self._short_points(i, qb, z, Jr)
+            dd, w = dqb[:, k.sl], omega[:, i, None]
+            u_dot = -(Hd @ dd[..., None])[..., 0] + 1j * (dd @ sh.phi.T)
+            u_dd0 = -(dd[:, None, None, :] @ (sh.H @ dd[:, None, :, None]))[..., 0, 0]
+            ap = a0[:, i, None] + z[:, i, None] * (-w * w * u + 2j * w * u_dot + u_dd0)
+            h += np.real(((sh.rw * ap)[:, None, :] @ Jp.conj())[:, 0])
+        return h

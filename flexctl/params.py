@@ -17,7 +17,10 @@ Two ways to name the same numbers:
 ``model`` selects the kinetic energy: ``"first_order"`` is De Luca &
 Siciliano's closed form, first order in the deflections (two links only,
 the paper's model); ``"exact"`` keeps the assumed-modes field's kinetic
-energy exactly (any number of links). See docs/model.md.
+energy exactly (any number of links). See docs/model.md. With
+``foreshortening=True`` (exact model only) each link's material points also
+move along the link by the inextensible beam's shortening
+``1/2 int_0^x w'^2``.
 """
 
 from __future__ import annotations
@@ -182,6 +185,15 @@ class ArmParameters:
     model : {"first_order", "exact"}, optional
         Kinetic-energy model (module docstring). Default: ``"first_order"`` for
         two links, ``"exact"`` otherwise.
+    foreshortening : bool, optional
+        Exact model only (else `ValueError`): every point of link i moves
+        inward along the link by ``s_i(x) = 1/2 int_0^x w_i'^2`` (the
+        inextensible beam's shortening), and the next joint sits at the
+        shortened tip ``l_i - s_i(l_i)``. The elastic energy stays the bending
+        energy; the geometric (centrifugal) stiffening follows from the kinetic
+        energy of this field, which is kept exactly (`flexctl.kinetics`).
+        Default False. The C engine and the FMUs do not implement it. In
+        `to_dict` / JSON only when True, so that every other arm's JSON is unchanged.
     **paper_names : float
         The paper's flat names, counting links from 1: ``l1``, ``rho2``, ``EI1``,
         ``zeta2``, ``Jh1``, ``mh2``, ``viscous1``, ``coulomb2``, ... They override
@@ -211,6 +223,12 @@ class ArmParameters:
     (3, 1.0, ['l1', 'l2', 'l3'])
     >>> ArmParameters(n_modes=(2, 3)).n_modes
     (2, 3)
+    >>> ArmParameters(model="exact", foreshortening=True).to_dict()["foreshortening"]
+    True
+    >>> ArmParameters(model="first_order", foreshortening=True)
+    Traceback (most recent call last):
+    ...
+    ValueError: ArmParameters.foreshortening = True needs model='exact', got model='first_order'
     """
 
     links: tuple[LinkParameters, ...]
@@ -218,10 +236,12 @@ class ArmParameters:
     Jp: float
     coulomb_velocity: float
     model: str
+    foreshortening: bool
 
     def __init__(self, links: Sequence[LinkParameters] | None = None, *, n_links: int | None = None,
                  n_modes: int | Sequence[int] | None = None, mp: float = 0.1, Jp: float = 5e-4,
-                 coulomb_velocity: float = 0.01, model: str | None = None, **paper_names: Any) -> None:
+                 coulomb_velocity: float = 0.01, model: str | None = None,
+                 foreshortening: bool = False, **paper_names: Any) -> None:
         links = self._chain(links, n_links, paper_names)
         links = self._with_modes(links, n_modes)
         links = self._with_paper_names(links, paper_names)
@@ -237,6 +257,11 @@ class ArmParameters:
             raise ValueError(f"ArmParameters.model = 'first_order' is the paper's two-link closed form; "
                              f"a {len(links)}-link arm needs model='exact'")
         set_(self, "model", model)
+        if not isinstance(foreshortening, (bool, np.bool_)):
+            raise ValueError(f"ArmParameters.foreshortening must be a bool, got {foreshortening!r}")
+        if foreshortening and model != "exact":
+            raise ValueError(f"ArmParameters.foreshortening = True needs model='exact', got model={model!r}")
+        set_(self, "foreshortening", bool(foreshortening))
 
     # -- construction helpers ------------------------------------------------
     @staticmethod
@@ -359,20 +384,25 @@ class ArmParameters:
 
     # -- conversions ---------------------------------------------------------
     def replace(self, **changes: Any) -> "ArmParameters":
-        """Return a validated copy with some fields changed (flat names, links, n_modes or model)."""
+        """Return a validated copy with some fields changed (flat names, links, n_modes, model or
+        foreshortening)."""
         if "n_links" in changes:
             raise ValueError("ArmParameters.replace cannot change n_links; build a new ArmParameters")
         kw: dict[str, Any] = {"links": self.links, "mp": self.mp, "Jp": self.Jp,
-                              "coulomb_velocity": self.coulomb_velocity, "model": self.model}
+                              "coulomb_velocity": self.coulomb_velocity, "model": self.model,
+                              "foreshortening": self.foreshortening}
         kw.update(changes)
         return ArmParameters(**kw)
 
     def to_dict(self) -> dict[str, Any]:
-        """The parameters as a plain, JSON-ready dict of flat names (plus ``n_modes`` and ``model``)."""
+        """The parameters as a plain, JSON-ready dict of flat names (plus ``n_modes`` and ``model``,
+        and ``foreshortening`` when it is True)."""
         out: dict[str, Any] = {name: getattr(self, name) for name in self.field_names()}
         n = self.n_modes
         out["n_modes"] = n if isinstance(n, int) else list(n)
         out["model"] = self.model
+        if self.foreshortening:
+            out["foreshortening"] = True
         if self.links[0].hub_mass != _PAPER_LINK0.hub_mass:
             out["mh1"] = self.links[0].hub_mass
         return out

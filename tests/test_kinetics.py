@@ -56,15 +56,17 @@ def material_points(arm: FlexibleArm, q: np.ndarray) -> tuple[list, list, list]:
     return links, masses, angles
 
 
-def brute_force_mass(arm: FlexibleArm, q: np.ndarray) -> np.ndarray:
-    """B(q) = sum int rho J^T J dx + point masses + rotors, Jacobians by central differences."""
+def brute_force_mass(arm: FlexibleArm, q: np.ndarray, points=None) -> np.ndarray:
+    """B(q) = sum int rho J^T J dx + point masses + rotors, Jacobians by central differences
+    of `points` (default `material_points`)."""
+    points = material_points if points is None else points
     h, N = 1e-6, arm.n_q
     plus, minus = [], []
     for k in range(N):
         e = np.zeros(N)
         e[k] = h
-        plus.append(material_points(arm, q + e))
-        minus.append(material_points(arm, q - e))
+        plus.append(points(arm, q + e))
+        minus.append(points(arm, q - e))
     B = np.zeros((N, N))
     for i, lp in enumerate(arm.params.links):
         J = np.stack([(plus[k][0][i] - minus[k][0][i]) / (2 * h) for k in range(N)], axis=-1)  # (2, nx, N)
@@ -239,3 +241,174 @@ def test_the_mass_of_a_batch_is_positive_definite_at_large_deflections(rng):
     q, _ = _batch_states(arm, rng, nb=50)
     q[:, 3:] *= 10.0 * 0.1 / np.abs(q[:, 3:] @ arm._tip_phi[:, 3:].T).max()     # tips up to 0.1 m
     assert np.all(np.linalg.eigvalsh(arm.kinetics.mass(q)) > 0)
+
+
+# -- the foreshortened field (ArmParameters(foreshortening=True)) ----------------------------
+SHORT_ARMS = {
+    "2 links, 2 modes": dict(n_links=2, n_modes=2),
+    "2 links, (1, 3) modes": dict(n_links=2, n_modes=(1, 3)),
+    "3 links, (1, 2, 3) modes": dict(n_links=3, n_modes=(1, 2, 3)),
+}
+
+
+def short_arm(**kw) -> FlexibleArm:
+    return FlexibleArm(ArmParameters(model="exact", foreshortening=True, **kw))
+
+
+def shortening(lm, d: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """s(x) = 1/2 int_0^x w'^2 dxi at each x, by a 40-point Gauss rule on each [0, x]
+    (not the module's route: no H(x) matrices, another rule)."""
+    x = np.atleast_1d(x)
+    xi = 0.5 * x[:, None] * (GL_X + 1)                              # (nx, 40)
+    slope = np.tensordot(d, lm.derivative(xi, 1), axes=1)           # w'(xi)
+    return 0.25 * x * (slope**2 @ GL_W)
+
+
+def short_material_points(arm: FlexibleArm, q: np.ndarray) -> tuple[list, list, list]:
+    """`material_points` of the foreshortened field: every point of a link moves inward by s(x)."""
+    p = arm.params
+    r, alpha = np.zeros(2), 0.0
+    links, masses, angles = [], [], []
+    for i, (lp, lm, sl) in enumerate(zip(p.links, arm.link_modes, arm.link_slices)):
+        alpha += q[i]
+        x = 0.5 * lp.length * (GL_X + 1)
+        d = q[sl]
+        R = rot(alpha)
+        links.append(r[:, None] + R @ np.vstack([x - shortening(lm, d, x), d @ lm.shape(x)]))
+        if i > 0:
+            masses.append((lp.hub_mass, r.copy()))
+        angles.append((lp.hub_inertia, alpha))
+        r = r + R @ np.array([lp.length - shortening(lm, d, lp.length)[0], d @ lm.phi_e])
+        alpha += d @ lm.dphi_e
+    masses.append((p.mp, r.copy()))
+    angles.append((p.Jp, alpha))
+    return links, masses, angles
+
+
+def test_foreshortening_is_an_option_of_the_exact_model_only():
+    with pytest.raises(ValueError, match="foreshortening"):
+        ArmParameters(model="first_order", foreshortening=True)
+    p = ArmParameters(model="exact", foreshortening=True)
+    arm = FlexibleArm(p)
+    assert arm.params.foreshortening and arm.kinetics.params.foreshortening
+    assert not FlexibleArm(ArmParameters(model="exact")).params.foreshortening
+
+
+@pytest.mark.parametrize("kw", SHORT_ARMS.values(), ids=SHORT_ARMS.keys())
+def test_foreshortened_mass_matrix_is_the_gram_matrix_of_its_field(kw, rng):
+    """B equals the brute-force Gram matrix of the foreshortened material points, up to 20 % deflection."""
+    arm = short_arm(**kw)
+    for ratio in (0.0, 0.05, 0.2):
+        q = deflected_state(arm, rng, ratio)
+        ref = brute_force_mass(arm, q, short_material_points)
+        np.testing.assert_allclose(arm.mass_matrix(q), ref, atol=1e-8 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("kw", SHORT_ARMS.values(), ids=SHORT_ARMS.keys())
+def test_foreshortened_bias_forces_are_the_christoffel_terms_of_b(kw, rng):
+    arm = short_arm(**kw)
+    for ratio in (0.0, 0.15):           # at zero deflection too: H(x) = d^2 s / d delta^2 is not zero there
+        q, dq = deflected_state(arm, rng, ratio), rng.normal(size=arm.n_q)
+        ref = christoffel_bias(arm, q, dq)
+        np.testing.assert_allclose(arm.bias_forces(q, dq), ref, atol=1e-8 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("kw", SHORT_ARMS.values(), ids=SHORT_ARMS.keys())
+def test_foreshortened_passivity_identity(kw, rng):
+    arm = short_arm(**kw)
+    q, dq = deflected_state(arm, rng, 0.2), rng.normal(size=arm.n_q)
+    hstep = 1e-6
+    dB = (arm.mass_matrix(q + hstep * dq) - arm.mass_matrix(q - hstep * dq)) / (2 * hstep)
+    work = dq @ (0.5 * dB @ dq - arm.bias_forces(q, dq))
+    assert abs(work) <= 1e-8 * abs(dq @ dB @ dq), work
+
+
+@pytest.mark.parametrize("kw", SHORT_ARMS.values(), ids=SHORT_ARMS.keys())
+def test_foreshortened_tip_kinematics(kw, rng):
+    """Tips, end-effector Jacobian and J' q' of the foreshortened field, from its material points."""
+    arm = short_arm(**kw)
+    q, dq = deflected_state(arm, rng, 0.15), rng.normal(size=arm.n_q)
+    np.testing.assert_allclose(arm.tip_position(q), short_material_points(arm, q)[1][-1][1], atol=1e-14)
+    h = 1e-6
+    J_fd = np.column_stack([(arm.tip_position(q + h * e) - arm.tip_position(q - h * e)) / (2 * h)
+                            for e in np.eye(arm.n_q)])
+    np.testing.assert_allclose(np.hstack(arm.jacobians(q)), J_fd, atol=1e-8)
+    Jp = lambda s: np.hstack(arm.jacobians(q + s * dq)) @ dq  # noqa: E731
+    np.testing.assert_allclose(arm.jacobian_rate_times_velocity(q, dq), (Jp(h) - Jp(-h)) / (2 * h), atol=1e-7)
+
+
+def test_statically_deflected_link_tip_sits_at_the_shortened_length():
+    """A bent link's tip, in its hub's frame, is at x = l - 1/2 int w'^2 and y = w(l)."""
+    arm = short_arm(n_links=2, n_modes=3)
+    lm, sl = arm.link_modes[0], arm.link_slices[0]
+    q = np.zeros(arm.n_q)
+    q[sl] = [0.08, -0.01, 0.004]
+    q[0] = 0.3
+    tip0 = np.array([[np.cos(0.3), np.sin(0.3)], [-np.sin(0.3), np.cos(0.3)]]) @ arm.link_tips(q)[0]
+    s_e = shortening(lm, q[sl], lm.length)[0]
+    np.testing.assert_allclose(tip0, [lm.length - s_e, q[sl] @ lm.phi_e], atol=1e-14)
+    # the first mode's foreshortening is ~0.6 w_e^2 / l: the size the Exudyn reference shows
+    assert 0.5 < s_e * lm.length / (q[sl] @ lm.phi_e) ** 2 < 0.8
+    # without the option the tip stays at x = l
+    plain = FlexibleArm(ArmParameters(model="exact", n_modes=3))
+    np.testing.assert_allclose(plain.link_tips(q)[0] @ [np.cos(0.3), np.sin(0.3)], lm.length, atol=1e-14)
+
+
+def test_foreshortened_mass_is_positive_definite_up_to_30_percent_deflection(rng):
+    """10^4 random states of a 3-link arm, largest tip deflection in (0, 30 %]."""
+    arm = short_arm(n_links=3, n_modes=(2, 4, 3))
+    n, nl = 10_000, arm.n_links
+    q = np.zeros((n, arm.n_q))
+    q[:, :nl] = rng.uniform(-np.pi, np.pi, (n, nl))
+    q[:, nl:] = rng.normal(size=(n, arm.n_delta))
+    largest = (np.abs(q @ arm._tip_phi.T) / arm._lengths).max(axis=1)
+    q[:, nl:] *= (0.3 * rng.uniform(size=n) ** 0.5 / largest)[:, None]
+    lowest = np.concatenate([np.linalg.eigvalsh(arm.kinetics.mass(c))[:, 0] for c in np.array_split(q, 20)])
+    assert lowest.min() > 0.0, lowest.min()
+
+
+@pytest.mark.parametrize("n_links", [2, 3])
+def test_foreshortened_free_motion_conserves_energy(n_links, rng):
+    """Undamped, unforced, no friction: T + V is constant along a 1 s DOP853 run (drift <= 1e-10).
+
+    One mode per link keeps the run short (~600 steps; two modes need ~1e4); the
+    Christoffel and passivity tests above cover several modes per link.
+    """
+    from scipy.integrate import solve_ivp
+    link = ArmParameters().links[1].replace(zeta=0.0, n_modes=1)
+    arm = FlexibleArm(ArmParameters.uniform(n_links, link, model="exact", foreshortening=True))
+    n = arm.n_q
+    q0 = deflected_state(arm, rng, 0.05)
+    dq0 = np.r_[rng.normal(scale=0.5, size=n_links), np.zeros(arm.n_delta)]
+    tau = np.zeros(n_links)
+    sol = solve_ivp(lambda t, x: np.r_[x[n:], arm.forward_dynamics(x[:n], x[n:], tau)], (0.0, 1.0),
+                    np.r_[q0, dq0], method="DOP853", rtol=1e-10, atol=1e-12)
+    assert sol.success, sol.message
+    E = np.array([arm.energy(x[:n], x[n:]).total for x in sol.y.T])
+    assert np.abs(E - E[0]).max() <= 1e-10 * E[0], np.abs(E - E[0]).max() / E[0]
+    # and the run did bend the links and turn the joints (the terms were exercised)
+    assert np.ptp(sol.y[n_links:n], axis=1).max() > 0.01 and np.ptp(sol.y[0]) > 0.05
+
+
+def test_foreshortened_mass_at_zero_deflection_is_the_plain_exact_one(rng):
+    """At delta = 0 the foreshortened B (quadrature) equals the plain exact B (closed forms).
+
+    (Away from it they differ at first order in delta: a joint's axial displacement
+    -H(l) delta couples with the next link's rotation.)"""
+    plain, short = exact_arm(n_links=3, n_modes=(2, 4, 1)), short_arm(n_links=3, n_modes=(2, 4, 1))
+    q = np.zeros(plain.n_q)
+    q[:3] = rng.uniform(-np.pi, np.pi, 3)
+    np.testing.assert_allclose(short.mass_matrix(q), plain.mass_matrix(q), atol=1e-14 * np.abs(plain.mass_matrix(q)).max())
+
+
+@pytest.mark.parametrize("kw", [dict(n_links=2, n_modes=2), dict(n_links=3, n_modes=(1, 3, 2))])
+def test_foreshortened_batch_gives_each_state_its_own_numbers(kw, rng):
+    k = short_arm(**kw).kinetics
+    q, dq = _batch_states(k, rng)
+    one = lambda f, *a: np.array([f(*(x[b] for x in a)) for b in range(q.shape[0])])  # noqa: E731
+    for f, args in ((k.mass, (q,)), (k.bias, (q, dq)), (k.link_tips, (q,)), (k.tip_jacobian, (q,)),
+                    (k.tip_bias_acceleration, (q, dq))):
+        batch, single = f(*args), one(f, *args)
+        assert batch.shape == single.shape
+        np.testing.assert_allclose(batch, single, rtol=0, atol=1e-14 * max(1.0, np.abs(single).max()),
+                                   err_msg=f.__name__)

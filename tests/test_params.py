@@ -166,3 +166,36 @@ def test_chain_errors_name_the_field():
         ArmParameters().replace(n_links=3)
     with pytest.raises(AttributeError):
         ArmParameters().EI3
+
+
+def test_foreshortening_option():
+    p = ArmParameters(model="exact", foreshortening=True)
+    assert p.foreshortening is True and ArmParameters(model="exact").foreshortening is False
+    assert ArmParameters.from_json(p.to_json()) == p
+    assert ArmParameters.from_dict(p.to_dict()).foreshortening
+    assert p.replace(EI2=2.0).foreshortening and not p.replace(foreshortening=False).foreshortening
+    assert p != p.replace(foreshortening=False)
+    three = ArmParameters.uniform(3, model="exact", foreshortening=True)
+    assert ArmParameters.from_json(three.to_json()) == three
+
+
+def test_foreshortening_leaves_the_json_of_other_arms_unchanged():
+    """The key appears only when True: existing JSON (and what is hashed from it) stays the same."""
+    for p in (ArmParameters(), ArmParameters(model="exact"), ArmParameters.uniform(3, model="exact")):
+        assert "foreshortening" not in p.to_dict()
+    assert ArmParameters.from_dict({"model": "exact", "foreshortening": False}) == ArmParameters(model="exact")
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(model="first_order", foreshortening=True), "foreshortening = True needs model='exact'.*'first_order'"),
+    (dict(model="exact", foreshortening=1), "foreshortening must be a bool, got 1"),
+    (dict(model="exact", foreshortening="yes"), "foreshortening must be a bool, got 'yes'"),
+])
+def test_foreshortening_rejects(kw, match):
+    with pytest.raises(ValueError, match=match):
+        ArmParameters(**kw)
+
+
+def test_foreshortening_cannot_be_kept_on_the_first_order_model():
+    with pytest.raises(ValueError, match="foreshortening"):
+        ArmParameters(model="exact", foreshortening=True).replace(model="first_order")

@@ -51,9 +51,15 @@ def joint_torques(move: str) -> np.ndarray:
     return np.array([a, 0.2 * a])
 
 
+#: The kinetic energies compared: the paper's first-order closed form, the exact energy of the
+#: assumed-modes field, and the exact energy of the foreshortened (inextensible) field.
+MODELS = {"first_order": dict(model="first_order"), "exact": dict(model="exact"),
+          "exact+fs": dict(model="exact", foreshortening=True)}
+
+
 def undamped_arm(model: str, n_modes: int) -> ArmParameters:
-    """The paper arm without modal damping, the reference's beams being undamped."""
-    return ArmParameters(zeta1=0.0, zeta2=0.0, n_modes=n_modes, model=model)
+    """The paper arm without modal damping, the reference's beams being undamped; `model` a key of MODELS."""
+    return ArmParameters(zeta1=0.0, zeta2=0.0, n_modes=n_modes, **MODELS[model])
 
 
 # ----------------------------------------------------------------- reference
@@ -181,11 +187,11 @@ def relative_errors(model: dict, ref: dict) -> dict[str, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def responses():
-    """Reference and both 2-mode models on the small and the large move (computed once)."""
+    """Reference and the three 2-mode models on the small and the large move (computed once)."""
     out = {}
     for move in ("small", "large"):
         ref = reference_response(move)
-        out[move] = {"ref": ref, **{m: flexctl_response(move, m, 2, ref["t"]) for m in ("exact", "first_order")}}
+        out[move] = {"ref": ref, **{m: flexctl_response(move, m, 2, ref["t"]) for m in MODELS}}
     return out
 
 
@@ -196,7 +202,7 @@ def test_moves_reach_their_deflections(responses):
     assert 0.14 < np.abs(responses["large"]["ref"]["w"][:, 0]).max() / p.l1 < 0.16
 
 
-@pytest.mark.parametrize("model", ["exact", "first_order"])
+@pytest.mark.parametrize("model", list(MODELS))
 def test_small_move_matches_reference(responses, model):
     """At 1 % deflection both models match the geometrically exact beams.
 
@@ -231,25 +237,30 @@ def study(figure: str | None = "docs/figures/reference_exudyn.png") -> None:
     rows = []
     for move in MOVES:
         ref = reference_response(move, n_elements=8)
-        runs = {(m, k): flexctl_response(move, m, k, ref["t"]) for m in ("exact", "first_order") for k in (2, 4)}
+        runs = {(m, k): flexctl_response(move, m, k, ref["t"]) for m in MODELS for k in (2, 4)}
         for (m, k), run in runs.items():
             r = relative_errors(run, ref)
             rows.append(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m}, {k} | {r['rms'][0]:.2%} | {r['max'][0]:.2%} "
                         f"| {r['rms'][1]:.2%} | {r['max'][1]:.2%} | {r['theta'].max():.1e} |")
         if move == "large" and figure:
-            _plot(ref, runs[("exact", 4)], runs[("first_order", 4)], figure)
+            _plot(ref, {m: runs[(m, 4)] for m in MODELS}, figure)
     print("\n".join(rows))
 
 
-def _plot(ref: dict, exact: dict, first: dict, path: str) -> None:
+_STYLE = {"first_order": ("C3-.", 'model="first_order"'), "exact": ("C0--", 'model="exact"'),
+          "exact+fs": ("C2:", 'model="exact", foreshortening=True')}
+
+
+def _plot(ref: dict, runs: dict[str, dict], path: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for i, ax in enumerate(axs):
         ax.plot(ref["t"], 100 * ref["w"][:, i] / 0.5, "k", lw=2.2, label="Exudyn ANCF reference (8 elements/link)")
-        ax.plot(exact["t"], 100 * exact["w"][:, i] / 0.5, "C0--", label='flexctl model="exact", 4 modes/link')
-        ax.plot(first["t"], 100 * first["w"][:, i] / 0.5, "C3-.", label='flexctl model="first_order", 4 modes/link')
+        for m, run in runs.items():
+            style, label = _STYLE[m]
+            ax.plot(run["t"], 100 * run["w"][:, i] / 0.5, style, lw=1.6, label=f"flexctl {label}, 4 modes/link")
         ax.set_ylabel(f"tip_deflection[{i}] / l{i + 1}  [%]")
         ax.grid(alpha=0.3)
     axs[0].legend(fontsize=8)
