@@ -166,6 +166,10 @@ class ExactKinetics:
             #: Rotors and payload inertia (the constant part of B of the foreshortened model).
             self._B_rotors = B_rotors
             self._short = tuple(_Shortening.of(lm) for lm in modes)
+            #: Point masses at the origins r_0..r_n of the foreshortened chain: the hubs, the payload last.
+            self._point_masses = np.array([0.0] + [k.hub_mass for k in self.links[1:]] + [self.mp])
+            self._sqrt_point_masses = np.sqrt(self._point_masses)[:, None]
+            self._sqrt_rw = tuple(np.sqrt(sh.rw)[:, None] for sh in self._short)
 
     def _stack_links(self) -> None:
         """The links' constants stacked (row i: link i), so that every method is a few array products
@@ -323,16 +327,12 @@ class ExactKinetics:
         Jp[..., k.sl] += zi * (1j * sh.phi - Hd)
         return Jp, u, Hd
 
-    def _point_masses(self) -> np.ndarray:
-        """Masses at the origins r_0..r_n of the foreshortened chain: the hubs, and the payload last."""
-        return np.array([0.0] + [k.hub_mass for k in self.links[1:]] + [self.mp])
-
     def _short_mass(self, qb: np.ndarray) -> np.ndarray:
         """B of the foreshortened field: rotors plus the Gram matrix of every point's Jacobian."""
         z, _, Jr, _ = self._short_frames(qb)
-        rows = [np.sqrt(self._point_masses())[:, None] * Jr]
-        for i, sh in enumerate(self._short):
-            rows.append(np.sqrt(sh.rw)[:, None] * self._short_points(i, qb, z, Jr)[0])
+        rows = [self._sqrt_point_masses * Jr]
+        for i, root_w in enumerate(self._sqrt_rw):
+            rows.append(root_w * self._short_points(i, qb, z, Jr)[0])
         G = np.concatenate(rows, axis=1)
         return self._B_rotors + np.real(G.conj().transpose(0, 2, 1) @ G)
 
@@ -343,7 +343,7 @@ class ExactKinetics:
         nb, n = qb.shape[0], self.n_links
         a0 = np.zeros((nb, n + 1), dtype=complex)
         np.cumsum(da, axis=1, out=a0[:, 1:])
-        h = np.real(((self._point_masses() * a0)[:, None, :] @ Jr.conj())[:, 0])
+        h = np.real(((self._point_masses * a0)[:, None, :] @ Jr.conj())[:, 0])
         omega = dqb @ self.A.T
         for i, (k, sh) in enumerate(zip(self.links, self._short)):
             Jp, u, Hd = self._short_points(i, qb, z, Jr)

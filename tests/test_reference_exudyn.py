@@ -218,18 +218,30 @@ def test_small_move_matches_reference(responses, model):
     assert np.all(r["theta"] < 2e-5), r
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Not met: on the 15 % move link 0's RMS tip-deflection error is 4.2 % of the peak for the exact "
-    "model and 1.4 % for the first-order one (link 1: 5.2 % vs 9.0 %). The assumed-modes field has no "
-    "foreshortening (the reference's tip is at 0.9865 l at the peak): the exact kinetic energy keeps the "
-    "w^2 inertia and the centrifugal softening -omega^2 M_phi delta without the foreshortening and the "
-    "geometric stiffening that offset them; see docs/model_reference.md."))
-def test_exact_model_three_times_closer_on_large_move(responses):
-    """The issue's target: on the large move the exact model's tip-deflection error is <= 1/3 of the first-order one's."""
+def test_foreshortening_brings_both_links_closer_on_large_move(responses):
+    """What the foreshortened field buys over the plain exact one on the 15 % move: a smaller
+    tip-deflection error on both links (measured RMS, 2 modes: link 0 3.24 % against 4.23 %,
+    link 1 3.21 % against 5.19 % of the peak) and joint angles (9.2e-3 against 1.23e-2 rad on joint 0)."""
     ref = responses["large"]["ref"]
-    exact = relative_errors(responses["large"]["exact"], ref)["rms"]
+    short = relative_errors(responses["large"]["exact+fs"], ref)
+    plain = relative_errors(responses["large"]["exact"], ref)
+    assert np.all(short["rms"] < 0.85 * plain["rms"]), (short["rms"], plain["rms"])
+    assert np.all(short["theta"] < plain["theta"]), (short["theta"], plain["theta"])
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "Not met: on the 15 % move link 0's RMS tip-deflection error is 3.24 % of the peak for the exact model "
+    "with foreshortening (4.23 % without) against 1.44 % for the first-order one; on link 1 it is 3.21 % "
+    "against 9.01 % (2.8x better). The missing term is the inextensible beam's exact curvature: adding "
+    "V4 = 1/2 EI int w''^2 w'^2 to the foreshortened model gives 0.13 % and 0.17 % (curvature_diagnostic); "
+    "see docs/model_reference.md."))
+def test_exact_model_three_times_closer_on_large_move(responses):
+    """The issue's target: on the large move the exact model with foreshortening has a tip-deflection
+    error <= 1/3 of the first-order one's, on both links."""
+    ref = responses["large"]["ref"]
+    best = relative_errors(responses["large"]["exact+fs"], ref)["rms"]
     first = relative_errors(responses["large"]["first_order"], ref)["rms"]
-    assert np.all(exact <= first / 3.0), (exact, first)
+    assert np.all(best <= first / 3.0), (best, first)
 
 
 def study(figure: str | None = "docs/figures/reference_exudyn.png") -> None:
@@ -270,5 +282,49 @@ def _plot(ref: dict, runs: dict[str, dict], path: str) -> None:
     fig.savefig(path, dpi=110)
 
 
+def curvature_diagnostic(n_modes: int = 2) -> None:
+    """What the foreshortened model still misses: the inextensible beam's exact curvature.
+
+    Not a flexctl model (no flexctl code computes it): a diagnostic of
+    docs/model_reference.md. An inextensible beam whose slope is ``w' = sin psi``
+    has the curvature ``kappa = w'' / sqrt(1 - w'^2)``, so its bending energy is
+    ``1/2 EI int w''^2 (1 + w'^2 + ...)``; flexctl keeps ``1/2 EI int w''^2``. This
+    adds the quartic part, ``V4 = 1/2 EI int w''^2 w'^2``, to the exact and the
+    foreshortened models and prints their errors against the reference.
+    """
+    rows = []
+    for move in MOVES:
+        ref = reference_response(move, n_elements=8)
+        for m in ("exact", "exact+fs"):
+            arm = FlexibleArm(undamped_arm(m, n_modes))
+            quad = []
+            for lm, sl, lp in zip(arm.link_modes, arm.link_slices, arm.params.links):
+                x, wq = lm._quadrature()
+                quad.append((sl, lm.derivative(x, 1), lm.derivative(x, 2), wq * lp.EI))
+
+            def dV4(q: np.ndarray) -> np.ndarray:
+                f = np.zeros(arm.n_q)
+                for sl, d1, d2, wq in quad:
+                    a1, a2 = q[sl] @ d1, q[sl] @ d2
+                    f[sl] = d2 @ (wq * a2 * a1**2) + d1 @ (wq * a2**2 * a1)
+                return f
+
+            n, tau = arm.n_q, joint_torques(move)
+
+            def rhs(time: float, x: np.ndarray) -> np.ndarray:
+                q, dq = x[:n], x[n:]
+                acc = arm.forward_dynamics(q, dq, tau * pulse(time)) - np.linalg.solve(arm.mass_matrix(q), dV4(q))
+                return np.concatenate([dq, acc])
+
+            sol = solve_ivp(rhs, (0.0, T_END), np.zeros(2 * n), method="DOP853", rtol=1e-10, atol=1e-12,
+                            t_eval=ref["t"])
+            q = sol.y[:n].T
+            r = relative_errors({"t": sol.t, "theta": q[:, :2], "w": q @ arm._tip_phi.T}, ref)
+            rows.append(f"| {move} | {m} + V4, {n_modes} | {r['rms'][0]:.2%} | {r['max'][0]:.2%} "
+                        f"| {r['rms'][1]:.2%} | {r['max'][1]:.2%} | {r['theta'].max():.1e} |")
+            print(rows[-1], flush=True)
+
+
 if __name__ == "__main__":
-    study()
+    import sys
+    curvature_diagnostic() if sys.argv[1:] == ["curvature"] else study()
