@@ -8,9 +8,9 @@ or small-rotation assumption), the hubs and the payload are rigid bodies
 clamped to the links, and the joint torques act between a hub and the body
 that drives it. It shares no equation with flexctl: no assumed modes, no
 modal data, no kinetic-energy closed form. docs/model_reference.md reports
-the study (three moves, both models, 2 and 4 modes, the convergence of the
-reference); this module checks the small move and the issue's target on the
-large one. Skipped when exudyn is not installed (``pip install .[test]``).
+the study (three moves, the three kinetic energies of `MODELS`, 2 and 4 modes,
+the convergence of the reference); this module checks the small move, what
+foreshortening buys and the issue's target on the large one. Skipped when exudyn is not installed (``pip install .[test]``).
 """
 
 from __future__ import annotations
@@ -204,7 +204,7 @@ def test_moves_reach_their_deflections(responses):
 
 @pytest.mark.parametrize("model", list(MODELS))
 def test_small_move_matches_reference(responses, model):
-    """At 1 % deflection both models match the geometrically exact beams.
+    """At 1 % deflection all three models match the geometrically exact beams.
 
     What they neglect is second order in the deflection (foreshortening
     ``1/2 int w'^2``, centrifugal stiffening, and for the first-order model
@@ -252,11 +252,17 @@ def study(figure: str | None = "docs/figures/reference_exudyn.png") -> None:
         runs = {(m, k): flexctl_response(move, m, k, ref["t"]) for m in MODELS for k in (2, 4)}
         for (m, k), run in runs.items():
             r = relative_errors(run, ref)
-            rows.append(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m}, {k} | {r['rms'][0]:.2%} | {r['max'][0]:.2%} "
-                        f"| {r['rms'][1]:.2%} | {r['max'][1]:.2%} | {r['theta'].max():.1e} |")
+            rows.append(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m}, {k} | {_row(r)} |")
         if move == "large" and figure:
             _plot(ref, {m: runs[(m, 4)] for m in MODELS}, figure)
     print("\n".join(rows))
+
+
+def _row(r: dict) -> str:
+    """The error columns of the doc's table: RMS and max per link [% of the peak], max joint-angle error."""
+    pct = lambda x: f"{100 * x:.3g} %"  # noqa: E731
+    return (f"{pct(r['rms'][0])} | {pct(r['max'][0])} | {pct(r['rms'][1])} | {pct(r['max'][1])} "
+            f"| {r['theta'].max():.1e}")
 
 
 _STYLE = {"first_order": ("C3-.", 'model="first_order"'), "exact": ("C0--", 'model="exact"'),
@@ -320,8 +326,7 @@ def curvature_diagnostic(n_modes: int = 2) -> None:
                             t_eval=ref["t"])
             q = sol.y[:n].T
             r = relative_errors({"t": sol.t, "theta": q[:, :2], "w": q @ arm._tip_phi.T}, ref)
-            rows.append(f"| {move} | {m} + V4, {n_modes} | {r['rms'][0]:.2%} | {r['max'][0]:.2%} "
-                        f"| {r['rms'][1]:.2%} | {r['max'][1]:.2%} | {r['theta'].max():.1e} |")
+            rows.append(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m} + V4, {n_modes} | {_row(r)} |")
             print(rows[-1], flush=True)
 
 
