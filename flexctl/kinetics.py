@@ -83,6 +83,14 @@ class _Shortening:
     H: np.ndarray        # (g, n_i, n_i) int_0^x phi' phi'^T
     He: np.ndarray       # (n_i, n_i) H(l)
 
+    @property
+    def H_rows(self) -> np.ndarray:
+        """``H`` as one (n_i, g n_i) matrix, so that ``delta @ H_rows`` is every ``H(x_g) delta`` at once."""
+        return self._H_rows
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_H_rows", self.H.transpose(2, 0, 1).reshape(self.H.shape[2], -1))
+
     @classmethod
     def of(cls, lm: LinkModes, points: int = SHORTENING_POINTS) -> "_Shortening":
         nodes, weights = np.polynomial.legendre.leggauss(points)
@@ -319,9 +327,8 @@ class ExactKinetics:
         ``H(x) delta`` (nb, g, n_i)."""
         k, sh = self.links[i], self._short[i]
         d = qb[:, k.sl]
-        Hd = sh.H @ d[:, None, :, None]                             # (nb, g, n_i, 1)
-        u = sh.x - 0.5 * (d[:, None, None, :] @ Hd)[..., 0, 0] + 1j * (d @ sh.phi.T)
-        Hd = Hd[..., 0]
+        Hd = (d @ sh.H_rows).reshape(d.shape[0], -1, d.shape[1])   # (nb, g, n_i): H(x_g) delta
+        u = sh.x - 0.5 * np.sum(Hd * d[:, None, :], axis=2) + 1j * (d @ sh.phi.T)
         zi = z[:, i, None, None]
         Jp = Jr[:, i, None, :] + (zi * 1j * u[..., None]) * k.A
         Jp[..., k.sl] += zi * (1j * sh.phi - Hd)
@@ -348,8 +355,9 @@ class ExactKinetics:
         for i, (k, sh) in enumerate(zip(self.links, self._short)):
             Jp, u, Hd = self._short_points(i, qb, z, Jr)
             dd, w = dqb[:, k.sl], omega[:, i, None]
-            u_dot = -(Hd @ dd[..., None])[..., 0] + 1j * (dd @ sh.phi.T)
-            u_dd0 = -(dd[:, None, None, :] @ (sh.H @ dd[:, None, :, None]))[..., 0, 0]
+            u_dot = -np.sum(Hd * dd[:, None, :], axis=2) + 1j * (dd @ sh.phi.T)
+            Hdd = (dd @ sh.H_rows).reshape(Hd.shape)
+            u_dd0 = -np.sum(Hdd * dd[:, None, :], axis=2)
             ap = a0[:, i, None] + z[:, i, None] * (-w * w * u + 2j * w * u_dot + u_dd0)
             h += np.real(((sh.rw * ap)[:, None, :] @ Jp.conj())[:, 0])
         return h
