@@ -328,7 +328,7 @@ class ExactKinetics:
         k, sh = self.links[i], self._short[i]
         d = qb[:, k.sl]
         Hd = (d @ sh.H_rows).reshape(d.shape[0], -1, d.shape[1])   # (nb, g, n_i): H(x_g) delta
-        u = sh.x - 0.5 * np.sum(Hd * d[:, None, :], axis=2) + 1j * (d @ sh.phi.T)
+        u = sh.x - 0.5 * (Hd @ d[:, :, None])[..., 0] + 1j * (d @ sh.phi.T)
         zi = z[:, i, None, None]
         Jp = Jr[:, i, None, :] + (zi * 1j * u[..., None]) * k.A
         Jp[..., k.sl] += zi * (1j * sh.phi - Hd)
@@ -355,9 +355,8 @@ class ExactKinetics:
         for i, (k, sh) in enumerate(zip(self.links, self._short)):
             Jp, u, Hd = self._short_points(i, qb, z, Jr)
             dd, w = dqb[:, k.sl], omega[:, i, None]
-            u_dot = -np.sum(Hd * dd[:, None, :], axis=2) + 1j * (dd @ sh.phi.T)
-            Hdd = (dd @ sh.H_rows).reshape(Hd.shape)
-            u_dd0 = -np.sum(Hdd * dd[:, None, :], axis=2)
+            u_dot = -(Hd @ dd[:, :, None])[..., 0] + 1j * (dd @ sh.phi.T)
+            u_dd0 = -((dd @ sh.H_rows).reshape(Hd.shape) @ dd[:, :, None])[..., 0]
             ap = a0[:, i, None] + z[:, i, None] * (-w * w * u + 2j * w * u_dot + u_dd0)
             h += np.real(((sh.rw * ap)[:, None, :] @ Jp.conj())[:, 0])
         return h
