@@ -82,14 +82,7 @@ class _Shortening:
     phi: np.ndarray      # (g, n_i) shapes at the points
     H: np.ndarray        # (g, n_i, n_i) int_0^x phi' phi'^T
     He: np.ndarray       # (n_i, n_i) H(l)
-
-    @property
-    def H_rows(self) -> np.ndarray:
-        """``H`` as one (n_i, g n_i) matrix, so that ``delta @ H_rows`` is every ``H(x_g) delta`` at once."""
-        return self._H_rows
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_H_rows", self.H.transpose(2, 0, 1).reshape(self.H.shape[2], -1))
+    H_rows: np.ndarray   # (n_i, g n_i) H as one matrix: delta @ H_rows is every H(x_g) delta at once
 
     @classmethod
     def of(cls, lm: LinkModes, points: int = SHORTENING_POINTS) -> "_Shortening":
@@ -102,7 +95,9 @@ class _Shortening:
             d = lm.derivative(xi, 1)
             return 0.5 * upper * (d * weights) @ d.T
 
-        return cls(x, lm.rho * half * weights, lm.shape(x).T, np.array([H(v) for v in x]), H(lm.length))
+        Hx = np.array([H(v) for v in x])
+        return cls(x, lm.rho * half * weights, lm.shape(x).T, Hx, H(lm.length),
+                   Hx.transpose(2, 0, 1).reshape(lm.n, -1))
 
 
 class ExactKinetics:
@@ -126,6 +121,13 @@ class ExactKinetics:
     >>> q = np.zeros(k.n_q); q[3:] = 0.05
     >>> bool(np.all(np.linalg.eigvalsh(k.mass(q)) > 0))
     True
+
+    With foreshortening, a bent link's tip comes inward (x < l in its hub's frame):
+
+    >>> p = ArmParameters(n_links=1, model="exact", foreshortening=True)
+    >>> k = ExactKinetics(p, arm_modes(p))
+    >>> k.params.foreshortening, bool(k.link_tips(np.r_[0.0, 0.05, 0.0])[0, 0] < p.l1)
+    (True, True)
     """
 
     def __init__(self, params: ArmParameters, modes: tuple[LinkModes, ...]) -> None:

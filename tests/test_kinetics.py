@@ -398,7 +398,8 @@ def test_foreshortened_mass_at_zero_deflection_is_the_plain_exact_one(rng):
     plain, short = exact_arm(n_links=3, n_modes=(2, 4, 1)), short_arm(n_links=3, n_modes=(2, 4, 1))
     q = np.zeros(plain.n_q)
     q[:3] = rng.uniform(-np.pi, np.pi, 3)
-    np.testing.assert_allclose(short.mass_matrix(q), plain.mass_matrix(q), atol=1e-14 * np.abs(plain.mass_matrix(q)).max())
+    ref = plain.mass_matrix(q)
+    np.testing.assert_allclose(short.mass_matrix(q), ref, atol=1e-14 * np.abs(ref).max())
 
 
 @pytest.mark.parametrize("kw", [dict(n_links=2, n_modes=2), dict(n_links=3, n_modes=(1, 3, 2))])

@@ -8,9 +8,10 @@ or small-rotation assumption), the hubs and the payload are rigid bodies
 clamped to the links, and the joint torques act between a hub and the body
 that drives it. It shares no equation with flexctl: no assumed modes, no
 modal data, no kinetic-energy closed form. docs/model_reference.md reports
-the study (three moves, the three kinetic energies of `MODELS`, 2 and 4 modes,
-the convergence of the reference); this module checks the small move, what
-foreshortening buys and the issue's target on the large one. Skipped when exudyn is not installed (``pip install .[test]``).
+the study (three moves, the three kinetic energies of `MODELS`, 2 and 4
+modes, the convergence of the reference); this module checks the small move,
+what foreshortening buys and the issue's target on the large one. Skipped
+when exudyn is not installed (``pip install .[test]``).
 """
 
 from __future__ import annotations
@@ -298,36 +299,38 @@ def curvature_diagnostic(n_modes: int = 2) -> None:
     adds the quartic part, ``V4 = 1/2 EI int w''^2 w'^2``, to the exact and the
     foreshortened models and prints their errors against the reference.
     """
-    rows = []
     for move in MOVES:
         ref = reference_response(move, n_elements=8)
         for m in ("exact", "exact+fs"):
-            arm = FlexibleArm(undamped_arm(m, n_modes))
-            quad = []
-            for lm, sl, lp in zip(arm.link_modes, arm.link_slices, arm.params.links):
-                x, wq = lm._quadrature()
-                quad.append((sl, lm.derivative(x, 1), lm.derivative(x, 2), wq * lp.EI))
+            r = relative_errors(_response_with_curvature(move, m, n_modes, ref["t"]), ref)
+            print(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m} + V4, {n_modes} | {_row(r)} |", flush=True)
 
-            def dV4(q: np.ndarray) -> np.ndarray:
-                f = np.zeros(arm.n_q)
-                for sl, d1, d2, wq in quad:
-                    a1, a2 = q[sl] @ d1, q[sl] @ d2
-                    f[sl] = d2 @ (wq * a2 * a1**2) + d1 @ (wq * a2**2 * a1)
-                return f
 
-            n, tau = arm.n_q, joint_torques(move)
+def _response_with_curvature(move: str, model: str, n_modes: int, t: np.ndarray) -> dict[str, np.ndarray]:
+    """`flexctl_response` with the elastic force of ``V4 = 1/2 EI int w''^2 w'^2`` added (diagnostic)."""
+    arm = FlexibleArm(undamped_arm(model, n_modes))
+    quad = []
+    for lm, sl, lp in zip(arm.link_modes, arm.link_slices, arm.params.links):
+        x, wq = lm._quadrature()
+        quad.append((sl, lm.derivative(x, 1), lm.derivative(x, 2), wq * lp.EI))
+    n, tau = arm.n_q, joint_torques(move)
 
-            def rhs(time: float, x: np.ndarray) -> np.ndarray:
-                q, dq = x[:n], x[n:]
-                acc = arm.forward_dynamics(q, dq, tau * pulse(time)) - np.linalg.solve(arm.mass_matrix(q), dV4(q))
-                return np.concatenate([dq, acc])
+    def dV4(q: np.ndarray) -> np.ndarray:
+        f = np.zeros(n)
+        for sl, d1, d2, wq in quad:
+            a1, a2 = q[sl] @ d1, q[sl] @ d2
+            f[sl] = d2 @ (wq * a2 * a1**2) + d1 @ (wq * a2**2 * a1)
+        return f
 
-            sol = solve_ivp(rhs, (0.0, T_END), np.zeros(2 * n), method="DOP853", rtol=1e-10, atol=1e-12,
-                            t_eval=ref["t"])
-            q = sol.y[:n].T
-            r = relative_errors({"t": sol.t, "theta": q[:, :2], "w": q @ arm._tip_phi.T}, ref)
-            rows.append(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m} + V4, {n_modes} | {_row(r)} |")
-            print(rows[-1], flush=True)
+    def rhs(time: float, x: np.ndarray) -> np.ndarray:
+        q, dq = x[:n], x[n:]
+        acc = arm.forward_dynamics(q, dq, tau * pulse(time)) - np.linalg.solve(arm.mass_matrix(q), dV4(q))
+        return np.concatenate([dq, acc])
+
+    sol = solve_ivp(rhs, (0.0, T_END), np.zeros(2 * n), method="DOP853", rtol=1e-10, atol=1e-12, t_eval=t)
+    assert sol.success, sol.message
+    q = sol.y[:n].T
+    return {"t": sol.t, "theta": q[:, :2], "w": q @ arm._tip_phi.T}
 
 
 if __name__ == "__main__":
