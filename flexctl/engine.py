@@ -253,7 +253,6 @@ def engine_library(n_modes: int | Sequence[int] = 2) -> ctypes.CDLL:
 def _packed_arm(p: ArmParameters) -> np.ndarray:
     from .fmu import arm_data_parts
     from .plant import _cached_arm
-
     return np.concatenate(arm_data_parts(_cached_arm(p)))
 
 

@@ -626,6 +626,9 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
     >>> [part.size for part in arm_data_parts(FlexibleArm(ArmParameters(model="first_order")))]
     [36, 36, 144, 6, 2, 4, 4, 4, 2, 2, 1, 36, 12, 2, 2, 4, 16, 1]
     """
+    if arm.params.foreshortening:
+        raise ValueError("ArmParameters.foreshortening = True is not implemented by the C model (engine, CPlant, "
+                         "FMUs) yet; simulate it with backend='python' (blocks) or backend='numpy' (batches)")
     p, nq, nl, nd = arm.params, arm.n_q, arm.n_links, arm.n_delta
     cat = lambda xs: np.concatenate([np.asarray(x, dtype=float) for x in xs])  # noqa: E731
     first = arm.model == "first_order"

@@ -741,18 +741,16 @@ def _per_joint(name: str, value: Any, n: int) -> np.ndarray:
 def _check_engine_supports(arms: list[ArmParameters]) -> None:
     """Refuse arms the compiled engine cannot run (rather than run another model).
 
-    The engine says which it runs through ``flexctl.engine.supports(params)``
-    when it has that function; without it, the engine is the paper's
-    two-link first-order model only.
+    The engine says which it runs through `flexctl.engine.supports`: any
+    links and modes, both kinetic energies, not (yet) the foreshortened field.
     """
     from . import engine
 
-    supports = getattr(engine, "supports", None)
     for p in arms:
-        ok = supports(p) if supports is not None else (p.n_links == 2 and p.model == "first_order")
-        if not ok:
+        if not engine.supports(p):
+            what = " with foreshortening" if getattr(p, "foreshortening", False) else ""
             raise ValueError(f"backend 'c': the compiled engine of this build does not run a {p.n_links}-link "
-                             f"arm with model {p.model!r}; use backend='numpy' (the batched Python model)")
+                             f"arm with model {p.model!r}{what}; use backend='numpy' (the batched Python model)")
 
 
 def _true_arm(arm: Any) -> FlexibleArm:

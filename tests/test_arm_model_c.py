@@ -209,3 +209,11 @@ def test_c_plant_for_three_links_equals_flexible_arm():
     _close(plant.rhs(x, u)[arm.n_q:], arm.forward_dynamics(q, dq, u[:3], u[3:]), 1e-12, "ddq")
     assert plant.outputs(x).shape == (2 * arm.n_q + 2 + 2 * 3,)
     assert isinstance(plant.lib, ctypes.CDLL)
+
+
+def test_the_c_model_refuses_the_foreshortened_field_it_does_not_implement():
+    """No silent substitution: CPlant, the engine's data and the FMU builder all go through arm_data_parts."""
+    short = ArmParameters(model="exact", foreshortening=True)
+    for make in (CPlant, pack_arm):
+        with pytest.raises(ValueError, match="foreshortening = True is not implemented by the C model"):
+            make(short)

@@ -272,13 +272,10 @@ def test_joint_trajectory_is_eq41_per_joint():
         np.testing.assert_array_equal(np.array([pos[i], vel[i], acc[i]]), [r[0] for r in one])
 
 
-def test_the_engine_is_not_asked_to_run_a_model_it_does_not_have(monkeypatch):
-    from flexctl import engine
-
+def test_the_engine_is_not_asked_to_run_a_model_it_does_not_have():
     T = np.arange(0, 0.01, TS)
-    exact = flexctl.ArmParameters(model="exact")
-    monkeypatch.delattr(engine, "supports", raising=False)
-    with pytest.raises(ValueError, match="backend 'c'.*2-link arm with model 'exact'.*backend='numpy'"):
-        simulate_batch(smc(), T, np.zeros((2, T.size)), arm=exact)
-    ok = simulate_batch(smc(), T, np.zeros((2, T.size)), arm=exact, backend="numpy")
+    short = flexctl.ArmParameters(model="exact", foreshortening=True)     # Python only for now
+    with pytest.raises(ValueError, match="backend 'c'.*2-link arm with model 'exact' with foreshortening.*numpy"):
+        simulate_batch(smc(), T, np.zeros((2, T.size)), arm=short)
+    ok = simulate_batch(smc(), T, np.zeros((2, T.size)), arm=short, backend="numpy")
     assert ok.status == ["ok"]

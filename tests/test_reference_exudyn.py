@@ -8,9 +8,10 @@ or small-rotation assumption), the hubs and the payload are rigid bodies
 clamped to the links, and the joint torques act between a hub and the body
 that drives it. It shares no equation with flexctl: no assumed modes, no
 modal data, no kinetic-energy closed form. docs/model_reference.md reports
-the study (three moves, both models, 2 and 4 modes, the convergence of the
-reference); this module checks the small move and the issue's target on the
-large one. Skipped when exudyn is not installed (``pip install .[test]``).
+the study (three moves, the three kinetic energies of `MODELS`, 2 and 4
+modes, the convergence of the reference); this module checks the small move,
+what foreshortening buys and the issue's target on the large one. Skipped
+when exudyn is not installed (``pip install .[test]``).
 """
 
 from __future__ import annotations
@@ -51,9 +52,15 @@ def joint_torques(move: str) -> np.ndarray:
     return np.array([a, 0.2 * a])
 
 
+#: The kinetic energies compared: the paper's first-order closed form, the exact energy of the
+#: assumed-modes field, and the exact energy of the foreshortened (inextensible) field.
+MODELS = {"first_order": dict(model="first_order"), "exact": dict(model="exact"),
+          "exact+fs": dict(model="exact", foreshortening=True)}
+
+
 def undamped_arm(model: str, n_modes: int) -> ArmParameters:
-    """The paper arm without modal damping, the reference's beams being undamped."""
-    return ArmParameters(zeta1=0.0, zeta2=0.0, n_modes=n_modes, model=model)
+    """The paper arm without modal damping, the reference's beams being undamped; `model` a key of MODELS."""
+    return ArmParameters(zeta1=0.0, zeta2=0.0, n_modes=n_modes, **MODELS[model])
 
 
 # ----------------------------------------------------------------- reference
@@ -181,11 +188,11 @@ def relative_errors(model: dict, ref: dict) -> dict[str, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def responses():
-    """Reference and both 2-mode models on the small and the large move (computed once)."""
+    """Reference and the three 2-mode models on the small and the large move (computed once)."""
     out = {}
     for move in ("small", "large"):
         ref = reference_response(move)
-        out[move] = {"ref": ref, **{m: flexctl_response(move, m, 2, ref["t"]) for m in ("exact", "first_order")}}
+        out[move] = {"ref": ref, **{m: flexctl_response(move, m, 2, ref["t"]) for m in MODELS}}
     return out
 
 
@@ -196,9 +203,9 @@ def test_moves_reach_their_deflections(responses):
     assert 0.14 < np.abs(responses["large"]["ref"]["w"][:, 0]).max() / p.l1 < 0.16
 
 
-@pytest.mark.parametrize("model", ["exact", "first_order"])
+@pytest.mark.parametrize("model", list(MODELS))
 def test_small_move_matches_reference(responses, model):
-    """At 1 % deflection both models match the geometrically exact beams.
+    """At 1 % deflection all three models match the geometrically exact beams.
 
     What they neglect is second order in the deflection (foreshortening
     ``1/2 int w'^2``, centrifugal stiffening, and for the first-order model
@@ -212,18 +219,30 @@ def test_small_move_matches_reference(responses, model):
     assert np.all(r["theta"] < 2e-5), r
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Not met: on the 15 % move link 0's RMS tip-deflection error is 4.2 % of the peak for the exact "
-    "model and 1.4 % for the first-order one (link 1: 5.2 % vs 9.0 %). The assumed-modes field has no "
-    "foreshortening (the reference's tip is at 0.9865 l at the peak): the exact kinetic energy keeps the "
-    "w^2 inertia and the centrifugal softening -omega^2 M_phi delta without the foreshortening and the "
-    "geometric stiffening that offset them; see docs/model_reference.md."))
-def test_exact_model_three_times_closer_on_large_move(responses):
-    """The issue's target: on the large move the exact model's tip-deflection error is <= 1/3 of the first-order one's."""
+def test_foreshortening_brings_both_links_closer_on_large_move(responses):
+    """What the foreshortened field buys over the plain exact one on the 15 % move: a smaller
+    tip-deflection error on both links (measured RMS, 2 modes: link 0 3.24 % against 4.23 %,
+    link 1 3.21 % against 5.19 % of the peak) and joint angles (9.2e-3 against 1.23e-2 rad on joint 0)."""
     ref = responses["large"]["ref"]
-    exact = relative_errors(responses["large"]["exact"], ref)["rms"]
+    short = relative_errors(responses["large"]["exact+fs"], ref)
+    plain = relative_errors(responses["large"]["exact"], ref)
+    assert np.all(short["rms"] < 0.85 * plain["rms"]), (short["rms"], plain["rms"])
+    assert np.all(short["theta"] < plain["theta"]), (short["theta"], plain["theta"])
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "Not met: on the 15 % move link 0's RMS tip-deflection error is 3.24 % of the peak for the exact model "
+    "with foreshortening (4.23 % without) against 1.44 % for the first-order one; on link 1 it is 3.21 % "
+    "against 9.01 % (2.8x better). The missing term is the inextensible beam's exact curvature: adding "
+    "V4 = 1/2 EI int w''^2 w'^2 to the foreshortened model gives 0.13 % and 0.17 % (curvature_diagnostic); "
+    "see docs/model_reference.md."))
+def test_exact_model_three_times_closer_on_large_move(responses):
+    """The issue's target: on the large move the exact model with foreshortening has a tip-deflection
+    error <= 1/3 of the first-order one's, on both links."""
+    ref = responses["large"]["ref"]
+    best = relative_errors(responses["large"]["exact+fs"], ref)["rms"]
     first = relative_errors(responses["large"]["first_order"], ref)["rms"]
-    assert np.all(exact <= first / 3.0), (exact, first)
+    assert np.all(best <= first / 3.0), (best, first)
 
 
 def study(figure: str | None = "docs/figures/reference_exudyn.png") -> None:
@@ -231,25 +250,36 @@ def study(figure: str | None = "docs/figures/reference_exudyn.png") -> None:
     rows = []
     for move in MOVES:
         ref = reference_response(move, n_elements=8)
-        runs = {(m, k): flexctl_response(move, m, k, ref["t"]) for m in ("exact", "first_order") for k in (2, 4)}
+        runs = {(m, k): flexctl_response(move, m, k, ref["t"]) for m in MODELS for k in (2, 4)}
         for (m, k), run in runs.items():
             r = relative_errors(run, ref)
-            rows.append(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m}, {k} | {r['rms'][0]:.2%} | {r['max'][0]:.2%} "
-                        f"| {r['rms'][1]:.2%} | {r['max'][1]:.2%} | {r['theta'].max():.1e} |")
+            rows.append(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m}, {k} | {_row(r)} |")
         if move == "large" and figure:
-            _plot(ref, runs[("exact", 4)], runs[("first_order", 4)], figure)
+            _plot(ref, {m: runs[(m, 4)] for m in MODELS}, figure)
     print("\n".join(rows))
 
 
-def _plot(ref: dict, exact: dict, first: dict, path: str) -> None:
+def _row(r: dict) -> str:
+    """The error columns of the doc's table: RMS and max per link [% of the peak], max joint-angle error."""
+    pct = lambda x: f"{100 * x:.3g} %"  # noqa: E731
+    return (f"{pct(r['rms'][0])} | {pct(r['max'][0])} | {pct(r['rms'][1])} | {pct(r['max'][1])} "
+            f"| {r['theta'].max():.1e}")
+
+
+_STYLE = {"first_order": ("C3-.", 'model="first_order"'), "exact": ("C0--", 'model="exact"'),
+          "exact+fs": ("C2:", 'model="exact", foreshortening=True')}
+
+
+def _plot(ref: dict, runs: dict[str, dict], path: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for i, ax in enumerate(axs):
         ax.plot(ref["t"], 100 * ref["w"][:, i] / 0.5, "k", lw=2.2, label="Exudyn ANCF reference (8 elements/link)")
-        ax.plot(exact["t"], 100 * exact["w"][:, i] / 0.5, "C0--", label='flexctl model="exact", 4 modes/link')
-        ax.plot(first["t"], 100 * first["w"][:, i] / 0.5, "C3-.", label='flexctl model="first_order", 4 modes/link')
+        for m, run in runs.items():
+            style, label = _STYLE[m]
+            ax.plot(run["t"], 100 * run["w"][:, i] / 0.5, style, lw=1.6, label=f"flexctl {label}, 4 modes/link")
         ax.set_ylabel(f"tip_deflection[{i}] / l{i + 1}  [%]")
         ax.grid(alpha=0.3)
     axs[0].legend(fontsize=8)
@@ -259,5 +289,50 @@ def _plot(ref: dict, exact: dict, first: dict, path: str) -> None:
     fig.savefig(path, dpi=110)
 
 
+def curvature_diagnostic(n_modes: int = 2) -> None:
+    """What the foreshortened model still misses: the inextensible beam's exact curvature.
+
+    Not a flexctl model (no flexctl code computes it): a diagnostic of
+    docs/model_reference.md. An inextensible beam whose slope is ``w' = sin psi``
+    has the curvature ``kappa = w'' / sqrt(1 - w'^2)``, so its bending energy is
+    ``1/2 EI int w''^2 (1 + w'^2 + ...)``; flexctl keeps ``1/2 EI int w''^2``. This
+    adds the quartic part, ``V4 = 1/2 EI int w''^2 w'^2``, to the exact and the
+    foreshortened models and prints their errors against the reference.
+    """
+    for move in MOVES:
+        ref = reference_response(move, n_elements=8)
+        for m in ("exact", "exact+fs"):
+            r = relative_errors(_response_with_curvature(move, m, n_modes, ref["t"]), ref)
+            print(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m} + V4, {n_modes} | {_row(r)} |", flush=True)
+
+
+def _response_with_curvature(move: str, model: str, n_modes: int, t: np.ndarray) -> dict[str, np.ndarray]:
+    """`flexctl_response` with the elastic force of ``V4 = 1/2 EI int w''^2 w'^2`` added (diagnostic)."""
+    arm = FlexibleArm(undamped_arm(model, n_modes))
+    quad = []
+    for lm, sl, lp in zip(arm.link_modes, arm.link_slices, arm.params.links):
+        x, wq = lm._quadrature()
+        quad.append((sl, lm.derivative(x, 1), lm.derivative(x, 2), wq * lp.EI))
+    n, tau = arm.n_q, joint_torques(move)
+
+    def dV4(q: np.ndarray) -> np.ndarray:
+        f = np.zeros(n)
+        for sl, d1, d2, wq in quad:
+            a1, a2 = q[sl] @ d1, q[sl] @ d2
+            f[sl] = d2 @ (wq * a2 * a1**2) + d1 @ (wq * a2**2 * a1)
+        return f
+
+    def rhs(time: float, x: np.ndarray) -> np.ndarray:
+        q, dq = x[:n], x[n:]
+        acc = arm.forward_dynamics(q, dq, tau * pulse(time)) - np.linalg.solve(arm.mass_matrix(q), dV4(q))
+        return np.concatenate([dq, acc])
+
+    sol = solve_ivp(rhs, (0.0, T_END), np.zeros(2 * n), method="DOP853", rtol=1e-10, atol=1e-12, t_eval=t)
+    assert sol.success, sol.message
+    q = sol.y[:n].T
+    return {"t": sol.t, "theta": q[:, :2], "w": q @ arm._tip_phi.T}
+
+
 if __name__ == "__main__":
-    study()
+    import sys
+    curvature_diagnostic() if sys.argv[1:] == ["curvature"] else study()
