@@ -120,7 +120,10 @@ def test_bias_forces_are_the_christoffel_terms_of_b(kw, rng):
 @pytest.mark.parametrize("kw", ARMS.values(), ids=ARMS.keys())
 def test_passivity_identity(kw, rng):
     """dq^T (B'/2 dq - h) = 0: the bias forces do no work, so energy changes only by the torques."""
-    arm = exact_arm(**kw)
+    check_passivity(exact_arm(**kw), rng)
+
+
+def check_passivity(arm: FlexibleArm, rng: np.random.Generator) -> None:
     q, dq = deflected_state(arm, rng, 0.2), rng.normal(size=arm.n_q)
     hstep = 1e-6
     dB = (arm.mass_matrix(q + hstep * dq) - arm.mass_matrix(q - hstep * dq)) / (2 * hstep)
@@ -207,14 +210,18 @@ def _batch_states(arm, rng, nb=7):
 
 @pytest.mark.parametrize("name", BATCH_ARMS)
 def test_a_batch_gives_each_state_its_own_numbers(name, rng):
-    k = FlexibleArm(BATCH_ARMS[name]).kinetics
+    check_batch_equals_single_states(FlexibleArm(BATCH_ARMS[name]).kinetics, rng, 1e-15)
+
+
+def check_batch_equals_single_states(k, rng: np.random.Generator, tol: float) -> None:
+    """Every batched method of ExactKinetics gives each state of a batch its single-state numbers."""
     q, dq = _batch_states(k, rng)
     one = lambda f, *a: np.array([f(*(x[b] for x in a)) for b in range(q.shape[0])])  # noqa: E731
     for f, args in ((k.mass, (q,)), (k.bias, (q, dq)), (k.link_tips, (q,)), (k.tip_jacobian, (q,)),
                     (k.tip_bias_acceleration, (q, dq))):
         batch, single = f(*args), one(f, *args)
         assert batch.shape == single.shape
-        np.testing.assert_allclose(batch, single, rtol=0, atol=1e-15 * max(1.0, np.abs(single).max()),
+        np.testing.assert_allclose(batch, single, rtol=0, atol=tol * max(1.0, np.abs(single).max()),
                                    err_msg=f.__name__)
 
 
@@ -357,12 +364,7 @@ def test_foreshortened_bias_forces_are_the_christoffel_terms_of_b(kw, rng):
 
 @pytest.mark.parametrize("kw", SHORT_ARMS.values(), ids=SHORT_ARMS.keys())
 def test_foreshortened_passivity_identity(kw, rng):
-    arm = short_arm(**kw)
-    q, dq = deflected_state(arm, rng, 0.2), rng.normal(size=arm.n_q)
-    hstep = 1e-6
-    dB = (arm.mass_matrix(q + hstep * dq) - arm.mass_matrix(q - hstep * dq)) / (2 * hstep)
-    work = dq @ (0.5 * dB @ dq - arm.bias_forces(q, dq))
-    assert abs(work) <= 1e-8 * abs(dq @ dB @ dq), work
+    check_passivity(short_arm(**kw), rng)
 
 
 @pytest.mark.parametrize("kw", SHORT_ARMS.values(), ids=SHORT_ARMS.keys())
@@ -446,12 +448,4 @@ def test_foreshortened_mass_at_zero_deflection_is_the_plain_exact_one(rng):
 
 @pytest.mark.parametrize("kw", [dict(n_links=2, n_modes=2), dict(n_links=3, n_modes=(1, 3, 2))])
 def test_foreshortened_batch_gives_each_state_its_own_numbers(kw, rng):
-    k = short_arm(**kw).kinetics
-    q, dq = _batch_states(k, rng)
-    one = lambda f, *a: np.array([f(*(x[b] for x in a)) for b in range(q.shape[0])])  # noqa: E731
-    for f, args in ((k.mass, (q,)), (k.bias, (q, dq)), (k.link_tips, (q,)), (k.tip_jacobian, (q,)),
-                    (k.tip_bias_acceleration, (q, dq))):
-        batch, single = f(*args), one(f, *args)
-        assert batch.shape == single.shape
-        np.testing.assert_allclose(batch, single, rtol=0, atol=1e-14 * max(1.0, np.abs(single).max()),
-                                   err_msg=f.__name__)
+    check_batch_equals_single_states(short_arm(**kw).kinetics, rng, 1e-14)
