@@ -509,7 +509,7 @@ def tip_path(arm: Any, theta: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return arm.kinetics.link_tips(q)[:, -1] if q.shape[0] else np.zeros((0, 2))
     p = arm.params
     we = q @ arm._tip_phi.T
-    wpe = delta[:, :arm.n_modes] @ arm.dphi1
+    wpe = q[:, arm.i1] @ arm.dphi1
     E1, E2 = np.exp(1j * theta[:, 0]), np.exp(1j * theta[:, 1])
     tip = E1 * ((p.l1 + 1j * we[:, 0]) + (1.0 + 1j * wpe) * E2 * (p.l2 + 1j * we[:, 1]))
     return np.column_stack([tip.real, tip.imag])

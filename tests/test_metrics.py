@@ -157,3 +157,13 @@ def test_tip_path_of_a_three_link_exact_arm_is_the_last_link_tip(rng):
     t = np.arange(0, 9, 1e-2)
     tm = tip_metrics(t, np.zeros((t.size, 3)), np.zeros((t.size, 6)), np.zeros((t.size, 3)), arm=p)
     assert tm.residual_vibration == (0.0, 0.0, 0.0) and tm.path_error_max == 0.0
+
+
+def test_tip_path_of_a_first_order_arm_with_per_link_mode_counts(rng):
+    """The first-order tip path reads link 0's modal slice, whatever the links' mode counts."""
+    from flexctl import ArmParameters, FlexibleArm
+    from flexctl.metrics import tip_path
+
+    arm = FlexibleArm(ArmParameters(n_modes=(2, 3)))
+    q = 0.01 * rng.normal(size=(4, arm.n_q))
+    np.testing.assert_allclose(tip_path(arm, q[:, :2], q[:, 2:]), [arm.tip_position(x) for x in q], atol=1e-15)
