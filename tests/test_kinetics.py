@@ -31,11 +31,13 @@ def rot(a: float) -> np.ndarray:
     return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
 
 
-def material_points(arm: FlexibleArm, q: np.ndarray) -> tuple[list, list, list]:
+def material_points(arm: FlexibleArm, q: np.ndarray, shortening=None) -> tuple[list, list, list]:
     """Positions of the links' quadrature points, the point masses and the rotor angles.
 
     Each link's frame turns by the previous link's tip slope and sits at its
-    deflected tip (the exact model's kinematics, written out directly).
+    deflected tip (the exact model's kinematics, written out directly). With
+    `shortening` (``s(link_modes, delta, x)``), every point of a link also moves
+    inward by s(x): the foreshortened field.
     """
     p = arm.params
     r, alpha = np.zeros(2), 0.0
@@ -43,14 +45,15 @@ def material_points(arm: FlexibleArm, q: np.ndarray) -> tuple[list, list, list]:
     for i, (lp, lm, sl) in enumerate(zip(p.links, arm.link_modes, arm.link_slices)):
         alpha += q[i]
         x = 0.5 * lp.length * (GL_X + 1)
-        w = q[sl] @ lm.shape(x)
+        d = q[sl]
+        s = (lambda at: 0.0) if shortening is None else (lambda at: shortening(lm, d, at))  # noqa: E731
         R = rot(alpha)
-        links.append(r[:, None] + R @ np.vstack([x, w]))
+        links.append(r[:, None] + R @ np.vstack([x - s(x), d @ lm.shape(x)]))
         if i > 0:
             masses.append((lp.hub_mass, r.copy()))
         angles.append((lp.hub_inertia, alpha))
-        r = r + R @ np.array([lp.length, q[sl] @ lm.phi_e])
-        alpha += q[sl] @ lm.dphi_e
+        r = r + R @ np.array([lp.length - np.ravel(s(lp.length))[0], d @ lm.phi_e])
+        alpha += d @ lm.dphi_e
     masses.append((p.mp, r.copy()))
     angles.append((p.Jp, alpha))
     return links, masses, angles
@@ -315,23 +318,7 @@ def shortening(lm, d: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def short_material_points(arm: FlexibleArm, q: np.ndarray) -> tuple[list, list, list]:
     """`material_points` of the foreshortened field: every point of a link moves inward by s(x)."""
-    p = arm.params
-    r, alpha = np.zeros(2), 0.0
-    links, masses, angles = [], [], []
-    for i, (lp, lm, sl) in enumerate(zip(p.links, arm.link_modes, arm.link_slices)):
-        alpha += q[i]
-        x = 0.5 * lp.length * (GL_X + 1)
-        d = q[sl]
-        R = rot(alpha)
-        links.append(r[:, None] + R @ np.vstack([x - shortening(lm, d, x), d @ lm.shape(x)]))
-        if i > 0:
-            masses.append((lp.hub_mass, r.copy()))
-        angles.append((lp.hub_inertia, alpha))
-        r = r + R @ np.array([lp.length - shortening(lm, d, lp.length)[0], d @ lm.phi_e])
-        alpha += d @ lm.dphi_e
-    masses.append((p.mp, r.copy()))
-    angles.append((p.Jp, alpha))
-    return links, masses, angles
+    return material_points(arm, q, shortening)
 
 
 def test_foreshortening_is_an_option_of_the_exact_model_only():
