@@ -140,12 +140,12 @@ def _controller(key: str, p: ArmParameters, dt: float = _TS) -> Any:
     return controller(key, "untuned", nominal=p, dt=dt)
 
 
-def _completes(key: str, p: ArmParameters, horizon: float, dt: float, backend: str) -> bool:
+def _run(key: str, p: ArmParameters, horizon: float, dt: float, backend: str) -> tuple[np.ndarray, Any]:
+    """One undisturbed run of the paper's move, controller sampled at `dt`: (T, BatchResult)."""
     from .loops import simulate_batch
 
     T = np.arange(0.0, horizon, dt)
-    r = simulate_batch(_controller(key, p, dt), T, np.zeros((p.n_links, T.size)), arm=p, backend=backend)
-    return not bool(r.diverged[0])
+    return T, simulate_batch(_controller(key, p, dt), T, np.zeros((p.n_links, T.size)), arm=p, backend=backend)
 
 
 def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tuple(range(1, MAX_MODES + 1)),
@@ -175,7 +175,6 @@ def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tupl
     >>> [(c.n_modes, c.completed) for c in r.cases]
     [(1, True), (2, True)]
     """
-    from .loops import simulate_batch
     from .metrics import precision
     from .robustness.runs import who_failed
 
@@ -197,13 +196,13 @@ def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tupl
         for key in controllers:
             for n in modes:
                 p = base.replace(model=model, n_modes=n)
-                r = simulate_batch(_controller(key, p), T, np.zeros((2, T.size)), arm=p, backend=backend)
+                r = _run(key, p, horizon, _TS, backend)[1]
                 ok = not bool(r.diverged[0])
                 tip = r.tip_deflection[0]
                 valid = np.all(np.isfinite(tip), axis=1)
                 t_stop = float(r.t_diverged[0]) if not ok else math.nan
                 who = "" if ok else who_failed(r.message[0], T, r.tau[0], None, t_stop)
-                quarter = None if ok else _completes(key, p, horizon, _TS / 4, backend)
+                quarter = None if ok else not bool(_run(key, p, horizon, _TS / 4, backend)[1].diverged[0])
                 e = r.theta_d - r.theta[0]
                 cases.append(dict(model=model, n_modes=n, controller=key, completed=ok, t_stop=t_stop,
                                   who_failed=who,
