@@ -247,8 +247,9 @@ class ArmParameters:
         links = self._with_paper_names(links, paper_names)
         set_ = object.__setattr__
         set_(self, "links", links)
+        given = {"mp": mp, "Jp": Jp, "coulomb_velocity": coulomb_velocity}
         for name, (rule, _) in _ARM_FIELDS.items():
-            set_(self, name, _check("ArmParameters", name, locals()[name], rule))
+            set_(self, name, _check("ArmParameters", name, given[name], rule))
         if model is None:
             model = "first_order" if len(links) == 2 else "exact"
         if model not in MODELS:
@@ -275,12 +276,9 @@ class ArmParameters:
                 if not isinstance(link, LinkParameters):
                     raise ValueError(f"ArmParameters.links[{i}] must be LinkParameters, got {type(link).__name__}")
         else:
-            highest = 0
-            for key in paper_names:
-                m = _INDEXED.match(key)
-                if m is None or m.group(1) == "m":
-                    raise ValueError(f"ArmParameters has no field(s) {[key]}")
-                highest = max(highest, int(m.group(2)))
+            # unknown names are refused by _with_paper_names, with the same message
+            matches = [_INDEXED.match(key) for key in paper_names]
+            highest = max((int(m.group(2)) for m in matches if m is not None), default=0)
             if n_links is None:
                 n_links = max(2, highest)
             if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)):
