@@ -38,6 +38,7 @@ import uuid
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -69,6 +70,7 @@ __all__ = [
     "controller_inputs",
     "CONTROLLERS",
     "arm_data_parts",
+    "quadrature_points",
     "tunable",
     "model_headers",
     "require_compiler",
@@ -559,6 +561,7 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
     counts, nl = p.modes_per_link, p.n_links
     nd, nq = sum(counts), p.n_links + sum(counts)
     offsets = np.cumsum((nl,) + counts)[:-1]
+    sq_offsets = np.cumsum((0,) + tuple(n * n for n in counts))[:-1]
     uniform = len(set(counts)) == 1
     b = lay.blocks
     lines = [
@@ -576,6 +579,10 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
         "/* modes of each link, and the index in q of each link's first modal coordinate */",
         "#define ARM_LINK_MODES {" + ", ".join(map(str, counts)) + "}",
         "#define ARM_LINK_OFFSET {" + ", ".join(str(int(o)) for o in offsets) + "}",
+        "/* the foreshortened field: quadrature points per link (at most), the n_i x n_i blocks of H */",
+        f"#define ARM_QUAD_POINTS {quadrature_points(counts)}",
+        f"#define ARM_NDD {sum(n * n for n in counts)}",
+        "#define ARM_LINK_SQ_OFFSET {" + ", ".join(str(int(o)) for o in sq_offsets) + "}",
         f"#define ARM_NYE {b['OUTPUT'][1]}",
         "#define ARM_OUTPUT_EXTRA_INDEX {" + ", ".join(map(str, lay.extra_output_index)) + "}", "",
         "/* value-reference blocks */",
@@ -607,6 +614,56 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
     return "\n".join(lines)
 
 
+@lru_cache(maxsize=None)
+def quadrature_points(modes_per_link: tuple[int, ...]) -> int:
+    """The most quadrature points of a link of the foreshortened field, for these mode counts.
+
+    The C model's tables hold ``ARM_QUAD_POINTS`` points per link (this
+    number), so that one library serves every arm with these mode counts.
+    It is read from the Python tables (`flexctl.kinetics`) of the
+    foreshortened arm with these modes.
+
+    Examples
+    --------
+    >>> from flexctl.fmu import quadrature_points
+    >>> from flexctl import ArmParameters, FlexibleArm
+    >>> arm = FlexibleArm(ArmParameters(model="exact", foreshortening=True))
+    >>> quadrature_points((2, 2)) == max(sh.x.size for sh in arm.kinetics._short)
+    True
+    """
+    counts = tuple(int(n) for n in modes_per_link)
+    p = ArmParameters(n_links=len(counts), n_modes=counts, model="exact", foreshortening=True)
+    return max(sh.x.size for sh in FlexibleArm(p).kinetics._short)
+
+
+def _shortening_parts(arm: FlexibleArm) -> list[Any]:
+    """The foreshortened field's members of ``ArmData`` (zero for other arms): flag, hub masses,
+    rotor inertias, and each link's quadrature padded to ``ARM_QUAD_POINTS`` points."""
+    p, nq, nl, nd = arm.params, arm.n_q, arm.n_links, arm.n_delta
+    counts = p.modes_per_link
+    g = quadrature_points(counts)
+    ndd = sum(n * n for n in counts)
+    hub, Brot, npts = np.zeros(nl), np.zeros((nq, nq)), np.zeros(nl)
+    qx, qrw, qphi, qH, qHe = (np.zeros((nl, g)), np.zeros((nl, g)), np.zeros((g, nd)), np.zeros((g, ndd)),
+                              np.zeros(ndd))
+    if p.foreshortening:
+        k = arm.kinetics
+        hub[:], Brot[:] = [L.hub_mass for L in k.links], k._B_rotors
+        sq = 0
+        for i, (L, sh) in enumerate(zip(k.links, k._short)):
+            n, m = L.sl.stop - L.sl.start, sh.x.size
+            if m > g:
+                raise ValueError(f"flexctl.fmu: link {i} of the foreshortened arm has {m} quadrature points, "
+                                 f"more than the C model's {g} for modes {counts}")
+            npts[i] = m
+            qx[i, :m], qrw[i, :m] = sh.x, sh.rw
+            qphi[:m, L.sl.start - nl:L.sl.stop - nl] = sh.phi
+            qH[:m, sq:sq + n * n] = sh.H.reshape(m, n * n)
+            qHe[sq:sq + n * n] = sh.He.ravel()
+            sq += n * n
+    return [[1.0 if p.foreshortening else 0.0], hub, Brot, npts, qx, qrw, qphi, qH, qHe]
+
+
 def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
     """The members of the C ``ArmData`` struct (arm_model.h) for `arm`, in order.
 
@@ -617,7 +674,11 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
     order, 1 exact) and the exact model's data of `flexctl.kinetics`
     (``B0``, the frame-angle matrix ``A``, per link ``S`` and ``m_i`` plus
     the hub mass at its origin, ``V``, the block-diagonal ``M_phi``, the
-    payload mass), zero for the first-order model.
+    payload mass), zero for the first-order model. Then the foreshortened
+    field's (zero unless ``params.foreshortening``): its flag, the hub
+    masses, the rotor inertias, and per link the quadrature of
+    `flexctl.kinetics` (point count, points, rho times weights, the shapes
+    and ``H(x)`` at the points, ``H(l)``), padded to `quadrature_points`.
 
     Examples
     --------
@@ -626,9 +687,6 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
     >>> [part.size for part in arm_data_parts(FlexibleArm(ArmParameters(model="first_order")))]
     [36, 36, 144, 6, 2, 4, 4, 4, 2, 2, 1, 36, 12, 2, 2, 4, 16, 1]
     """
-    if arm.params.foreshortening:
-        raise ValueError("ArmParameters.foreshortening = True is not implemented by the C model (engine, CPlant, "
-                         "FMUs) yet; simulate it with backend='python' (blocks) or backend='numpy' (batches)")
     p, nq, nl, nd = arm.params, arm.n_q, arm.n_links, arm.n_delta
     cat = lambda xs: np.concatenate([np.asarray(x, dtype=float) for x in xs])  # noqa: E731
     first = arm.model == "first_order"
@@ -647,11 +705,12 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
             Mphi[sl, sl] = L.Mphi
         parts += [k.B0, k.A, [L.S for L in k.links], [L.m + L.hub_mass for L in k.links],
                   cat(L.V for L in k.links), Mphi, [k.mp]]
+    parts += _shortening_parts(arm)
     return [np.ravel(np.asarray(x, dtype=float)) for x in parts]
 
 
-#: The ArmData members (indices in `arm_data_parts`) that are scalars: model, mp.
-_DATA_SCALARS = (10, 17)
+#: The ArmData members (indices in `arm_data_parts`) that are scalars: model, mp, fs.
+_DATA_SCALARS = (10, 17, 18)
 
 
 def model_headers(params: ArmParameters | None = None) -> dict[str, bytes]:

@@ -90,8 +90,33 @@ double arm_param_default(int k)
 typedef struct {
     double zr[NL], zi[NL];              /* e^{j alpha_i} */
     double we[NL];                      /* tip deflections (e_i = l_i + j we_i) */
+    double ex[NL];                      /* foreshortened field: the tip's x, l_i - s_i(l_i) (else unset) */
     double Jre[NL + 1][NQ], Jim[NL + 1][NQ];
 } Frames;
+
+/* Link i's blocks of the foreshortened field's H tables (arm_config.h). */
+static const int link_sq[NL] = ARM_LINK_SQ_OFFSET;
+
+/* y = H v over link i's modes (H: link i's n_i x n_i block, v indexed as q). */
+static inline void link_block_apply(const double *H, const double *v, int i, double *y)
+{
+    int a, b;
+    const int n = link_nm[i], o = link_off[i];
+    for (a = 0; a < n; a++) {
+        double s = 0.0;
+        for (b = 0; b < n; b++) s += H[a * n + b] * v[o + b];
+        y[a] = s;
+    }
+}
+
+/* sum_a u[off_i + a] y[a] over link i's modes. */
+static inline double link_vec_dot(const double *u, const double *y, int i)
+{
+    double s = 0.0;
+    int a;
+    for (a = 0; a < link_nm[i]; a++) s += u[link_off[i] + a] * y[a];
+    return s;
+}
 
 /* sum_j c[o + j] v[off_i + j] over the modes of link i (c indexed from 0 over all modes). */
 static inline double link_dot(const double *c, const double *v, int i)
@@ -126,6 +151,7 @@ static inline double row_dot_relative(const double *a, const double *v)
 static inline void exact_frames(const ArmData *d, const double *q, const double *tq, Frames *F, Frames *tF,
                                 const int T)
 {
+    const int fs = d->fs != 0.0;
     int i, k;
     for (k = 0; k < NQ; k++) {
         F->Jre[0][k] = 0.0;
@@ -135,8 +161,20 @@ static inline void exact_frames(const ArmData *d, const double *q, const double 
     for (i = 0; i < NL; i++) {
         const double *A = d->alpha + i * NQ;
         const double a = row_dot_relative(A, q), zr = cos(a), zi = sin(a), we = link_dot(d->phi_e, q, i);
-        const double er = d->length[i], ser = zr * er - zi * we, sei = zr * we + zi * er;   /* z e */
+        double Hd[ND], tHd[ND], er = d->length[i], ter = 0.0, ser, sei;
         double ta = 0.0, tzr = 0.0, tzi = 0.0, twe = 0.0, tser = 0.0, tsei = 0.0;
+        if (fs) {       /* e = l - s_e + j w_e, s_e = 1/2 delta^T H(l) delta */
+            link_block_apply(d->qHe + link_sq[i], q, i, Hd);
+            er = d->length[i] - 0.5 * link_vec_dot(q, Hd, i);
+            F->ex[i] = er;
+            if (T) {
+                link_block_apply(d->qHe + link_sq[i], tq, i, tHd);
+                ter = -link_vec_dot(tq, Hd, i);
+                tF->ex[i] = ter;
+            }
+        }
+        ser = zr * er - zi * we;    /* z e */
+        sei = zr * we + zi * er;
         F->zr[i] = zr;
         F->zi[i] = zi;
         F->we[i] = we;
@@ -147,6 +185,10 @@ static inline void exact_frames(const ArmData *d, const double *q, const double 
             twe = link_dot(d->phi_e, tq, i);
             tser = tzr * er - tzi * we - zi * twe;
             tsei = tzr * we + zr * twe + tzi * er;
+            if (fs) {
+                tser += zr * ter;
+                tsei += zi * ter;
+            }
             tF->zr[i] = tzr;
             tF->zi[i] = tzi;
             tF->we[i] = twe;
@@ -169,6 +211,14 @@ static inline void exact_frames(const ArmData *d, const double *q, const double 
                 tF->Jre[i + 1][c] -= tzi * ph;
                 tF->Jim[i + 1][c] += tzr * ph;
             }
+            if (fs) {   /* the shortening's Jacobian -H(l) delta, turned by z */
+                F->Jre[i + 1][c] -= zr * Hd[k];
+                F->Jim[i + 1][c] -= zi * Hd[k];
+                if (T) {
+                    tF->Jre[i + 1][c] -= tzr * Hd[k] + zr * tHd[k];
+                    tF->Jim[i + 1][c] -= tzi * Hd[k] + zi * tHd[k];
+                }
+            }
         }
     }
 }
@@ -187,6 +237,304 @@ static inline double link_form(const double *Mphi, const double *u, const double
     return s;
 }
 
+/* ------------------------------------------------- the foreshortened field
+ * ExactKinetics._short_mass / _short_bias. Every point p of link i has the Jacobian
+ * J_p = Jr_i + z_i c_p, c_p = j u_p A_i + (j phi(x_p) - H(x_p) delta) on the link's coordinates,
+ * u_p = x_p - 1/2 delta^T H(x_p) delta + j w(x_p). The points of a link share its frame, so the
+ * quadrature sums of B = sum rw Re(conj(J_p) J_p^T) and of h = sum rw Re(conj(J_p) a_p) reduce to a
+ * few sums over the points of the link (each O(n_i^2)), expanded in Jr_i, z_i and A_i:
+ *   B_i = m Re(conj(Jr) Jr^T) + X + X^T + Q A A^T + A P^T + P A^T + (sum rw (phi phi^T + Hd Hd^T)),
+ *   X = Re(conj(Jr) (z C)^T), C = sum rw c_p = j U A + (j Vs - Y), U = sum rw u, Y = sum rw H delta,
+ *   Q = sum rw |u|^2, P = sum rw (Re u phi + Im u H delta);
+ *   h_i = Re(conj(Jr) (m a0 + z N)) + (Im(conj(U) b) + sum rw Im(conj(u) n)) A
+ *         + (Vs Im b - Y Re b + sum rw (phi Im n - H delta Re n)),
+ * with a_p = a0_i + z n_p, n_p = -w^2 u + 2 j w u' + u''_0 (w = alpha_i'), b = conj(z) a0_i, N = sum rw n.
+ * T: tangents along (tq, tdq), as in the exact model. */
+
+/* The per-point sums of link i for B (and their tangents if T). */
+typedef struct {
+    double m, Ur, Ui, Q, Y[ND], Vs[ND], P[ND], M[ND * ND];
+} ShortMassSums;
+
+static inline void short_mass_sums(const ArmData *d, const double *q, const double *tq, int i,
+                                   ShortMassSums *S, ShortMassSums *tS, const int T)
+{
+    const int n = link_nm[i], o = link_off[i], np = (int)d->quad_n[i];
+    int g, a, b;
+    S->m = S->Ur = S->Ui = S->Q = 0.0;
+    if (T) tS->Ur = tS->Ui = tS->Q = 0.0;
+    for (a = 0; a < n; a++) {
+        S->Y[a] = S->Vs[a] = S->P[a] = 0.0;
+        if (T) tS->Y[a] = tS->P[a] = 0.0;
+        for (b = 0; b < n; b++) {
+            S->M[a * n + b] = 0.0;
+            if (T) tS->M[a * n + b] = 0.0;
+        }
+    }
+    for (g = 0; g < np; g++) {
+        const double *H = d->qH + g * ARM_NDD + link_sq[i], *ph = d->qphi + g * ND + (o - NL);
+        const double rw = d->qrw[i * ARM_QUAD_POINTS + g];
+        double Hd[ND], tHd[ND], ur, ui = 0.0, tur = 0.0, tui = 0.0;
+        link_block_apply(H, q, i, Hd);
+        ur = d->qx[i * ARM_QUAD_POINTS + g] - 0.5 * link_vec_dot(q, Hd, i);
+        for (a = 0; a < n; a++) ui += ph[a] * q[o + a];
+        if (T) {
+            link_block_apply(H, tq, i, tHd);
+            tur = -link_vec_dot(tq, Hd, i);
+            for (a = 0; a < n; a++) tui += ph[a] * tq[o + a];
+        }
+        S->m += rw;
+        S->Ur += rw * ur;
+        S->Ui += rw * ui;
+        S->Q += rw * (ur * ur + ui * ui);
+        if (T) {
+            tS->Ur += rw * tur;
+            tS->Ui += rw * tui;
+            tS->Q += rw * (2.0 * (ur * tur + ui * tui));
+        }
+        for (a = 0; a < n; a++) {
+            S->Y[a] += rw * Hd[a];
+            S->Vs[a] += rw * ph[a];
+            S->P[a] += rw * (ur * ph[a] + ui * Hd[a]);
+            if (T) {
+                tS->Y[a] += rw * tHd[a];
+                tS->P[a] += rw * (tur * ph[a] + tui * Hd[a] + ui * tHd[a]);
+            }
+            for (b = 0; b < n; b++) {
+                S->M[a * n + b] += rw * (ph[a] * ph[b] + Hd[a] * Hd[b]);
+                if (T) tS->M[a * n + b] += rw * (tHd[a] * Hd[b] + Hd[a] * tHd[b]);
+            }
+        }
+    }
+}
+
+/* B of the foreshortened field (lower triangle if `lower`) and, if T, its tangent tB (full). */
+static inline void short_mass(const ArmData *d, const Frames *Fp, const Frames *tFp, const double *q,
+                              const double *tq, double *B, double *tB, const int lower, const int T)
+{
+    const Frames *F = Fp, *tF = T ? tFp : Fp;
+    int i, r, c, a, b;
+    for (r = 0; r < NQ * NQ; r++) B[r] = d->Brot[r];
+    if (T)
+        for (r = 0; r < NQ * NQ; r++) tB[r] = 0.0;
+    for (i = 0; i < NL; i++) {
+        const double *A = d->alpha + i * NQ;
+        const double *Jr = F->Jre[i], *Ji = F->Jim[i], *tJr = tF->Jre[i], *tJi = tF->Jim[i];
+        const double zr = F->zr[i], zi = F->zi[i], tzr = T ? tF->zr[i] : 0.0, tzi = T ? tF->zi[i] : 0.0;
+        const int n = link_nm[i], o = link_off[i];
+        ShortMassSums S, tS = {0};
+        double cr[NQ], ci[NQ], tcr[NQ], tci[NQ], P[NQ], tP[NQ], mo;
+        short_mass_sums(d, q, tq, i, &S, &tS, T);
+        mo = S.m + d->hub[i];
+        for (r = 0; r < NQ; r++) {
+            P[r] = 0.0;
+            if (T) tP[r] = 0.0;
+        }
+        for (a = 0; a < n; a++) {
+            P[o + a] = S.P[a];
+            if (T) tP[o + a] = tS.P[a];
+        }
+        if (i > 0) {
+            /* z C, C = j U A + (j Vs - Y) on the link's coordinates */
+            for (r = 0; r < NQ; r++) {
+                const double Cr = -S.Ui * A[r], Ci = S.Ur * A[r];
+                cr[r] = zr * Cr - zi * Ci;
+                ci[r] = zr * Ci + zi * Cr;
+                if (T) {
+                    const double tCr = -tS.Ui * A[r], tCi = tS.Ur * A[r];
+                    tcr[r] = tzr * Cr + zr * tCr - tzi * Ci - zi * tCi;
+                    tci[r] = tzr * Ci + zr * tCi + tzi * Cr + zi * tCr;
+                }
+            }
+            for (a = 0; a < n; a++) {
+                const double Cr = -S.Y[a], Ci = S.Vs[a];
+                cr[o + a] += zr * Cr - zi * Ci;
+                ci[o + a] += zr * Ci + zi * Cr;
+                if (T) {
+                    const double tCr = -tS.Y[a];
+                    tcr[o + a] += tzr * Cr + zr * tCr - tzi * Ci;
+                    tci[o + a] += tzr * Ci + tzi * Cr + zi * tCr;
+                }
+            }
+            for (r = 0; r < NQ; r++)
+                for (c = 0; c < (lower ? r + 1 : NQ); c++)
+                    B[r * NQ + c] += mo * (Jr[r] * Jr[c] + Ji[r] * Ji[c])
+                                   + ((Jr[r] * cr[c] + Ji[r] * ci[c]) + (Jr[c] * cr[r] + Ji[c] * ci[r]));
+            if (T)
+                for (r = 0; r < NQ; r++)
+                    for (c = 0; c < NQ; c++)
+                        tB[r * NQ + c] += mo * (tJr[r] * Jr[c] + Jr[r] * tJr[c] + tJi[r] * Ji[c] + Ji[r] * tJi[c])
+                                        + (tJr[r] * cr[c] + Jr[r] * tcr[c] + tJi[r] * ci[c] + Ji[r] * tci[c])
+                                        + (tJr[c] * cr[r] + Jr[c] * tcr[r] + tJi[c] * ci[r] + Ji[c] * tci[r]);
+        }
+        for (r = 0; r < NQ; r++)
+            for (c = 0; c < (lower ? r + 1 : NQ); c++)
+                B[r * NQ + c] += S.Q * (A[r] * A[c]) + (A[r] * P[c] + P[r] * A[c]);
+        if (T)
+            for (r = 0; r < NQ; r++)
+                for (c = 0; c < NQ; c++)
+                    tB[r * NQ + c] += tS.Q * (A[r] * A[c]) + (A[r] * tP[c] + tP[r] * A[c]);
+        for (a = 0; a < n; a++)
+            for (b = 0; b < (lower ? a + 1 : n); b++) B[(o + a) * NQ + o + b] += S.M[a * n + b];
+        if (T)
+            for (a = 0; a < n; a++)
+                for (b = 0; b < n; b++) tB[(o + a) * NQ + o + b] += tS.M[a * n + b];
+    }
+    {
+        const double *Jr = F->Jre[NL], *Ji = F->Jim[NL], *tJr = tF->Jre[NL], *tJi = tF->Jim[NL], mp = d->mp;
+        for (r = 0; r < NQ; r++)
+            for (c = 0; c < (lower ? r + 1 : NQ); c++) B[r * NQ + c] += mp * (Jr[r] * Jr[c] + Ji[r] * Ji[c]);
+        if (T)
+            for (r = 0; r < NQ; r++)
+                for (c = 0; c < NQ; c++)
+                    tB[r * NQ + c] += mp * (tJr[r] * Jr[c] + Jr[r] * tJr[c] + tJi[r] * Ji[c] + Ji[r] * tJi[c]);
+    }
+}
+
+/* The per-point sums of link i for h (and their tangents if T), at frame rate w (tw). */
+typedef struct {
+    double m, Ur, Ui, Nr, Ni, Tsc, Y[ND], Vs[ND], R[ND];
+} ShortBiasSums;
+
+static inline void short_bias_sums(const ArmData *d, const double *q, const double *dq, const double *tq,
+                                   const double *tdq, int i, double w, double tw, ShortBiasSums *S,
+                                   ShortBiasSums *tS, const int T)
+{
+    const int n = link_nm[i], o = link_off[i], np = (int)d->quad_n[i];
+    int g, a;
+    S->m = S->Ur = S->Ui = S->Nr = S->Ni = S->Tsc = 0.0;
+    if (T) tS->Ur = tS->Ui = tS->Nr = tS->Ni = tS->Tsc = 0.0;
+    for (a = 0; a < n; a++) {
+        S->Y[a] = S->Vs[a] = S->R[a] = 0.0;
+        if (T) tS->Y[a] = tS->R[a] = 0.0;
+    }
+    for (g = 0; g < np; g++) {
+        const double *H = d->qH + g * ARM_NDD + link_sq[i], *ph = d->qphi + g * ND + (o - NL);
+        const double rw = d->qrw[i * ARM_QUAD_POINTS + g];
+        double Hd[ND], Hdd[ND], tHd[ND], tHdd[ND], ur, ui = 0.0, pd = 0.0, hdd, ddHdd, nr, ni;
+        double tur = 0.0, tui = 0.0, tpd = 0.0, thdd = 0.0, tddHdd = 0.0, tnr = 0.0, tni = 0.0;
+        link_block_apply(H, q, i, Hd);
+        link_block_apply(H, dq, i, Hdd);
+        ur = d->qx[i * ARM_QUAD_POINTS + g] - 0.5 * link_vec_dot(q, Hd, i);
+        for (a = 0; a < n; a++) {
+            ui += ph[a] * q[o + a];
+            pd += ph[a] * dq[o + a];
+        }
+        hdd = link_vec_dot(dq, Hd, i);          /* delta'^T H delta */
+        ddHdd = link_vec_dot(dq, Hdd, i);       /* delta'^T H delta' */
+        /* n = -w^2 u + 2 j w u' + u''_0, u' = -delta'^T H delta + j phi.delta', u''_0 = -delta'^T H delta' */
+        nr = -w * w * ur - 2.0 * w * pd - ddHdd;
+        ni = -w * w * ui - 2.0 * w * hdd;
+        if (T) {
+            link_block_apply(H, tq, i, tHd);
+            link_block_apply(H, tdq, i, tHdd);
+            tur = -link_vec_dot(tq, Hd, i);
+            for (a = 0; a < n; a++) {
+                tui += ph[a] * tq[o + a];
+                tpd += ph[a] * tdq[o + a];
+            }
+            thdd = link_vec_dot(dq, tHd, i) + link_vec_dot(tdq, Hd, i);
+            tddHdd = 2.0 * link_vec_dot(tdq, Hdd, i);
+            tnr = -2.0 * w * tw * ur - w * w * tur - 2.0 * (tw * pd + w * tpd) - tddHdd;
+            tni = -2.0 * w * tw * ui - w * w * tui - 2.0 * (tw * hdd + w * thdd);
+        }
+        S->m += rw;
+        S->Ur += rw * ur;
+        S->Ui += rw * ui;
+        S->Nr += rw * nr;
+        S->Ni += rw * ni;
+        S->Tsc += rw * (ur * ni - ui * nr);
+        if (T) {
+            tS->Ur += rw * tur;
+            tS->Ui += rw * tui;
+            tS->Nr += rw * tnr;
+            tS->Ni += rw * tni;
+            tS->Tsc += rw * (tur * ni + ur * tni - tui * nr - ui * tnr);
+        }
+        for (a = 0; a < n; a++) {
+            S->Y[a] += rw * Hd[a];
+            S->Vs[a] += rw * ph[a];
+            S->R[a] += rw * (ph[a] * ni - Hd[a] * nr);
+            if (T) {
+                tS->Y[a] += rw * tHd[a];
+                tS->R[a] += rw * (ph[a] * tni - tHd[a] * nr - Hd[a] * tnr);
+            }
+        }
+    }
+}
+
+/* h of the foreshortened field and, if T, its tangent th along (tq, tdq). */
+static inline void short_bias(const ArmData *d, const Frames *Fp, const Frames *tFp, const double *q,
+                              const double *dq, const double *tq, const double *tdq, double *h, double *th,
+                              const int T)
+{
+    const Frames *F = Fp, *tF = T ? tFp : Fp;
+    double a0r = 0.0, a0i = 0.0, ta0r = 0.0, ta0i = 0.0;    /* velocity-product acceleration of r_i */
+    int i, k, a;
+    for (k = 0; k < NQ; k++) {
+        h[k] = 0.0;
+        if (T) th[k] = 0.0;
+    }
+    for (i = 0; i < NL; i++) {
+        const double *A = d->alpha + i * NQ, *He = d->qHe + link_sq[i];
+        const double zr = F->zr[i], zi = F->zi[i], w = row_dot(A, dq);
+        const double tzr = T ? tF->zr[i] : 0.0, tzi = T ? tF->zi[i] : 0.0, tw = T ? row_dot(A, tdq) : 0.0;
+        const double br = zr * a0r + zi * a0i, bi = zr * a0i - zi * a0r;     /* b = conj(z) a0 */
+        const double tbr = T ? tzr * a0r + zr * ta0r + tzi * a0i + zi * ta0i : 0.0;
+        const double tbi = T ? tzr * a0i + zr * ta0i - tzi * a0r - zi * ta0r : 0.0;
+        const int n = link_nm[i], o = link_off[i];
+        ShortBiasSums S, tS = {0};
+        double Fr, Fi, coef, tcoef = 0.0, Hde[ND], Hedd[ND], pdd, nr, ni, er = F->ex[i], ei = F->we[i];
+        short_bias_sums(d, q, dq, tq, tdq, i, w, tw, &S, &tS, T);
+        /* the hub and the link's points at Jr_i: F = (m + hub) a0 + z N */
+        Fr = (S.m + d->hub[i]) * a0r + (zr * S.Nr - zi * S.Ni);
+        Fi = (S.m + d->hub[i]) * a0i + (zr * S.Ni + zi * S.Nr);
+        if (i > 0) {
+            const double *Jr = F->Jre[i], *Ji = F->Jim[i];
+            for (k = 0; k < NQ; k++) h[k] += Jr[k] * Fr + Ji[k] * Fi;
+            if (T) {
+                const double *tJr = tF->Jre[i], *tJi = tF->Jim[i];
+                const double tFr = (S.m + d->hub[i]) * ta0r + (tzr * S.Nr + zr * tS.Nr - tzi * S.Ni - zi * tS.Ni);
+                const double tFi = (S.m + d->hub[i]) * ta0i + (tzr * S.Ni + zr * tS.Ni + tzi * S.Nr + zi * tS.Nr);
+                for (k = 0; k < NQ; k++) th[k] += tJr[k] * Fr + Jr[k] * tFr + tJi[k] * Fi + Ji[k] * tFi;
+            }
+        }
+        coef = S.Ur * bi - S.Ui * br + S.Tsc;
+        for (k = 0; k < NQ; k++) h[k] += coef * A[k];
+        if (T) {
+            tcoef = tS.Ur * bi + S.Ur * tbi - tS.Ui * br - S.Ui * tbr + tS.Tsc;
+            for (k = 0; k < NQ; k++) th[k] += tcoef * A[k];
+        }
+        for (a = 0; a < n; a++) {
+            h[o + a] += S.Vs[a] * bi - S.Y[a] * br + S.R[a];
+            if (T) th[o + a] += S.Vs[a] * tbi - tS.Y[a] * br - S.Y[a] * tbr + tS.R[a];
+        }
+        /* a0 += z (-w^2 e + 2 j w e' + e''_0), e = l - s_e + j w_e */
+        link_block_apply(He, q, i, Hde);
+        link_block_apply(He, dq, i, Hedd);
+        pdd = link_dot(d->phi_e, dq, i);
+        nr = -w * w * er - 2.0 * w * pdd - link_vec_dot(dq, Hedd, i);
+        ni = -w * w * ei - 2.0 * w * link_vec_dot(dq, Hde, i);
+        if (T) {
+            double tHde[ND], tHedd[ND], tnr, tni;
+            const double ter = tF->ex[i], tei = tF->we[i], tpdd = link_dot(d->phi_e, tdq, i);
+            link_block_apply(He, tq, i, tHde);
+            link_block_apply(He, tdq, i, tHedd);
+            tnr = -2.0 * w * tw * er - w * w * ter - 2.0 * (tw * pdd + w * tpdd) - 2.0 * link_vec_dot(tdq, Hedd, i);
+            tni = -2.0 * w * tw * ei - w * w * tei
+                - 2.0 * (tw * link_vec_dot(dq, Hde, i) + w * (link_vec_dot(dq, tHde, i) + link_vec_dot(tdq, Hde, i)));
+            ta0r += tzr * nr + zr * tnr - tzi * ni - zi * tni;
+            ta0i += tzr * ni + zr * tni + tzi * nr + zi * tnr;
+        }
+        a0r += zr * nr - zi * ni;
+        a0i += zr * ni + zi * nr;
+    }
+    for (k = 0; k < NQ; k++) h[k] += d->mp * (F->Jre[NL][k] * a0r + F->Jim[NL][k] * a0i);
+    if (T)
+        for (k = 0; k < NQ; k++)
+            th[k] += d->mp * (tF->Jre[NL][k] * a0r + F->Jre[NL][k] * ta0r + tF->Jim[NL][k] * a0i + F->Jim[NL][k] * ta0i);
+}
+
 /* ExactKinetics.mass: B (lower triangle if `lower`, else full) and, if T, its tangent tB (full), from
  * the frames F = exact_frames(q) (and their tangent tF if T). */
 static inline void exact_mass(const ArmData *d, const Frames *Fp, const Frames *tFp, const double *q,
@@ -194,6 +542,10 @@ static inline void exact_mass(const ArmData *d, const Frames *Fp, const Frames *
 {
     const Frames *F = Fp, *tF = T ? tFp : Fp;
     int i, r, c;
+    if (d->fs != 0.0) {
+        short_mass(d, Fp, tFp, q, tq, B, tB, lower, T);
+        return;
+    }
     for (r = 0; r < NQ * NQ; r++) B[r] = d->B0[r];
     if (T)
         for (r = 0; r < NQ * NQ; r++) tB[r] = 0.0;
@@ -268,6 +620,10 @@ static inline void exact_bias(const ArmData *d, const Frames *Fp, const Frames *
     const Frames *F = Fp, *tF = T ? tFp : Fp;
     double a0r = 0.0, a0i = 0.0, ta0r = 0.0, ta0i = 0.0;    /* velocity-product acceleration of r_i */
     int i, k;
+    if (d->fs != 0.0) {
+        short_bias(d, Fp, tFp, q, dq, tq, tdq, h, th, T);
+        return;
+    }
     for (k = 0; k < NQ; k++) {
         h[k] = 0.0;
         if (T) th[k] = 0.0;
@@ -346,7 +702,13 @@ static inline void exact_link_tips(const ArmData *d, const double *q, const doub
     int i;
     for (i = 0; i < NL; i++) {
         const double a = row_dot(d->alpha + i * NQ, q), zr = cos(a), zi = sin(a);
-        const double er = d->length[i], ei = link_dot(d->phi_e, q, i);
+        const double ei = link_dot(d->phi_e, q, i);
+        double er = d->length[i], ter = 0.0, Hd[ND];
+        if (d->fs != 0.0) {     /* the foreshortened tip l - 1/2 delta^T H(l) delta */
+            link_block_apply(d->qHe + link_sq[i], q, i, Hd);
+            er = d->length[i] - 0.5 * link_vec_dot(q, Hd, i);
+            if (T) ter = -link_vec_dot(tq, Hd, i);
+        }
         rr += zr * er - zi * ei;
         ri += zr * ei + zi * er;
         tips[2 * i] = rr;
@@ -356,6 +718,10 @@ static inline void exact_link_tips(const ArmData *d, const double *q, const doub
             const double tei = link_dot(d->phi_e, tq, i);
             trr += tzr * er - tzi * ei - zi * tei;
             tri += tzr * ei + zr * tei + tzi * er;
+            if (d->fs != 0.0) {
+                trr += zr * ter;
+                tri += zi * ter;
+            }
             ttips[2 * i] = trr;
             ttips[2 * i + 1] = tri;
         }

@@ -86,9 +86,23 @@ typedef struct {
     double V[ARM_ND];                 /* int rho phi dx */
     double Mphi[ARM_ND * ARM_ND];     /* int rho phi phi^T dx, block diagonal (one block per link) */
     double mp;                        /* payload mass */
+    /* the foreshortened field (ExactKinetics._short_*; exact model only, zero otherwise). Link i's
+     * quadrature has quad_n[i] <= ARM_QUAD_POINTS points (x_g, rho w_g, phi(x_g), H(x_g) = int_0^x_g
+     * phi' phi'^T); its H blocks are n_i x n_i, at ARM_LINK_SQ_OFFSET[i] in each point's ARM_NDD. */
+    double fs;                        /* 1 if the field is foreshortened, else 0 */
+    double hub[ARM_NL];               /* hub mass at link i's origin (0 for link 0) */
+    double Brot[ARM_NQ * ARM_NQ];     /* rotor and payload inertias: the constant part of B */
+    double quad_n[ARM_NL];            /* points of link i's quadrature */
+    double qx[ARM_NL * ARM_QUAD_POINTS];      /* points on [0, l_i], row i = link i */
+    double qrw[ARM_NL * ARM_QUAD_POINTS];     /* rho_i times the weights */
+    double qphi[ARM_QUAD_POINTS * ARM_ND];    /* phi at point g of each link: [g * ND + mode] */
+    double qH[ARM_QUAD_POINTS * ARM_NDD];     /* H(x_g): [g * NDD + ARM_LINK_SQ_OFFSET[i] + a n_i + b] */
+    double qHe[ARM_NDD];                      /* H(l_i), same blocks */
 } ArmData;
 #define ARM_DATA_SIZE (2 * ARM_NQ * ARM_NQ + ARM_ND * ARM_NQ * ARM_NQ + ARM_NQ + 3 * ARM_ND + 3 * ARM_NL \
-                       + 1 + ARM_NQ * ARM_NQ + ARM_NL * ARM_NQ + 2 * ARM_NL + ARM_ND + ARM_ND * ARM_ND + 1)
+                       + 1 + ARM_NQ * ARM_NQ + ARM_NL * ARM_NQ + 2 * ARM_NL + ARM_ND + ARM_ND * ARM_ND + 1 \
+                       + 1 + 2 * ARM_NL + ARM_NQ * ARM_NQ + 2 * ARM_NL * ARM_QUAD_POINTS \
+                       + ARM_QUAD_POINTS * ARM_ND + ARM_QUAD_POINTS * ARM_NDD + ARM_NDD)
 
 /* One instance's model: its data, the tunable parameters and what depends on them. */
 typedef struct {
