@@ -19,6 +19,11 @@ with ``Q = [I_n; 0]``. Two kinetic energies are available
 
 with constant matrices computed once from the mode data. ``h`` follows from
 ``B`` through the Christoffel symbols, ``h = B' q' - 1/2 d(q'^T B q')/dq``.
+
+The elastic force is ``K q``, the modal bending stiffness; with
+``ArmParameters(curvature=True)`` (exact model) it also has the gradient of
+the exact curvature's quartic energy (`flexctl.bending`), so the elastic
+force is ``K q + dV4/dq``.
 This module is pure numpy: it knows nothing of python-control.
 """
 
@@ -31,6 +36,7 @@ import math
 import numpy as np
 from scipy.linalg import lapack
 
+from .bending import CurvatureEnergy
 from .kinetics import ExactKinetics
 from .modes import arm_modes
 from .params import ArmParameters
@@ -124,6 +130,8 @@ class FlexibleArm:
             self.kinetics = ExactKinetics(params, self.link_modes)
             self._mass = self.kinetics.mass
             self._bias = self.kinetics.bias
+        #: The curvature energy V4 (`flexctl.bending.CurvatureEnergy`), None unless ``params.curvature``.
+        self.curvature = CurvatureEnergy(params, self.link_modes) if params.curvature else None
 
     # ------------------------------------------------------------------ setup
     def _modal_constants(self) -> None:
@@ -246,6 +254,8 @@ class FlexibleArm:
 
     def _forces(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
         rhs = -self._bias(q, dq) - self._Dd * dq - self._Kd * q
+        if self.curvature is not None:
+            rhs -= self.curvature.force(q)
         nl = self.n_links
         rhs[:nl] += u
         if self._has_friction:
@@ -308,9 +318,31 @@ class FlexibleArm:
                 f"State q = {np.array2string(np.asarray(q), precision=4)}")
 
     def energy(self, q: np.ndarray, dq: np.ndarray) -> Energy:
-        """Kinetic ``1/2 q'^T B q'`` and elastic ``1/2 q^T K q`` energy [J]."""
+        """Kinetic ``1/2 q'^T B q'`` and elastic ``1/2 q^T K q`` (plus ``V4``, `flexctl.bending`) energy [J]."""
         q, dq = self._vector(q, "q"), self._vector(dq, "dq")
-        return Energy(0.5 * dq @ self._mass(q) @ dq, 0.5 * q @ self.K @ q)
+        elastic = 0.5 * q @ self.K @ q
+        if self.curvature is not None:
+            elastic += self.curvature.energy(q)
+        return Energy(0.5 * dq @ self._mass(q) @ dq, elastic)
+
+    def stiffness(self, q: np.ndarray) -> np.ndarray:
+        """Tangent stiffness: the Jacobian of the elastic force at `q`, shape (n_q, n_q).
+
+        ``K`` itself, plus the Hessian of the curvature energy with
+        ``params.curvature`` (which vanishes at rest).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexctl import ArmParameters, FlexibleArm
+        >>> arm = FlexibleArm(ArmParameters(model="exact", curvature=True))
+        >>> bool(np.array_equal(arm.stiffness(np.zeros(6)), arm.K))
+        True
+        """
+        q = self._vector(q, "q")
+        if self.curvature is None:
+            return self.K.copy()
+        return self.K + self.curvature.stiffness(q)
 
     def power(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
               d: np.ndarray | None = None) -> float:

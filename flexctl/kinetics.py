@@ -31,7 +31,7 @@ the link by the inextensible beam's shortening::
     H_i(x) = int_0^x phi_i' phi_i'^T,    r_{i+1} = r_i + e^{i alpha_i} (l_i - s_i(l_i) + i w_i(l_i)).
 
 Its kinetic energy is kept exactly too, by Gauss quadrature over each link
-(`_Shortening`): the integrand is quartic in delta, so B is summed as the
+(`_Shortening`, `flexctl.modes.gauss_points` points): the integrand is quartic in delta, so B is summed as the
 Gram matrix of the Jacobians of the quadrature points, and h as d'Alembert's
 sum over them with the axial velocity-product acceleration
 ``-delta'^T H(x) delta'``. The elastic energy stays the bending energy; the
@@ -46,13 +46,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .modes import LinkModes
+from .modes import LinkModes, gauss_points
 from .params import ArmParameters
 
 __all__ = ["ExactKinetics"]
-
-#: Gauss-Legendre points per link of the foreshortened model (B at delta = 0 equals the closed forms to 1e-15).
-SHORTENING_POINTS = 24
 
 
 @dataclass(frozen=True)
@@ -85,7 +82,7 @@ class _Shortening:
     H_rows: np.ndarray   # (n_i, g n_i) H as one matrix: delta @ H_rows is every H(x_g) delta at once
 
     @classmethod
-    def of(cls, lm: LinkModes, points: int = SHORTENING_POINTS) -> "_Shortening":
+    def of(cls, lm: LinkModes, points: int) -> "_Shortening":
         nodes, weights = np.polynomial.legendre.leggauss(points)
         half = 0.5 * lm.length
         x = half * (nodes + 1.0)
@@ -175,7 +172,8 @@ class ExactKinetics:
         if self.foreshortening:
             #: Rotors and payload inertia (the constant part of B of the foreshortened model).
             self._B_rotors = B_rotors
-            self._short = tuple(_Shortening.of(lm) for lm in modes)
+            points = gauss_points(max(counts))
+            self._short = tuple(_Shortening.of(lm, points) for lm in modes)
             #: Point masses at the origins r_0..r_n of the foreshortened chain: the hubs, the payload last.
             self._point_masses = np.array([0.0] + [k.hub_mass for k in self.links[1:]] + [self.mp])
             self._sqrt_point_masses = np.sqrt(self._point_masses)[:, None]

@@ -34,6 +34,7 @@ from .params import ArmParameters
 
 __all__ = [
     "LinkModes",
+    "gauss_points",
     "frequency_equation",
     "frequency_roots",
     "clamped_mass_modes",
@@ -222,6 +223,45 @@ class LinkModes:
     def _quadrature(self) -> tuple[np.ndarray, np.ndarray]:
         half = 0.5 * self.length
         return half * (_GL_NODES + 1.0), half * _GL_WEIGHTS
+
+    def gauss(self, points: int) -> tuple[np.ndarray, np.ndarray]:
+        """A `points`-point Gauss-Legendre rule on ``[0, l]``: nodes [m] and weights [m].
+
+        The second-order terms of the field (foreshortening in
+        `flexctl.kinetics`, the curvature energy in `flexctl.bending`) are
+        summed over such a rule, with `gauss_points` nodes per link.
+
+        Examples
+        --------
+        >>> from flexctl import ArmParameters
+        >>> from flexctl.modes import arm_modes
+        >>> x, w = arm_modes(ArmParameters())[0].gauss(4)
+        >>> round(float(w.sum()), 12), bool(0 < x.min() and x.max() < 0.5)
+        (0.5, True)
+        """
+        if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 1:
+            raise ValueError(f"LinkModes.gauss: points must be an int >= 1, got {points!r}")
+        nodes, weights = np.polynomial.legendre.leggauss(int(points))
+        half = 0.5 * self.length
+        return half * (nodes + 1.0), half * weights
+
+
+def gauss_points(max_modes: int) -> int:
+    """Gauss points per link of the second-order terms for an arm of at most `max_modes` modes per link.
+
+    ``8 + 4 * max_modes``: the integrands are products of four mode-shape
+    factors, so the rule grows with the highest wavenumber. With it the
+    foreshortened B(q) and h, and the curvature energy, differ from a
+    40-point rule by <= 1e-13 relative (2 modes) and <= 1e-11 (4 modes)
+    (tests/test_bending.py, tests/test_kinetics.py).
+
+    Examples
+    --------
+    >>> from flexctl.modes import gauss_points
+    >>> gauss_points(2), gauss_points(4)
+    (16, 24)
+    """
+    return 8 + 4 * int(max_modes)
 
 
 def _null_vector(lam: float, mu: float, j: float) -> np.ndarray:

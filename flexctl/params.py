@@ -192,8 +192,13 @@ class ArmParameters:
         shortened tip ``l_i - s_i(l_i)``. The elastic energy stays the bending
         energy; the geometric (centrifugal) stiffening follows from the kinetic
         energy of this field, which is kept exactly (`flexctl.kinetics`).
-        Default False. The C engine and the FMUs do not implement it. In
-        `to_dict` / JSON only when True, so that every other arm's JSON is unchanged.
+        Default False. In `to_dict` / JSON only when True, so that every
+        other arm's JSON is unchanged.
+    curvature : bool, optional
+        Exact model only (else `ValueError`): the bending energy also keeps
+        the quartic part of the inextensible beam's exact curvature,
+        ``1/2 EI int w''^2 w'^2`` (`flexctl.bending`). Default False. In
+        `to_dict` / JSON only when True.
     **paper_names : float
         The paper's flat names, counting links from 1: ``l1``, ``rho2``, ``EI1``,
         ``zeta2``, ``Jh1``, ``mh2``, ``viscous1``, ``coulomb2``, ... They override
@@ -237,11 +242,12 @@ class ArmParameters:
     coulomb_velocity: float
     model: str
     foreshortening: bool
+    curvature: bool
 
     def __init__(self, links: Sequence[LinkParameters] | None = None, *, n_links: int | None = None,
                  n_modes: int | Sequence[int] | None = None, mp: float = 0.1, Jp: float = 5e-4,
                  coulomb_velocity: float = 0.01, model: str | None = None,
-                 foreshortening: bool = False, **paper_names: Any) -> None:
+                 foreshortening: bool = False, curvature: bool = False, **paper_names: Any) -> None:
         links = self._chain(links, n_links, paper_names)
         links = self._with_modes(links, n_modes)
         links = self._with_paper_names(links, paper_names)
@@ -258,11 +264,12 @@ class ArmParameters:
             raise ValueError(f"ArmParameters.model = 'first_order' is the paper's two-link closed form; "
                              f"a {len(links)}-link arm needs model='exact'")
         set_(self, "model", model)
-        if not isinstance(foreshortening, (bool, np.bool_)):
-            raise ValueError(f"ArmParameters.foreshortening must be a bool, got {foreshortening!r}")
-        if foreshortening and model != "exact":
-            raise ValueError(f"ArmParameters.foreshortening = True needs model='exact', got model={model!r}")
-        set_(self, "foreshortening", bool(foreshortening))
+        for name, flag in (("foreshortening", foreshortening), ("curvature", curvature)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise ValueError(f"ArmParameters.{name} must be a bool, got {flag!r}")
+            if flag and model != "exact":
+                raise ValueError(f"ArmParameters.{name} = True needs model='exact', got model={model!r}")
+            set_(self, name, bool(flag))
 
     # -- construction helpers ------------------------------------------------
     @staticmethod
@@ -382,25 +389,26 @@ class ArmParameters:
 
     # -- conversions ---------------------------------------------------------
     def replace(self, **changes: Any) -> "ArmParameters":
-        """Return a validated copy with some fields changed (flat names, links, n_modes, model or
-        foreshortening)."""
+        """Return a validated copy with some fields changed (flat names, links, n_modes, model,
+        foreshortening or curvature)."""
         if "n_links" in changes:
             raise ValueError("ArmParameters.replace cannot change n_links; build a new ArmParameters")
         kw: dict[str, Any] = {"links": self.links, "mp": self.mp, "Jp": self.Jp,
                               "coulomb_velocity": self.coulomb_velocity, "model": self.model,
-                              "foreshortening": self.foreshortening}
+                              "foreshortening": self.foreshortening, "curvature": self.curvature}
         kw.update(changes)
         return ArmParameters(**kw)
 
     def to_dict(self) -> dict[str, Any]:
         """The parameters as a plain, JSON-ready dict of flat names (plus ``n_modes`` and ``model``,
-        and ``foreshortening`` when it is True)."""
+        and ``foreshortening`` and ``curvature`` when they are True)."""
         out: dict[str, Any] = {name: getattr(self, name) for name in self.field_names()}
         n = self.n_modes
         out["n_modes"] = n if isinstance(n, int) else list(n)
         out["model"] = self.model
-        if self.foreshortening:
-            out["foreshortening"] = True
+        for flag in ("foreshortening", "curvature"):
+            if getattr(self, flag):
+                out[flag] = True
         if self.links[0].hub_mass != _PAPER_LINK0.hub_mass:
             out["mh1"] = self.links[0].hub_mass
         return out

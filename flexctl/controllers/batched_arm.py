@@ -5,7 +5,8 @@ with a leading batch axis, so that one numpy call serves many runs: for the
 first-order model the same constant matrices ``A0, A1, G`` and Christoffel
 bias forces; for the exact model (any number of links) the very methods of
 `flexctl.kinetics.ExactKinetics`, which take a batch of states as they take
-one. ``K``, ``D`` and the joint friction are those of the arm.
+one. ``K`` (and the curvature force of `flexctl.bending`), ``D`` and the
+joint friction are those of the arm.
 Controllers use it with a batch of one inside their python-control blocks;
 the fast closed-loop path (`flexctl.loops.simulate_batch`) uses it for whole
 Monte Carlo grids. `tests/test_controllers.py` holds it to `FlexibleArm`.
@@ -91,6 +92,8 @@ class BatchedArm:
     def nonlinear_forces(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``n = h + D q' + K q + [f(theta'); 0]``, so that ``B q'' + n = Q u``."""
         n = self.bias(q, dq) + self._Dd * dq + self._Kd * q
+        if self.arm.curvature is not None:
+            n += self.arm.curvature.force(q)
         if self._has_friction:
             w = dq[:, :self.n_links]
             n[:, :self.n_links] += self._viscous * w + self._coulomb * np.tanh(w / self._cv)
