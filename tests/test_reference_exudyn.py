@@ -8,7 +8,7 @@ or small-rotation assumption), the hubs and the payload are rigid bodies
 clamped to the links, and the joint torques act between a hub and the body
 that drives it. It shares no equation with flexctl: no assumed modes, no
 modal data, no kinetic-energy closed form. docs/model_reference.md reports
-the study (three moves, the three kinetic energies of `MODELS`, 2 and 4
+the study (three moves, the four models of `MODELS`, 2 and 4
 modes, the convergence of the reference); this module checks the small move,
 what foreshortening buys and the issue's target on the large one. Skipped
 when exudyn is not installed (``pip install .[test]``).
@@ -52,10 +52,12 @@ def joint_torques(move: str) -> np.ndarray:
     return np.array([a, 0.2 * a])
 
 
-#: The kinetic energies compared: the paper's first-order closed form, the exact energy of the
-#: assumed-modes field, and the exact energy of the foreshortened (inextensible) field.
+#: The models compared: the paper's first-order closed form, the exact energy of the
+#: assumed-modes field, the exact energy of the foreshortened (inextensible) field, and that
+#: field with the exact curvature's quartic bending energy (`flexctl.bending`): what each term buys.
 MODELS = {"first_order": dict(model="first_order"), "exact": dict(model="exact"),
-          "exact+fs": dict(model="exact", foreshortening=True)}
+          "exact+fs": dict(model="exact", foreshortening=True),
+          "exact+fs+curv": dict(model="exact", foreshortening=True, curvature=True)}
 
 
 def undamped_arm(model: str, n_modes: int) -> ArmParameters:
@@ -188,7 +190,7 @@ def relative_errors(model: dict, ref: dict) -> dict[str, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def responses():
-    """Reference and the three 2-mode models on the small and the large move (computed once)."""
+    """Reference and the four 2-mode models on the small and the large move (computed once)."""
     out = {}
     for move in ("small", "large"):
         ref = reference_response(move)
@@ -205,7 +207,7 @@ def test_moves_reach_their_deflections(responses):
 
 @pytest.mark.parametrize("model", list(MODELS))
 def test_small_move_matches_reference(responses, model):
-    """At 1 % deflection all three models match the geometrically exact beams.
+    """At 1 % deflection all four models match the geometrically exact beams.
 
     What they neglect is second order in the deflection (foreshortening
     ``1/2 int w'^2``, centrifugal stiffening, and for the first-order model
@@ -230,17 +232,23 @@ def test_foreshortening_brings_both_links_closer_on_large_move(responses):
     assert np.all(short["theta"] < plain["theta"]), (short["theta"], plain["theta"])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Not met: on the 15 % move link 0's RMS tip-deflection error is 3.24 % of the peak for the exact model "
-    "with foreshortening (4.23 % without) against 1.44 % for the first-order one; on link 1 it is 3.21 % "
-    "against 9.01 % (2.8x better). The missing term is the inextensible beam's exact curvature: adding "
-    "V4 = 1/2 EI int w''^2 w'^2 to the foreshortened model gives 0.13 % and 0.17 % (curvature_diagnostic); "
-    "see docs/model_reference.md."))
-def test_exact_model_three_times_closer_on_large_move(responses):
-    """The issue's target: on the large move the exact model with foreshortening has a tip-deflection
-    error <= 1/3 of the first-order one's, on both links."""
+def test_curvature_brings_both_links_closer_on_large_move(responses):
+    """What the curvature term buys over the foreshortened field on the 15 % move (measured RMS,
+    2 modes: link 0 0.13 % against 3.24 %, link 1 0.17 % against 3.21 % of the peak): it is the
+    term that was missing, so the error must fall by far more than a tuning would give."""
     ref = responses["large"]["ref"]
-    best = relative_errors(responses["large"]["exact+fs"], ref)["rms"]
+    full = relative_errors(responses["large"]["exact+fs+curv"], ref)
+    short = relative_errors(responses["large"]["exact+fs"], ref)
+    assert np.all(full["rms"] < 0.2 * short["rms"]), (full["rms"], short["rms"])
+    assert np.all(full["theta"] < short["theta"]), (full["theta"], short["theta"])
+
+
+def test_exact_model_three_times_closer_on_large_move(responses):
+    """The issue's target: on the large move the exact model (foreshortened field and exact
+    curvature) has a tip-deflection error <= 1/3 of the first-order one's, on both links
+    (measured RMS, 2 modes: 0.13 % and 0.17 % against 1.44 % and 9.01 %)."""
+    ref = responses["large"]["ref"]
+    best = relative_errors(responses["large"]["exact+fs+curv"], ref)["rms"]
     first = relative_errors(responses["large"]["first_order"], ref)["rms"]
     assert np.all(best <= first / 3.0), (best, first)
 
@@ -266,8 +274,10 @@ def _row(r: dict) -> str:
             f"| {r['theta'].max():.1e}")
 
 
-_STYLE = {"first_order": ("C3-.", 'model="first_order"'), "exact": ("C0--", 'model="exact"'),
-          "exact+fs": ("C2:", 'model="exact", foreshortening=True')}
+_STYLE = {"first_order": ("C3-.", 'model="first_order"'),
+          "exact": ("C0--", 'model="exact", foreshortening=False, curvature=False'),
+          "exact+fs": ("C2:", 'model="exact", foreshortening=True'),
+          "exact+fs+curv": ("C1-", 'model="exact", foreshortening=True, curvature=True')}
 
 
 def _plot(ref: dict, runs: dict[str, dict], path: str) -> None:
@@ -289,50 +299,5 @@ def _plot(ref: dict, runs: dict[str, dict], path: str) -> None:
     fig.savefig(path, dpi=110)
 
 
-def curvature_diagnostic(n_modes: int = 2) -> None:
-    """What the foreshortened model still misses: the inextensible beam's exact curvature.
-
-    Not a flexctl model (no flexctl code computes it): a diagnostic of
-    docs/model_reference.md. An inextensible beam whose slope is ``w' = sin psi``
-    has the curvature ``kappa = w'' / sqrt(1 - w'^2)``, so its bending energy is
-    ``1/2 EI int w''^2 (1 + w'^2 + ...)``; flexctl keeps ``1/2 EI int w''^2``. This
-    adds the quartic part, ``V4 = 1/2 EI int w''^2 w'^2``, to the exact and the
-    foreshortened models and prints their errors against the reference.
-    """
-    for move in MOVES:
-        ref = reference_response(move, n_elements=8)
-        for m in ("exact", "exact+fs"):
-            r = relative_errors(_response_with_curvature(move, m, n_modes, ref["t"]), ref)
-            print(f"| {move} ({r['peak'][0] / 0.5:.1%}) | {m} + V4, {n_modes} | {_row(r)} |", flush=True)
-
-
-def _response_with_curvature(move: str, model: str, n_modes: int, t: np.ndarray) -> dict[str, np.ndarray]:
-    """`flexctl_response` with the elastic force of ``V4 = 1/2 EI int w''^2 w'^2`` added (diagnostic)."""
-    arm = FlexibleArm(undamped_arm(model, n_modes))
-    quad = []
-    for lm, sl, lp in zip(arm.link_modes, arm.link_slices, arm.params.links):
-        x, wq = lm._quadrature()
-        quad.append((sl, lm.derivative(x, 1), lm.derivative(x, 2), wq * lp.EI))
-    n, tau = arm.n_q, joint_torques(move)
-
-    def dV4(q: np.ndarray) -> np.ndarray:
-        f = np.zeros(n)
-        for sl, d1, d2, wq in quad:
-            a1, a2 = q[sl] @ d1, q[sl] @ d2
-            f[sl] = d2 @ (wq * a2 * a1**2) + d1 @ (wq * a2**2 * a1)
-        return f
-
-    def rhs(time: float, x: np.ndarray) -> np.ndarray:
-        q, dq = x[:n], x[n:]
-        acc = arm.forward_dynamics(q, dq, tau * pulse(time)) - np.linalg.solve(arm.mass_matrix(q), dV4(q))
-        return np.concatenate([dq, acc])
-
-    sol = solve_ivp(rhs, (0.0, T_END), np.zeros(2 * n), method="DOP853", rtol=1e-10, atol=1e-12, t_eval=t)
-    assert sol.success, sol.message
-    q = sol.y[:n].T
-    return {"t": sol.t, "theta": q[:, :2], "w": q @ arm._tip_phi.T}
-
-
 if __name__ == "__main__":
-    import sys
-    curvature_diagnostic() if sys.argv[1:] == ["curvature"] else study()
+    study()
