@@ -579,8 +579,10 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
         "/* modes of each link, and the index in q of each link's first modal coordinate */",
         "#define ARM_LINK_MODES {" + ", ".join(map(str, counts)) + "}",
         "#define ARM_LINK_OFFSET {" + ", ".join(str(int(o)) for o in offsets) + "}",
-        "/* the foreshortened field: quadrature points per link (at most), the n_i x n_i blocks of H */",
-        f"#define ARM_QUAD_POINTS {quadrature_points(counts)}",
+        "/* quadrature points per link (at most) of the foreshortened field and of the curvature energy,",
+        " * and the n_i x n_i blocks of the field's H tables */",
+        f"#define ARM_QUAD_POINTS {quadrature_points(counts)[0]}",
+        f"#define ARM_CURV_POINTS {quadrature_points(counts)[1]}",
         f"#define ARM_NDD {sum(n * n for n in counts)}",
         "#define ARM_LINK_SQ_OFFSET {" + ", ".join(str(int(o)) for o in sq_offsets) + "}",
         f"#define ARM_NYE {b['OUTPUT'][1]}",
@@ -615,25 +617,45 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
 
 
 @lru_cache(maxsize=None)
-def quadrature_points(modes_per_link: tuple[int, ...]) -> int:
-    """The most quadrature points of a link of the foreshortened field, for these mode counts.
+def quadrature_points(modes_per_link: tuple[int, ...]) -> tuple[int, int]:
+    """The most quadrature points of a link of the foreshortened field and of the curvature energy.
 
-    The C model's tables hold ``ARM_QUAD_POINTS`` points per link (this
-    number), so that one library serves every arm with these mode counts.
-    It is read from the Python tables (`flexctl.kinetics`) of the
-    foreshortened arm with these modes.
+    The C model's tables hold ``ARM_QUAD_POINTS`` and ``ARM_CURV_POINTS``
+    points per link (these numbers), so that one library serves every arm
+    with these mode counts. They are read from the Python tables
+    (`flexctl.kinetics`, `flexctl.bending`) of the arm with these modes,
+    foreshortened and with the curvature energy.
 
     Examples
     --------
     >>> from flexctl.fmu import quadrature_points
     >>> from flexctl import ArmParameters, FlexibleArm
-    >>> arm = FlexibleArm(ArmParameters(model="exact", foreshortening=True))
-    >>> quadrature_points((2, 2)) == max(sh.x.size for sh in arm.kinetics._short)
+    >>> arm = FlexibleArm(ArmParameters(model="exact", foreshortening=True, curvature=True))
+    >>> quadrature_points((2, 2)) == (arm.kinetics._short[0].x.size, arm.curvature.links[0].c.size)
     True
     """
     counts = tuple(int(n) for n in modes_per_link)
-    p = ArmParameters(n_links=len(counts), n_modes=counts, model="exact", foreshortening=True)
-    return max(sh.x.size for sh in FlexibleArm(p).kinetics._short)
+    arm = FlexibleArm(ArmParameters(n_links=len(counts), n_modes=counts, model="exact", foreshortening=True,
+                                    curvature=True))
+    return (max(sh.x.size for sh in arm.kinetics._short), max(k.c.size for k in arm.curvature.links))
+
+
+def _curvature_parts(arm: FlexibleArm) -> list[Any]:
+    """The curvature energy's members of ``ArmData`` (zero for other arms): flag, per link the point
+    count, and the rule of `flexctl.bending` (phi', phi'' at the points, EI times the weights) padded
+    to ``ARM_CURV_POINTS`` points."""
+    p, nl, nd = arm.params, arm.n_links, arm.n_delta
+    g = quadrature_points(p.modes_per_link)[1]
+    npts, d1, d2, c = np.zeros(nl), np.zeros((g, nd)), np.zeros((g, nd)), np.zeros((nl, g))
+    if arm.curvature is not None:
+        for i, k in enumerate(arm.curvature.links):
+            m, cols = k.c.size, slice(k.sl.start - nl, k.sl.stop - nl)
+            if m > g:
+                raise ValueError(f"flexctl.fmu: link {i} of the arm has {m} points of the curvature energy, "
+                                 f"more than the C model's {g} for modes {p.modes_per_link}")
+            npts[i] = m
+            d1[:m, cols], d2[:m, cols], c[i, :m] = k.d1, k.d2, k.c
+    return [[1.0 if arm.curvature is not None else 0.0], npts, d1, d2, c]
 
 
 def _shortening_parts(arm: FlexibleArm) -> list[Any]:
@@ -641,7 +663,7 @@ def _shortening_parts(arm: FlexibleArm) -> list[Any]:
     rotor inertias, and each link's quadrature padded to ``ARM_QUAD_POINTS`` points."""
     p, nq, nl, nd = arm.params, arm.n_q, arm.n_links, arm.n_delta
     counts = p.modes_per_link
-    g = quadrature_points(counts)
+    g = quadrature_points(counts)[0]
     ndd = sum(n * n for n in counts)
     hub, Brot, npts = np.zeros(nl), np.zeros((nq, nq)), np.zeros(nl)
     qx, qrw, qphi, qH, qHe = (np.zeros((nl, g)), np.zeros((nl, g)), np.zeros((g, nd)), np.zeros((g, ndd)),
@@ -679,6 +701,9 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
     masses, the rotor inertias, and per link the quadrature of
     `flexctl.kinetics` (point count, points, rho times weights, the shapes
     and ``H(x)`` at the points, ``H(l)``), padded to `quadrature_points`.
+    Last the curvature energy's (zero unless ``params.curvature``): its
+    flag, per link the point count, ``phi'`` and ``phi''`` at the points
+    and ``EI`` times the weights (`flexctl.bending`).
 
     Examples
     --------
@@ -705,12 +730,12 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
             Mphi[sl, sl] = L.Mphi
         parts += [k.B0, k.A, [L.S for L in k.links], [L.m + L.hub_mass for L in k.links],
                   cat(L.V for L in k.links), Mphi, [k.mp]]
-    parts += _shortening_parts(arm)
+    parts += _shortening_parts(arm) + _curvature_parts(arm)
     return [np.ravel(np.asarray(x, dtype=float)) for x in parts]
 
 
-#: The ArmData members (indices in `arm_data_parts`) that are scalars: model, mp, fs.
-_DATA_SCALARS = (10, 17, 18)
+#: The ArmData members (indices in `arm_data_parts`) that are scalars: model, mp, fs, curv.
+_DATA_SCALARS = (10, 17, 18, 27)
 
 
 def model_headers(params: ArmParameters | None = None) -> dict[str, bytes]:

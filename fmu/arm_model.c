@@ -728,6 +728,45 @@ static inline void exact_link_tips(const ArmData *d, const double *q, const doub
     }
 }
 
+/* ------------------------------------------------------ the curvature energy
+ * flexctl.bending.CurvatureEnergy.force / force_tangent: per link, a1 = phi'(x_g) delta,
+ * a2 = phi''(x_g) delta at the rule's points, dV4/d delta = d1^T (c a1 a2^2) + d2^T (c a1^2 a2);
+ * f (NQ entries, zero on the angles) and, if T, its derivative tf along tq. */
+static inline void curvature_force(const ArmData *d, const double *q, const double *tq, double *f, double *tf,
+                                   const int T)
+{
+    int i, g, a, k;
+    for (k = 0; k < NQ; k++) {
+        f[k] = 0.0;
+        if (T) tf[k] = 0.0;
+    }
+    for (i = 0; i < NL; i++) {
+        const int n = link_nm[i], o = link_off[i], np = (int)d->curv_n[i];
+        for (g = 0; g < np; g++) {
+            const double *d1 = d->cd1 + g * ND + (o - NL), *d2 = d->cd2 + g * ND + (o - NL);
+            const double c = d->cc[i * ARM_CURV_POINTS + g];
+            double a1 = 0.0, a2 = 0.0, f1, f2;
+            for (a = 0; a < n; a++) {
+                a1 += d1[a] * q[o + a];
+                a2 += d2[a] * q[o + a];
+            }
+            f1 = c * a1 * a2 * a2;
+            f2 = c * a1 * a2 * a1;
+            for (a = 0; a < n; a++) f[o + a] += f1 * d1[a] + f2 * d2[a];
+            if (T) {
+                double t1 = 0.0, t2 = 0.0, g1, g2;
+                for (a = 0; a < n; a++) {
+                    t1 += d1[a] * tq[o + a];
+                    t2 += d2[a] * tq[o + a];
+                }
+                g1 = c * (a2 * a2 * t1 + 2.0 * a1 * a2 * t2);
+                g2 = c * (2.0 * a1 * a2 * t1 + a1 * a1 * t2);
+                for (a = 0; a < n; a++) tf[o + a] += g1 * d1[a] + g2 * d2[a];
+            }
+        }
+    }
+}
+
 /* ------------------------------------------------------------------ lanes
  * The model functions below evaluate W independent points ("lanes", W <= ARM_LANES, each with
  * its own ArmModel) side by side: arrays are entry-major, a[i * W + l] is entry i of lane l, and
@@ -903,6 +942,12 @@ static inline void forces_lanes(const ArmModel *const *m, const double *q, const
         for (l = 0; l < W; l++)
             rhs[i * W + l] = -h[i * W + l] - m[l]->Dd[i] * dq[i * W + l] - m[l]->d->Kd[i] * q[i * W + l];
     for (l = 0; l < W; l++) {
+        if (m[l]->d->curv != 0.0) {     /* the elastic force K q + dV4/dq */
+            double ql[NQ], fc[NQ];
+            lane_get(q, NQ, l, W, ql);
+            curvature_force(m[l]->d, ql, NULL, fc, NULL, 0);
+            for (i = NL; i < NQ; i++) rhs[i * W + l] -= fc[i];
+        }
         for (i = 0; i < NL; i++) rhs[i * W + l] += u[i * W + l];
         if (m[l]->has_friction) {
             double v[NQ] = {0.0}, f[NL];
@@ -1279,6 +1324,11 @@ ArmResult arm_rhs_tangent(const ArmModel *m, const double x[ARM_NX], const doubl
         double s = -th[i] - m->Dd[i] * tdq[i] - m->d->Kd[i] * tq[i];
         for (j = 0; j < NQ; j++) s -= tB[i * NQ + j] * acc[j];
         t[i] = s;
+    }
+    if (m->d->curv != 0.0) {
+        double fc[NQ], tfc[NQ];
+        curvature_force(m->d, q, tq, fc, tfc, 1);
+        for (i = NL; i < NQ; i++) t[i] -= tfc[i];
     }
     for (i = 0; i < NL; i++) t[i] += tu[i] + tu[NL + i];
     if (m->has_friction) {

@@ -98,11 +98,19 @@ typedef struct {
     double qphi[ARM_QUAD_POINTS * ARM_ND];    /* phi at point g of each link: [g * ND + mode] */
     double qH[ARM_QUAD_POINTS * ARM_NDD];     /* H(x_g): [g * NDD + ARM_LINK_SQ_OFFSET[i] + a n_i + b] */
     double qHe[ARM_NDD];                      /* H(l_i), same blocks */
+    /* the curvature energy V4 = 1/2 sum_i EI_i int w_i''^2 w_i'^2 (flexctl.bending; exact model only,
+     * zero otherwise): link i's Gauss rule has curv_n[i] <= ARM_CURV_POINTS points */
+    double curv;                              /* 1 if the elastic force has dV4/dq, else 0 */
+    double curv_n[ARM_NL];                    /* points of link i's rule */
+    double cd1[ARM_CURV_POINTS * ARM_ND];     /* phi' at point g of each link: [g * ND + mode] */
+    double cd2[ARM_CURV_POINTS * ARM_ND];     /* phi'' there */
+    double cc[ARM_NL * ARM_CURV_POINTS];      /* EI_i times the weights, row i = link i */
 } ArmData;
 #define ARM_DATA_SIZE (2 * ARM_NQ * ARM_NQ + ARM_ND * ARM_NQ * ARM_NQ + ARM_NQ + 3 * ARM_ND + 3 * ARM_NL \
                        + 1 + ARM_NQ * ARM_NQ + ARM_NL * ARM_NQ + 2 * ARM_NL + ARM_ND + ARM_ND * ARM_ND + 1 \
                        + 1 + 2 * ARM_NL + ARM_NQ * ARM_NQ + 2 * ARM_NL * ARM_QUAD_POINTS \
-                       + ARM_QUAD_POINTS * ARM_ND + ARM_QUAD_POINTS * ARM_NDD + ARM_NDD)
+                       + ARM_QUAD_POINTS * ARM_ND + ARM_QUAD_POINTS * ARM_NDD + ARM_NDD \
+                       + 1 + ARM_NL + 2 * ARM_CURV_POINTS * ARM_ND + ARM_NL * ARM_CURV_POINTS)
 
 /* One instance's model: its data, the tunable parameters and what depends on them. */
 typedef struct {
