@@ -263,7 +263,7 @@ def pack_arm(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
     --------
     >>> from flexctl.engine import pack_arm
     >>> pack_arm(None).shape
-    (314,)
+    (782,)
     """
     return _packed_arm(_params(arm))
 
@@ -293,7 +293,8 @@ def _library(p: ArmParameters) -> ctypes.CDLL:
 
 
 def supports(params: ArmParameters) -> bool:
-    """Whether the compiled engine and CPlant run this arm: any links and modes, either kinetic energy.
+    """Whether the compiled engine and CPlant run this arm: any links and modes, either kinetic energy,
+    the foreshortened field and the curvature energy.
 
     Examples
     --------
@@ -301,9 +302,10 @@ def supports(params: ArmParameters) -> bool:
     >>> from flexctl.engine import supports
     >>> supports(ArmParameters()), supports(ArmParameters(n_links=3, n_modes=(1, 2, 3)))
     (True, True)
+    >>> supports(ArmParameters(model="exact", foreshortening=True, curvature=True))
+    True
     """
-    return (isinstance(params, ArmParameters) and 1 <= params.n_links
-            and not getattr(params, "foreshortening", False))
+    return isinstance(params, ArmParameters) and 1 <= params.n_links
 
 
 def _params(arm: Any) -> ArmParameters:

@@ -710,7 +710,7 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
     >>> from flexctl import ArmParameters, FlexibleArm
     >>> from flexctl.fmu import arm_data_parts
     >>> [part.size for part in arm_data_parts(FlexibleArm(ArmParameters(model="first_order")))]
-    [36, 36, 144, 6, 2, 4, 4, 4, 2, 2, 1, 36, 12, 2, 2, 4, 16, 1]
+    [36, 36, 144, 6, 2, 4, 4, 4, 2, 2, 1, 36, 12, 2, 2, 4, 16, 1, 1, 2, 36, 2, 32, 32, 64, 128, 8, 1, 2, 64, 64, 32]
     """
     p, nq, nl, nd = arm.params, arm.n_q, arm.n_links, arm.n_delta
     cat = lambda xs: np.concatenate([np.asarray(x, dtype=float) for x in xs])  # noqa: E731

@@ -742,15 +742,15 @@ def _check_engine_supports(arms: list[ArmParameters]) -> None:
     """Refuse arms the compiled engine cannot run (rather than run another model).
 
     The engine says which it runs through `flexctl.engine.supports`: any
-    links and modes, both kinetic energies, not (yet) the foreshortened field.
+    links and modes, both kinetic energies, the foreshortened field and
+    the curvature energy.
     """
     from . import engine
 
     for p in arms:
         if not engine.supports(p):
-            what = " with foreshortening" if getattr(p, "foreshortening", False) else ""
             raise ValueError(f"backend 'c': the compiled engine of this build does not run a {p.n_links}-link "
-                             f"arm with model {p.model!r}{what}; use backend='numpy' (the batched Python model)")
+                             f"arm with model {p.model!r}; use backend='numpy' (the batched Python model)")
 
 
 def _true_arm(arm: Any) -> FlexibleArm:

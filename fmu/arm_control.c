@@ -148,13 +148,18 @@ static double ctrl_fuzzy_gain(double s, double k_max, double phi, const double c
     return k_max * y;
 }
 
-/* BatchedArm.nonlinear_forces: n = h + D q' + K q + [f(theta'); 0]. */
+/* BatchedArm.nonlinear_forces: n = h + D q' + K q (+ dV4/dq) + [f(theta'); 0]. */
 static void ctrl_nonlinear_forces(const ArmModel *m, const double q[NQ], const double dq[NQ], double n[NQ])
 {
     double h[NQ], f[NL];
     int i;
     arm_bias_forces(m, q, dq, h);
     for (i = 0; i < NQ; i++) n[i] = h[i] + m->Dd[i] * dq[i] + m->d->Kd[i] * q[i];
+    if (m->d->curv != 0.0) {
+        double fc[NQ];
+        arm_curvature_force(m, q, fc);
+        for (i = NL; i < NQ; i++) n[i] += fc[i];
+    }
     if (m->has_friction) {
         arm_friction(m, dq, f);
         for (i = 0; i < NL; i++) n[i] += f[i];

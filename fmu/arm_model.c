@@ -767,6 +767,11 @@ static inline void curvature_force(const ArmData *d, const double *q, const doub
     }
 }
 
+void arm_curvature_force(const ArmModel *m, const double q[NQ], double f[NQ])
+{
+    curvature_force(m->d, q, NULL, f, NULL, 0);
+}
+
 /* ------------------------------------------------------------------ lanes
  * The model functions below evaluate W independent points ("lanes", W <= ARM_LANES, each with
  * its own ArmModel) side by side: arrays are entry-major, a[i * W + l] is entry i of lane l, and

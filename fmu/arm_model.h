@@ -143,7 +143,9 @@ void arm_mass_matrix(const ArmModel *m, const double q[ARM_NQ], double B[ARM_NQ 
 void arm_bias_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ], double h[ARM_NQ]);
 /* Joint friction: viscous * w + coulomb * tanh(w / coulomb_velocity), w = dq[0..NL-1]. */
 void arm_friction(const ArmModel *m, const double dq[ARM_NQ], double f[ARM_NL]);
-/* rhs = Q u - h - D dq - K q - f, with u = tau + d (ARM_NL entries). */
+/* dV4/dq of the curvature energy (flexctl.bending; zero on the angles), all zero unless ArmData.curv. */
+void arm_curvature_force(const ArmModel *m, const double q[ARM_NQ], double f[ARM_NQ]);
+/* rhs = Q u - h - D dq - K q - dV4/dq - f, with u = tau + d (ARM_NL entries). */
 void arm_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ],
                 const double u[ARM_NL], double rhs[ARM_NQ]);
 /* Solve B(q) ddq = arm_forces(...) by Cholesky. ddq is written only on ARM_OK. */

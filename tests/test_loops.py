@@ -272,10 +272,22 @@ def test_joint_trajectory_is_eq41_per_joint():
         np.testing.assert_array_equal(np.array([pos[i], vel[i], acc[i]]), [r[0] for r in one])
 
 
-def test_the_engine_is_not_asked_to_run_a_model_it_does_not_have():
-    T = np.arange(0, 0.01, TS)
-    short = flexctl.ArmParameters(model="exact", foreshortening=True)     # Python only for now
-    with pytest.raises(ValueError, match="backend 'c'.*2-link arm with model 'exact' with foreshortening.*numpy"):
-        simulate_batch(smc(), T, np.zeros((2, T.size)), arm=short)
-    ok = simulate_batch(smc(), T, np.zeros((2, T.size)), arm=short, backend="numpy")
-    assert ok.status == ["ok"]
+@pytest.mark.parametrize("arm", [flexctl.ArmParameters(model="exact", foreshortening=True, curvature=True),
+                                 flexctl.ArmParameters(n_links=3, n_modes=(2, 1, 3), foreshortening=True,
+                                                       curvature=True, mp=0.05)], ids=["2x2", "2x1x3"])
+def test_the_engine_runs_the_foreshortened_arm_with_curvature_as_numpy_does(arm):
+    """The compiled engine's closed loop (true plant and controller model: exact + foreshortening +
+    curvature) equals the batched Python model's to 1e-9 on a 0.3 s move with a disturbance."""
+    T = np.arange(0, 0.3, TS)
+    n = arm.n_links
+    move = dict(theta0=[0.0] * n, thetaF=[0.2] * n, tf=[0.3] * n)
+    d = np.zeros((n, T.size))
+    d[0] = 0.5 * np.sin(40 * T)
+    ctrl = smc(arm, dt=TS)
+    c = simulate_batch(ctrl, T, d, arm=arm, **move)
+    p = simulate_batch(ctrl, T, d, arm=arm, backend="numpy", **move)
+    assert c.status == p.status == ["ok"]
+    assert np.max(np.abs(c.tip_deflection)) > 1e-3           # the links do bend
+    np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(c.tip_deflection, p.tip_deflection, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(c.tau, p.tau, rtol=1e-9, atol=1e-9)
