@@ -2,7 +2,8 @@
 
 The two-link first-order FMU of the paper is tested by test_fmu.py and the
 other test_fmu_*.py files; here: a three-link arm with 1, 2 and 3 modes per
-link and a two-link arm with the exact model. The FMU validates, its
+link, the same arm foreshortened and with the curvature energy, and a
+two-link arm with the exact model. The FMU validates, its
 variables are the plant's signals and the arm's parameters, an fmpy
 simulation with driven torques equals the Python plant (`FlexibleArm`,
 scipy DOP853) to 1e-9, and its directional derivatives equal differences of
@@ -30,6 +31,8 @@ pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc
 
 THREE = ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3), mp=0.05, zeta2=0.02, viscous3=0.01)
 TWO_EXACT = ArmParameters(model="exact")
+THREE_FC = THREE.replace(foreshortening=True, curvature=True)      # the C twin of both second-order terms
+ARMS = {"3-2": THREE, "3-3": THREE, "3fc-2": THREE_FC, "2x-2": TWO_EXACT}
 STOP, H, HOLD = 1.5, 1e-3, 0.1   # horizon, communication step, input hold [s]
 
 
@@ -38,13 +41,13 @@ def fmus(tmp_path_factory):
     """FMI 2 and 3 FMUs of the three-link arm and FMI 2 of the exact two-link arm, with extracted copies."""
     d = tmp_path_factory.mktemp("fmu_n")
     out = {}
-    for key, p, v in (("3-2", THREE, 2), ("3-3", THREE, 3), ("2x-2", TWO_EXACT, 2)):
+    for key, p, v in (("3-2", THREE, 2), ("3-3", THREE, 3), ("3fc-2", THREE_FC, 2), ("2x-2", TWO_EXACT, 2)):
         path = build(d / f"arm{key}.fmu", p, fmi_version=v)
         out[key] = (path, Path(extract(path, unzipdir=d / f"x{key}")))
     return out
 
 
-@pytest.mark.parametrize("key", ["3-2", "3-3", "2x-2"])
+@pytest.mark.parametrize("key", ["3-2", "3-3", "3fc-2", "2x-2"])
 def test_fmu_validates(fmus, key):
     assert validate_fmu(str(fmus[key][0])) == []
 
@@ -84,19 +87,20 @@ def _python_reference(p: ArmParameters, tk: np.ndarray, uk: np.ndarray) -> dict:
     return {name: ys[:, i] for i, name in enumerate(names)}
 
 
-@pytest.mark.parametrize("key", ["3-2", "3-3"])
+@pytest.mark.parametrize("key", ["3-2", "3-3", "3fc-2"])
 def test_simulate_fmu_matches_python_plant(fmus, key):
-    tk = np.arange(round(STOP / HOLD)) * HOLD
+    stop = 0.6 if key == "3fc-2" else STOP      # the foreshortened Python reference is ~4x slower
+    tk = np.arange(round(stop / HOLD)) * HOLD
     uk = _held_torques(tk)
     t_tab = np.ravel(np.column_stack([tk, tk + HOLD - H]))   # held inputs (fmpy samples at multiples of H)
     table = np.zeros(t_tab.size, dtype=[("time", float)] + [(f"tau[{i}]", float) for i in range(3)])
     table["time"] = t_tab
     for i in range(3):
         table[f"tau[{i}]"] = np.repeat(uk[i], 2)
-    res = simulate_fmu(str(fmus[key][0]), stop_time=STOP, output_interval=H, input=table,
+    res = simulate_fmu(str(fmus[key][0]), stop_time=stop, output_interval=H, input=table,
                        relative_tolerance=1e-12, start_values={"solver_atol": 1e-15})
-    ref = _python_reference(THREE, tk, uk)
-    times = np.append(tk, STOP)
+    ref = _python_reference(ARMS[key], tk, uk)
+    times = np.append(tk, stop)
     idx = np.searchsorted(res["time"], times - 1e-9)
     assert np.allclose(res["time"][idx], times, atol=1e-9)
     got = res[idx]
@@ -104,15 +108,15 @@ def test_simulate_fmu_matches_python_plant(fmus, key):
         assert np.abs(got[name] - ref[name]).max() < 1e-9, name
     for name in ("tip_deflection[0]", "tip_deflection[1]", "tip_deflection[2]"):
         assert np.abs(got[name] - ref[name]).max() < 1e-9 * np.abs(ref[name]).max(), name
-    assert np.abs(ref["theta[0]"]).max() > 0.05 and np.abs(ref["tip_deflection[2]"]).max() > 1e-4   # it moved
+    assert np.abs(ref["theta[0]"]).max() > 0.02 and np.abs(ref["tip_deflection[2]"]).max() > 1e-4   # it moved
 
 
-@pytest.mark.parametrize("key", ["3-2", "3-3"])
+@pytest.mark.parametrize("key", ["3-2", "3-3", "3fc-2"])
 def test_directional_derivatives_match_differences_of_the_python_plant(fmus, key):
     """fmiXGetDirectionalDerivative (forward mode in C) against central differences of arm_plant()."""
     version = int(key[-1])
     friction = {"viscous1": 0.1, "coulomb3": 0.02, "coulomb_velocity": 0.05}
-    p = THREE.replace(**friction)
+    p = ARMS[key].replace(**friction)
     plant = arm_plant(p)
     sig = plant_signals(p.n_modes, 3)
     rng = np.random.default_rng(4)
@@ -123,7 +127,7 @@ def test_directional_derivatives_match_differences_of_the_python_plant(fmus, key
     check_directional_derivatives(s, plant, sig, x, u, version)
 
 
-@pytest.mark.parametrize("key", ["3-2", "3-3"])
+@pytest.mark.parametrize("key", ["3-2", "3-3", "3fc-2"])
 def test_dependencies_match_the_binary_both_ways(fmus, key):
     """Continuous-time mode: perturbing each state and input changes exactly the unknowns the XML lists."""
     from test_fmu_dependencies import Model, measure, xml_dependencies
