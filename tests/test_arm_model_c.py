@@ -1,6 +1,7 @@
 """The C model (fmu/arm_model.c) against its specification, flexctl.arm / flexctl.kinetics.
 
-Both kinetic energies, two and three links, uniform and per-link mode counts:
+Both kinetic energies, the foreshortened field and the curvature energy, two
+and three links, uniform and per-link mode counts:
 B, h, the right-hand side and the outputs of C equal Python to 1e-12 of each
 quantity's scale on random states; the C tangents (the FMU's directional
 derivatives) equal central differences of the C functions; lanes of mixed
@@ -28,7 +29,24 @@ CASES = [
     ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3), mp=0.05),
     ArmParameters.uniform(3, model="exact", n_modes=2, Jp=2e-3),
 ]
-IDS = [f"{p.model}-{'x'.join(map(str, p.modes_per_link))}" for p in CASES]
+#: The second-order terms: foreshortening (fs) and the curvature energy (curv), 1 to 4 modes.
+SECOND_ORDER = [
+    ArmParameters(model="exact", foreshortening=True),
+    ArmParameters(model="exact", n_modes=(1, 4), foreshortening=True, mp=0.2, Jp=1e-3),
+    ArmParameters(model="exact", n_modes=(3, 1), curvature=True),
+    ArmParameters(model="exact", foreshortening=True, curvature=True, mp=0.1),
+    ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3), mp=0.05, foreshortening=True, curvature=True),
+    ArmParameters(n_links=3, model="exact", n_modes=(4, 2, 1), foreshortening=True, curvature=True, Jp=2e-3),
+]
+CASES += SECOND_ORDER
+
+
+def _id(p):
+    return "-".join([p.model, "x".join(map(str, p.modes_per_link))] + ["fs"] * p.foreshortening
+                    + ["curv"] * p.curvature)
+
+
+IDS = [_id(p) for p in CASES]
 
 
 class _C:
@@ -135,17 +153,21 @@ def test_tangents_equal_central_differences(p):
     c = _C(p)
     arm, N = c.arm, c.N
     rng = np.random.default_rng(11)
-    for _ in range(3):
-        q, dq, u = _state(rng, arm)
-        tq, tdq, tu = _state(rng, arm)
-        tu = rng.normal(size=2 * c.nl)
-        x, tx = np.r_[q, dq], np.r_[tq, tdq]
-        _close(c.mass(q, tq), _central(c.mass, q, tq), 1e-8, "dB")
-        fd_h = _central(lambda z: c.bias(z[:N], z[N:]), x, tx)
-        _close(c.bias(q, dq, tq, tdq), fd_h, 1e-8, "dh")
-        fd_rhs = _central(lambda z: c.rhs(z[:2 * N], z[2 * N:]), np.r_[x, u], np.r_[tx, tu])
-        _close(c.rhs(x, u, tx, tu), fd_rhs, 1e-7, "drhs")      # the differences lose cond(B) eps / 1e-4
-        _close(c.outputs(x, tx), _central(c.outputs, x, tx), 1e-8, "dy")
+    # the differences of the rhs lose cond(B) eps / eps_fd: up to 7e-8 at eps_fd = 1e-4 for 4 modes (plain
+    # exact alike), so the second-order cases difference at 1e-3 (truncation ~ 1e-12)
+    eps = 1e-3 if p in SECOND_ORDER else 1e-4
+    for scale in (1.0, 10.0) if p in SECOND_ORDER else (1.0,):
+        for _ in range(3):
+            q, dq, u = _state(rng, arm, scale)
+            tq, tdq, tu = _state(rng, arm)
+            tu = rng.normal(size=2 * c.nl)
+            x, tx = np.r_[q, dq], np.r_[tq, tdq]
+            _close(c.mass(q, tq), _central(c.mass, q, tq), 1e-8, "dB")
+            fd_h = _central(lambda z: c.bias(z[:N], z[N:]), x, tx)
+            _close(c.bias(q, dq, tq, tdq), fd_h, 1e-8, "dh")
+            fd_rhs = _central(lambda z: c.rhs(z[:2 * N], z[2 * N:]), np.r_[x, u], np.r_[tx, tu], eps)
+            _close(c.rhs(x, u, tx, tu), fd_rhs, 1e-7, "drhs")
+            _close(c.outputs(x, tx), _central(c.outputs, x, tx), 1e-8, "dy")
 
 
 def test_tangents_are_linear_in_the_direction():
@@ -163,14 +185,18 @@ def test_tangents_are_linear_in_the_direction():
 
 
 def test_lanes_of_mixed_models_equal_single_evaluations_bit_for_bit():
-    params = [ArmParameters(model="first_order"), ArmParameters(model="exact"),
+    params = [ArmParameters(model="first_order"),
+              ArmParameters(model="exact", foreshortening=True, curvature=True, mp=0.1, zeta2=0.05),
               ArmParameters(model="exact", mp=0.3, zeta2=0.05, viscous1=0.02, coulomb2=0.01),
-              ArmParameters(model="first_order", mp=0.2)]
-    cs = [_C(p) for p in params]
-    lib, N = cs[0].lib, cs[0].N
+              ArmParameters(model="first_order", mp=0.2),
+              ArmParameters(model="exact", foreshortening=True, viscous2=0.01)]
+    every = [_C(p) for p in params]
+    lib, N = every[0].lib, every[0].N
+    assert all(c.lib is lib for c in every)
     rng = np.random.default_rng(2)
-    states = [_state(rng, c.arm) for c in cs]
-    for W in (1, 2, 3, 4):
+    all_states = [_state(rng, c.arm, 5.0) for c in every]
+    for W, first in [(W, 0) for W in (1, 2, 3, 4)] + [(2, 3), (4, 1)]:
+        cs, states = every[first:first + W], all_states[first:first + W]
         data = np.ascontiguousarray(np.stack([c.data for c in cs[:W]]))
         pp = np.ascontiguousarray(np.stack([c.p for c in cs[:W]]))
         x = np.ascontiguousarray(np.stack([np.r_[q, dq] for q, dq, _ in states[:W]], axis=1))
@@ -211,9 +237,46 @@ def test_c_plant_for_three_links_equals_flexible_arm():
     assert isinstance(plant.lib, ctypes.CDLL)
 
 
-def test_the_c_model_refuses_the_foreshortened_field_it_does_not_implement():
-    """No silent substitution: CPlant, the engine's data and the FMU builder all go through arm_data_parts."""
-    short = ArmParameters(model="exact", foreshortening=True)
-    for make in (CPlant, pack_arm):
-        with pytest.raises(ValueError, match="foreshortening = True is not implemented by the C model"):
-            make(short)
+@pytest.mark.parametrize("p", SECOND_ORDER, ids=[_id(p) for p in SECOND_ORDER])
+def test_c_equals_python_at_deflections_up_to_20_percent(p):
+    """B, h, ddq, outputs and link tips at tip deflections of 10 to 20 % of each link."""
+    c = _C(p)
+    arm, nl = c.arm, c.nl
+    rng = np.random.default_rng(7)
+    done = 0
+    while done < 4:
+        q, dq, u = _state(rng, arm, 14.0)
+        ratio = np.max(np.abs(arm.tip_deflections(q)) / arm._lengths)
+        if not 0.1 <= ratio <= 0.2:
+            continue
+        done += 1
+        _close(c.mass(q), arm.mass_matrix(q), 1e-13, "B")
+        _close(c.bias(q, dq), arm.bias_forces(q, dq), 1e-13, "h")
+        x = np.r_[q, dq]
+        B = arm.mass_matrix(q)
+        _close(c.rhs(x, u)[c.N:], arm.forward_dynamics(q, dq, u[:nl], u[nl:]),
+               max(1e-12, 2e-16 * np.linalg.cond(B)), "ddq")
+        y = c.outputs(x)
+        _close(y, _outputs(arm, x, c.N), 1e-14, "y")
+        _close(y[2 * c.N:2 * c.N + 2], arm.link_tips(q)[-1], 1e-14, "tip")
+
+
+def test_one_library_runs_every_model_kind_with_the_second_order_terms_where_they_belong():
+    """The flags are run-time members: at rest the foreshortened B is the exact one (the shortening is
+    second order), bent it differs at O(delta^2); the curvature energy changes only the elastic force,
+    by Python's dV4/dq; CPlant runs them."""
+    exact, fs, fsc = (_C(ArmParameters(model="exact", **kw)) for kw in
+                      ({}, {"foreshortening": True}, {"foreshortening": True, "curvature": True}))
+    assert exact.lib is fs.lib is fsc.lib
+    zero = np.zeros(exact.N)
+    _close(fs.mass(zero), exact.mass(zero), 1e-14, "B at rest")
+    q, dq, u = _state(np.random.default_rng(1), fs.arm, 10.0)
+    gap = np.max(np.abs(fs.mass(q) - exact.mass(q)))
+    assert 1e-8 * np.max(np.abs(exact.mass(q))) < gap < 5e-2 * np.max(np.abs(exact.mass(q)))
+    x = np.r_[q, dq]
+    B = fs.arm.mass_matrix(q)
+    extra = fsc.rhs(x, u)[fs.N:] - fs.rhs(x, u)[fs.N:]
+    _close(extra, -np.linalg.solve(B, fsc.arm.curvature.force(q)), 1e-9, "curvature's acceleration")
+    assert np.max(np.abs(extra)) > 1e-6 * np.max(np.abs(fs.rhs(x, u)))
+    plant = CPlant(fsc.arm.params)
+    _close(plant.rhs(x, u)[fs.N:], fsc.arm.forward_dynamics(q, dq, u[:2], u[2:]), 1e-12, "CPlant ddq")
