@@ -1,4 +1,4 @@
-"""C model benchmarks: one right-hand-side call of ``fmu/arm_model.c``, exact vs first-order model.
+"""C model benchmarks: one right-hand-side call of ``fmu/arm_model.c``, every model kind vs first order.
 
 One ``arm_rhs`` call is B(q), h(q, q'), the elastic and damping forces and
 the Cholesky solve. It is timed inside C (``arm_flat_rhs_time``: a loop of
@@ -52,8 +52,10 @@ def run(repeats: int) -> list[Row]:
 
     cases = [ArmParameters(model="first_order"), ArmParameters(model="exact"),
              ArmParameters(n_links=3, model="exact", n_modes=2),
-             ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3))]
-    first, exact, three, mixed = rhs_times(cases, repeats)
+             ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3)),
+             ArmParameters(model="exact", foreshortening=True),
+             ArmParameters(model="exact", foreshortening=True, curvature=True)]
+    first, exact, three, mixed, fs, fsc = rhs_times(cases, repeats)
     load = "load avg {:.2f}".format(os.getloadavg()[0])
     return [
         Row("C arm_rhs call, first-order model, 2 links x 2 modes", first, "ns", None, note=load),
@@ -62,4 +64,10 @@ def run(repeats: int) -> list[Row]:
             note="same run, cases interleaved"),
         Row("C arm_rhs call, exact model, 3 links x 2 modes", three, "ns", None),
         Row("C arm_rhs call, exact model, 3 links x (1, 2, 3) modes", mixed, "ns", None),
+        Row("C arm_rhs call, exact + foreshortening, 2 links x 2 modes", fs, "ns", None),
+        Row("C arm_rhs call, exact + foreshortening + curvature, 2 links x 2 modes", fsc, "ns", None),
+        Row("  exact + fs / first-order cost, 2 links x 2 modes", fs / first, "x", None,
+            note="same run, cases interleaved"),
+        Row("  exact + fs + curv / first-order cost, 2 links x 2 modes", fsc / first, "x", None,
+            note="same run, cases interleaved"),
     ]
