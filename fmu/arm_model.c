@@ -11,6 +11,14 @@
 #include "arm_model.h"
 #include "arm_data.h"
 
+/* Functions whose copies for constant arguments (mode counts, the tangent flag) must be made: GCC and
+ * clang do not inline the per-point sums on their own (2.1 vs 1.3 us per foreshortened arm_rhs). */
+#if defined(__GNUC__)
+#define ARM_ALWAYS_INLINE __attribute__((always_inline)) inline
+#else
+#define ARM_ALWAYS_INLINE inline
+#endif
+
 #define NQ ARM_NQ
 #define ND ARM_ND
 #define NL ARM_NL
@@ -256,60 +264,113 @@ typedef struct {
     double m, Ur, Ui, Q, Y[ND], Vs[ND], P[ND], M[ND * ND];
 } ShortMassSums;
 
-static inline void short_mass_sums(const ArmData *d, const double *q, const double *tq, int i,
-                                   ShortMassSums *S, ShortMassSums *tS, const int T)
+/* The per-point sums of link i for B (and their tangents if T), for its n = link_nm[i] modes (a
+ * constant in the copies of short_mass_sums, so that the loops over the modes unroll). The sums are
+ * local until the end: stores through S could alias the tables. */
+static ARM_ALWAYS_INLINE void short_mass_sums_n(const ArmData *d, const double *q, const double *tq, const int i,
+                                     ShortMassSums *S, ShortMassSums *tS, const int T, const int n)
 {
-    const int n = link_nm[i], o = link_off[i], np = (int)d->quad_n[i];
+    const int o = link_off[i], np = (int)d->quad_n[i];
+    const double *qx = d->qx + i * ARM_QUAD_POINTS, *qrw = d->qrw + i * ARM_QUAD_POINTS;
+    double dl[ND], tdl[ND], m = 0.0, Ur = 0.0, Ui = 0.0, Q = 0.0, tUr = 0.0, tUi = 0.0, tQ = 0.0;
+    double Y[ND], Vs[ND], P[ND], M[ND * ND], tY[ND], tP[ND], tM[ND * ND];
     int g, a, b;
-    S->m = S->Ur = S->Ui = S->Q = 0.0;
-    if (T) tS->Ur = tS->Ui = tS->Q = 0.0;
     for (a = 0; a < n; a++) {
-        S->Y[a] = S->Vs[a] = S->P[a] = 0.0;
-        if (T) tS->Y[a] = tS->P[a] = 0.0;
-        for (b = 0; b < n; b++) {
-            S->M[a * n + b] = 0.0;
-            if (T) tS->M[a * n + b] = 0.0;
-        }
+        dl[a] = q[o + a];
+        tdl[a] = T ? tq[o + a] : 0.0;
+        Y[a] = Vs[a] = P[a] = tY[a] = tP[a] = 0.0;
+        for (b = 0; b < n; b++) M[a * n + b] = tM[a * n + b] = 0.0;
     }
     for (g = 0; g < np; g++) {
         const double *H = d->qH + g * ARM_NDD + link_sq[i], *ph = d->qphi + g * ND + (o - NL);
-        const double rw = d->qrw[i * ARM_QUAD_POINTS + g];
-        double Hd[ND], tHd[ND], ur, ui = 0.0, tur = 0.0, tui = 0.0;
-        link_block_apply(H, q, i, Hd);
-        ur = d->qx[i * ARM_QUAD_POINTS + g] - 0.5 * link_vec_dot(q, Hd, i);
-        for (a = 0; a < n; a++) ui += ph[a] * q[o + a];
-        if (T) {
-            link_block_apply(H, tq, i, tHd);
-            tur = -link_vec_dot(tq, Hd, i);
-            for (a = 0; a < n; a++) tui += ph[a] * tq[o + a];
-        }
-        S->m += rw;
-        S->Ur += rw * ur;
-        S->Ui += rw * ui;
-        S->Q += rw * (ur * ur + ui * ui);
-        if (T) {
-            tS->Ur += rw * tur;
-            tS->Ui += rw * tui;
-            tS->Q += rw * (2.0 * (ur * tur + ui * tui));
+        const double rw = qrw[g];
+        double Hd[ND], tHd[ND], s = 0.0, ts = 0.0, ur, ui = 0.0, tur, tui = 0.0;
+        for (a = 0; a < n; a++) {
+            double v = 0.0, tv = 0.0;
+            for (b = 0; b < n; b++) {
+                v += H[a * n + b] * dl[b];
+                if (T) tv += H[a * n + b] * tdl[b];
+            }
+            Hd[a] = v;
+            tHd[a] = tv;
         }
         for (a = 0; a < n; a++) {
-            S->Y[a] += rw * Hd[a];
-            S->Vs[a] += rw * ph[a];
-            S->P[a] += rw * (ur * ph[a] + ui * Hd[a]);
+            s += dl[a] * Hd[a];
+            ui += ph[a] * dl[a];
             if (T) {
-                tS->Y[a] += rw * tHd[a];
-                tS->P[a] += rw * (tur * ph[a] + tui * Hd[a] + ui * tHd[a]);
+                ts += tdl[a] * Hd[a];
+                tui += ph[a] * tdl[a];
+            }
+        }
+        ur = qx[g] - 0.5 * s;
+        tur = -ts;
+        m += rw;
+        Ur += rw * ur;
+        Ui += rw * ui;
+        Q += rw * (ur * ur + ui * ui);
+        if (T) {
+            tUr += rw * tur;
+            tUi += rw * tui;
+            tQ += rw * (2.0 * (ur * tur + ui * tui));
+        }
+        for (a = 0; a < n; a++) {
+            Y[a] += rw * Hd[a];
+            Vs[a] += rw * ph[a];
+            P[a] += rw * (ur * ph[a] + ui * Hd[a]);
+            if (T) {
+                tY[a] += rw * tHd[a];
+                tP[a] += rw * (tur * ph[a] + tui * Hd[a] + ui * tHd[a]);
             }
             for (b = 0; b < n; b++) {
-                S->M[a * n + b] += rw * (ph[a] * ph[b] + Hd[a] * Hd[b]);
-                if (T) tS->M[a * n + b] += rw * (tHd[a] * Hd[b] + Hd[a] * tHd[b]);
+                M[a * n + b] += rw * (ph[a] * ph[b] + Hd[a] * Hd[b]);
+                if (T) tM[a * n + b] += rw * (tHd[a] * Hd[b] + Hd[a] * tHd[b]);
             }
+        }
+    }
+    S->m = m;
+    S->Ur = Ur;
+    S->Ui = Ui;
+    S->Q = Q;
+    if (T) {
+        tS->Ur = tUr;
+        tS->Ui = tUi;
+        tS->Q = tQ;
+    }
+    for (a = 0; a < n; a++) {
+        S->Y[a] = Y[a];
+        S->Vs[a] = Vs[a];
+        S->P[a] = P[a];
+        if (T) {
+            tS->Y[a] = tY[a];
+            tS->P[a] = tP[a];
+        }
+        for (b = 0; b < n; b++) {
+            S->M[a * n + b] = M[a * n + b];
+            if (T) tS->M[a * n + b] = tM[a * n + b];
         }
     }
 }
 
+static ARM_ALWAYS_INLINE void short_mass_sums(const ArmData *d, const double *q, const double *tq, int i,
+                                   ShortMassSums *S, ShortMassSums *tS, const int T)
+{
+    switch (link_nm[i]) {
+    case 1: short_mass_sums_n(d, q, tq, i, S, tS, T, 1); break;
+#if ARM_ND >= 2     /* no copy for more modes than the arrays hold */
+    case 2: short_mass_sums_n(d, q, tq, i, S, tS, T, 2); break;
+#endif
+#if ARM_ND >= 3
+    case 3: short_mass_sums_n(d, q, tq, i, S, tS, T, 3); break;
+#endif
+#if ARM_ND >= 4
+    case 4: short_mass_sums_n(d, q, tq, i, S, tS, T, 4); break;
+#endif
+    default: short_mass_sums_n(d, q, tq, i, S, tS, T, link_nm[i]);
+    }
+}
+
 /* B of the foreshortened field (lower triangle if `lower`) and, if T, its tangent tB (full). */
-static inline void short_mass(const ArmData *d, const Frames *Fp, const Frames *tFp, const double *q,
+static ARM_ALWAYS_INLINE void short_mass(const ArmData *d, const Frames *Fp, const Frames *tFp, const double *q,
                               const double *tq, double *B, double *tB, const int lower, const int T)
 {
     const Frames *F = Fp, *tF = T ? tFp : Fp;
@@ -322,7 +383,7 @@ static inline void short_mass(const ArmData *d, const Frames *Fp, const Frames *
         const double *Jr = F->Jre[i], *Ji = F->Jim[i], *tJr = tF->Jre[i], *tJi = tF->Jim[i];
         const double zr = F->zr[i], zi = F->zi[i], tzr = T ? tF->zr[i] : 0.0, tzi = T ? tF->zi[i] : 0.0;
         const int n = link_nm[i], o = link_off[i];
-        ShortMassSums S, tS = {0};
+        ShortMassSums S = {0}, tS = {0};
         double cr[NQ], ci[NQ], tcr[NQ], tci[NQ], P[NQ], tP[NQ], mo;
         short_mass_sums(d, q, tq, i, &S, &tS, T);
         mo = S.m + d->hub[i];
@@ -396,75 +457,135 @@ typedef struct {
     double m, Ur, Ui, Nr, Ni, Tsc, Y[ND], Vs[ND], R[ND];
 } ShortBiasSums;
 
-static inline void short_bias_sums(const ArmData *d, const double *q, const double *dq, const double *tq,
-                                   const double *tdq, int i, double w, double tw, ShortBiasSums *S,
-                                   ShortBiasSums *tS, const int T)
+/* The per-point sums of link i for h (and their tangents if T), at frame rate w (tw); n as in
+ * short_mass_sums_n. */
+static ARM_ALWAYS_INLINE void short_bias_sums_n(const ArmData *d, const double *q, const double *dq, const double *tq,
+                                     const double *tdq, const int i, const double w, const double tw,
+                                     ShortBiasSums *S, ShortBiasSums *tS, const int T, const int n)
 {
-    const int n = link_nm[i], o = link_off[i], np = (int)d->quad_n[i];
-    int g, a;
-    S->m = S->Ur = S->Ui = S->Nr = S->Ni = S->Tsc = 0.0;
-    if (T) tS->Ur = tS->Ui = tS->Nr = tS->Ni = tS->Tsc = 0.0;
+    const int o = link_off[i], np = (int)d->quad_n[i];
+    const double *qx = d->qx + i * ARM_QUAD_POINTS, *qrw = d->qrw + i * ARM_QUAD_POINTS;
+    double dl[ND], ddl[ND], tdl[ND], tddl[ND], Y[ND], Vs[ND], R[ND], tY[ND], tR[ND];
+    double m = 0.0, Ur = 0.0, Ui = 0.0, Nr = 0.0, Ni = 0.0, Tsc = 0.0;
+    double tUr = 0.0, tUi = 0.0, tNr = 0.0, tNi = 0.0, tTsc = 0.0;
+    int g, a, b;
     for (a = 0; a < n; a++) {
-        S->Y[a] = S->Vs[a] = S->R[a] = 0.0;
-        if (T) tS->Y[a] = tS->R[a] = 0.0;
+        dl[a] = q[o + a];
+        ddl[a] = dq[o + a];
+        tdl[a] = T ? tq[o + a] : 0.0;
+        tddl[a] = T ? tdq[o + a] : 0.0;
+        Y[a] = Vs[a] = R[a] = tY[a] = tR[a] = 0.0;
     }
     for (g = 0; g < np; g++) {
         const double *H = d->qH + g * ARM_NDD + link_sq[i], *ph = d->qphi + g * ND + (o - NL);
-        const double rw = d->qrw[i * ARM_QUAD_POINTS + g];
-        double Hd[ND], Hdd[ND], tHd[ND], tHdd[ND], ur, ui = 0.0, pd = 0.0, hdd, ddHdd, nr, ni;
-        double tur = 0.0, tui = 0.0, tpd = 0.0, thdd = 0.0, tddHdd = 0.0, tnr = 0.0, tni = 0.0;
-        link_block_apply(H, q, i, Hd);
-        link_block_apply(H, dq, i, Hdd);
-        ur = d->qx[i * ARM_QUAD_POINTS + g] - 0.5 * link_vec_dot(q, Hd, i);
+        const double rw = qrw[g];
+        double Hd[ND], Hdd[ND], tHd[ND], s = 0.0, ui = 0.0, pd = 0.0, hdd = 0.0, ddHdd = 0.0;
+        double ur, nr, ni, tur = 0.0, tui = 0.0, tpd = 0.0, thdd = 0.0, tddHdd = 0.0, tnr = 0.0, tni = 0.0;
         for (a = 0; a < n; a++) {
-            ui += ph[a] * q[o + a];
-            pd += ph[a] * dq[o + a];
+            double v = 0.0, vd = 0.0, tv = 0.0;
+            for (b = 0; b < n; b++) {
+                v += H[a * n + b] * dl[b];
+                vd += H[a * n + b] * ddl[b];
+                if (T) tv += H[a * n + b] * tdl[b];
+            }
+            Hd[a] = v;
+            Hdd[a] = vd;
+            tHd[a] = tv;
         }
-        hdd = link_vec_dot(dq, Hd, i);          /* delta'^T H delta */
-        ddHdd = link_vec_dot(dq, Hdd, i);       /* delta'^T H delta' */
+        for (a = 0; a < n; a++) {
+            s += dl[a] * Hd[a];
+            ui += ph[a] * dl[a];
+            pd += ph[a] * ddl[a];
+            hdd += ddl[a] * Hd[a];          /* delta'^T H delta */
+            ddHdd += ddl[a] * Hdd[a];       /* delta'^T H delta' */
+        }
+        ur = qx[g] - 0.5 * s;
         /* n = -w^2 u + 2 j w u' + u''_0, u' = -delta'^T H delta + j phi.delta', u''_0 = -delta'^T H delta' */
         nr = -w * w * ur - 2.0 * w * pd - ddHdd;
         ni = -w * w * ui - 2.0 * w * hdd;
         if (T) {
-            link_block_apply(H, tq, i, tHd);
-            link_block_apply(H, tdq, i, tHdd);
-            tur = -link_vec_dot(tq, Hd, i);
+            double ts = 0.0, thdd2 = 0.0, tdd2 = 0.0;
             for (a = 0; a < n; a++) {
-                tui += ph[a] * tq[o + a];
-                tpd += ph[a] * tdq[o + a];
+                ts += tdl[a] * Hd[a];
+                tui += ph[a] * tdl[a];
+                tpd += ph[a] * tddl[a];
+                thdd2 += ddl[a] * tHd[a] + tddl[a] * Hd[a];
+                tdd2 += tddl[a] * Hdd[a];
             }
-            thdd = link_vec_dot(dq, tHd, i) + link_vec_dot(tdq, Hd, i);
-            tddHdd = 2.0 * link_vec_dot(tdq, Hdd, i);
+            tur = -ts;
+            thdd = thdd2;
+            tddHdd = 2.0 * tdd2;
             tnr = -2.0 * w * tw * ur - w * w * tur - 2.0 * (tw * pd + w * tpd) - tddHdd;
             tni = -2.0 * w * tw * ui - w * w * tui - 2.0 * (tw * hdd + w * thdd);
         }
-        S->m += rw;
-        S->Ur += rw * ur;
-        S->Ui += rw * ui;
-        S->Nr += rw * nr;
-        S->Ni += rw * ni;
-        S->Tsc += rw * (ur * ni - ui * nr);
+        m += rw;
+        Ur += rw * ur;
+        Ui += rw * ui;
+        Nr += rw * nr;
+        Ni += rw * ni;
+        Tsc += rw * (ur * ni - ui * nr);
         if (T) {
-            tS->Ur += rw * tur;
-            tS->Ui += rw * tui;
-            tS->Nr += rw * tnr;
-            tS->Ni += rw * tni;
-            tS->Tsc += rw * (tur * ni + ur * tni - tui * nr - ui * tnr);
+            tUr += rw * tur;
+            tUi += rw * tui;
+            tNr += rw * tnr;
+            tNi += rw * tni;
+            tTsc += rw * (tur * ni + ur * tni - tui * nr - ui * tnr);
         }
         for (a = 0; a < n; a++) {
-            S->Y[a] += rw * Hd[a];
-            S->Vs[a] += rw * ph[a];
-            S->R[a] += rw * (ph[a] * ni - Hd[a] * nr);
+            Y[a] += rw * Hd[a];
+            Vs[a] += rw * ph[a];
+            R[a] += rw * (ph[a] * ni - Hd[a] * nr);
             if (T) {
-                tS->Y[a] += rw * tHd[a];
-                tS->R[a] += rw * (ph[a] * tni - tHd[a] * nr - Hd[a] * tnr);
+                tY[a] += rw * tHd[a];
+                tR[a] += rw * (ph[a] * tni - tHd[a] * nr - Hd[a] * tnr);
             }
+        }
+    }
+    S->m = m;
+    S->Ur = Ur;
+    S->Ui = Ui;
+    S->Nr = Nr;
+    S->Ni = Ni;
+    S->Tsc = Tsc;
+    if (T) {
+        tS->Ur = tUr;
+        tS->Ui = tUi;
+        tS->Nr = tNr;
+        tS->Ni = tNi;
+        tS->Tsc = tTsc;
+    }
+    for (a = 0; a < n; a++) {
+        S->Y[a] = Y[a];
+        S->Vs[a] = Vs[a];
+        S->R[a] = R[a];
+        if (T) {
+            tS->Y[a] = tY[a];
+            tS->R[a] = tR[a];
         }
     }
 }
 
+static ARM_ALWAYS_INLINE void short_bias_sums(const ArmData *d, const double *q, const double *dq, const double *tq,
+                                   const double *tdq, int i, double w, double tw, ShortBiasSums *S,
+                                   ShortBiasSums *tS, const int T)
+{
+    switch (link_nm[i]) {
+    case 1: short_bias_sums_n(d, q, dq, tq, tdq, i, w, tw, S, tS, T, 1); break;
+#if ARM_ND >= 2     /* no copy for more modes than the arrays hold */
+    case 2: short_bias_sums_n(d, q, dq, tq, tdq, i, w, tw, S, tS, T, 2); break;
+#endif
+#if ARM_ND >= 3
+    case 3: short_bias_sums_n(d, q, dq, tq, tdq, i, w, tw, S, tS, T, 3); break;
+#endif
+#if ARM_ND >= 4
+    case 4: short_bias_sums_n(d, q, dq, tq, tdq, i, w, tw, S, tS, T, 4); break;
+#endif
+    default: short_bias_sums_n(d, q, dq, tq, tdq, i, w, tw, S, tS, T, link_nm[i]);
+    }
+}
+
 /* h of the foreshortened field and, if T, its tangent th along (tq, tdq). */
-static inline void short_bias(const ArmData *d, const Frames *Fp, const Frames *tFp, const double *q,
+static ARM_ALWAYS_INLINE void short_bias(const ArmData *d, const Frames *Fp, const Frames *tFp, const double *q,
                               const double *dq, const double *tq, const double *tdq, double *h, double *th,
                               const int T)
 {
@@ -483,7 +604,7 @@ static inline void short_bias(const ArmData *d, const Frames *Fp, const Frames *
         const double tbr = T ? tzr * a0r + zr * ta0r + tzi * a0i + zi * ta0i : 0.0;
         const double tbi = T ? tzr * a0i + zr * ta0i - tzi * a0r - zi * ta0r : 0.0;
         const int n = link_nm[i], o = link_off[i];
-        ShortBiasSums S, tS = {0};
+        ShortBiasSums S = {0}, tS = {0};
         double Fr, Fi, coef, tcoef = 0.0, Hde[ND], Hedd[ND], pdd, nr, ni, er = F->ex[i], ei = F->we[i];
         short_bias_sums(d, q, dq, tq, tdq, i, w, tw, &S, &tS, T);
         /* the hub and the link's points at Jr_i: F = (m + hub) a0 + z N */
