@@ -7,7 +7,9 @@ super-twisting law with its default gains on the paper's two-link arm
 0.5 m paper links of 2 modes each (exact model; 0 -> (0.1, -0.1, 0.1) rad
 in 1 s: with the two-link arm's gains the three-link chain leaves the
 model's deflection range on the 0.5 rad move). The target of issue 16 is
-a three-link run at most 3 times the two-link one.
+a three-link run at most 3 times the two-link one. The paper's arm is
+also run with the exact model, with the foreshortened field, and with
+the foreshortened field and the curvature energy, beside the first-order run.
 A row whose arm the compiled engine or the laws cannot run yet says why
 instead of a time.
 """
@@ -27,7 +29,11 @@ __all__ = ["ARMS", "run", "sta_run_time"]
 #: the measured arms and their moves (thetaF, tf): the paper's two-link arm, three paper links
 ARMS = {"two-link (paper, first-order)": (ArmParameters(model="first_order"), 0.5, 3.0),
         "three-link (3 x 0.5 m, 2 modes each, exact)": (ArmParameters.uniform(3, model="exact"),
-                                                        (0.1, -0.1, 0.1), 1.0)}
+                                                        (0.1, -0.1, 0.1), 1.0),
+        "two-link (paper, exact)": (ArmParameters(model="exact"), 0.5, 3.0),
+        "two-link (paper, exact + foreshortening)": (ArmParameters(model="exact", foreshortening=True), 0.5, 3.0),
+        "two-link (paper, exact + foreshortening + curvature)": (
+            ArmParameters(model="exact", foreshortening=True, curvature=True), 0.5, 3.0)}
 #: 10 s at 1 kHz
 _T = np.arange(10001) * 1e-3
 
@@ -71,7 +77,11 @@ def run(repeats: int) -> list[Row]:
                             note=f"unavailable: {type(exc).__name__}: {str(exc)[:120]}"))
             continue
         rows.append(Row(f"10 s STA run on the engine, {name}", 1e3 * times[name], "ms", note=f"1 thread, {load}"))
-    two, three = (times.get(k) for k in ARMS)
+    two, three, *kinds = (times.get(k) for k in ARMS)
     if two and three:
         rows.append(Row("  three-link / two-link run time", three / two, "x", 3.0, note=load))
+    for name, t in zip(list(ARMS)[2:], kinds):
+        if two and t:
+            rows.append(Row(f"  {name.split('(paper, ')[1][:-1]} / first-order two-link run time", t / two, "x",
+                            note=load))
     return rows
