@@ -70,7 +70,7 @@ __all__ = [
     "controller_inputs",
     "CONTROLLERS",
     "arm_data_parts",
-    "quadrature_points",
+    "curvature_points",
     "tunable",
     "model_headers",
     "require_compiler",
@@ -557,11 +557,21 @@ def _c_string(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
+def _moment_block_defines(counts: tuple[int, ...]) -> list[str]:
+    """``ARM_NDD``, ``ARM_ND3``, ``ARM_ND4`` (sum of n_i^k) and each link's offset in those blocks."""
+    lines = []
+    for size, offset, k in (("NDD", "SQ", 2), ("ND3", "CUBE", 3), ("ND4", "QUART", 4)):
+        blocks = [n**k for n in counts]
+        starts = np.cumsum([0] + blocks)[:-1]
+        lines += [f"#define ARM_{size} {sum(blocks)}",
+                  f"#define ARM_LINK_{offset}_OFFSET {{" + ", ".join(str(int(o)) for o in starts) + "}"]
+    return lines
+
+
 def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
     counts, nl = p.modes_per_link, p.n_links
     nd, nq = sum(counts), p.n_links + sum(counts)
     offsets = np.cumsum((nl,) + counts)[:-1]
-    sq_offsets = np.cumsum((0,) + tuple(n * n for n in counts))[:-1]
     uniform = len(set(counts)) == 1
     b = lay.blocks
     lines = [
@@ -579,12 +589,10 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
         "/* modes of each link, and the index in q of each link's first modal coordinate */",
         "#define ARM_LINK_MODES {" + ", ".join(map(str, counts)) + "}",
         "#define ARM_LINK_OFFSET {" + ", ".join(str(int(o)) for o in offsets) + "}",
-        "/* quadrature points per link (at most) of the foreshortened field and of the curvature energy,",
-        " * and the n_i x n_i blocks of the field's H tables */",
-        f"#define ARM_QUAD_POINTS {quadrature_points(counts)[0]}",
-        f"#define ARM_CURV_POINTS {quadrature_points(counts)[1]}",
-        f"#define ARM_NDD {sum(n * n for n in counts)}",
-        "#define ARM_LINK_SQ_OFFSET {" + ", ".join(str(int(o)) for o in sq_offsets) + "}",
+        "/* Gauss points per link (at most) of the curvature energy; the blocks of n_i^2, n_i^3 and n_i^4",
+        " * entries of the foreshortened field's moment tables */",
+        f"#define ARM_CURV_POINTS {curvature_points(counts)}",
+        *_moment_block_defines(counts),
         f"#define ARM_NYE {b['OUTPUT'][1]}",
         "#define ARM_OUTPUT_EXTRA_INDEX {" + ", ".join(map(str, lay.extra_output_index)) + "}", "",
         "/* value-reference blocks */",
@@ -617,27 +625,25 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
 
 
 @lru_cache(maxsize=None)
-def quadrature_points(modes_per_link: tuple[int, ...]) -> tuple[int, int]:
-    """The most quadrature points of a link of the foreshortened field and of the curvature energy.
+def curvature_points(modes_per_link: tuple[int, ...]) -> int:
+    """The most Gauss points of a link of the curvature energy, for these mode counts.
 
-    The C model's tables hold ``ARM_QUAD_POINTS`` and ``ARM_CURV_POINTS``
-    points per link (these numbers), so that one library serves every arm
-    with these mode counts. They are read from the Python tables
-    (`flexctl.kinetics`, `flexctl.bending`) of the arm with these modes,
-    foreshortened and with the curvature energy.
+    The C model's tables hold ``ARM_CURV_POINTS`` points per link (this
+    number), so that one library serves every arm with these mode counts.
+    It is read from the Python tables (`flexctl.bending`) of the arm with
+    these modes and the curvature energy.
 
     Examples
     --------
-    >>> from flexctl.fmu import quadrature_points
+    >>> from flexctl.fmu import curvature_points
     >>> from flexctl import ArmParameters, FlexibleArm
-    >>> arm = FlexibleArm(ArmParameters(model="exact", foreshortening=True, curvature=True))
-    >>> quadrature_points((2, 2)) == (arm.kinetics._short[0].x.size, arm.curvature.links[0].c.size)
+    >>> arm = FlexibleArm(ArmParameters(model="exact", curvature=True))
+    >>> curvature_points((2, 2)) == arm.curvature.links[0].c.size
     True
     """
     counts = tuple(int(n) for n in modes_per_link)
-    arm = FlexibleArm(ArmParameters(n_links=len(counts), n_modes=counts, model="exact", foreshortening=True,
-                                    curvature=True))
-    return (max(sh.x.size for sh in arm.kinetics._short), max(k.c.size for k in arm.curvature.links))
+    arm = FlexibleArm(ArmParameters(n_links=len(counts), n_modes=counts, model="exact", curvature=True))
+    return max(k.c.size for k in arm.curvature.links)
 
 
 def _curvature_parts(arm: FlexibleArm) -> list[Any]:
@@ -645,7 +651,7 @@ def _curvature_parts(arm: FlexibleArm) -> list[Any]:
     count, and the rule of `flexctl.bending` (phi', phi'' at the points, EI times the weights) padded
     to ``ARM_CURV_POINTS`` points."""
     p, nl, nd = arm.params, arm.n_links, arm.n_delta
-    g = quadrature_points(p.modes_per_link)[1]
+    g = curvature_points(p.modes_per_link)
     npts, d1, d2, c = np.zeros(nl), np.zeros((g, nd)), np.zeros((g, nd)), np.zeros((nl, g))
     if arm.curvature is not None:
         for i, k in enumerate(arm.curvature.links):
@@ -659,31 +665,31 @@ def _curvature_parts(arm: FlexibleArm) -> list[Any]:
 
 
 def _shortening_parts(arm: FlexibleArm) -> list[Any]:
-    """The foreshortened field's members of ``ArmData`` (zero for other arms): flag, hub masses,
-    rotor inertias, and each link's quadrature padded to ``ARM_QUAD_POINTS`` points."""
+    """The foreshortened field's members of ``ArmData`` (zero for other arms): flag, hub masses, rotor
+    inertias, ``H(l)`` and the moments of each link's rule (`flexctl.kinetics`): sums over its points of
+    ``rho w`` times 1, x, x^2, phi, x phi, phi phi^T, H, x H, phi (x) H and H (x) H."""
     p, nq, nl, nd = arm.params, arm.n_q, arm.n_links, arm.n_delta
     counts = p.modes_per_link
-    g = quadrature_points(counts)[0]
-    ndd = sum(n * n for n in counts)
-    hub, Brot, npts = np.zeros(nl), np.zeros((nq, nq)), np.zeros(nl)
-    qx, qrw, qphi, qH, qHe = (np.zeros((nl, g)), np.zeros((nl, g)), np.zeros((g, nd)), np.zeros((g, ndd)),
-                              np.zeros(ndd))
-    if p.foreshortening:
-        k = arm.kinetics
-        hub[:], Brot[:] = [L.hub_mass for L in k.links], k._B_rotors
-        sq = 0
-        for i, (L, sh) in enumerate(zip(k.links, k._short)):
-            n, m = L.sl.stop - L.sl.start, sh.x.size
-            if m > g:
-                raise ValueError(f"flexctl.fmu: link {i} of the foreshortened arm has {m} quadrature points, "
-                                 f"more than the C model's {g} for modes {counts}")
-            npts[i] = m
-            qx[i, :m], qrw[i, :m] = sh.x, sh.rw
-            qphi[:m, L.sl.start - nl:L.sl.stop - nl] = sh.phi
-            qH[:m, sq:sq + n * n] = sh.H.reshape(m, n * n)
-            qHe[sq:sq + n * n] = sh.He.ravel()
-            sq += n * n
-    return [[1.0 if p.foreshortening else 0.0], hub, Brot, npts, qx, qrw, qphi, qH, qHe]
+    hub, Brot, He = np.zeros(nl), np.zeros((nq, nq)), []
+    m0, m1, m2, V, W = np.zeros(nl), np.zeros(nl), np.zeros(nl), np.zeros(nd), np.zeros(nd)
+    M, Hb, XH, C3, T4 = [], [], [], [], []
+    if not p.foreshortening:
+        zeros = [np.zeros(sum(n**k for n in counts)) for k in (2, 2, 2, 2, 3, 4)]
+        return [[0.0], hub, Brot, zeros[0], m0, m1, m2, V, W] + zeros[1:]
+    k = arm.kinetics
+    hub[:], Brot[:] = [L.hub_mass for L in k.links], k._B_rotors
+    for i, (L, sh) in enumerate(zip(k.links, k._short)):
+        cols, rw, x = slice(L.sl.start - nl, L.sl.stop - nl), sh.rw, sh.x
+        m0[i], m1[i], m2[i] = rw.sum(), rw @ x, rw @ x**2
+        V[cols], W[cols] = rw @ sh.phi, (rw * x) @ sh.phi
+        He.append(sh.He)
+        M.append(np.einsum("g,ga,gb->ab", rw, sh.phi, sh.phi))
+        Hb.append(np.einsum("g,gab->ab", rw, sh.H))
+        XH.append(np.einsum("g,gab->ab", rw * x, sh.H))
+        C3.append(np.einsum("g,ga,gbc->abc", rw, sh.phi, sh.H))
+        T4.append(np.einsum("g,gab,gce->abce", rw, sh.H, sh.H))
+    cat = lambda blocks: np.concatenate([np.ravel(b) for b in blocks])  # noqa: E731
+    return [[1.0], hub, Brot, cat(He), m0, m1, m2, V, W, cat(M), cat(Hb), cat(XH), cat(C3), cat(T4)]
 
 
 def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
@@ -698,9 +704,8 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
     the hub mass at its origin, ``V``, the block-diagonal ``M_phi``, the
     payload mass), zero for the first-order model. Then the foreshortened
     field's (zero unless ``params.foreshortening``): its flag, the hub
-    masses, the rotor inertias, and per link the quadrature of
-    `flexctl.kinetics` (point count, points, rho times weights, the shapes
-    and ``H(x)`` at the points, ``H(l)``), padded to `quadrature_points`.
+    masses, the rotor inertias, ``H(l)`` and the moments of each link's
+    quadrature of `flexctl.kinetics` (``_shortening_parts``).
     Last the curvature energy's (zero unless ``params.curvature``): its
     flag, per link the point count, ``phi'`` and ``phi''`` at the points
     and ``EI`` times the weights (`flexctl.bending`).
@@ -709,8 +714,9 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
     --------
     >>> from flexctl import ArmParameters, FlexibleArm
     >>> from flexctl.fmu import arm_data_parts
-    >>> [part.size for part in arm_data_parts(FlexibleArm(ArmParameters(model="first_order")))]
-    [36, 36, 144, 6, 2, 4, 4, 4, 2, 2, 1, 36, 12, 2, 2, 4, 16, 1, 1, 2, 36, 2, 32, 32, 64, 128, 8, 1, 2, 64, 64, 32]
+    >>> sizes = [part.size for part in arm_data_parts(FlexibleArm(ArmParameters(model="first_order")))]
+    >>> sizes[:18], len(sizes)
+    ([36, 36, 144, 6, 2, 4, 4, 4, 2, 2, 1, 36, 12, 2, 2, 4, 16, 1], 37)
     """
     p, nq, nl, nd = arm.params, arm.n_q, arm.n_links, arm.n_delta
     cat = lambda xs: np.concatenate([np.asarray(x, dtype=float) for x in xs])  # noqa: E731
@@ -735,7 +741,7 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
 
 
 #: The ArmData members (indices in `arm_data_parts`) that are scalars: model, mp, fs, curv.
-_DATA_SCALARS = (10, 17, 18, 27)
+_DATA_SCALARS = (10, 17, 18, 32)
 
 
 def model_headers(params: ArmParameters | None = None) -> dict[str, bytes]:

@@ -102,8 +102,10 @@ typedef struct {
     double Jre[NL + 1][NQ], Jim[NL + 1][NQ];
 } Frames;
 
-/* Link i's blocks of the foreshortened field's H tables (arm_config.h). */
+/* Link i's blocks (n_i^2, n_i^3, n_i^4 entries) of the foreshortened field's moment tables (arm_config.h). */
 static const int link_sq[NL] = ARM_LINK_SQ_OFFSET;
+static const int link_cube[NL] = ARM_LINK_CUBE_OFFSET;
+static const int link_quart[NL] = ARM_LINK_QUART_OFFSET;
 
 /* y = H v over link i's modes (H: link i's n_i x n_i block, v indexed as q). */
 static inline void link_block_apply(const double *H, const double *v, int i, double *y)
@@ -264,89 +266,158 @@ typedef struct {
     double m, Ur, Ui, Q, Y[ND], Vs[ND], P[ND], M[ND * ND];
 } ShortMassSums;
 
-/* The per-point sums of link i for B (and their tangents if T), for its n = link_nm[i] modes (a
- * constant in the copies of short_mass_sums, so that the loops over the modes unroll). The sums are
- * local until the end: stores through S could alias the tables. */
-static ARM_ALWAYS_INLINE void short_mass_sums_n(const ArmData *d, const double *q, const double *tq, const int i,
-                                     ShortMassSums *S, ShortMassSums *tS, const int T, const int n)
+/* Contractions of link i's moment tables (n modes; u, v, w, x are the link's n coordinates). */
+static ARM_ALWAYS_INLINE double mom2(const double *M, const double *u, const double *v, const int n)
 {
-    const int o = link_off[i], np = (int)d->quad_n[i];
-    const double *qx = d->qx + i * ARM_QUAD_POINTS, *qrw = d->qrw + i * ARM_QUAD_POINTS;
-    double dl[ND], tdl[ND], m = 0.0, Ur = 0.0, Ui = 0.0, Q = 0.0, tUr = 0.0, tUi = 0.0, tQ = 0.0;
-    double Y[ND], Vs[ND], P[ND], M[ND * ND], tY[ND], tP[ND], tM[ND * ND];
-    int g, a, b;
+    double s = 0.0;
+    int a, b;
+    for (a = 0; a < n; a++) {
+        double r = 0.0;
+        for (b = 0; b < n; b++) r += M[a * n + b] * v[b];
+        s += u[a] * r;
+    }
+    return s;
+}
+
+/* y_a = sum_bc C[a][b][c] u_b v_c (C3[a](u, v)) */
+static ARM_ALWAYS_INLINE void mom3_first(const double *C, const double *u, const double *v, double *y, const int n)
+{
+    int a;
+    for (a = 0; a < n; a++) y[a] = mom2(C + a * n * n, u, v, n);
+}
+
+/* y_a = sum_bc C[b][a][c] u_b v_c */
+static ARM_ALWAYS_INLINE void mom3_second(const double *C, const double *u, const double *v, double *y, const int n)
+{
+    int a, b, c;
+    for (a = 0; a < n; a++) {
+        double s = 0.0;
+        for (b = 0; b < n; b++) {
+            double r = 0.0;
+            for (c = 0; c < n; c++) r += C[(b * n + a) * n + c] * v[c];
+            s += u[b] * r;
+        }
+        y[a] = s;
+    }
+}
+
+/* y_a = sum_bce T[a][b][c][e] u_b v_c w_e (T4[a](u; v, w)) */
+static ARM_ALWAYS_INLINE void mom4_first(const double *T4, const double *u, const double *v, const double *w,
+                                         double *y, const int n)
+{
+    int a, b;
+    for (a = 0; a < n; a++) {
+        double s = 0.0;
+        for (b = 0; b < n; b++) s += u[b] * mom2(T4 + (a * n + b) * n * n, v, w, n);
+        y[a] = s;
+    }
+}
+
+/* Y_ab = sum_ce T[a][c][b][e] u_c v_e */
+static ARM_ALWAYS_INLINE void mom4_cross(const double *T4, const double *u, const double *v, double *Y, const int n)
+{
+    int a, b, c, e;
+    for (a = 0; a < n; a++)
+        for (b = 0; b < n; b++) {
+            double s = 0.0;
+            for (c = 0; c < n; c++) {
+                double r = 0.0;
+                for (e = 0; e < n; e++) r += T4[((a * n + c) * n + b) * n + e] * v[e];
+                s += u[c] * r;
+            }
+            Y[a * n + b] = s;
+        }
+}
+
+static ARM_ALWAYS_INLINE double vdot(const double *u, const double *v, const int n)
+{
+    double s = 0.0;
+    int a;
+    for (a = 0; a < n; a++) s += u[a] * v[a];
+    return s;
+}
+
+/* Moment tables of link i. */
+typedef struct {
+    const double *V, *W, *M, *Hb, *XH, *C3, *T4;
+    double m, S, Jo;
+} LinkMoments;
+
+static inline LinkMoments link_moments(const ArmData *d, int i)
+{
+    LinkMoments L;
+    const int od = link_off[i] - NL;
+    L.V = d->mV + od;
+    L.W = d->mW + od;
+    L.M = d->mM + link_sq[i];
+    L.Hb = d->mHb + link_sq[i];
+    L.XH = d->mXH + link_sq[i];
+    L.C3 = d->mC3 + link_cube[i];
+    L.T4 = d->mT4 + link_quart[i];
+    L.m = d->mm[i];
+    L.S = d->mS[i];
+    L.Jo = d->mJo[i];
+    return L;
+}
+
+/* The quadrature sums of link i for B (and their tangents if T) from its moments, for its n modes:
+ * with s(x) = 1/2 d^T H(x) d, the sums over the points of polynomials in d are contractions of
+ * sum rw x^k phi, sum rw x^k H, sum rw phi H and sum rw H H (arm_data_parts). */
+static ARM_ALWAYS_INLINE void short_mass_sums_n(const ArmData *d, const double *q, const double *tq, const int i,
+                                                ShortMassSums *S, ShortMassSums *tS, const int T, const int n)
+{
+    const LinkMoments L = link_moments(d, i);
+    const int o = link_off[i];
+    double dl[ND], tdl[ND], Hd[ND], Md[ND], XHd[ND], C3dd[ND], C3x[ND], T4ddd[ND], MM[ND * ND];
+    int a, b;
     for (a = 0; a < n; a++) {
         dl[a] = q[o + a];
         tdl[a] = T ? tq[o + a] : 0.0;
-        Y[a] = Vs[a] = P[a] = tY[a] = tP[a] = 0.0;
-        for (b = 0; b < n; b++) M[a * n + b] = tM[a * n + b] = 0.0;
-    }
-    for (g = 0; g < np; g++) {
-        const double *H = d->qH + g * ARM_NDD + link_sq[i], *ph = d->qphi + g * ND + (o - NL);
-        const double rw = qrw[g];
-        double Hd[ND], tHd[ND], s = 0.0, ts = 0.0, ur, ui = 0.0, tur, tui = 0.0;
-        for (a = 0; a < n; a++) {
-            double v = 0.0, tv = 0.0;
-            for (b = 0; b < n; b++) {
-                v += H[a * n + b] * dl[b];
-                if (T) tv += H[a * n + b] * tdl[b];
-            }
-            Hd[a] = v;
-            tHd[a] = tv;
-        }
-        for (a = 0; a < n; a++) {
-            s += dl[a] * Hd[a];
-            ui += ph[a] * dl[a];
-            if (T) {
-                ts += tdl[a] * Hd[a];
-                tui += ph[a] * tdl[a];
-            }
-        }
-        ur = qx[g] - 0.5 * s;
-        tur = -ts;
-        m += rw;
-        Ur += rw * ur;
-        Ui += rw * ui;
-        Q += rw * (ur * ur + ui * ui);
-        if (T) {
-            tUr += rw * tur;
-            tUi += rw * tui;
-            tQ += rw * (2.0 * (ur * tur + ui * tui));
-        }
-        for (a = 0; a < n; a++) {
-            Y[a] += rw * Hd[a];
-            Vs[a] += rw * ph[a];
-            P[a] += rw * (ur * ph[a] + ui * Hd[a]);
-            if (T) {
-                tY[a] += rw * tHd[a];
-                tP[a] += rw * (tur * ph[a] + tui * Hd[a] + ui * tHd[a]);
-            }
-            for (b = 0; b < n; b++) {
-                M[a * n + b] += rw * (ph[a] * ph[b] + Hd[a] * Hd[b]);
-                if (T) tM[a * n + b] += rw * (tHd[a] * Hd[b] + Hd[a] * tHd[b]);
-            }
-        }
-    }
-    S->m = m;
-    S->Ur = Ur;
-    S->Ui = Ui;
-    S->Q = Q;
-    if (T) {
-        tS->Ur = tUr;
-        tS->Ui = tUi;
-        tS->Q = tQ;
     }
     for (a = 0; a < n; a++) {
-        S->Y[a] = Y[a];
-        S->Vs[a] = Vs[a];
-        S->P[a] = P[a];
-        if (T) {
-            tS->Y[a] = tY[a];
-            tS->P[a] = tP[a];
-        }
+        double h = 0.0, mv = 0.0, xh = 0.0;
         for (b = 0; b < n; b++) {
-            S->M[a * n + b] = M[a * n + b];
-            if (T) tS->M[a * n + b] = tM[a * n + b];
+            h += L.Hb[a * n + b] * dl[b];
+            mv += L.M[a * n + b] * dl[b];
+            xh += L.XH[a * n + b] * dl[b];
+        }
+        Hd[a] = h;
+        Md[a] = mv;
+        XHd[a] = xh;
+    }
+    mom3_first(L.C3, dl, dl, C3dd, n);          /* C3[a](d, d) */
+    mom3_second(L.C3, dl, dl, C3x, n);          /* sum C3[b][a][c] d_b d_c */
+    mom4_first(L.T4, dl, dl, dl, T4ddd, n);     /* T4[a](d; d, d) */
+    mom4_cross(L.T4, dl, dl, MM, n);
+    S->m = L.m;
+    S->Ur = L.S - 0.5 * vdot(dl, Hd, n);
+    S->Ui = vdot(L.V, dl, n);
+    S->Q = L.Jo - vdot(dl, XHd, n) + 0.25 * vdot(dl, T4ddd, n) + vdot(dl, Md, n);
+    for (a = 0; a < n; a++) {
+        S->Y[a] = Hd[a];
+        S->Vs[a] = L.V[a];
+        S->P[a] = L.W[a] - 0.5 * C3dd[a] + C3x[a];
+        for (b = 0; b < n; b++) S->M[a * n + b] = L.M[a * n + b] + MM[a * n + b];
+    }
+    if (T) {
+        double tHd[ND], C3t[ND], C3xt[ND], C3xt2[ND], MMt[ND * ND], MMt2[ND * ND];
+        for (a = 0; a < n; a++) {
+            double h = 0.0;
+            for (b = 0; b < n; b++) h += L.Hb[a * n + b] * tdl[b];
+            tHd[a] = h;
+        }
+        mom3_first(L.C3, tdl, dl, C3t, n);
+        mom3_second(L.C3, tdl, dl, C3xt, n);
+        mom3_second(L.C3, dl, tdl, C3xt2, n);
+        mom4_cross(L.T4, tdl, dl, MMt, n);
+        mom4_cross(L.T4, dl, tdl, MMt2, n);
+        tS->Ur = -vdot(tdl, Hd, n);
+        tS->Ui = vdot(L.V, tdl, n);
+        tS->Q = -2.0 * vdot(tdl, XHd, n) + vdot(tdl, T4ddd, n) + 2.0 * vdot(tdl, Md, n);
+        for (a = 0; a < n; a++) {
+            tS->Y[a] = tHd[a];
+            tS->P[a] = -C3t[a] + C3xt[a] + C3xt2[a];
+            for (b = 0; b < n; b++) tS->M[a * n + b] = MMt[a * n + b] + MMt2[a * n + b];
         }
     }
 }
@@ -457,110 +528,106 @@ typedef struct {
     double m, Ur, Ui, Nr, Ni, Tsc, Y[ND], Vs[ND], R[ND];
 } ShortBiasSums;
 
-/* The per-point sums of link i for h (and their tangents if T), at frame rate w (tw); n as in
- * short_mass_sums_n. */
-static ARM_ALWAYS_INLINE void short_bias_sums_n(const ArmData *d, const double *q, const double *dq, const double *tq,
-                                     const double *tdq, const int i, const double w, const double tw,
-                                     ShortBiasSums *S, ShortBiasSums *tS, const int T, const int n)
+/* The quadrature sums of link i for h (and their tangents if T) from its moments, at frame rate w (tw),
+ * for its n modes (see short_mass_sums_n). */
+static ARM_ALWAYS_INLINE void short_bias_sums_n(const ArmData *d, const double *q, const double *dq,
+                                                const double *tq, const double *tdq, const int i, const double w,
+                                                const double tw, ShortBiasSums *S, ShortBiasSums *tS, const int T,
+                                                const int n)
 {
-    const int o = link_off[i], np = (int)d->quad_n[i];
-    const double *qx = d->qx + i * ARM_QUAD_POINTS, *qrw = d->qrw + i * ARM_QUAD_POINTS;
-    double dl[ND], ddl[ND], tdl[ND], tddl[ND], Y[ND], Vs[ND], R[ND], tY[ND], tR[ND];
-    double m = 0.0, Ur = 0.0, Ui = 0.0, Nr = 0.0, Ni = 0.0, Tsc = 0.0;
-    double tUr = 0.0, tUi = 0.0, tNr = 0.0, tNi = 0.0, tTsc = 0.0;
-    int g, a, b;
+    const LinkMoments L = link_moments(d, i);
+    const int o = link_off[i];
+    double dl[ND], ddl[ND], tdl[ND], tddl[ND], Hd[ND], Hdd[ND], Md[ND], XHd[ND];
+    double B1[ND], B3[ND], B4[ND], T4ddd[ND], C3dd_dd[ND];
+    double Ur, Ui, hb, ddHdd, A1, A2, A3, T4_dd_d;
+    int a, b;
     for (a = 0; a < n; a++) {
         dl[a] = q[o + a];
         ddl[a] = dq[o + a];
         tdl[a] = T ? tq[o + a] : 0.0;
         tddl[a] = T ? tdq[o + a] : 0.0;
-        Y[a] = Vs[a] = R[a] = tY[a] = tR[a] = 0.0;
-    }
-    for (g = 0; g < np; g++) {
-        const double *H = d->qH + g * ARM_NDD + link_sq[i], *ph = d->qphi + g * ND + (o - NL);
-        const double rw = qrw[g];
-        double Hd[ND], Hdd[ND], tHd[ND], s = 0.0, ui = 0.0, pd = 0.0, hdd = 0.0, ddHdd = 0.0;
-        double ur, nr, ni, tur = 0.0, tui = 0.0, tpd = 0.0, thdd = 0.0, tddHdd = 0.0, tnr = 0.0, tni = 0.0;
-        for (a = 0; a < n; a++) {
-            double v = 0.0, vd = 0.0, tv = 0.0;
-            for (b = 0; b < n; b++) {
-                v += H[a * n + b] * dl[b];
-                vd += H[a * n + b] * ddl[b];
-                if (T) tv += H[a * n + b] * tdl[b];
-            }
-            Hd[a] = v;
-            Hdd[a] = vd;
-            tHd[a] = tv;
-        }
-        for (a = 0; a < n; a++) {
-            s += dl[a] * Hd[a];
-            ui += ph[a] * dl[a];
-            pd += ph[a] * ddl[a];
-            hdd += ddl[a] * Hd[a];          /* delta'^T H delta */
-            ddHdd += ddl[a] * Hdd[a];       /* delta'^T H delta' */
-        }
-        ur = qx[g] - 0.5 * s;
-        /* n = -w^2 u + 2 j w u' + u''_0, u' = -delta'^T H delta + j phi.delta', u''_0 = -delta'^T H delta' */
-        nr = -w * w * ur - 2.0 * w * pd - ddHdd;
-        ni = -w * w * ui - 2.0 * w * hdd;
-        if (T) {
-            double ts = 0.0, thdd2 = 0.0, tdd2 = 0.0;
-            for (a = 0; a < n; a++) {
-                ts += tdl[a] * Hd[a];
-                tui += ph[a] * tdl[a];
-                tpd += ph[a] * tddl[a];
-                thdd2 += ddl[a] * tHd[a] + tddl[a] * Hd[a];
-                tdd2 += tddl[a] * Hdd[a];
-            }
-            tur = -ts;
-            thdd = thdd2;
-            tddHdd = 2.0 * tdd2;
-            tnr = -2.0 * w * tw * ur - w * w * tur - 2.0 * (tw * pd + w * tpd) - tddHdd;
-            tni = -2.0 * w * tw * ui - w * w * tui - 2.0 * (tw * hdd + w * thdd);
-        }
-        m += rw;
-        Ur += rw * ur;
-        Ui += rw * ui;
-        Nr += rw * nr;
-        Ni += rw * ni;
-        Tsc += rw * (ur * ni - ui * nr);
-        if (T) {
-            tUr += rw * tur;
-            tUi += rw * tui;
-            tNr += rw * tnr;
-            tNi += rw * tni;
-            tTsc += rw * (tur * ni + ur * tni - tui * nr - ui * tnr);
-        }
-        for (a = 0; a < n; a++) {
-            Y[a] += rw * Hd[a];
-            Vs[a] += rw * ph[a];
-            R[a] += rw * (ph[a] * ni - Hd[a] * nr);
-            if (T) {
-                tY[a] += rw * tHd[a];
-                tR[a] += rw * (ph[a] * tni - tHd[a] * nr - Hd[a] * tnr);
-            }
-        }
-    }
-    S->m = m;
-    S->Ur = Ur;
-    S->Ui = Ui;
-    S->Nr = Nr;
-    S->Ni = Ni;
-    S->Tsc = Tsc;
-    if (T) {
-        tS->Ur = tUr;
-        tS->Ui = tUi;
-        tS->Nr = tNr;
-        tS->Ni = tNi;
-        tS->Tsc = tTsc;
     }
     for (a = 0; a < n; a++) {
-        S->Y[a] = Y[a];
-        S->Vs[a] = Vs[a];
-        S->R[a] = R[a];
-        if (T) {
-            tS->Y[a] = tY[a];
-            tS->R[a] = tR[a];
+        double h = 0.0, hd = 0.0, mv = 0.0, xh = 0.0;
+        for (b = 0; b < n; b++) {
+            h += L.Hb[a * n + b] * dl[b];
+            hd += L.Hb[a * n + b] * ddl[b];
+            mv += L.M[a * n + b] * dl[b];
+            xh += L.XH[a * n + b] * dl[b];
+        }
+        Hd[a] = h;
+        Hdd[a] = hd;
+        Md[a] = mv;
+        XHd[a] = xh;
+    }
+    mom3_first(L.C3, ddl, dl, B1, n);           /* C3[a](dd, d) */
+    mom3_second(L.C3, ddl, dl, B3, n);          /* sum C3[c][a][b] dd_c d_b */
+    mom4_first(L.T4, dl, ddl, ddl, B4, n);      /* T4[a](d; dd, dd) */
+    mom4_first(L.T4, dl, dl, dl, T4ddd, n);     /* T4[a](d; d, d) */
+    mom3_first(L.C3, ddl, ddl, C3dd_dd, n);     /* C3[a](dd, dd) */
+    Ur = L.S - 0.5 * vdot(dl, Hd, n);
+    Ui = vdot(L.V, dl, n);
+    hb = vdot(ddl, Hd, n);                      /* dd^T Hb d */
+    ddHdd = vdot(ddl, Hdd, n);                  /* dd^T Hb dd */
+    T4_dd_d = vdot(ddl, T4ddd, n);             /* T4(d, d, dd, d) = dd . T4[.](d; d, d) */
+    A1 = vdot(ddl, XHd, n) - 0.5 * T4_dd_d;    /* sum rw u_r (dd^T H d) */
+    A2 = vdot(ddl, Md, n);                      /* d^T M dd */
+    A3 = vdot(dl, C3dd_dd, n);                  /* sum_a d_a C3[a](dd, dd) */
+    S->m = L.m;
+    S->Ur = Ur;
+    S->Ui = Ui;
+    S->Nr = -w * w * Ur - 2.0 * w * vdot(L.V, ddl, n) - ddHdd;
+    S->Ni = -w * w * Ui - 2.0 * w * hb;
+    S->Tsc = -2.0 * w * A1 + 2.0 * w * A2 + A3;
+    for (a = 0; a < n; a++) {
+        const double B2 = XHd[a] - 0.5 * T4ddd[a];
+        S->Y[a] = Hd[a];
+        S->Vs[a] = L.V[a];
+        S->R[a] = -w * w * Md[a] - 2.0 * w * B1[a] + w * w * B2 + 2.0 * w * B3[a] + B4[a];
+    }
+    if (T) {
+        double tHd[ND], tMd[ND], tXHd[ND], tB1a[ND], tB1b[ND], tB3a[ND], tB3b[ND], tB4a[ND], tB4b[ND];
+        double tT4a[ND], tT4b[ND], tC3a[ND], tUr, tUi, tA1, tA2, tA3;
+        for (a = 0; a < n; a++) {
+            double h = 0.0, mv = 0.0, xh = 0.0;
+            for (b = 0; b < n; b++) {
+                h += L.Hb[a * n + b] * tdl[b];
+                mv += L.M[a * n + b] * tdl[b];
+                xh += L.XH[a * n + b] * tdl[b];
+            }
+            tHd[a] = h;
+            tMd[a] = mv;
+            tXHd[a] = xh;
+        }
+        mom3_first(L.C3, tddl, dl, tB1a, n);
+        mom3_first(L.C3, ddl, tdl, tB1b, n);
+        mom3_second(L.C3, tddl, dl, tB3a, n);
+        mom3_second(L.C3, ddl, tdl, tB3b, n);
+        mom4_first(L.T4, tdl, ddl, ddl, tB4a, n);
+        mom4_first(L.T4, dl, tddl, ddl, tB4b, n);
+        mom4_first(L.T4, tdl, dl, dl, tT4a, n);     /* T4[a](td; d, d) */
+        mom4_first(L.T4, dl, tdl, dl, tT4b, n);     /* T4[a](d; td, d) */
+        mom3_first(L.C3, tddl, ddl, tC3a, n);       /* C3[a](tdd, dd) */
+        tUr = -vdot(tdl, Hd, n);
+        tUi = vdot(L.V, tdl, n);
+        /* T4(d, d, dd, d): 2 T4(td, d, dd, d) + T4(d, d, tdd, d) + T4(d, d, dd, td) */
+        tA1 = vdot(tddl, XHd, n) + vdot(ddl, tXHd, n)
+            - 0.5 * (2.0 * vdot(ddl, tT4b, n) + vdot(tddl, T4ddd, n) + vdot(ddl, tT4a, n));
+        tA2 = vdot(ddl, tMd, n) + vdot(tddl, Md, n);
+        tA3 = vdot(tdl, C3dd_dd, n) + 2.0 * vdot(dl, tC3a, n);
+        tS->Ur = tUr;
+        tS->Ui = tUi;
+        tS->Nr = -2.0 * w * tw * Ur - w * w * tUr - 2.0 * (tw * vdot(L.V, ddl, n) + w * vdot(L.V, tddl, n))
+               - 2.0 * vdot(tddl, Hdd, n);
+        tS->Ni = -2.0 * w * tw * Ui - w * w * tUi - 2.0 * (tw * hb + w * (vdot(tddl, Hd, n) + vdot(ddl, tHd, n)));
+        tS->Tsc = -2.0 * (tw * A1 + w * tA1) + 2.0 * (tw * A2 + w * tA2) + tA3;
+        for (a = 0; a < n; a++) {
+            const double B2 = XHd[a] - 0.5 * T4ddd[a];
+            const double tB2 = tXHd[a] - 0.5 * (tT4a[a] + 2.0 * tT4b[a]);
+            tS->Y[a] = tHd[a];
+            tS->R[a] = -2.0 * w * tw * Md[a] - w * w * tMd[a] - 2.0 * (tw * B1[a] + w * (tB1a[a] + tB1b[a]))
+                     + 2.0 * w * tw * B2 + w * w * tB2 + 2.0 * (tw * B3[a] + w * (tB3a[a] + tB3b[a]))
+                     + tB4a[a] + 2.0 * tB4b[a];
         }
     }
 }

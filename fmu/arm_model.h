@@ -86,18 +86,21 @@ typedef struct {
     double V[ARM_ND];                 /* int rho phi dx */
     double Mphi[ARM_ND * ARM_ND];     /* int rho phi phi^T dx, block diagonal (one block per link) */
     double mp;                        /* payload mass */
-    /* the foreshortened field (ExactKinetics._short_*; exact model only, zero otherwise). Link i's
-     * quadrature has quad_n[i] <= ARM_QUAD_POINTS points (x_g, rho w_g, phi(x_g), H(x_g) = int_0^x_g
-     * phi' phi'^T); its H blocks are n_i x n_i, at ARM_LINK_SQ_OFFSET[i] in each point's ARM_NDD. */
+    /* the foreshortened field (ExactKinetics._short_*; exact model only, zero otherwise). Its quadrature
+     * sums over link i's points (x, rho w, phi(x), H(x) = int_0^x phi' phi'^T) enter B and h as polynomials
+     * in delta_i whose coefficients are the moments of the rule: sums over the points of rho w times
+     * 1, x, x^2, phi, x phi, phi phi^T, H, x H, phi (x) H and H (x) H (flexctl.fmu.arm_data_parts). A link's
+     * blocks of n_i^2, n_i^3 and n_i^4 entries start at ARM_LINK_SQ_OFFSET, _CUBE_, _QUART_OFFSET[i]. */
     double fs;                        /* 1 if the field is foreshortened, else 0 */
     double hub[ARM_NL];               /* hub mass at link i's origin (0 for link 0) */
     double Brot[ARM_NQ * ARM_NQ];     /* rotor and payload inertias: the constant part of B */
-    double quad_n[ARM_NL];            /* points of link i's quadrature */
-    double qx[ARM_NL * ARM_QUAD_POINTS];      /* points on [0, l_i], row i = link i */
-    double qrw[ARM_NL * ARM_QUAD_POINTS];     /* rho_i times the weights */
-    double qphi[ARM_QUAD_POINTS * ARM_ND];    /* phi at point g of each link: [g * ND + mode] */
-    double qH[ARM_QUAD_POINTS * ARM_NDD];     /* H(x_g): [g * NDD + ARM_LINK_SQ_OFFSET[i] + a n_i + b] */
-    double qHe[ARM_NDD];                      /* H(l_i), same blocks */
+    double qHe[ARM_NDD];              /* H(l_i) */
+    double mm[ARM_NL], mS[ARM_NL], mJo[ARM_NL];   /* sum rw, sum rw x, sum rw x^2 */
+    double mV[ARM_ND], mW[ARM_ND];    /* sum rw phi, sum rw x phi */
+    double mM[ARM_NDD];               /* sum rw phi phi^T */
+    double mHb[ARM_NDD], mXH[ARM_NDD];    /* sum rw H, sum rw x H */
+    double mC3[ARM_ND3];              /* [a][b][c]: sum rw phi_a H_bc */
+    double mT4[ARM_ND4];              /* [a][b][c][e]: sum rw H_ab H_ce */
     /* the curvature energy V4 = 1/2 sum_i EI_i int w_i''^2 w_i'^2 (flexctl.bending; exact model only,
      * zero otherwise): link i's Gauss rule has curv_n[i] <= ARM_CURV_POINTS points */
     double curv;                              /* 1 if the elastic force has dV4/dq, else 0 */
@@ -108,8 +111,8 @@ typedef struct {
 } ArmData;
 #define ARM_DATA_SIZE (2 * ARM_NQ * ARM_NQ + ARM_ND * ARM_NQ * ARM_NQ + ARM_NQ + 3 * ARM_ND + 3 * ARM_NL \
                        + 1 + ARM_NQ * ARM_NQ + ARM_NL * ARM_NQ + 2 * ARM_NL + ARM_ND + ARM_ND * ARM_ND + 1 \
-                       + 1 + 2 * ARM_NL + ARM_NQ * ARM_NQ + 2 * ARM_NL * ARM_QUAD_POINTS \
-                       + ARM_QUAD_POINTS * ARM_ND + ARM_QUAD_POINTS * ARM_NDD + ARM_NDD \
+                       + 1 + ARM_NL + ARM_NQ * ARM_NQ + ARM_NDD + 3 * ARM_NL + 2 * ARM_ND + 3 * ARM_NDD \
+                       + ARM_ND3 + ARM_ND4 \
                        + 1 + ARM_NL + 2 * ARM_CURV_POINTS * ARM_ND + ARM_NL * ARM_CURV_POINTS)
 
 /* One instance's model: its data, the tunable parameters and what depends on them. */
