@@ -252,7 +252,9 @@ static inline double link_form(const double *Mphi, const double *u, const double
  * J_p = Jr_i + z_i c_p, c_p = j u_p A_i + (j phi(x_p) - H(x_p) delta) on the link's coordinates,
  * u_p = x_p - 1/2 delta^T H(x_p) delta + j w(x_p). The points of a link share its frame, so the
  * quadrature sums of B = sum rw Re(conj(J_p) J_p^T) and of h = sum rw Re(conj(J_p) a_p) reduce to a
- * few sums over the points of the link (each O(n_i^2)), expanded in Jr_i, z_i and A_i:
+ * few sums over the points of the link, expanded in Jr_i, z_i and A_i; each is a polynomial in
+ * delta (and delta') whose coefficients are moments of the rule (short_mass_sums_n), so that the
+ * cost does not depend on the number of points:
  *   B_i = m Re(conj(Jr) Jr^T) + X + X^T + Q A A^T + A P^T + P A^T + (sum rw (phi phi^T + Hd Hd^T)),
  *   X = Re(conj(Jr) (z C)^T), C = sum rw c_p = j U A + (j Vs - Y), U = sum rw u, Y = sum rw H delta,
  *   Q = sum rw |u|^2, P = sum rw (Re u phi + Im u H delta);

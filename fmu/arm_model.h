@@ -13,7 +13,13 @@
  *         B(q) = A0 + cos(theta2) A1 + sin(theta2) sum_k delta_k G_k;
  *   - exact (any number of links; the twin of flexctl/kinetics.py, ExactKinetics): B is the Gram
  *     matrix of the origin Jacobians of the link frames plus the constant part B0, h is
- *     d'Alembert's sum of J^T a_0 over the velocity-product accelerations.
+ *     d'Alembert's sum of J^T a_0 over the velocity-product accelerations;
+ *   - with ArmData.fs (ArmParameters.foreshortening), the exact model's foreshortened field
+ *     (ExactKinetics._short_*): the links' points move inward by s(x) = 1/2 delta^T H(x) delta, and
+ *     the sums over each link's quadrature points are contractions of the rule's moments.
+ * With ArmData.curv (ArmParameters.curvature) the elastic force K q also has the gradient of the
+ * curvature energy V4 = 1/2 sum EI int w''^2 w'^2 (flexctl/bending.py). One library serves every
+ * kind: they are run-time members of ArmData.
  *
  * The matrices, K and the modal data of one parameter set form an ArmData. The
  * FMU bakes its ArmData (computed by flexctl when the FMU is built) into the

@@ -45,6 +45,14 @@ void arm_mass_matrix(const ArmModel *m, const double q[ARM_NQ], double B[ARM_NQ 
     memcpy(B, B0, sizeof B0);
 }
 
+/* The double has no curvature energy (its ArmData.curv is 0, so arm_control.c does not call this). */
+void arm_curvature_force(const ArmModel *m, const double q[ARM_NQ], double f[ARM_NQ])
+{
+    (void)m;
+    (void)q;
+    memset(f, 0, sizeof(double) * ARM_NQ);
+}
+
 /* B is constant: its derivative along any direction is zero. */
 void arm_mass_matrix_tangent(const ArmModel *m, const double q[ARM_NQ], const double tq[ARM_NQ],
                              double tB[ARM_NQ * ARM_NQ])
