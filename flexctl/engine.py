@@ -219,7 +219,7 @@ def engine_library(n_modes: int | Sequence[int] = 2) -> ctypes.CDLL:
     >>> from flexctl.engine import engine_library
     >>> lib = engine_library(2)
     >>> lib.engine_nq(), lib.engine_data_size()
-    (6, 610)
+    (6, 480)
     """
     lib = _load(_modes_per_link(n_modes))
     vp, ip, dp = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
@@ -263,7 +263,7 @@ def pack_arm(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
     --------
     >>> from flexctl.engine import pack_arm
     >>> pack_arm(None).shape
-    (610,)
+    (480,)
     """
     return _packed_arm(_params(arm))
 

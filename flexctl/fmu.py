@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import itertools
 import os
 import re
 import shutil
@@ -38,7 +39,6 @@ import uuid
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -70,7 +70,6 @@ __all__ = [
     "controller_inputs",
     "CONTROLLERS",
     "arm_data_parts",
-    "curvature_points",
     "tunable",
     "model_headers",
     "require_compiler",
@@ -589,9 +588,7 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
         "/* modes of each link, and the index in q of each link's first modal coordinate */",
         "#define ARM_LINK_MODES {" + ", ".join(map(str, counts)) + "}",
         "#define ARM_LINK_OFFSET {" + ", ".join(str(int(o)) for o in offsets) + "}",
-        "/* Gauss points per link (at most) of the curvature energy; the blocks of n_i^2, n_i^3 and n_i^4",
-        " * entries of the foreshortened field's moment tables */",
-        f"#define ARM_CURV_POINTS {curvature_points(counts)}",
+        "/* the blocks of n_i^2, n_i^3 and n_i^4 entries of the moment tables (foreshortening, curvature) */",
         *_moment_block_defines(counts),
         f"#define ARM_NYE {b['OUTPUT'][1]}",
         "#define ARM_OUTPUT_EXTRA_INDEX {" + ", ".join(map(str, lay.extra_output_index)) + "}", "",
@@ -624,44 +621,20 @@ def _config_header(p: ArmParameters, lay: _Layout, guid: str) -> str:
     return "\n".join(lines)
 
 
-@lru_cache(maxsize=None)
-def curvature_points(modes_per_link: tuple[int, ...]) -> int:
-    """The most Gauss points of a link of the curvature energy, for these mode counts.
-
-    The C model's tables hold ``ARM_CURV_POINTS`` points per link (this
-    number), so that one library serves every arm with these mode counts.
-    It is read from the Python tables (`flexctl.bending`) of the arm with
-    these modes and the curvature energy.
-
-    Examples
-    --------
-    >>> from flexctl.fmu import curvature_points
-    >>> from flexctl import ArmParameters, FlexibleArm
-    >>> arm = FlexibleArm(ArmParameters(model="exact", curvature=True))
-    >>> curvature_points((2, 2)) == arm.curvature.links[0].c.size
-    True
-    """
-    counts = tuple(int(n) for n in modes_per_link)
-    arm = FlexibleArm(ArmParameters(n_links=len(counts), n_modes=counts, model="exact", curvature=True))
-    return max(k.c.size for k in arm.curvature.links)
-
-
 def _curvature_parts(arm: FlexibleArm) -> list[Any]:
-    """The curvature energy's members of ``ArmData`` (zero for other arms): flag, per link the point
-    count, and the rule of `flexctl.bending` (phi', phi'' at the points, EI times the weights) padded
-    to ``ARM_CURV_POINTS`` points."""
-    p, nl, nd = arm.params, arm.n_links, arm.n_delta
-    g = curvature_points(p.modes_per_link)
-    npts, d1, d2, c = np.zeros(nl), np.zeros((g, nd)), np.zeros((g, nd)), np.zeros((nl, g))
-    if arm.curvature is not None:
-        for i, k in enumerate(arm.curvature.links):
-            m, cols = k.c.size, slice(k.sl.start - nl, k.sl.stop - nl)
-            if m > g:
-                raise ValueError(f"flexctl.fmu: link {i} of the arm has {m} points of the curvature energy, "
-                                 f"more than the C model's {g} for modes {p.modes_per_link}")
-            npts[i] = m
-            d1[:m, cols], d2[:m, cols], c[i, :m] = k.d1, k.d2, k.c
-    return [[1.0 if arm.curvature is not None else 0.0], npts, d1, d2, c]
+    """The curvature energy's members of ``ArmData`` (zero for other arms): flag, and per link the
+    moment ``K[a][b][c][e] = sum_g c (d1_a d1_b d2_c d2_e + d2_a d1_b d1_c d2_e)`` of the rule of
+    `flexctl.bending`, symmetrized over ``b, c, e`` (the force is then ``K(delta, delta, delta)``)."""
+    counts = arm.params.modes_per_link
+    if arm.curvature is None:
+        return [[0.0], np.zeros(sum(n**4 for n in counts))]
+    blocks = []
+    for k in arm.curvature.links:
+        K = (np.einsum("g,ga,gb,gc,ge->abce", k.c, k.d1, k.d1, k.d2, k.d2)
+             + np.einsum("g,ga,gb,gc,ge->abce", k.c, k.d2, k.d1, k.d1, k.d2))
+        sym = sum(K.transpose(0, *perm) for perm in itertools.permutations((1, 2, 3))) / 6.0
+        blocks.append(np.ravel(sym))
+    return [[1.0], np.concatenate(blocks)]
 
 
 def _shortening_parts(arm: FlexibleArm) -> list[Any]:
@@ -707,8 +680,8 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
     masses, the rotor inertias, ``H(l)`` and the moments of each link's
     quadrature of `flexctl.kinetics` (``_shortening_parts``).
     Last the curvature energy's (zero unless ``params.curvature``): its
-    flag, per link the point count, ``phi'`` and ``phi''`` at the points
-    and ``EI`` times the weights (`flexctl.bending`).
+    flag and per link the moment of its rule whose cubic form is the force
+    (``_curvature_parts``, `flexctl.bending`).
 
     Examples
     --------
@@ -716,7 +689,7 @@ def arm_data_parts(arm: FlexibleArm) -> list[np.ndarray]:
     >>> from flexctl.fmu import arm_data_parts
     >>> sizes = [part.size for part in arm_data_parts(FlexibleArm(ArmParameters(model="first_order")))]
     >>> sizes[:18], len(sizes)
-    ([36, 36, 144, 6, 2, 4, 4, 4, 2, 2, 1, 36, 12, 2, 2, 4, 16, 1], 37)
+    ([36, 36, 144, 6, 2, 4, 4, 4, 2, 2, 1, 36, 12, 2, 2, 4, 16, 1], 34)
     """
     p, nq, nl, nd = arm.params, arm.n_q, arm.n_links, arm.n_delta
     cat = lambda xs: np.concatenate([np.asarray(x, dtype=float) for x in xs])  # noqa: E731

@@ -919,40 +919,50 @@ static inline void exact_link_tips(const ArmData *d, const double *q, const doub
 }
 
 /* ------------------------------------------------------ the curvature energy
- * flexctl.bending.CurvatureEnergy.force / force_tangent: per link, a1 = phi'(x_g) delta,
- * a2 = phi''(x_g) delta at the rule's points, dV4/d delta = d1^T (c a1 a2^2) + d2^T (c a1^2 a2);
- * f (NQ entries, zero on the angles) and, if T, its derivative tf along tq. */
+ * flexctl.bending.CurvatureEnergy.force / force_tangent. Per link, with a1 = phi'(x_g) delta and
+ * a2 = phi''(x_g) delta at the rule's points, dV4/d delta = d1^T (c a1 a2^2) + d2^T (c a1^2 a2) is
+ * the cubic form K(delta, delta, delta) of the rule's moment K[a][b][c][e] = sum_g c (d1_a d1_b d2_c d2_e
+ * + d2_a d1_b d1_c d2_e) symmetrized over b, c, e (arm_data_parts), so that its derivative along td is
+ * 3 K(td, delta, delta). f (NQ entries, zero on the angles) and, if T, tf along tq. */
+static ARM_ALWAYS_INLINE void curvature_link_n(const ArmData *d, const double *q, const double *tq, int i,
+                                               double *f, double *tf, const int T, const int n)
+{
+    const int o = link_off[i];
+    double dl[ND], tdl[ND], y[ND], ty[ND];
+    int a;
+    for (a = 0; a < n; a++) {
+        dl[a] = q[o + a];
+        tdl[a] = T ? tq[o + a] : 0.0;
+    }
+    mom4_first(d->cK + link_quart[i], dl, dl, dl, y, n);
+    if (T) mom4_first(d->cK + link_quart[i], tdl, dl, dl, ty, n);
+    for (a = 0; a < n; a++) {
+        f[o + a] = y[a];
+        if (T) tf[o + a] = 3.0 * ty[a];
+    }
+}
+
 static inline void curvature_force(const ArmData *d, const double *q, const double *tq, double *f, double *tf,
                                    const int T)
 {
-    int i, g, a, k;
+    int i, k;
     for (k = 0; k < NQ; k++) {
         f[k] = 0.0;
         if (T) tf[k] = 0.0;
     }
     for (i = 0; i < NL; i++) {
-        const int n = link_nm[i], o = link_off[i], np = (int)d->curv_n[i];
-        for (g = 0; g < np; g++) {
-            const double *d1 = d->cd1 + g * ND + (o - NL), *d2 = d->cd2 + g * ND + (o - NL);
-            const double c = d->cc[i * ARM_CURV_POINTS + g];
-            double a1 = 0.0, a2 = 0.0, f1, f2;
-            for (a = 0; a < n; a++) {
-                a1 += d1[a] * q[o + a];
-                a2 += d2[a] * q[o + a];
-            }
-            f1 = c * a1 * a2 * a2;
-            f2 = c * a1 * a2 * a1;
-            for (a = 0; a < n; a++) f[o + a] += f1 * d1[a] + f2 * d2[a];
-            if (T) {
-                double t1 = 0.0, t2 = 0.0, g1, g2;
-                for (a = 0; a < n; a++) {
-                    t1 += d1[a] * tq[o + a];
-                    t2 += d2[a] * tq[o + a];
-                }
-                g1 = c * (a2 * a2 * t1 + 2.0 * a1 * a2 * t2);
-                g2 = c * (2.0 * a1 * a2 * t1 + a1 * a1 * t2);
-                for (a = 0; a < n; a++) tf[o + a] += g1 * d1[a] + g2 * d2[a];
-            }
+        switch (link_nm[i]) {
+        case 1: curvature_link_n(d, q, tq, i, f, tf, T, 1); break;
+#if ARM_ND >= 2
+        case 2: curvature_link_n(d, q, tq, i, f, tf, T, 2); break;
+#endif
+#if ARM_ND >= 3
+        case 3: curvature_link_n(d, q, tq, i, f, tf, T, 3); break;
+#endif
+#if ARM_ND >= 4
+        case 4: curvature_link_n(d, q, tq, i, f, tf, T, 4); break;
+#endif
+        default: curvature_link_n(d, q, tq, i, f, tf, T, link_nm[i]);
         }
     }
 }

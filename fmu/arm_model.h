@@ -108,18 +108,15 @@ typedef struct {
     double mC3[ARM_ND3];              /* [a][b][c]: sum rw phi_a H_bc */
     double mT4[ARM_ND4];              /* [a][b][c][e]: sum rw H_ab H_ce */
     /* the curvature energy V4 = 1/2 sum_i EI_i int w_i''^2 w_i'^2 (flexctl.bending; exact model only,
-     * zero otherwise): link i's Gauss rule has curv_n[i] <= ARM_CURV_POINTS points */
-    double curv;                              /* 1 if the elastic force has dV4/dq, else 0 */
-    double curv_n[ARM_NL];                    /* points of link i's rule */
-    double cd1[ARM_CURV_POINTS * ARM_ND];     /* phi' at point g of each link: [g * ND + mode] */
-    double cd2[ARM_CURV_POINTS * ARM_ND];     /* phi'' there */
-    double cc[ARM_NL * ARM_CURV_POINTS];      /* EI_i times the weights, row i = link i */
+     * zero otherwise): its force on link i is the cubic form K_i(delta_i, delta_i, delta_i) */
+    double curv;                      /* 1 if the elastic force has dV4/dq, else 0 */
+    double cK[ARM_ND4];               /* K_i[a][b][c][e], symmetric in b, c, e; blocks as mT4 */
 } ArmData;
 #define ARM_DATA_SIZE (2 * ARM_NQ * ARM_NQ + ARM_ND * ARM_NQ * ARM_NQ + ARM_NQ + 3 * ARM_ND + 3 * ARM_NL \
                        + 1 + ARM_NQ * ARM_NQ + ARM_NL * ARM_NQ + 2 * ARM_NL + ARM_ND + ARM_ND * ARM_ND + 1 \
                        + 1 + ARM_NL + ARM_NQ * ARM_NQ + ARM_NDD + 3 * ARM_NL + 2 * ARM_ND + 3 * ARM_NDD \
                        + ARM_ND3 + ARM_ND4 \
-                       + 1 + ARM_NL + 2 * ARM_CURV_POINTS * ARM_ND + ARM_NL * ARM_CURV_POINTS)
+                       + 1 + ARM_ND4)
 
 /* One instance's model: its data, the tunable parameters and what depends on them. */
 typedef struct {

@@ -316,7 +316,7 @@ def laws3(tmp_path_factory):
     (tmp / "arm_config.h").write_text(
         "#define ARM_N_MODES 1\n#define ARM_NQ 6\n#define ARM_NL 3\n#define ARM_ND 3\n#define ARM_NX 12\n"
         "#define ARM_NU 6\n#define ARM_NY 1\n#define ARM_NP 1\n#ifndef M_PI\n#define M_PI 3.14159265358979323846\n"
-        "#endif\n#define ARM_NDD 3\n#define ARM_ND3 3\n#define ARM_ND4 3\n#define ARM_CURV_POINTS 1\n")
+        "#endif\n#define ARM_NDD 3\n#define ARM_ND3 3\n#define ARM_ND4 3\n")
     src = fmu.source_dir()
     for name in ("arm_control.h", "arm_control.c"):
         (tmp / name).write_bytes((src / name).read_bytes())
