@@ -55,14 +55,17 @@ class Variant:
     derive: Callable[[dict], dict] | None = None   # gains from the NF-SMC set (BL-SMC)
 
     def block(self, config: str):
-        """The sampled-data block of this variant in `config`."""
+        """The sampled-data block of this variant in `config` (nominal model: the paper's arm, `flexctl.paper.PAPER_ARM`)."""
         from .gain_sets import gains
         from .tune import _FACTORIES
 
         set_name = "untuned" if config == "untuned" else "tuned"
         g = self.derive(gains("nfsmc", set_name)) if self.derive else gains(self.controller, set_name)
         tau_max = DEFAULT_TAU_MAX if config == "tuned+limit" else None
-        return _FACTORIES[self.controller](dt=1e-3, tau_max=tau_max, **{**g, **dict(self.options)})
+        from .paper import PAPER_ARM
+
+        return _FACTORIES[self.controller](dt=1e-3, tau_max=tau_max, nominal=PAPER_ARM,
+                                           **{**g, **dict(self.options)})
 
 
 BL_SMC = "BL-SMC (NF-SMC's lam, K, kf, phi_f)"

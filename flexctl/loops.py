@@ -198,7 +198,8 @@ def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | 
     controller : control.NonlinearIOSystem
         A flexctl controller block (continuous or sampled-data).
     plant : control.NonlinearIOSystem, optional
-        Default `flexctl.arm_plant()`. A continuous plant under a discrete
+        Default: `flexctl.arm_plant` of the controller's nominal arm (no
+        mismatch; the default arm for a block without a flexctl law). A continuous plant under a discrete
         controller is wrapped by `zoh_plant` at the controller's Ts.
     reference : control.NonlinearIOSystem, optional
         Default `flexctl.reference.reference()` (0 -> 0.5 rad in 3 s).
@@ -235,7 +236,9 @@ def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | 
     >>> [s.name for s in sensed.syslist], "tau_c[0]" in sensed.output_labels
     (['ref', 'smc', 'arm', 'sensors', 'delay'], True)
     """
-    plant = arm_plant() if plant is None else plant
+    if plant is None:
+        law = getattr(controller, "law", None)
+        plant = arm_plant(law.model.arm.params if law is not None else None)
     reference = reference_block() if reference is None else reference
     if sensors is not None and not (isinstance(sensors, SensorModel) and controller.isdtime(strict=True)):
         raise ValueError("sensors must be a SensorModel, with a sampled-data controller (dt > 0); got "
@@ -595,7 +598,8 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         controller's model's joints).
     arm : FlexibleArm or ArmParameters or sequence of nb of them, optional
         The true plant, one for all runs or one per run (model mismatch);
-        the controller keeps its own nominal model.
+        the controller keeps its own nominal model. Default: the
+        controller's nominal arm (no mismatch).
     theta0, thetaF, tf : float or array_like, shape (n,)
         Reference (eq. 41, per joint); the plant starts at rest at theta0.
     params : dict or sequence of nb dicts, optional
@@ -669,7 +673,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     if controller.isdtime(strict=True) and not np.isclose(controller.dt, Ts):
         raise ValueError(f"T spacing {Ts!r} must equal the controller's dt {controller.dt!r}")
     nb, nt = D.shape[0], T.size
-    plants = [_true_arm(a) for a in _per_run("arm", arm, nb, (FlexibleArm, ArmParameters))]
+    plants = [_true_arm(a, law0.model.arm) for a in _per_run("arm", arm, nb, (FlexibleArm, ArmParameters))]
     gains = [_law_gains(controller, p) for p in _per_run("params", params, nb, dict)]
     law = gains[0][0]
     for p in plants:
@@ -753,13 +757,16 @@ def _check_engine_supports(arms: list[ArmParameters]) -> None:
                              f"arm with model {p.model!r}{what}; use backend='numpy' (the batched Python model)")
 
 
-def _true_arm(arm: Any) -> FlexibleArm:
+def _true_arm(arm: Any, nominal: FlexibleArm) -> FlexibleArm:
+    """The true plant of a run: `arm`, or the controller's `nominal` arm when None (no mismatch)."""
     from .plant import _cached_arm
 
+    if arm is None:
+        return nominal
     if isinstance(arm, FlexibleArm):
         return arm
-    if arm is None or isinstance(arm, ArmParameters):
-        return _cached_arm(arm if arm is not None else ArmParameters())
+    if isinstance(arm, ArmParameters):
+        return _cached_arm(arm)
     raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
 
 

@@ -34,9 +34,10 @@ import numpy as np
 from .controllers import nf_smc, smc, super_twisting
 from .loops import simulate_batch
 from .metrics import Metrics, Trajectory, compute_metrics, reference_rise_time
+from .params import ArmParameters
 from .reference import disturbance, disturbance_gain
 
-__all__ = ["PaperSetup", "PAPER_TABLE1", "REPRODUCE_STAGES", "SURFACES", "COLUMNS", "make_controller", "run_grid",
+__all__ = ["PaperSetup", "PAPER_ARM", "PAPER_TABLE1", "REPRODUCE_STAGES", "SURFACES", "COLUMNS", "make_controller", "run_grid",
            "table1_rows", "breaking_sigma", "robustness_label", "reproduce", "write_index", "Reproduction"]
 
 #: Stages of `reproduce`, in order, as reported to its ``progress`` callback.
@@ -54,6 +55,11 @@ PAPER_TABLE1 = {
 STA_GAINS = {"lam": 5.0, "k1": 15.0, "k2": 110.0}           # Levant's rule with L = 100 rad/s^3
 NF_GAINS = {"lam": 5.0, "K": 10.0, "gamma": 50.0, "spread": 0.5, "kf": 2.0, "phi_f": 0.05}
 SMC_GAINS = {"lam": 5.0, "kc": 5.0}
+
+
+#: The reproduction's arm: the paper's two links with De Luca & Siciliano's first-order kinetic
+#: energy, the model the paper uses (the user default, ``ArmParameters()``, is the exact model).
+PAPER_ARM = ArmParameters(model="first_order")
 
 
 @dataclass(frozen=True)
@@ -78,6 +84,10 @@ class PaperSetup:
         Controller name -> gains ("STA", "NF-SMC", "SMC").
     tau_max : float or (2,) or None
         Torque limit of every controller [N m]; None (default): no limit, as in the paper.
+    arm : ArmParameters
+        The controllers' nominal model and the true plant: `PAPER_ARM`, the
+        paper's first-order model, by default, so that the reproduction does
+        not change with the user default (the exact model).
     """
 
     theta0: float = 0.0
@@ -92,6 +102,8 @@ class PaperSetup:
     gains: dict = field(default_factory=lambda: {"STA": STA_GAINS, "NF-SMC": NF_GAINS, "SMC": SMC_GAINS})
     #: Per-joint torque limit of the controllers [N m]; None: no limit (the paper has none).
     tau_max: Any = None
+    #: The nominal model and the true plant (the paper's first-order arm).
+    arm: ArmParameters = PAPER_ARM
 
     def __post_init__(self) -> None:
         for name in ("tf", "Ts", "horizon", "Tw"):
@@ -105,6 +117,8 @@ class PaperSetup:
             raise ValueError(f"PaperSetup.seeds must be an int >= 1, got {self.seeds!r}")
         if any(not (math.isfinite(s) and s >= 0) for s in self.sigmas):
             raise ValueError(f"PaperSetup.sigmas must be finite and >= 0, got {self.sigmas!r}")
+        if not isinstance(self.arm, ArmParameters):
+            raise ValueError(f"PaperSetup.arm must be ArmParameters, got {type(self.arm).__name__}")
 
     @property
     def T(self) -> np.ndarray:
@@ -115,17 +129,19 @@ class PaperSetup:
 def make_controller(name: str, setup: PaperSetup, **overrides: Any):
     """The sampled-data controller block ``"STA"``, ``"NF-SMC"`` or ``"SMC"`` of `setup`.
 
+    Its nominal model is ``setup.arm`` unless `overrides` give ``nominal``.
+
     Examples
     --------
     >>> from flexctl.paper import PaperSetup, make_controller
     >>> c = make_controller("NF-SMC", PaperSetup(), kappa=2.0)
-    >>> c.dt, c.params["nfsmc_kappa"].tolist()
-    (0.001, [2.0, 2.0])
+    >>> c.dt, c.params["nfsmc_kappa"].tolist(), c.law.model.arm.model
+    (0.001, [2.0, 2.0], 'first_order')
     """
     factory = {"STA": super_twisting, "NF-SMC": nf_smc, "SMC": smc}
     if name not in factory:
         raise ValueError(f"controller must be one of {sorted(factory)}, got {name!r}")
-    kw = {"tau_max": setup.tau_max, **setup.gains.get(name, {}), **overrides}
+    kw = {"tau_max": setup.tau_max, "nominal": setup.arm, **setup.gains.get(name, {}), **overrides}
     return factory[name](dt=setup.Ts, **kw)
 
 
@@ -442,7 +458,7 @@ def _figures(out: Path, grid: dict[str, tuple], setup: PaperSetup, sigmas: Seque
     tr = {n: grid[n][1] for n in names}
     t = tr[names[0]]["t"]
     i0 = list(sigmas).index(0.0)
-    arm = FlexibleArm()
+    arm = FlexibleArm(setup.arm)
     nm = arm.n_modes
     tip_phi = np.concatenate([arm.phi1, arm.phi2])      # tip value of each mode shape
     for fig_no, link in ((2, 0), (3, 1)):
@@ -565,7 +581,7 @@ def _decoupling_rows(setup: PaperSetup, sample_times: Sequence[float]) -> list[d
     for name in ("STA", "NF-SMC"):
         for variant, Ts in cases:
             sub = PaperSetup(theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf, Ts=Ts,
-                             gains=setup.gains)
+                             gains=setup.gains, arm=setup.arm)
             T = np.arange(0.0, 2.0, Ts)
             b = simulate_batch(make_controller(name, sub, decoupling=variant), T, np.zeros((2, T.size)),
                                theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf)

@@ -151,7 +151,8 @@ def _simulate(controller: str, t_end: float, scaling: str, cases: list[tuple], t
     """Cases ``(sigma, seed, mp, ei_scale)`` of one controller as one engine batch: (setup, batch, metrics).
 
     `arm`: the nominal arm (the controller's model, and the true plant before `true_arm`'s
-    changes); None: the paper's arm, exactly as before.
+    changes); None: the default arm, ``ArmParameters()`` (the exact model). The move, the
+    gains and the sampling are the paper's (`flexctl.paper.PaperSetup`).
     """
     for sigma, seed, mp, ei in cases:
         check_case(controller, sigma, seed, t_end, scaling, mp, ei)
@@ -160,12 +161,12 @@ def _simulate(controller: str, t_end: float, scaling: str, cases: list[tuple], t
     from .paper import PaperSetup, make_controller
     from .reference import disturbance
 
-    setup = PaperSetup(horizon=t_end, scaling=scaling)
+    arm = ArmParameters() if arm is None else arm
+    setup = PaperSetup(horizon=t_end, scaling=scaling, arm=arm)
     _check_arm(controller, arm, setup)
-    nominal = {} if arm is None else {"nominal": arm}
-    ctrl = make_controller(_controller_name(controller), setup, **nominal)
+    ctrl = make_controller(_controller_name(controller), setup)
     T = setup.T
-    d = np.stack([disturbance(T, sigma, seed=seed, Tw=setup.Tw, scaling=scaling, **nominal)
+    d = np.stack([disturbance(T, sigma, seed=seed, Tw=setup.Tw, scaling=scaling, nominal=arm)
                   for sigma, seed, _, _ in cases])
     arms = [true_arm(mp, ei, arm) for _, _, mp, ei in cases]
     batch = simulate_batch(ctrl, T, d, arm=arms, theta0=setup.theta0, thetaF=setup.thetaF, tf=setup.tf,

@@ -107,6 +107,9 @@ def make_tuned_controller(controller: str, gains: dict[str, float], Ts: float = 
                           tau_max: Any = DEFAULT_TAU_MAX, **options: Any):
     """The sampled-data block of `controller` (``"sta"``, ``"nfsmc"``, ``"smc"``, ``"pd"``, ``"composite"``) at search point `gains`.
 
+    Tuning searches on the paper's experiment: the nominal model is
+    `flexctl.paper.PAPER_ARM` (first order) unless `options` give ``nominal``.
+
     Examples
     --------
     >>> from flexctl.tune import make_tuned_controller
@@ -116,6 +119,9 @@ def make_tuned_controller(controller: str, gains: dict[str, float], Ts: float = 
     """
     if controller not in _FACTORIES:
         raise ValueError(f"controller must be one of {sorted(_FACTORIES)}, got {controller!r}")
+    from .paper import PAPER_ARM
+
+    options = {"nominal": PAPER_ARM, **options}
     return _FACTORIES[controller](dt=Ts, tau_max=tau_max, **options, **_block_gains(controller, gains))
 
 
