@@ -334,26 +334,42 @@ class ExactKinetics:
         Jp[..., k.sl] += zi * (1j * sh.phi - Hd)
         return Jp, u, Hd
 
+    def _short_geometry(self, qb: np.ndarray) -> tuple:
+        """``(z, Jr, points)`` of `_short_frames` and `_short_points` (every link) at `qb`.
+
+        The last state's are kept: the forward dynamics evaluate B and h at
+        the same q, and this geometry is most of the cost of both.
+        """
+        key = qb.tobytes()
+        cached = getattr(self, "_geometry_cache", None)
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        z, _, Jr, _ = self._short_frames(qb)
+        out = (z, Jr, tuple(self._short_points(i, qb, z, Jr) for i in range(self.n_links)))
+        self._geometry_cache = (key, out)
+        return out
+
     def _short_mass(self, qb: np.ndarray) -> np.ndarray:
         """B of the foreshortened field: rotors plus the Gram matrix of every point's Jacobian."""
-        z, _, Jr, _ = self._short_frames(qb)
+        _, Jr, points = self._short_geometry(qb)
         rows = [self._sqrt_point_masses * Jr]
-        for i, root_w in enumerate(self._sqrt_rw):
-            rows.append(root_w * self._short_points(i, qb, z, Jr)[0])
+        for root_w, (Jp, _, _) in zip(self._sqrt_rw, points):
+            rows.append(root_w * Jp)
         G = np.concatenate(rows, axis=1)
         return self._B_rotors + np.real(G.conj().transpose(0, 2, 1) @ G)
 
     def _short_bias(self, qb: np.ndarray, dqb: np.ndarray) -> np.ndarray:
         """h of the foreshortened field by d'Alembert: ``sum m Re(conj(J_p)^T a_p^0)`` over the hubs,
         the payload and the quadrature points, ``a_p^0`` their velocity-product accelerations."""
-        z, _, Jr, da = self._short_frames(qb, dqb)
+        z, Jr, points = self._short_geometry(qb)
+        da = self._short_frames(qb, dqb)[3]
         nb, n = qb.shape[0], self.n_links
         a0 = np.zeros((nb, n + 1), dtype=complex)
         np.cumsum(da, axis=1, out=a0[:, 1:])
         h = np.real(((self._point_masses * a0)[:, None, :] @ Jr.conj())[:, 0])
         omega = dqb @ self.A.T
         for i, (k, sh) in enumerate(zip(self.links, self._short)):
-            Jp, u, Hd = self._short_points(i, qb, z, Jr)
+            Jp, u, Hd = points[i]
             dd, w = dqb[:, k.sl], omega[:, i, None]
             u_dot = -(Hd @ dd[:, :, None])[..., 0] + 1j * (dd @ sh.phi.T)
             u_dd0 = -((dd @ sh.H_rows).reshape(Hd.shape) @ dd[:, :, None])[..., 0]
