@@ -14,13 +14,15 @@ Two ways to name the same numbers:
   exist for every link of the chain (``p.EI3`` on a three-link arm), in the
   constructor, in `ArmParameters.replace` and in the JSON form.
 
-``model`` selects the kinetic energy: ``"first_order"`` is De Luca &
-Siciliano's closed form, first order in the deflections (two links only,
-the paper's model); ``"exact"`` keeps the assumed-modes field's kinetic
-energy exactly (any number of links). See docs/model.md. With
-``foreshortening=True`` (exact model only) each link's material points also
-move along the link by the inextensible beam's shortening
-``1/2 int_0^x w'^2``.
+``model`` selects the model: ``"exact"`` (the default) keeps the
+assumed-modes field's kinetic energy exactly (any number of links);
+``"first_order"`` is De Luca & Siciliano's closed form, first order in the
+deflections (two links only: the paper's model, and the model of
+`flexctl.paper.PaperSetup`, the reproduction). The exact model's two
+second-order terms of the inextensible beam are on by default:
+``foreshortening`` (each link's points move along the link by
+``1/2 int_0^x w'^2``) and ``curvature`` (the quartic bending energy
+``1/2 EI int w''^2 w'^2``). See docs/model.md and docs/model_reference.md.
 """
 
 from __future__ import annotations
@@ -183,8 +185,9 @@ class ArmParameters:
     coulomb_velocity : float
         Velocity scale of the smooth Coulomb law ``coulomb * tanh(w / coulomb_velocity)`` [rad/s].
     model : {"first_order", "exact"}, optional
-        Kinetic-energy model (module docstring). Default: ``"first_order"`` for
-        two links, ``"exact"`` otherwise.
+        Kinetic-energy model (module docstring). Default ``"exact"``;
+        ``"first_order"`` is the paper's (two links only, and the model of
+        `flexctl.paper.PaperSetup`).
     foreshortening : bool, optional
         Exact model only (else `ValueError`): every point of link i moves
         inward along the link by ``s_i(x) = 1/2 int_0^x w_i'^2`` (the
@@ -192,13 +195,15 @@ class ArmParameters:
         shortened tip ``l_i - s_i(l_i)``. The elastic energy stays the bending
         energy; the geometric (centrifugal) stiffening follows from the kinetic
         energy of this field, which is kept exactly (`flexctl.kinetics`).
-        Default False. In `to_dict` / JSON only when True, so that every
-        other arm's JSON is unchanged.
+        Default: True for the exact model, False for the first-order one.
     curvature : bool, optional
         Exact model only (else `ValueError`): the bending energy also keeps
         the quartic part of the inextensible beam's exact curvature,
-        ``1/2 EI int w''^2 w'^2`` (`flexctl.bending`). Default False. In
-        `to_dict` / JSON only when True.
+        ``1/2 EI int w''^2 w'^2`` (`flexctl.bending`). Default: True for the
+        exact model, False for the first-order one. With both terms the exact
+        model is within 0.2 % of a geometrically exact beam at 15 %
+        deflection (docs/model_reference.md); ``foreshortening=False,
+        curvature=False`` is the exact kinetic energy of the linear beam.
     **paper_names : float
         The paper's flat names, counting links from 1: ``l1``, ``rho2``, ``EI1``,
         ``zeta2``, ``Jh1``, ``mh2``, ``viscous1``, ``coulomb2``, ... They override
@@ -247,7 +252,8 @@ class ArmParameters:
     def __init__(self, links: Sequence[LinkParameters] | None = None, *, n_links: int | None = None,
                  n_modes: int | Sequence[int] | None = None, mp: float = 0.1, Jp: float = 5e-4,
                  coulomb_velocity: float = 0.01, model: str | None = None,
-                 foreshortening: bool = False, curvature: bool = False, **paper_names: Any) -> None:
+                 foreshortening: bool | None = None, curvature: bool | None = None,
+                 **paper_names: Any) -> None:
         links = self._chain(links, n_links, paper_names)
         links = self._with_modes(links, n_modes)
         links = self._with_paper_names(links, paper_names)
@@ -257,7 +263,7 @@ class ArmParameters:
         for name, (rule, _) in _ARM_FIELDS.items():
             set_(self, name, _check("ArmParameters", name, given[name], rule))
         if model is None:
-            model = "first_order" if len(links) == 2 else "exact"
+            model = "exact"
         if model not in MODELS:
             raise ValueError(f"ArmParameters.model must be one of {MODELS}, got {model!r}")
         if model == "first_order" and len(links) != 2:
@@ -265,6 +271,8 @@ class ArmParameters:
                              f"a {len(links)}-link arm needs model='exact'")
         set_(self, "model", model)
         for name, flag in (("foreshortening", foreshortening), ("curvature", curvature)):
+            if flag is None:
+                flag = model == "exact"
             if not isinstance(flag, (bool, np.bool_)):
                 raise ValueError(f"ArmParameters.{name} must be a bool, got {flag!r}")
             if flag and model != "exact":
@@ -390,35 +398,53 @@ class ArmParameters:
     # -- conversions ---------------------------------------------------------
     def replace(self, **changes: Any) -> "ArmParameters":
         """Return a validated copy with some fields changed (flat names, links, n_modes, model,
-        foreshortening or curvature)."""
+        foreshortening or curvature). A change of ``model`` takes that model's defaults for
+        ``foreshortening`` and ``curvature`` unless they are given too.
+
+        Examples
+        --------
+        >>> from flexctl import ArmParameters
+        >>> p = ArmParameters().replace(model="first_order")
+        >>> p.model, p.foreshortening, p.curvature
+        ('first_order', False, False)
+        """
         if "n_links" in changes:
             raise ValueError("ArmParameters.replace cannot change n_links; build a new ArmParameters")
         kw: dict[str, Any] = {"links": self.links, "mp": self.mp, "Jp": self.Jp,
                               "coulomb_velocity": self.coulomb_velocity, "model": self.model,
                               "foreshortening": self.foreshortening, "curvature": self.curvature}
+        if changes.get("model", self.model) != self.model:
+            kw["foreshortening"] = kw["curvature"] = None      # the new model's defaults
         kw.update(changes)
         return ArmParameters(**kw)
 
     def to_dict(self) -> dict[str, Any]:
         """The parameters as a plain, JSON-ready dict of flat names (plus ``n_modes`` and ``model``,
-        and ``foreshortening`` and ``curvature`` when they are True)."""
+        and, for the exact model, ``foreshortening`` and ``curvature``)."""
         out: dict[str, Any] = {name: getattr(self, name) for name in self.field_names()}
         n = self.n_modes
         out["n_modes"] = n if isinstance(n, int) else list(n)
         out["model"] = self.model
-        for flag in ("foreshortening", "curvature"):
-            if getattr(self, flag):
-                out[flag] = True
+        if self.model == "exact":
+            out["foreshortening"], out["curvature"] = self.foreshortening, self.curvature
         if self.links[0].hub_mass != _PAPER_LINK0.hub_mass:
             out["mh1"] = self.links[0].hub_mass
         return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ArmParameters":
-        """Build from a dict of flat names (see `to_dict`); unknown keys raise `ValueError`."""
+        """Build from a dict of flat names (see `to_dict`); unknown keys raise `ValueError`.
+
+        A dict without ``model`` is a file of before the exact model: a
+        two-link arm then loads as the paper's first-order model, as it was
+        written.
+        """
         if not isinstance(data, dict):
             raise ValueError(f"ArmParameters.from_dict expects a dict, got {type(data).__name__}")
         data = dict(data)
+        if "model" not in data and "links" not in data and data.get("n_links", 2) == 2 and not any(
+                (m := _INDEXED.match(str(k))) is not None and int(m.group(2)) > 2 for k in data):
+            data["model"] = "first_order"
         if "links" in data:
             raw = data.pop("links")
             if not isinstance(raw, (list, tuple)):

@@ -23,8 +23,12 @@ ARMS = {
 }
 
 
+#: The exact kinetic energy of the linear beam (the field without the second-order terms).
+PLAIN = dict(model="exact", foreshortening=False, curvature=False)
+
+
 def exact_arm(**kw) -> FlexibleArm:
-    return FlexibleArm(ArmParameters(model="exact", **kw))
+    return FlexibleArm(ArmParameters(**PLAIN, **kw))
 
 
 def rot(a: float) -> np.ndarray:
@@ -198,10 +202,10 @@ def test_straight_arm_tip_is_the_sum_of_the_lengths():
 
 # -- batches of states ------------------------------------------------------------
 BATCH_ARMS = {
-    "one link": ArmParameters.uniform(1, model="exact"),
-    "two links": ArmParameters(model="exact"),
-    "three links": ArmParameters.uniform(3, model="exact"),
-    "uneven modes": ArmParameters(n_links=3, n_modes=(1, 3, 2), model="exact", l2=0.3, rho3=0.5),
+    "one link": ArmParameters.uniform(1, **PLAIN),
+    "two links": ArmParameters(**PLAIN),
+    "three links": ArmParameters.uniform(3, **PLAIN),
+    "uneven modes": ArmParameters(n_links=3, n_modes=(1, 3, 2), l2=0.3, rho3=0.5, **PLAIN),
 }
 
 
@@ -304,7 +308,7 @@ SHORT_ARMS = {
 
 
 def short_arm(**kw) -> FlexibleArm:
-    return FlexibleArm(ArmParameters(model="exact", foreshortening=True, **kw))
+    return FlexibleArm(ArmParameters(model="exact", foreshortening=True, curvature=False, **kw))
 
 
 def shortening(lm, d: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -327,7 +331,8 @@ def test_foreshortening_is_an_option_of_the_exact_model_only():
     p = ArmParameters(model="exact", foreshortening=True)
     arm = FlexibleArm(p)
     assert arm.params.foreshortening and arm.kinetics.params.foreshortening
-    assert not FlexibleArm(ArmParameters(model="exact")).params.foreshortening
+    assert not FlexibleArm(ArmParameters(**PLAIN)).params.foreshortening
+    assert ArmParameters().foreshortening and ArmParameters(model="exact").foreshortening   # the default
 
 
 @pytest.mark.parametrize("kw", SHORT_ARMS.values(), ids=SHORT_ARMS.keys())
@@ -381,7 +386,7 @@ def test_statically_deflected_link_tip_sits_at_the_shortened_length():
     # the first mode's foreshortening is ~0.6 w_e^2 / l: the size the Exudyn reference shows
     assert 0.5 < s_e * lm.length / (q[sl] @ lm.phi_e) ** 2 < 0.8
     # without the option the tip stays at x = l
-    plain = FlexibleArm(ArmParameters(model="exact", n_modes=3))
+    plain = FlexibleArm(ArmParameters(n_modes=3, **PLAIN))
     np.testing.assert_allclose(plain.link_tips(q)[0] @ [np.cos(0.3), np.sin(0.3)], lm.length, atol=1e-14)
 
 

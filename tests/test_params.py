@@ -168,22 +168,44 @@ def test_chain_errors_name_the_field():
         ArmParameters().EI3
 
 
-def test_foreshortening_option():
-    p = ArmParameters(model="exact", foreshortening=True)
-    assert p.foreshortening is True and ArmParameters(model="exact").foreshortening is False
+def test_the_default_is_the_exact_model_with_both_second_order_terms():
+    """The user default: the exact model with foreshortening and the exact curvature; the paper's
+    first-order model is an option (and the reproduction's, flexctl.paper.PAPER_ARM)."""
+    p = ArmParameters()
+    assert (p.model, p.foreshortening, p.curvature) == ("exact", True, True)
+    assert ArmParameters(model="exact") == p
+    fo = ArmParameters(model="first_order")
+    assert (fo.foreshortening, fo.curvature) == (False, False)
+    three = ArmParameters(n_links=3)
+    assert (three.model, three.foreshortening, three.curvature) == ("exact", True, True)
+
+
+@pytest.mark.parametrize("flag", ["foreshortening", "curvature"])
+def test_second_order_terms_are_options(flag):
+    p = ArmParameters(model="exact", **{flag: False})
+    assert getattr(p, flag) is False and getattr(ArmParameters(), flag) is True
     assert ArmParameters.from_json(p.to_json()) == p
-    assert ArmParameters.from_dict(p.to_dict()).foreshortening
-    assert p.replace(EI2=2.0).foreshortening and not p.replace(foreshortening=False).foreshortening
-    assert p != p.replace(foreshortening=False)
-    three = ArmParameters.uniform(3, model="exact", foreshortening=True)
+    assert ArmParameters.from_dict(p.to_dict()) == p
+    assert not getattr(p.replace(EI2=2.0), flag) and getattr(p.replace(**{flag: True}), flag)
+    assert p != ArmParameters()
+    three = ArmParameters.uniform(3, model="exact", **{flag: False})
     assert ArmParameters.from_json(three.to_json()) == three
 
 
-def test_foreshortening_leaves_the_json_of_other_arms_unchanged():
-    """The key appears only when True: existing JSON (and what is hashed from it) stays the same."""
-    for p in (ArmParameters(), ArmParameters(model="exact"), ArmParameters.uniform(3, model="exact")):
-        assert "foreshortening" not in p.to_dict()
-    assert ArmParameters.from_dict({"model": "exact", "foreshortening": False}) == ArmParameters(model="exact")
+def test_json_names_the_terms_of_the_exact_model_only():
+    """The exact model's JSON names both terms; the first-order one's has neither (as before)."""
+    for p in (ArmParameters(), ArmParameters.uniform(3), ArmParameters(foreshortening=False)):
+        d = p.to_dict()
+        assert d["foreshortening"] == p.foreshortening and d["curvature"] == p.curvature
+    d = ArmParameters(model="first_order").to_dict()
+    assert "foreshortening" not in d and "curvature" not in d
+
+
+def test_changing_the_model_takes_its_defaults():
+    assert ArmParameters().replace(model="first_order") == ArmParameters(model="first_order")
+    assert ArmParameters(model="first_order").replace(model="exact") == ArmParameters()
+    with pytest.raises(ValueError, match="foreshortening = True needs model='exact'"):
+        ArmParameters().replace(model="first_order", foreshortening=True)
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -194,8 +216,3 @@ def test_foreshortening_leaves_the_json_of_other_arms_unchanged():
 def test_foreshortening_rejects(kw, match):
     with pytest.raises(ValueError, match=match):
         ArmParameters(**kw)
-
-
-def test_foreshortening_cannot_be_kept_on_the_first_order_model():
-    with pytest.raises(ValueError, match="foreshortening"):
-        ArmParameters(model="exact", foreshortening=True).replace(model="first_order")
