@@ -86,9 +86,31 @@ typedef struct {
     double V[ARM_ND];                 /* int rho phi dx */
     double Mphi[ARM_ND * ARM_ND];     /* int rho phi phi^T dx, block diagonal (one block per link) */
     double mp;                        /* payload mass */
+    /* the foreshortened field (ExactKinetics._short_*; exact model only, zero otherwise). Link i's
+     * quadrature has quad_n[i] <= ARM_QUAD_POINTS points (x_g, rho w_g, phi(x_g), H(x_g) = int_0^x_g
+     * phi' phi'^T); its H blocks are n_i x n_i, at ARM_LINK_SQ_OFFSET[i] in each point's ARM_NDD. */
+    double fs;                        /* 1 if the field is foreshortened, else 0 */
+    double hub[ARM_NL];               /* hub mass at link i's origin (0 for link 0) */
+    double Brot[ARM_NQ * ARM_NQ];     /* rotor and payload inertias: the constant part of B */
+    double quad_n[ARM_NL];            /* points of link i's quadrature */
+    double qx[ARM_NL * ARM_QUAD_POINTS];      /* points on [0, l_i], row i = link i */
+    double qrw[ARM_NL * ARM_QUAD_POINTS];     /* rho_i times the weights */
+    double qphi[ARM_QUAD_POINTS * ARM_ND];    /* phi at point g of each link: [g * ND + mode] */
+    double qH[ARM_QUAD_POINTS * ARM_NDD];     /* H(x_g): [g * NDD + ARM_LINK_SQ_OFFSET[i] + a n_i + b] */
+    double qHe[ARM_NDD];                      /* H(l_i), same blocks */
+    /* the curvature energy V4 = 1/2 sum_i EI_i int w_i''^2 w_i'^2 (flexctl.bending; exact model only,
+     * zero otherwise): link i's Gauss rule has curv_n[i] <= ARM_CURV_POINTS points */
+    double curv;                              /* 1 if the elastic force has dV4/dq, else 0 */
+    double curv_n[ARM_NL];                    /* points of link i's rule */
+    double cd1[ARM_CURV_POINTS * ARM_ND];     /* phi' at point g of each link: [g * ND + mode] */
+    double cd2[ARM_CURV_POINTS * ARM_ND];     /* phi'' there */
+    double cc[ARM_NL * ARM_CURV_POINTS];      /* EI_i times the weights, row i = link i */
 } ArmData;
 #define ARM_DATA_SIZE (2 * ARM_NQ * ARM_NQ + ARM_ND * ARM_NQ * ARM_NQ + ARM_NQ + 3 * ARM_ND + 3 * ARM_NL \
-                       + 1 + ARM_NQ * ARM_NQ + ARM_NL * ARM_NQ + 2 * ARM_NL + ARM_ND + ARM_ND * ARM_ND + 1)
+                       + 1 + ARM_NQ * ARM_NQ + ARM_NL * ARM_NQ + 2 * ARM_NL + ARM_ND + ARM_ND * ARM_ND + 1 \
+                       + 1 + 2 * ARM_NL + ARM_NQ * ARM_NQ + 2 * ARM_NL * ARM_QUAD_POINTS \
+                       + ARM_QUAD_POINTS * ARM_ND + ARM_QUAD_POINTS * ARM_NDD + ARM_NDD \
+                       + 1 + ARM_NL + 2 * ARM_CURV_POINTS * ARM_ND + ARM_NL * ARM_CURV_POINTS)
 
 /* One instance's model: its data, the tunable parameters and what depends on them. */
 typedef struct {
@@ -121,7 +143,9 @@ void arm_mass_matrix(const ArmModel *m, const double q[ARM_NQ], double B[ARM_NQ 
 void arm_bias_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ], double h[ARM_NQ]);
 /* Joint friction: viscous * w + coulomb * tanh(w / coulomb_velocity), w = dq[0..NL-1]. */
 void arm_friction(const ArmModel *m, const double dq[ARM_NQ], double f[ARM_NL]);
-/* rhs = Q u - h - D dq - K q - f, with u = tau + d (ARM_NL entries). */
+/* dV4/dq of the curvature energy (flexctl.bending; zero on the angles), all zero unless ArmData.curv. */
+void arm_curvature_force(const ArmModel *m, const double q[ARM_NQ], double f[ARM_NQ]);
+/* rhs = Q u - h - D dq - K q - dV4/dq - f, with u = tau + d (ARM_NL entries). */
 void arm_forces(const ArmModel *m, const double q[ARM_NQ], const double dq[ARM_NQ],
                 const double u[ARM_NL], double rhs[ARM_NQ]);
 /* Solve B(q) ddq = arm_forces(...) by Cholesky. ddq is written only on ARM_OK. */
