@@ -13,13 +13,12 @@ import numpy as np
 from flexctl.loops import simulate_batch
 from flexctl.metrics import Trajectory, compute_metrics
 from flexctl.paper import PaperSetup, make_controller
-from flexctl.params import ArmParameters
 
 
 def main() -> str:
     """The table as Markdown (also printed)."""
     setup = PaperSetup()
-    p0 = ArmParameters()
+    p0 = setup.arm                      # the nominal model of the paper's controllers (first order)
     cases = [("mp = 0.105 kg (+5 %)", p0.replace(mp=0.105)), ("mp = 0.12 kg (+20 %)", p0.replace(mp=0.12)),
              ("mp = 0.15 kg (+50 %)", p0.replace(mp=0.15)),
              ("EI1 = 0.95 (−5 %)", p0.replace(EI1=0.95 * p0.EI1)),
@@ -35,7 +34,7 @@ def main() -> str:
                 m = compute_metrics(Trajectory.from_batch(b, i), setup.theta0, setup.thetaF, setup.tf)
                 mant, exp = f"{m.precision:.1e}".split("e")
                 cells[c].append(f"{m.precision:.2g} rad" if m.precision >= 0.01 else f"{mant}e{int(exp)} rad")
-    lines = ["| true arm (nominal: default) | STA | NF-SMC | SMC |", "|---|---|---|---|"]
+    lines = ["| true arm (nominal: the paper's arm) | STA | NF-SMC | SMC |", "|---|---|---|---|"]
     lines += [f"| {c} | " + " | ".join(r) + " |" for c, r in cells.items()]
     table = "\n".join(lines)
     print(table)

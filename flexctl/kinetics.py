@@ -86,15 +86,19 @@ class _Shortening:
         nodes, weights = np.polynomial.legendre.leggauss(points)
         half = 0.5 * lm.length
         x = half * (nodes + 1.0)
-
-        def H(upper: float) -> np.ndarray:
-            xi = 0.5 * upper * (nodes + 1.0)        # the same rule on [0, upper]
-            d = lm.derivative(xi, 1)
-            return 0.5 * upper * (d * weights) @ d.T
-
-        Hx = np.array([H(v) for v in x])
-        return cls(x, lm.rho * half * weights, lm.shape(x).T, Hx, H(lm.length),
+        Hx = _slope_grams(lm, x, points)
+        return cls(x, lm.rho * half * weights, lm.shape(x).T, Hx, _slope_grams(lm, [lm.length], points)[0],
                    Hx.transpose(2, 0, 1).reshape(lm.n, -1))
+
+
+def _slope_grams(lm: LinkModes, x: np.ndarray, points: int) -> np.ndarray:
+    """``H(x) = int_0^x phi' phi'^T`` at every `x` (len(x), n, n), each by a `points`-point Gauss rule on [0, x]."""
+    nodes, weights = np.polynomial.legendre.leggauss(points)
+    out = []
+    for upper in np.asarray(x, dtype=float):
+        d = lm.derivative(0.5 * upper * (nodes + 1.0), 1)
+        out.append(0.5 * upper * (d * weights) @ d.T)
+    return np.array(out)
 
 
 class ExactKinetics:
@@ -135,6 +139,7 @@ class ExactKinetics:
         #: The arm; ``params.foreshortening`` tells whether the field is foreshortened.
         self.params = params
         self.foreshortening = params.foreshortening
+        self._modes = tuple(modes)
         A = np.zeros((n, N))
         starts = np.cumsum([n] + counts)
         slices = [slice(int(starts[i]), int(starts[i + 1])) for i in range(n)]
@@ -292,6 +297,40 @@ class ExactKinetics:
             a = (np.exp(1j * alpha) * (-omega**2 * tips - 2.0 * omega * dw_e)).sum(axis=1)
         out = np.stack([a.real, a.imag], axis=-1)
         return out[0] if np.ndim(q) == 1 else out
+
+    def centre_lines(self, q: np.ndarray, n_points: int = 30) -> tuple[np.ndarray, ...]:
+        """Points (n_points, 2) [m] along every link's deflected centre line at one state `q`, link 0 first.
+
+        The field of the model: ``r_i + e^{i alpha_i} (x - s_i(x) + i w_i(x))``
+        at evenly spaced ``x`` (``s_i = 0`` without foreshortening), so the
+        last point of link i is `link_tips` ``[i]``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexctl import ArmParameters
+        >>> from flexctl.modes import arm_modes
+        >>> p = ArmParameters()
+        >>> k = ExactKinetics(p, arm_modes(p))
+        >>> q = np.r_[0.2, 0.4, 0.05, 0.0, -0.03, 0.0]
+        >>> bool(np.allclose(k.centre_lines(q)[1][-1], k.link_tips(q)[1], rtol=0, atol=1e-14))
+        True
+        """
+        q = np.asarray(q, dtype=float)
+        z = np.exp(1j * (self.A @ q))
+        points = gauss_points(max(lm.n for lm in self._modes))
+        tips = self.link_tips(q)
+        r, out = 0j, []
+        for i, (k, lm) in enumerate(zip(self.links, self._modes)):
+            x = np.linspace(0.0, lm.length, n_points)
+            d = q[k.sl]
+            u = x + 1j * (d @ lm.shape(x))
+            if self.foreshortening:
+                u -= 0.5 * np.einsum("j,gjk,k->g", d, _slope_grams(lm, x, points), d)
+            pts = r + z[i] * u
+            out.append(np.column_stack([pts.real, pts.imag]))
+            r = tips[i, 0] + 1j * tips[i, 1]
+        return tuple(out)
 
     # -- the foreshortened field -------------------------------------------------------
     def _short_frames(self, qb: np.ndarray, dqb: np.ndarray | None = None

@@ -268,14 +268,7 @@ def _link_points(arm: FlexibleArm, q: np.ndarray, n_points: int) -> tuple[np.nda
 
 
 def _exact_link_points(arm: FlexibleArm, q: np.ndarray, n_points: int) -> tuple[np.ndarray, ...]:
-    z = np.exp(1j * (arm.kinetics.A @ q))
-    r, out = 0j, []
-    for i, (sl, lm) in enumerate(zip(arm.link_slices, arm.link_modes)):
-        x = np.linspace(0.0, lm.length, n_points)
-        pts = r + z[i] * (x + 1j * (q[sl] @ lm.shape(x)))
-        out.append(np.column_stack([pts.real, pts.imag]))
-        r = pts[-1]
-    return tuple(out)
+    return arm.kinetics.centre_lines(q, n_points)
 
 
 def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float = 0.0,

@@ -104,7 +104,8 @@ class RobustProtocol:
 
 def robust_protocol(box: Any = None, sobol: int = 16, seed: int = 0, seeds: int = 5,
                     t_end: float = 10.0) -> RobustProtocol:
-    """The protocol on `box` (default `flexctl.robustness.DEFAULT_BOX`).
+    """The protocol on `box` (default: `flexctl.robustness.DEFAULT_BOX`'s axes around the tuning's
+    nominal arm, `flexctl.paper.PAPER_ARM`, as `flexctl.tune.make_tuned_controller` uses).
 
     Parameters
     ----------
@@ -125,9 +126,10 @@ def robust_protocol(box: Any = None, sobol: int = 16, seed: int = 0, seeds: int 
     >>> len(p.plants), len(p.corners)
     (25, 4)
     """
-    from .robustness import DEFAULT_BOX
+    from .paper import PAPER_ARM
+    from .robustness.box import default_box
 
-    box = DEFAULT_BOX if box is None else box
+    box = default_box(PAPER_ARM) if box is None else box
     if isinstance(sobol, bool) or not isinstance(sobol, int) or sobol < 0:
         raise ValueError(f"sobol: must be an int >= 0, got {sobol!r}")
     centre = box.plant({})
@@ -194,10 +196,10 @@ def check_plants(controller: str, block: Any, protocol: RobustProtocol, threads:
 
     Examples
     --------
-    >>> from flexctl.params import ArmParameters
+    >>> from flexctl.paper import PAPER_ARM
     >>> from flexctl.tune import make_tuned_controller
     >>> from flexctl.tune_robust import RobustProtocol, check_plants
-    >>> p = RobustProtocol((ArmParameters(),), (ArmParameters(),), ("nominal",), t_end=7.0)
+    >>> p = RobustProtocol((PAPER_ARM,), (PAPER_ARM,), ("nominal",), t_end=7.0)
     >>> v = check_plants("pd", make_tuned_controller("pd", {"lam": 20.0, "K": 50.0}), p)
     >>> v.feasible, v.passed
     (True, 1.0)
@@ -235,10 +237,10 @@ def worst_corner_count(controller: str, block: Any, protocol: RobustProtocol, si
 
     Examples
     --------
-    >>> from flexctl.params import ArmParameters
+    >>> from flexctl.paper import PAPER_ARM
     >>> from flexctl.tune import make_tuned_controller
     >>> from flexctl.tune_robust import RobustProtocol, worst_corner_count
-    >>> p = RobustProtocol((ArmParameters(),), (ArmParameters(),), ("nominal",), seeds=2, t_end=7.0)
+    >>> p = RobustProtocol((PAPER_ARM,), (PAPER_ARM,), ("nominal",), seeds=2, t_end=7.0)
     >>> worst_corner_count("pd", make_tuned_controller("pd", {"lam": 20.0, "K": 50.0}), p, 0.0)
     0
     """

@@ -1,4 +1,5 @@
-"""FlexibleArm: inertia matrix, bias forces, energy, power and kinematics tested as physics."""
+"""FlexibleArm with the paper's first-order model: inertia matrix, bias forces, energy, power and
+kinematics tested as physics (the exact model's are in tests/test_kinetics.py and tests/test_bending.py)."""
 
 import numpy as np
 import pytest
@@ -10,6 +11,12 @@ from flexctl import ArmParameters, FlexibleArm, ModelValidityError
 from conftest import random_state
 
 GL_X, GL_W = np.polynomial.legendre.leggauss(40)
+
+
+@pytest.fixture
+def arm() -> FlexibleArm:
+    """The De Luca & Siciliano arm with the paper's first-order model (this file's subject)."""
+    return FlexibleArm(ArmParameters(model="first_order"))
 
 
 def kinetic_energy_matrix(arm: FlexibleArm, q: np.ndarray) -> np.ndarray:
@@ -70,7 +77,7 @@ def test_mass_matrix_at_rest_matches_reference(arm):
 @pytest.mark.parametrize("n_modes", [1, 2, 3, 4])
 def test_closed_form_equals_kinetic_energy_at_zero_deflection(n_modes, rng):
     """At delta = 0 the first-order closed form is exact."""
-    arm = FlexibleArm(ArmParameters(n_modes=n_modes))
+    arm = FlexibleArm(ArmParameters(model="first_order", n_modes=n_modes))
     for theta2 in rng.uniform(-np.pi, np.pi, 3):
         q = np.zeros(arm.n_q)
         q[:2] = rng.uniform(-np.pi, np.pi), theta2
@@ -116,7 +123,7 @@ def numerical_bias(arm, q, dq, h=1e-6):
 
 @pytest.mark.parametrize("n_modes", [1, 2, 4])
 def test_bias_forces_agree_with_mass_matrix(n_modes, rng):
-    arm = FlexibleArm(ArmParameters(n_modes=n_modes))
+    arm = FlexibleArm(ArmParameters(model="first_order", n_modes=n_modes))
     for _ in range(20):
         q, dq = random_state(arm, rng, deflection=0.01, velocity=2.0)
         h = arm.bias_forces(q, dq)
@@ -154,7 +161,7 @@ def _simulate(arm, x0, t_end, tau=lambda t: np.zeros(2), extra_power=False):
 
 
 def test_energy_conserved_undamped():
-    arm = FlexibleArm(ArmParameters(zeta1=0.0, zeta2=0.0))
+    arm = FlexibleArm(ArmParameters(model="first_order", zeta1=0.0, zeta2=0.0))
     x0 = np.zeros(12)
     x0[1], x0[2], x0[3], x0[4], x0[5] = 0.3, 0.02, -0.003, 0.01, 0.0005
     x0[6], x0[7] = 0.5, -1.0
@@ -170,7 +177,7 @@ def test_energy_conserved_undamped():
 
 def test_power_balance_pointwise():
     """dE/dt = (tau + d).theta' - delta'^T D delta' - f.theta' at random states."""
-    arm = FlexibleArm(ArmParameters(zeta1=0.05, zeta2=0.02, viscous1=0.01, coulomb2=0.02))
+    arm = FlexibleArm(ArmParameters(model="first_order", zeta1=0.05, zeta2=0.02, viscous1=0.01, coulomb2=0.02))
     rng = np.random.default_rng(7)
     for _ in range(30):
         q, dq = random_state(arm, rng)
@@ -184,7 +191,7 @@ def test_power_balance_pointwise():
 
 def test_power_balance_along_trajectory():
     """E(T) - E(0) equals the integrated power under torque, damping and friction."""
-    arm = FlexibleArm(ArmParameters(zeta1=0.05, zeta2=0.02, viscous1=0.02, coulomb1=0.01, viscous2=0.01))
+    arm = FlexibleArm(ArmParameters(model="first_order", zeta1=0.05, zeta2=0.02, viscous1=0.02, coulomb1=0.01, viscous2=0.01))
     x0 = np.zeros(13)
     x0[2] = 0.01
     sol = _simulate(arm, x0, 2.0, tau=lambda t: np.array([0.2 * np.sin(3 * t), -0.05 * np.cos(5 * t)]),
@@ -209,13 +216,13 @@ def test_forward_dynamics_solves_equations_of_motion(arm, rng):
 
 
 def test_friction_opposes_motion():
-    arm = FlexibleArm(ArmParameters(viscous1=0.1, coulomb2=0.05))
+    arm = FlexibleArm(ArmParameters(model="first_order", viscous1=0.1, coulomb2=0.05))
     f = arm.friction(np.array([2.0, -1.0, 0, 0, 0, 0]))
     assert f[0] == pytest.approx(0.2) and f[1] == pytest.approx(-0.05, rel=1e-6)
 
 
 def test_stiffness_and_damping_are_modal():
-    arm = FlexibleArm(ArmParameters(zeta1=0.02, zeta2=0.03))
+    arm = FlexibleArm(ArmParameters(model="first_order", zeta1=0.02, zeta2=0.03))
     np.testing.assert_allclose(np.diag(arm.K)[2:], [0.90842, 12.7426, 18.7331, 999.877], rtol=2e-5)
     np.testing.assert_allclose(np.diag(arm.D)[2:], 2 * np.r_[0.02, 0.02, 0.03, 0.03] * 0.1
                                * np.r_[3.0140, 11.2883, 13.6869, 99.9938], rtol=2e-5)

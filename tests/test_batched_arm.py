@@ -7,8 +7,9 @@ from flexctl import ArmParameters, FlexibleArm, ModelValidityError
 from flexctl.controllers.batched_arm import BatchedArm
 
 ARMS = {
-    "paper": ArmParameters(viscous1=0.02, coulomb2=0.01),
-    "paper exact": ArmParameters(model="exact", viscous2=0.03),
+    "paper": ArmParameters(model="first_order", viscous1=0.02, coulomb2=0.01),
+    "paper exact": ArmParameters(model="exact", foreshortening=False, curvature=False, viscous2=0.03),
+    "paper default": ArmParameters(viscous2=0.03),
     "three exact": ArmParameters.uniform(3, model="exact", n_modes=2).replace(viscous3=0.02, coulomb1=0.01),
 }
 
@@ -25,8 +26,9 @@ def test_batched_accelerations_are_those_of_the_arm(name, rng):
     assert (b.n_links, b.n_q, b.model) == (n, arm.n_q, arm.model)
     expected = np.array([arm.forward_dynamics(q[i], dq[i], u[i]) for i in range(nb)])
     np.testing.assert_allclose(b.accel(q, dq, u), expected, rtol=1e-11, atol=1e-11)
-    one = b.accel(q[:1], dq[:1], u[:1])             # a batch of one: the same numbers
-    np.testing.assert_allclose(one[0], expected[0], rtol=1e-12, atol=1e-12)
+    one = b.accel(q[:1], dq[:1], u[:1])             # a batch of one: the same numbers, up to the solver
+    # (LU here, Cholesky in FlexibleArm: cond(B) ~ 1e4 times eps, measured <= 1.5e-12 relative)
+    np.testing.assert_allclose(one[0], expected[0], rtol=5e-12, atol=1e-12)
 
 
 def test_failure_codes_agree_with_the_arm_for_three_links():

@@ -209,17 +209,17 @@ def test_no_compiler_fails_before_any_work(workdir, monkeypatch, capsys):
 
 
 def test_simulate_of_a_diverged_run_says_why_and_when(tmp_path, capsys):
-    """NF-SMC at sigma = 120 leaves the model's range at t = 0.979 s: stdout, the JSON and the PNG say so;
+    """NF-SMC at sigma = 120 leaves the model's range at t = 1.006 s (default exact model): stdout, the JSON and the PNG say so;
     the JSON is strict JSON (NaN as null, never the string "nan")."""
     assert main(["simulate", "--controller", "nfsmc", "--sigma", "120", "--t-end", "4.5",
                  "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "status: diverged" in out and "precision [rad]: n/a (the run diverged)" in out
-    assert "diverged at t = 0.979 s" in out and "tip deflection beyond the model's range" in out
+    assert "diverged at t = 1.006 s" in out and "tip deflection beyond the model's range" in out
     text = (tmp_path / "nfsmc_sigma120_seed0.json").read_text()
     assert '"nan"' not in text and "NaN" not in text
     m = json.loads(text)
-    assert m["status"] == "diverged" and m["t_diverged"] == pytest.approx(0.979)
+    assert m["status"] == "diverged" and m["t_diverged"] == pytest.approx(1.006)
     assert "tip deflection beyond the model's range" in m["message"]
     assert m["precision"] is None
 

@@ -316,13 +316,15 @@ def test_elastic_rows_integrate_to_the_kinetic_energy_gradient():
         q, dq = x[:nq], x[nq:2 * nq]
         tau = 0.05 * np.sin(2 * np.pi * t * np.array([1.0, 1.5, 2.0]))
         g = kinetic_energy_gradient(arm, q, dq, first=3)[0]
-        return np.concatenate((dq, arm.forward_dynamics(q, dq, tau), q[3:], g))
+        v4 = arm.curvature.force(q)[3:]          # the exact curvature's elastic force (the default arm has it)
+        return np.concatenate((dq, arm.forward_dynamics(q, dq, tau), q[3:], g, v4))
 
-    sol = solve_ivp(rhs, (0.0, 0.15), np.zeros(2 * nq + 2 * nd), rtol=1e-9, atol=1e-13, method="DOP853")
+    sol = solve_ivp(rhs, (0.0, 0.15), np.zeros(2 * nq + 3 * nd), rtol=1e-9, atol=1e-13, method="DOP853")
     x = sol.y[:, -1]
-    q, dq, int_delta, int_g = x[:nq], x[nq:2 * nq], x[2 * nq:2 * nq + nd], x[2 * nq + nd:]
+    q, dq, int_delta = x[:nq], x[nq:2 * nq], x[2 * nq:2 * nq + nd]
+    int_g, int_v4 = x[2 * nq + nd:2 * nq + 2 * nd], x[2 * nq + 2 * nd:]
     right = -(arm.mass_matrix(q) @ dq)[3:] - Dd * q[3:]
-    left = Kd * int_delta - int_g
+    left = Kd * int_delta + int_v4 - int_g
     # int_g is small against the momentum (measured 1e-3 of it at 0.3 s) and is checked to 1e-6 of itself
     assert np.abs(int_g).max() > 1e-8
     np.testing.assert_allclose(left, right, rtol=0, atol=1e-6 * np.abs(int_g).max())

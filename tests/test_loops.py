@@ -135,8 +135,8 @@ def test_nf_smc_rejects_a_disturbance_it_can_reject():
 
 
 def test_a_diverging_run_is_flagged_not_raised_and_does_not_hang():
-    T = np.arange(0, 3.0, TS)
-    d = disturbance(T, 1.0, seed=0, scaling="torque")   # 1 N m on joint 2: ~4e3 rad/s^2
+    T = np.arange(0, 1.0, TS)
+    d = disturbance(T, 5.0, seed=0, scaling="torque")   # 5 N m on joint 2: the deflection leaves the range at 0.5 s
     res = simulate(closed_loop(super_twisting(dt=TS)), T, d)   # returns (no hang: the test ends)
     assert res.status == "diverged" and "ModelValidityError" in res.message
     fast = simulate_batch(super_twisting(dt=TS), T, np.array([d, np.zeros_like(d)]))

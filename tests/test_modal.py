@@ -93,7 +93,9 @@ def test_linearize_arm_matches_ct_linearize_at_straight_arm():
     assert exact.state_labels == fd.state_labels and exact.output_labels == fd.output_labels
     np.testing.assert_allclose(fd.A, exact.A, atol=1e-9 * np.abs(exact.A).max())
     np.testing.assert_allclose(fd.B, exact.B, atol=1e-9 * np.abs(exact.B).max())
-    np.testing.assert_allclose(fd.C, exact.C, atol=1e-6)
+    # The tip's x is quadratic in delta through the foreshortening s = 1/2 delta^T H(l) delta: its slope
+    # at rest is 0 (exact.C), ct.linearize's one-sided difference gives 1/2 H_jj eps (measured <= 5.6e-6).
+    np.testing.assert_allclose(fd.C, exact.C, atol=2e-5)
     np.testing.assert_array_equal(exact.D, 0)
 
 
@@ -105,7 +107,7 @@ def test_forward_difference_error_away_from_straight_arm_is_order_eps():
     exact = linearize_arm(plant, theta2=0.8)
     err = [np.abs(ct.linearize(plant, x0, np.zeros(4), eps=eps).A - exact.A).max() for eps in (1e-6, 1e-8)]
     assert err[0] / err[1] == pytest.approx(100, rel=0.05)
-    assert err[1] < 1e-3
+    assert err[1] < 2e-3          # measured 1.1e-3 (the default model's foreshortening curves h and the tip)
 
 
 def test_frequency_map_is_symmetric_in_theta2():
@@ -279,7 +281,7 @@ def test_linearize_three_links_matches_ct_linearize_with_its_names():
     assert exact.output_labels == fd.output_labels and exact.ninputs == 6
     np.testing.assert_allclose(fd.A, exact.A, atol=1e-8 * np.abs(exact.A).max())
     np.testing.assert_allclose(fd.B, exact.B, atol=1e-8 * np.abs(exact.B).max())
-    np.testing.assert_allclose(fd.C, exact.C, atol=1e-6)
+    np.testing.assert_allclose(fd.C, exact.C, atol=2e-5)     # the foreshortening's quadratic tip (above)
     free = modal_analysis(p, joints="free").frequencies_hz
     np.testing.assert_allclose(resonances_hz(linearize_arm(ArmParameters.uniform(3, model="exact",
                                                                                  zeta1=0, zeta2=0, zeta3=0))),

@@ -55,8 +55,9 @@ def joint_torques(move: str) -> np.ndarray:
 #: The models compared: the paper's first-order closed form, the exact energy of the
 #: assumed-modes field, the exact energy of the foreshortened (inextensible) field, and that
 #: field with the exact curvature's quartic bending energy (`flexctl.bending`): what each term buys.
-MODELS = {"first_order": dict(model="first_order"), "exact": dict(model="exact"),
-          "exact+fs": dict(model="exact", foreshortening=True),
+MODELS = {"first_order": dict(model="first_order"),
+          "exact": dict(model="exact", foreshortening=False, curvature=False),
+          "exact+fs": dict(model="exact", foreshortening=True, curvature=False),
           "exact+fs+curv": dict(model="exact", foreshortening=True, curvature=True)}
 
 
@@ -276,8 +277,8 @@ def _row(r: dict) -> str:
 
 _STYLE = {"first_order": ("C3-.", 'model="first_order"'),
           "exact": ("C0--", 'model="exact", foreshortening=False, curvature=False'),
-          "exact+fs": ("C2:", 'model="exact", foreshortening=True'),
-          "exact+fs+curv": ("C1-", 'model="exact", foreshortening=True, curvature=True')}
+          "exact+fs": ("C2:", 'model="exact", curvature=False'),
+          "exact+fs+curv": ("C1-", 'model="exact" (the default)')}
 
 
 def _plot(ref: dict, runs: dict[str, dict], path: str) -> None:

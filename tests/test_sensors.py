@@ -157,7 +157,7 @@ def test_engine_equals_numpy_fallback_with_sensors_over_5_s(name):
     ctrl = make_controller(name, SETUP)
     T = SETUP.T[:5000]
     d = np.stack([_d(T, 6.0, s) for s in range(2)])
-    arms = ArmParameters()
+    arms = SETUP.arm                            # the controllers' nominal arm (the paper's): no mismatch
     c = simulate_batch(ctrl, T, d, arm=arms, sensors=NOISY, noise_seed=[3, 4])
     p = simulate_batch(ctrl, T, d, arm=arms, sensors=NOISY, noise_seed=[3, 4], backend="numpy")
     assert c.diverged.tolist() == p.diverged.tolist() == [False, False]
@@ -174,7 +174,7 @@ def test_interconnect_with_sensor_blocks_equals_engine(name, backend):
     T = SETUP.T[:800]
     d = _d(T)
     ctrl = make_controller(name, SETUP, backend=backend)
-    plant = flexctl.arm_plant(backend=backend)
+    plant = flexctl.arm_plant(SETUP.arm, backend=backend)
     res = simulate(closed_loop(ctrl, plant, sensors=NOISY, noise_seed=9), T, d)
     b = simulate_batch(ctrl, T, d, sensors=NOISY, noise_seed=9)
     np.testing.assert_allclose(_signals(res, "theta"), b.theta[0], rtol=0, atol=1e-12)

@@ -8,7 +8,7 @@ import pytest
 
 from flexctl.loops import simulate_batch
 from flexctl.params import ArmParameters
-from flexctl.paper import PaperSetup
+from flexctl.paper import PAPER_ARM, PaperSetup
 from flexctl.reference import disturbance
 from flexctl.robustness import DEFAULT_BOX
 from flexctl.stats import sigma_axis
@@ -18,7 +18,7 @@ from flexctl.tune_robust import (PRECISION_FROM, RobustProtocol, check_plants, r
 
 AXIS = sigma_axis(10.0, 300.0)
 GOOD_PD = {"lam": 20.0, "K": 50.0}         # survives the two mild plants below, breaks at a finite sigma
-MILD = (ArmParameters(), ArmParameters(mp=0.1005))
+MILD = (PAPER_ARM, PAPER_ARM.replace(mp=0.1005))   # around the tuning's nominal arm
 
 
 def _protocol(plants=MILD, seeds=2, t_end=7.0):
@@ -70,8 +70,8 @@ def test_a_plant_that_breaks_the_law_makes_it_infeasible_and_is_named():
     # the sigma-tuned STA diverges at EI x 0.8 (docs/controllers.md): the verdict says so, on that plant
     from flexctl import gain_sets
 
-    p = _protocol(plants=(ArmParameters(), ArmParameters(EI1=0.8, EI2=0.8)))
-    v = check_plants("pd", gain_sets.controller("pd", "tuned"), p)
+    p = _protocol(plants=(PAPER_ARM, PAPER_ARM.replace(EI1=0.8, EI2=0.8)))
+    v = check_plants("pd", gain_sets.controller("pd", "tuned", nominal=PAPER_ARM), p)
     assert not v.feasible and v.passed == 0.5
     assert "diverged" in v.why and "plant p1" in v.why
 

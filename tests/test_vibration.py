@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from flexctl import FlexibleArm
+from flexctl import ArmParameters, FlexibleArm
 from flexctl.metrics import (residual_tip_vibration, rigid_tip_path, rms_tip_deflection, tip_metrics, tip_path,
                              tip_path_error, tip_settling_time)
 from flexctl.vibration import CONTROLLERS, PLANTS, write_study
@@ -43,14 +43,23 @@ def test_tip_path_is_the_arms_kinematics_and_the_rigid_path_its_delta_zero_case(
                                rtol=0, atol=1e-15)
 
 
-def test_path_error_of_a_static_deflection_of_the_last_link():
-    """Straight arm along x, link 1 bent so that its tip deflects by w: the tip moves by w along y."""
-    arm = FlexibleArm()
+@pytest.mark.parametrize("model", ["first_order", "exact"])
+def test_path_error_of_a_static_deflection_of_the_last_link(model):
+    """Straight arm along x, link 1 bent so that its tip deflects by w: the tip moves by w along y and,
+    with the default exact model's foreshortening, inward by s = 1/2 int w'^2 (by adaptive quadrature)."""
+    from scipy.integrate import quad
+
+    arm = FlexibleArm(ArmParameters(model=model))
     w = 0.005
     d = np.zeros((5, 4))
     d[:, 2] = w / arm.link2.phi_e[0]                   # first mode of link 1 only
+    s = 0.0
+    if arm.params.foreshortening:
+        s = 0.5 * quad(lambda x: (d[0, 2] * arm.link2.derivative(x, 1)[0]) ** 2, 0.0, arm.params.l2,
+                       epsabs=0.0, epsrel=1e-13)[0]
+        assert 0.5 * w * w / arm.params.l2 < s < w * w / arm.params.l2
     e_max, e_rms = tip_path_error(arm, np.zeros((5, 2)), d, np.zeros((5, 2)))
-    assert e_max == pytest.approx(w, rel=1e-12) and e_rms == pytest.approx(w, rel=1e-12)
+    assert e_max == pytest.approx(math.hypot(w, s), rel=1e-12) and e_rms == pytest.approx(math.hypot(w, s), rel=1e-12)
     m = tip_metrics(np.linspace(0, 9, 5), np.zeros((5, 2)), d, np.zeros((5, 2)), arm, t_end=3.0)
     assert m.residual_vibration[1] == pytest.approx(w) and m.rms_tip_deflection[0] == 0.0
 

@@ -231,12 +231,17 @@ class CompositeLaw(ControlLaw):
         leaves ``K int(delta) dt = int(dT/d delta) dt``, so ``int(delta -
         delta_c) dt = 0`` exactly, for either kinetic energy. The first-order
         model has ``dB/d delta_k = sin(theta[1]) G_k``; the exact one is
-        evaluated by `kinetic_energy_gradient`.
+        evaluated by `kinetic_energy_gradient`. With the exact curvature
+        (`flexctl.bending`) its elastic force ``dV4/d delta`` integrates
+        beside ``K delta``, so ``delta_c = (dT/d delta - dV4/d delta) / K``.
         """
         n = self.n_links
         K = self.model.arm.K.diagonal()[n:]
         if self._quad is None:
-            return kinetic_energy_gradient(self.model.arm, q, dq, first=n) / K
+            g = kinetic_energy_gradient(self.model.arm, q, dq, first=n)
+            if self.model.arm.curvature is not None:        # the nonlinear elastic force integrates too
+                g = g - self.model.arm.curvature.force(q)[:, n:]
+            return g / K
         Gk = self._quad
         half_s2 = 0.5 * np.sin(q[:, 1])
         out = np.empty((q.shape[0], self._n_delta))
