@@ -287,7 +287,8 @@ static void law_nfsmc(const ArmController *c, const double *z, const double e[NL
 /* composite.CompositeLaw: the surface moves to theta_d + theta_f (states z[NL..2NL-1]), with
  * theta_f' = G (delta - delta_c), delta_c[k] = dq^T (dB/d delta_k) dq / (2 K_k) (centrifugal_deflection:
  * sin(theta2) G_k for the first-order model; for the exact model, where the model header defines
- * ARM_MODEL_EXACT, dB/d delta_k is arm_mass_matrix_tangent along delta_k); then the simplified STA
+ * ARM_MODEL_EXACT, dB/d delta_k is arm_mass_matrix_tangent along delta_k, less the curvature force
+ * dV4/d delta_k with ArmData.curv); then the simplified STA
  * with the linear reaching term -K s, per joint. */
 static void law_composite(const ArmController *c, const double *z, const double q[NQ], const double dq[NQ],
                           double s[NL], double a_r[NL], double v[NL], double *rate)
@@ -298,7 +299,8 @@ static void law_composite(const ArmController *c, const double *z, const double 
     int i, j, k;
 #ifdef ARM_MODEL_EXACT
     if (d->model == ARM_MODEL_EXACT) {
-        double t[NQ] = {0.0}, tB[NQ * NQ];
+        double t[NQ] = {0.0}, tB[NQ * NQ], fc[NQ] = {0.0};
+        if (d->curv != 0.0) arm_curvature_force(&c->model, q, fc);   /* integrates beside K delta */
         for (k = 0; k < ND; k++) {   /* dT/d delta_k / K_k, dT/d delta_k = dq^T (dB/d delta_k) dq / 2 */
             double acc = 0.0;
             t[NL + k] = 1.0;
@@ -309,7 +311,7 @@ static void law_composite(const ArmController *c, const double *z, const double 
                 for (j = 0; j < NQ; j++) row += tB[i * NQ + j] * dq[j];
                 acc += dq[i] * row;
             }
-            dc[k] = 0.5 * acc / d->Kd[NL + k];
+            dc[k] = d->curv != 0.0 ? (0.5 * acc - fc[NL + k]) / d->Kd[NL + k] : 0.5 * acc / d->Kd[NL + k];
         }
     } else
 #endif

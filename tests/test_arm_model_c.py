@@ -17,23 +17,25 @@ from flexctl import ArmParameters, FlexibleArm, ModelValidityError
 from flexctl.engine import CPlant, model_library, pack_arm, pack_params
 from flexctl.plant import _outputs
 
+#: The exact model without the second-order terms (ArmParameters' exact default has both).
+PLAIN = dict(foreshortening=False, curvature=False)
 CASES = [
     ArmParameters(model="first_order", n_modes=1),
     ArmParameters(model="first_order"),
     ArmParameters(model="first_order", n_modes=(2, 3), mp=0.2, Jp=1e-3),
     ArmParameters(model="first_order", n_modes=4),
-    ArmParameters(model="exact", n_modes=1),
-    ArmParameters(model="exact", mp=0.2, Jp=1e-3),
-    ArmParameters(model="exact", n_modes=(2, 3)),
-    ArmParameters(model="exact", n_modes=4),
-    ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3), mp=0.05),
-    ArmParameters.uniform(3, model="exact", n_modes=2, Jp=2e-3),
+    ArmParameters(model="exact", n_modes=1, **PLAIN),
+    ArmParameters(model="exact", mp=0.2, Jp=1e-3, **PLAIN),
+    ArmParameters(model="exact", n_modes=(2, 3), **PLAIN),
+    ArmParameters(model="exact", n_modes=4, **PLAIN),
+    ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3), mp=0.05, **PLAIN),
+    ArmParameters.uniform(3, model="exact", n_modes=2, Jp=2e-3, **PLAIN),
 ]
 #: The second-order terms: foreshortening (fs) and the curvature energy (curv), 1 to 4 modes.
 SECOND_ORDER = [
-    ArmParameters(model="exact", foreshortening=True),
-    ArmParameters(model="exact", n_modes=(1, 4), foreshortening=True, mp=0.2, Jp=1e-3),
-    ArmParameters(model="exact", n_modes=(3, 1), curvature=True),
+    ArmParameters(model="exact", foreshortening=True, curvature=False),
+    ArmParameters(model="exact", n_modes=(1, 4), foreshortening=True, curvature=False, mp=0.2, Jp=1e-3),
+    ArmParameters(model="exact", n_modes=(3, 1), foreshortening=False, curvature=True),
     ArmParameters(model="exact", foreshortening=True, curvature=True, mp=0.1),
     ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3), mp=0.05, foreshortening=True, curvature=True),
     ArmParameters(n_links=3, model="exact", n_modes=(4, 2, 1), foreshortening=True, curvature=True, Jp=2e-3),
@@ -134,7 +136,7 @@ def test_c_equals_python_for_B_h_rhs_and_outputs(p):
 
 def test_c_model_kind_is_a_run_time_member():
     """One library (two links, 2 modes) evaluates both models: exact and first order differ at O(delta^2)."""
-    first, exact = (ArmParameters(model=m) for m in ("first_order", "exact"))
+    first, exact = ArmParameters(model="first_order"), ArmParameters(model="exact", **PLAIN)
     cf, ce = _C(first), _C(exact)
     assert cf.lib is ce.lib
     q, dq, _ = _state(np.random.default_rng(1), cf.arm)
@@ -187,9 +189,9 @@ def test_tangents_are_linear_in_the_direction():
 def test_lanes_of_mixed_models_equal_single_evaluations_bit_for_bit():
     params = [ArmParameters(model="first_order"),
               ArmParameters(model="exact", foreshortening=True, curvature=True, mp=0.1, zeta2=0.05),
-              ArmParameters(model="exact", mp=0.3, zeta2=0.05, viscous1=0.02, coulomb2=0.01),
+              ArmParameters(model="exact", mp=0.3, zeta2=0.05, viscous1=0.02, coulomb2=0.01, **PLAIN),
               ArmParameters(model="first_order", mp=0.2),
-              ArmParameters(model="exact", foreshortening=True, viscous2=0.01)]
+              ArmParameters(model="exact", foreshortening=True, curvature=False, viscous2=0.01)]
     every = [_C(p) for p in params]
     lib, N = every[0].lib, every[0].N
     assert all(c.lib is lib for c in every)
@@ -266,7 +268,8 @@ def test_one_library_runs_every_model_kind_with_the_second_order_terms_where_the
     second order), bent it differs at O(delta^2); the curvature energy changes only the elastic force,
     by Python's dV4/dq; CPlant runs them."""
     exact, fs, fsc = (_C(ArmParameters(model="exact", **kw)) for kw in
-                      ({}, {"foreshortening": True}, {"foreshortening": True, "curvature": True}))
+                      (PLAIN, {"foreshortening": True, "curvature": False},
+                       {"foreshortening": True, "curvature": True}))
     assert exact.lib is fs.lib is fsc.lib
     zero = np.zeros(exact.N)
     _close(fs.mass(zero), exact.mass(zero), 1e-14, "B at rest")

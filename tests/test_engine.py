@@ -150,7 +150,8 @@ def test_c_backed_blocks_in_closed_loop_equal_python_blocks():
     d = _d(6.0, T=T)
     for name in NAMES:
         py = simulate(closed_loop(make_controller(name, SETUP)), T, d)
-        cb = simulate(closed_loop(make_controller(name, SETUP, backend="c"), flexctl.arm_plant(backend="c")), T, d)
+        cb = simulate(closed_loop(make_controller(name, SETUP, backend="c"), flexctl.arm_plant(SETUP.arm, backend="c")),
+                      T, d)
         for sig in ("theta[0]", "theta[1]", "tip_deflection[0]", "tip_deflection[1]", "tau[0]"):
             atol = 1e-9 if sig.startswith("tau") else 1e-12
             np.testing.assert_allclose(cb.signal(sig), py.signal(sig), rtol=0, atol=atol)
