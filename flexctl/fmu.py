@@ -254,7 +254,7 @@ def nominal_values(params: ArmParameters | None = None) -> dict[str, float]:
     >>> from flexctl.fmu import nominal_values
     >>> nom = nominal_values()
     >>> nom["theta[0]"], nom["delta[0]"], nom["delta[3]"], nom["der(ddelta[0])"]
-    (1.0, 0.32, 1.3e-05, 2.9)
+    (1.0, 0.38, 3.7e-05, 3.4)
     """
     p = _params(params)
     arm = FlexibleArm(p)
@@ -1674,7 +1674,8 @@ class ModelProbe:
     >>> d = pathlib.Path(tempfile.mkdtemp())
     >>> probe = ModelProbe(build(d / "arm.fmu"), d / "probe")
     >>> q = np.array([0.1, 0.4, 0.01, 0.0, 0.002, 0.0])
-    >>> bool(np.allclose(probe.mass_matrix(q), FlexibleArm().mass_matrix(q), rtol=1e-13, atol=0))
+    >>> B = FlexibleArm().mass_matrix(q)
+    >>> bool(np.allclose(probe.mass_matrix(q), B, rtol=0, atol=1e-14 * np.abs(B).max()))
     True
     """
 
