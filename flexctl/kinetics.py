@@ -289,7 +289,8 @@ class ExactKinetics:
         """``J'(q, q') q'``: the end effector's acceleration at ``q'' = 0`` [m/s^2], shape (2,) (a batch: (nb, 2))."""
         qb, dqb = self._batch(q), self._batch(dq)
         if self.foreshortening:
-            a = self._short_frames(qb, dqb)[3].sum(axis=1)
+            z, _, _, tips, Hde = self._short_frames(qb)
+            a = self._short_rates(dqb, z, tips, Hde).sum(axis=1)
         else:
             alpha, w_e, _ = self._projections(qb)
             omega, dw_e, _ = self._projections(dqb)
@@ -333,32 +334,37 @@ class ExactKinetics:
         return tuple(out)
 
     # -- the foreshortened field -------------------------------------------------------
-    def _short_frames(self, qb: np.ndarray, dqb: np.ndarray | None = None
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    def _short_frames(self, qb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple]:
         """Foreshortened chain, for a batch: rotations ``e^{i alpha_i}`` (nb, n), the tip vectors
-        ``e^{i alpha_i} (l_i - s_ie + i w_ie)`` (nb, n), the origin Jacobians ``Jr_0..Jr_n``
-        (nb, n + 1, N) and, given ``dqb``, the increments of the origins' velocity-product
-        acceleration ``e^{i alpha_i} (-omega^2 t_i + 2 i omega t_i' + t_i''^0)`` (nb, n)."""
+        ``e^{i alpha_i} t_i`` (nb, n), the origin Jacobians ``Jr_0..Jr_n`` (nb, n + 1, N), the tips
+        ``t_i = l_i - s_ie + i w_ie`` in their links' frames (nb, n) and each link's ``H(l) delta``."""
         nb, n = qb.shape[0], self.n_links
         z = np.exp(1j * (qb @ self.A.T))
-        vec = np.empty((nb, n), dtype=complex)
+        tips = np.empty((nb, n), dtype=complex)
         Jr = np.zeros((nb, n + 1, self.n_q), dtype=complex)
-        da = None if dqb is None else np.empty((nb, n), dtype=complex)
-        omega = None if dqb is None else dqb @ self.A.T
+        Hde = []
         for i, (k, sh) in enumerate(zip(self.links, self._short)):
             d = qb[:, k.sl]
             Hd = d @ sh.He
-            tip = k.length - 0.5 * np.sum(d * Hd, axis=1) + 1j * (d @ k.phi_e)
-            vec[:, i] = z[:, i] * tip
+            tip = k.length - 0.5 * np.einsum("bj,bj->b", d, Hd) + 1j * (d @ k.phi_e)
+            tips[:, i] = tip
             step = 1j * tip[:, None] * k.A
             step[:, k.sl] += 1j * k.phi_e - Hd
             Jr[:, i + 1] = Jr[:, i] + z[:, i, None] * step
-            if dqb is not None:
-                dd, w = dqb[:, k.sl], omega[:, i]
-                tip_dot = -np.sum(Hd * dd, axis=1) + 1j * (dd @ k.phi_e)
-                tip_dd0 = -np.sum((dd @ sh.He) * dd, axis=1)
-                da[:, i] = z[:, i] * (-w * w * tip + 2j * w * tip_dot + tip_dd0)
-        return z, vec, Jr, da
+            Hde.append(Hd)
+        return z, z * tips, Jr, tips, tuple(Hde)
+
+    def _short_rates(self, dqb: np.ndarray, z: np.ndarray, tips: np.ndarray, Hde: tuple) -> np.ndarray:
+        """The increments of the origins' velocity-product acceleration along the chain,
+        ``e^{i alpha_i} (-omega^2 t_i + 2 i omega t_i' + t_i''^0)`` (nb, n), from `_short_frames`' parts."""
+        omega = dqb @ self.A.T
+        rates = np.empty_like(tips)
+        for i, (k, sh) in enumerate(zip(self.links, self._short)):
+            dd, w = dqb[:, k.sl], omega[:, i]
+            tip_dot = -np.einsum("bj,bj->b", Hde[i], dd) + 1j * (dd @ k.phi_e)
+            tip_dd0 = -np.einsum("bj,bj->b", dd @ sh.He, dd)
+            rates[:, i] = -w * w * tips[:, i] + 2j * w * tip_dot + tip_dd0
+        return z * rates
 
     def _short_points(self, i: int, qb: np.ndarray, z: np.ndarray, Jr: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -374,7 +380,7 @@ class ExactKinetics:
         return Jp, u, Hd
 
     def _short_geometry(self, qb: np.ndarray) -> tuple:
-        """``(z, Jr, points)`` of `_short_frames` and `_short_points` (every link) at `qb`.
+        """``(z, Jr, points, tips, Hde)`` of `_short_frames` and `_short_points` (every link) at `qb`.
 
         The last state's are kept: the forward dynamics evaluate B and h at
         the same q, and this geometry is most of the cost of both.
@@ -383,14 +389,14 @@ class ExactKinetics:
         cached = getattr(self, "_geometry_cache", None)
         if cached is not None and cached[0] == key:
             return cached[1]
-        z, _, Jr, _ = self._short_frames(qb)
-        out = (z, Jr, tuple(self._short_points(i, qb, z, Jr) for i in range(self.n_links)))
+        z, _, Jr, tips, Hde = self._short_frames(qb)
+        out = (z, Jr, tuple(self._short_points(i, qb, z, Jr) for i in range(self.n_links)), tips, Hde)
         self._geometry_cache = (key, out)
         return out
 
     def _short_mass(self, qb: np.ndarray) -> np.ndarray:
         """B of the foreshortened field: rotors plus the Gram matrix of every point's Jacobian."""
-        _, Jr, points = self._short_geometry(qb)
+        _, Jr, points, _, _ = self._short_geometry(qb)
         rows = [self._sqrt_point_masses * Jr]
         for root_w, (Jp, _, _) in zip(self._sqrt_rw, points):
             rows.append(root_w * Jp)
@@ -400,8 +406,8 @@ class ExactKinetics:
     def _short_bias(self, qb: np.ndarray, dqb: np.ndarray) -> np.ndarray:
         """h of the foreshortened field by d'Alembert: ``sum m Re(conj(J_p)^T a_p^0)`` over the hubs,
         the payload and the quadrature points, ``a_p^0`` their velocity-product accelerations."""
-        z, Jr, points = self._short_geometry(qb)
-        da = self._short_frames(qb, dqb)[3]
+        z, Jr, points, tips, Hde = self._short_geometry(qb)
+        da = self._short_rates(dqb, z, tips, Hde)
         nb, n = qb.shape[0], self.n_links
         a0 = np.zeros((nb, n + 1), dtype=complex)
         np.cumsum(da, axis=1, out=a0[:, 1:])

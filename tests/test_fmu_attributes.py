@@ -13,7 +13,7 @@ import pytest
 import fmpy
 from fmpy import extract, read_model_description
 
-from flexctl import FlexibleArm, __version__, plant_signals
+from flexctl import ArmParameters, FlexibleArm, __version__, plant_signals
 from flexctl.fmu import build, nominal_values, source_date_epoch
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
@@ -33,14 +33,19 @@ def fmus(tmp_path_factory):
         mp.undo()
 
 
-def test_nominals_are_the_quasi_static_modal_response():
-    arm = FlexibleArm()
-    nom = nominal_values()
+@pytest.mark.parametrize("model", ["first_order", "exact"])
+def test_nominals_are_the_quasi_static_modal_response(model):
+    arm = FlexibleArm(ArmParameters(model=model))
+    nom = nominal_values(arm.params)
     omega = np.concatenate([arm.link1.omega, arm.link2.omega])
+    # the inertial coupling of the modes with the joints: the first-order model's constant part A0,
+    # the exact model's B at the straight arm (A0 + A1 of the closed form, which it equals at rest)
+    paper = FlexibleArm(ArmParameters(model="first_order"))
+    coupling = paper.A0 if model == "first_order" else paper.A0 + paper.A1
     for j in range(4):
         # the modal deflection that a 1 rad/s2 acceleration of both joints produces statically:
-        # K_jj delta_j = -A0[j, :2] . [1, 1] (largest when the joint terms add up)
-        static = np.abs(arm.A0[2 + j, :2]).sum() / arm.K[2 + j, 2 + j]
+        # K_jj delta_j = -coupling[j, :2] . [1, 1] (largest when the joint terms add up)
+        static = np.abs(coupling[2 + j, :2]).sum() / arm.K[2 + j, 2 + j]
         assert nom[f"delta[{j}]"] == pytest.approx(static, rel=0.05)
         assert nom[f"ddelta[{j}]"] == pytest.approx(omega[j] * static, rel=0.05)
         assert nom[f"der(ddelta[{j}])"] == pytest.approx(omega[j] ** 2 * static, rel=0.05)

@@ -118,8 +118,11 @@ def test_implicit_interconnect_by_names(plant):
     assert abs(r.outputs[2, -1]) < 1e-3
 
 
-def test_small_signal_matches_linearization(plant):
-    """Nonlinear response to a 1e-5 N m chirp equals forced_response of the linearization (1e-7 rel)."""
+def test_small_signal_matches_linearization():
+    """Nonlinear response to a 1e-5 N m chirp equals forced_response of the linearization (1e-7 rel;
+    measured 7e-10). The block runs the default model through its C twin (equal to the Python model to
+    1e-12, tests/test_arm_model_c.py): at rtol 1e-13 the Python backend takes 140 s here, the C one 9 s."""
+    plant = flexctl.arm_plant(backend="c")
     T = np.linspace(0, 2.5, 1001)
     U = np.zeros((4, T.size))
     U[0] = 1e-5 * np.sin(2 * np.pi * (0.2 + 2.0 * T) * T)
