@@ -115,8 +115,9 @@ class ConvergenceResult:
             axes = axes[0]
         for ax, model in zip(np.atleast_1d(axes), models):
             for (m, n, c), (_, tip) in sorted(self.series.items()):
-                if m == model and c == controller:
-                    ax.plot(self.t[:len(tip)], 1e3 * tip[:, 0], lw=1, label=f"{n} mode{'s' * (n > 1)}")
+                if m == model and c == controller:      # thinner and dashed with n: overlaps stay visible
+                    ax.plot(self.t[:len(tip)], 1e3 * tip[:, 0], lw=2.6 - 0.4 * n,
+                            ls=("-", "--", "-.", ":")[(n - 1) % 4], label=f"{n} mode{'s' * (n > 1)}")
             ax.set(title=f"{model.replace('_', '-')} model, {CONVERGENCE_CONTROLLERS[controller]}",
                    xlabel="t [s]", ylabel="tip_deflection[0] [mm]")
             ax.grid(alpha=0.3)

@@ -16,7 +16,7 @@ def test_plant_suite_prints_table(capsys):
 def test_model_suite_times_both_models(capsys):
     assert bench.main(["--repeats", "1", "--suite", "model"]) == 0
     out = capsys.readouterr().out
-    assert "C arm_rhs call, exact model, 3 links" in out and "exact / first-order cost" in out
+    assert "C arm_rhs call, plain exact model, 3 links" in out and "exact / first-order cost" in out
 
 
 def test_rows_and_ratios():
@@ -65,3 +65,4 @@ def test_links_suite_times_the_two_link_arm_and_says_why_not_for_three():
         assert np.isfinite(found[0].value) or found[0].note.startswith("unavailable: ")
     ratio = [r for r in rows if "three-link / two-link" in r.name]
     assert len(ratio) == int(all(np.isfinite(f[0].value) for f in by_arm.values()))
+    assert all("both the exact default" in r.name for r in ratio)

@@ -10,7 +10,6 @@ from flexctl import engine
 from flexctl.controllers import smc
 from flexctl.loops import closed_loop, simulate, simulate_batch
 from flexctl.paper import PaperSetup, make_controller
-from flexctl.params import ArmParameters
 from flexctl.reference import disturbance, trajectory
 from flexctl.sensors import SensorModel, delay_block, sensor_block, sensor_noise
 

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from flexctl.loops import simulate_batch
-from flexctl.params import ArmParameters
 from flexctl.paper import PAPER_ARM, PaperSetup
 from flexctl.reference import disturbance
 from flexctl.robustness import DEFAULT_BOX

@@ -4,10 +4,10 @@ One run of `flexctl.engine.run` (1 kHz, 10 s, an eq. 41 move of every
 joint, no disturbance, one thread, trajectories recorded) of the
 super-twisting law with its default gains on the paper's two-link arm
 (first-order model; the paper's move, 0 -> 0.5 rad in 3 s) and on three
-0.5 m paper links of 2 modes each (exact model; 0 -> (0.1, -0.1, 0.1) rad
+0.5 m paper links of 2 modes each (the exact default; 0 -> (0.1, -0.1, 0.1) rad
 in 1 s: with the two-link arm's gains the three-link chain leaves the
 model's deflection range on the 0.5 rad move). The target of issue 16 is
-a three-link run at most 3 times the two-link one. The paper's arm is
+a three-link run at most 3 times the two-link one (both on the exact default). The paper's arm is
 also run with the exact model, with the foreshortened field, and with
 the foreshortened field and the curvature energy, beside the first-order run.
 A row whose arm the compiled engine or the laws cannot run yet says why
@@ -28,12 +28,10 @@ __all__ = ["ARMS", "run", "sta_run_time"]
 
 #: the measured arms and their moves (thetaF, tf): the paper's two-link arm, three paper links
 ARMS = {"two-link (paper, first-order)": (ArmParameters(model="first_order"), 0.5, 3.0),
-        "three-link (3 x 0.5 m, 2 modes each, exact)": (ArmParameters.uniform(3, model="exact"),
-                                                        (0.1, -0.1, 0.1), 1.0),
-        "two-link (paper, exact)": (ArmParameters(model="exact"), 0.5, 3.0),
-        "two-link (paper, exact + foreshortening)": (ArmParameters(model="exact", foreshortening=True), 0.5, 3.0),
-        "two-link (paper, exact + foreshortening + curvature)": (
-            ArmParameters(model="exact", foreshortening=True, curvature=True), 0.5, 3.0)}
+        "three-link (3 x 0.5 m, 2 modes each, the exact default)": (ArmParameters.uniform(3), (0.1, -0.1, 0.1), 1.0),
+        "two-link (paper, plain exact)": (ArmParameters(foreshortening=False, curvature=False), 0.5, 3.0),
+        "two-link (paper, exact with foreshortening only)": (ArmParameters(curvature=False), 0.5, 3.0),
+        "two-link (paper, the exact default)": (ArmParameters(), 0.5, 3.0)}
 #: 10 s at 1 kHz
 _T = np.arange(10001) * 1e-3
 
@@ -78,8 +76,10 @@ def run(repeats: int) -> list[Row]:
             continue
         rows.append(Row(f"10 s STA run on the engine, {name}", 1e3 * times[name], "ms", note=f"1 thread, {load}"))
     two, three, *kinds = (times.get(k) for k in ARMS)
-    if two and three:
-        rows.append(Row("  three-link / two-link run time", three / two, "x", 3.0, note=load))
+    default = kinds[-1]
+    if default and three:
+        rows.append(Row("  three-link / two-link run time (both the exact default)", three / default, "x", 3.0,
+                        note=load))
     for name, t in zip(list(ARMS)[2:], kinds):
         if two and t:
             rows.append(Row(f"  {name.split('(paper, ')[1][:-1]} / first-order two-link run time", t / two, "x",

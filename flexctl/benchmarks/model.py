@@ -50,22 +50,23 @@ def run(repeats: int) -> list[Row]:
     """The C right-hand side of both models, two and three links."""
     from ..params import ArmParameters
 
-    cases = [ArmParameters(model="first_order"), ArmParameters(model="exact"),
-             ArmParameters(n_links=3, model="exact", n_modes=2),
-             ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3)),
-             ArmParameters(model="exact", foreshortening=True),
+    plain = dict(model="exact", foreshortening=False, curvature=False)     # the exact energy, linear beam
+    cases = [ArmParameters(model="first_order"), ArmParameters(**plain),
+             ArmParameters(n_links=3, n_modes=2, **plain),
+             ArmParameters(n_links=3, n_modes=(1, 2, 3), **plain),
+             ArmParameters(model="exact", foreshortening=True, curvature=False),
              ArmParameters(model="exact", foreshortening=True, curvature=True)]
     first, exact, three, mixed, fs, fsc = rhs_times(cases, repeats)
     load = "load avg {:.2f}".format(os.getloadavg()[0])
     return [
         Row("C arm_rhs call, first-order model, 2 links x 2 modes", first, "ns", None, note=load),
-        Row("C arm_rhs call, exact model, 2 links x 2 modes", exact, "ns", None),
-        Row("  exact / first-order cost, 2 links x 2 modes", exact / first, "x", 1.5,
+        Row("C arm_rhs call, plain exact model, 2 links x 2 modes", exact, "ns", None),
+        Row("  plain exact / first-order cost, 2 links x 2 modes", exact / first, "x", 1.5,
             note="same run, cases interleaved"),
-        Row("C arm_rhs call, exact model, 3 links x 2 modes", three, "ns", None),
-        Row("C arm_rhs call, exact model, 3 links x (1, 2, 3) modes", mixed, "ns", None),
+        Row("C arm_rhs call, plain exact model, 3 links x 2 modes", three, "ns", None),
+        Row("C arm_rhs call, plain exact model, 3 links x (1, 2, 3) modes", mixed, "ns", None),
         Row("C arm_rhs call, exact + foreshortening, 2 links x 2 modes", fs, "ns", None),
-        Row("C arm_rhs call, exact + foreshortening + curvature, 2 links x 2 modes", fsc, "ns", None),
+        Row("C arm_rhs call, exact + foreshortening + curvature (the default), 2 links x 2 modes", fsc, "ns", None),
         Row("  exact + fs / first-order cost, 2 links x 2 modes", fs / first, "x", None,
             note="same run, cases interleaved"),
         Row("  exact + fs + curv / first-order cost, 2 links x 2 modes", fsc / first, "x", None,
