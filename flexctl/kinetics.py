@@ -83,11 +83,9 @@ class _Shortening:
 
     @classmethod
     def of(cls, lm: LinkModes, points: int) -> "_Shortening":
-        nodes, weights = np.polynomial.legendre.leggauss(points)
-        half = 0.5 * lm.length
-        x = half * (nodes + 1.0)
+        x, w = lm.gauss(points)
         Hx = _slope_grams(lm, x, points)
-        return cls(x, lm.rho * half * weights, lm.shape(x).T, Hx, _slope_grams(lm, [lm.length], points)[0],
+        return cls(x, lm.rho * w, lm.shape(x).T, Hx, _slope_grams(lm, [lm.length], points)[0],
                    Hx.transpose(2, 0, 1).reshape(lm.n, -1))
 
 
@@ -140,6 +138,7 @@ class ExactKinetics:
         self.params = params
         self.foreshortening = params.foreshortening
         self._modes = tuple(modes)
+        self._geometry_cache: tuple | None = None     # (q bytes, geometry) of the last foreshortened state
         A = np.zeros((n, N))
         starts = np.cumsum([n] + counts)
         slices = [slice(int(starts[i]), int(starts[i + 1])) for i in range(n)]
@@ -386,7 +385,7 @@ class ExactKinetics:
         the same q, and this geometry is most of the cost of both.
         """
         key = qb.tobytes()
-        cached = getattr(self, "_geometry_cache", None)
+        cached = self._geometry_cache
         if cached is not None and cached[0] == key:
             return cached[1]
         z, _, Jr, tips, Hde = self._short_frames(qb)
