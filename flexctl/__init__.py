@@ -13,18 +13,22 @@ The reference block of eq. 41 is `flexctl.reference.reference`. Results
 (`flexctl.results`); `plot_tip_path` draws the end effector's x-y path.
 """
 
-from .params import ArmParameters
-from .modes import LinkModes, arm_modes, clamped_mass_modes, frequency_roots
-from .arm import Energy, FlexibleArm, ModelValidityError
-from .plant import arm_plant, plant_signals
-from .modal import ModalResult, frequency_map, linearize_arm, modal_analysis
+from ._moved import install as _install_moved
+
+_install_moved()
+
+from .model.params import ArmParameters
+from .model.modes import LinkModes, arm_modes, clamped_mass_modes, frequency_roots
+from .model.arm import Energy, FlexibleArm, ModelValidityError
+from .blocks.plant import arm_plant, plant_signals
+from .analysis.modal import ModalResult, frequency_map, linearize_arm, modal_analysis
 from .controllers import (composite_smc, computed_torque, levant_gains, nf_smc, smc, sta_bound_gains,
                           super_twisting)
-from .loops import closed_loop, simulate, simulate_batch, zoh_plant
-from .reference import disturbance
-from .sweep import SweepGrid, sweep
-from .results import load_result, plot_tip_path, save_result
-from .shaping import modal_shaper, shaped_reference
+from .sim.loops import closed_loop, simulate, simulate_batch, zoh_plant
+from .signals.reference import disturbance
+from .studies.sweep import SweepGrid, sweep
+from .sim.results import load_result, plot_tip_path, save_result
+from .signals.shaping import modal_shaper, shaped_reference
 
 __all__ = [
     "ArmParameters",

@@ -120,7 +120,7 @@ def _key_list(text: str, known: Sequence[str], also: str = "") -> list[str]:
 
 
 def _controllers(text: str) -> list[str]:
-    from .runner import CONTROLLERS
+    from .studies.runner import CONTROLLERS
 
     return _key_list(text, list(CONTROLLERS))
 
@@ -162,7 +162,7 @@ def _out_file(path: str, option: str, suffixes: Sequence[str]) -> Path:
 
 
 def _params_file(path: str | None):
-    from .params import ArmParameters
+    from .model.params import ArmParameters
 
     if path is None:
         return ArmParameters()
@@ -192,7 +192,7 @@ def _add_arm_options(p: argparse.ArgumentParser, params_help: str | None = None)
 
 def _arm_options(args: argparse.Namespace):
     """The arm of ``--links``/``--params``/``--model``; None when none is given (the default arm, as before)."""
-    from .params import MAX_LINKS, ArmParameters
+    from .model.params import MAX_LINKS, ArmParameters
 
     links, path, model = getattr(args, "links", None), getattr(args, "params", None), getattr(args, "model", None)
     if links is None and path is None and model is None:
@@ -220,8 +220,8 @@ def _check_arm_runs(controllers: Sequence[str], arm, t_end: float, scaling: str)
     if arm is None:
         return
     _check_engine(arm)
-    from .paper import PaperSetup
-    from .runner import _check_arm
+    from .studies.paper import PaperSetup
+    from .studies.runner import _check_arm
 
     for c in controllers:
         try:
@@ -242,8 +242,8 @@ def _require_compiler(command: str) -> None:
 
 # -------------------------------------------------------------------- commands
 def _cmd_modes(args: argparse.Namespace) -> int:
-    from .modal import modal_analysis
-    from .params import ArmParameters
+    from .analysis.modal import modal_analysis
+    from .model.params import ArmParameters
 
     params = _arm_options(args) or ArmParameters()
     out = None
@@ -344,7 +344,7 @@ _CASE_OPTIONS = {"controller": "--controller", "sigma": "--sigma", "seed": "--se
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .runner import check_case, simulate_case
+    from .studies.runner import check_case, simulate_case
 
     check_case(args.controller, args.sigma, args.seed, args.t_end, args.scaling, args.mp, args.ei_scale,
                names=_CASE_OPTIONS)
@@ -361,8 +361,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .runner import check_case
-    from .sweep import SweepGrid, sweep
+    from .studies.runner import check_case
+    from .studies.sweep import SweepGrid, sweep
 
     for c in args.controllers:
         for mp in args.mp:
@@ -380,7 +380,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     try:
         res = sweep(grid, out=runs, max_workers=args.workers, progress=not args.quiet)
     except KeyboardInterrupt:
-        from .sweep import read_rows
+        from .studies.sweep import read_rows
 
         wanted = {p["key"] for p in grid.points()}
         saved = sum(1 for r in read_rows(runs) if r.get("key") in wanted) if runs.is_file() else 0
@@ -400,7 +400,7 @@ _ATLAS_QUICK = {"controller": ["sta", "pd", "sta+zvd"], "plants": "grid:3", "sig
 
 
 def _atlas_controllers(text: str) -> list[str]:
-    from .robustness.runs import CONTROLLERS
+    from .studies.robustness.runs import CONTROLLERS
 
     if text.strip() == "all":
         return "all"
@@ -418,8 +418,8 @@ def _atlas_plants(text: str) -> str:
 
 
 def _plants_of(spec: str, nominal=None):
-    from .robustness import default_plants
-    from .robustness.box import default_box
+    from .studies.robustness import default_plants
+    from .studies.robustness.box import default_box
 
     box = default_box(nominal)
     kind, _, n = spec.partition(":")
@@ -434,7 +434,7 @@ def _plants_of(spec: str, nominal=None):
 
 def _check_engine(arm) -> None:
     """The runs go through the compiled engine: refuse an arm it does not run, naming the options."""
-    from .loops import _check_engine_supports
+    from .sim.loops import _check_engine_supports
 
     try:
         _check_engine_supports([arm])
@@ -452,8 +452,8 @@ def _check_atlas_arm(controllers: Sequence[str], gain_set: str, arm) -> None:
         return
     import numpy as np
 
-    from .reference import disturbance
-    from .robustness.runs import make_controller
+    from .signals.reference import disturbance
+    from .studies.robustness.runs import make_controller
 
     for c in controllers:
         try:
@@ -470,14 +470,14 @@ def _atlas_workers(workers: int | None) -> int | None:
     """``--workers``: one process per core by default (measured 1.6x the in-process threads on 2 cores:
     the metrics run in parallel too); 1 runs in this process."""
     if workers is None:
-        from .engine import default_threads
+        from .native.engine import default_threads
 
         workers = default_threads()
     return None if workers == 1 else workers
 
 
 def _cmd_atlas(args: argparse.Namespace) -> int:
-    from .robustness.runs import atlas, available, check_atlas
+    from .studies.robustness.runs import atlas, available, check_atlas
 
     given = {k: getattr(args, k) for k in _ATLAS_QUICK}
     opts = {k: (v if v is not None else (_ATLAS_QUICK[k] if args.quick else _ATLAS_DEFAULTS[k]))
@@ -511,7 +511,7 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
                     t_end=args.t_end, out=runs, max_workers=_atlas_workers(args.workers), progress=not args.quiet,
                     **({} if arm is None else {"nominal": arm}))
     except KeyboardInterrupt:
-        from .sweep import read_rows
+        from .studies.sweep import read_rows
 
         print(f"\nflexctl: interrupted; {len(read_rows(runs))} finished runs are kept in {runs}. "
               f"Resume with: {_resume_command(args)}", file=sys.stderr)
@@ -531,7 +531,7 @@ def _resume_command(args: argparse.Namespace) -> str:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from .runner import demo
+    from .studies.runner import demo
 
     _out_dir(args.out, "--out")
     _require_compiler("demo")
@@ -542,7 +542,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     out = demo(args.out, quick=args.quick, progress=not args.quiet)
     print(f"figures, tables, the plant FMU and an index (index.md) written to {out}")
     if args.update_docs:
-        from .comparison import update_docs
+        from .studies.comparison import update_docs
 
         changed = update_docs(Path("."), out / "comparison")
         print("generated tables updated in: " + (", ".join(str(p) for p in changed) or "nothing (already current)"))
@@ -550,7 +550,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .tune import ROBUST_SPACES, SPACES, tune, write_gain_sets
+    from .studies.tune import ROBUST_SPACES, SPACES, tune, write_gain_sets
 
     spaces = SPACES if args.objective == "sigma" else ROBUST_SPACES
     if args.controller != "all" and args.controller not in spaces:
@@ -582,7 +582,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    from .animate import animate_result
+    from .studies.animate import animate_result
 
     run = Path(args.run)
     if not run.exists():

@@ -44,9 +44,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .arm import MAX_TIP_DEFLECTION_RATIO, FlexibleArm
-from .params import ArmParameters, unit_of
-from .plant import plant_signals
+from .model.arm import MAX_TIP_DEFLECTION_RATIO, FlexibleArm
+from .model.params import ArmParameters, unit_of
+from .blocks.plant import plant_signals
 
 __all__ = [
     "BuildError",
@@ -839,7 +839,7 @@ def reference_result(params: ArmParameters | None = None) -> tuple[list[str], np
     """
     import control as ct
 
-    from .plant import arm_plant
+    from .blocks.plant import arm_plant
 
     p = _params(params)
     lay = _layout(p, 2)
@@ -1273,7 +1273,7 @@ def _controller_layout(ctrl: _Controller, p: ArmParameters, Ts: float, ref: Sequ
 
 
 def _controller_config(p: ArmParameters, ctrl: _Controller, lay: _Layout, guid: str) -> str:
-    from .engine import law_spec, pack_gains
+    from .native.engine import law_spec, pack_gains
 
     spec = law_spec(ctrl.block.law)
     st = spec.law
@@ -1419,7 +1419,7 @@ def build_controller(path: str | os.PathLike, controller: str = "sta", gains: Ma
     if out.suffix != ".fmu":
         raise ValueError(f"flexctl.fmu.build_controller: path must end in .fmu, got {str(out)!r}")
     p = _params(nominal)
-    from .engine import reference_vector
+    from .native.engine import reference_vector
 
     ref = reference_vector(theta0, thetaF, tf, p.n_links)
     ctrl = _controller(controller, gains, p, Ts)

@@ -7,9 +7,9 @@ import time
 import numpy as np
 
 from ..bench import Row
-from ..loops import closed_loop, simulate, simulate_batch
-from ..paper import PaperSetup, make_controller, run_grid
-from ..reference import disturbance
+from ..sim.loops import closed_loop, simulate, simulate_batch
+from ..studies.paper import PaperSetup, make_controller, run_grid
+from ..signals.reference import disturbance
 
 __all__ = ["run"]
 

@@ -53,9 +53,9 @@ def batch_throughput(repeats: int, nb: int = BATCH, name: str = "NF-SMC") -> flo
     """
     import numpy as np
 
-    from ..loops import simulate_batch
-    from ..paper import PaperSetup, make_controller
-    from ..reference import disturbance
+    from ..sim.loops import simulate_batch
+    from ..studies.paper import PaperSetup, make_controller
+    from ..signals.reference import disturbance
 
     setup = PaperSetup()
     T = setup.T
@@ -67,10 +67,10 @@ def batch_throughput(repeats: int, nb: int = BATCH, name: str = "NF-SMC") -> flo
 def run(repeats: int) -> list[Row]:
     """The engine's figures beside the interconnect loop, measured in this process."""
     import flexctl
-    from ..engine import engine_library
-    from ..loops import closed_loop, simulate, simulate_batch
-    from ..paper import PaperSetup, make_controller
-    from ..reference import disturbance
+    from ..native.engine import engine_library
+    from ..sim.loops import closed_loop, simulate, simulate_batch
+    from ..studies.paper import PaperSetup, make_controller
+    from ..signals.reference import disturbance
 
     engine_library(2)                               # compile once, outside the timings
     setup = PaperSetup()

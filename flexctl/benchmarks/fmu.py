@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..bench import Row, median_time
-from ..params import ArmParameters
+from ..model.params import ArmParameters
 
 __all__ = ["run"]
 
@@ -27,7 +27,7 @@ def run(repeats: int) -> list[Row]:
     from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu
 
     from ..fmu import DEFAULT_TOLERANCE, BuildError, ModelProbe, build
-    from ..plant import plant_signals
+    from ..blocks.plant import plant_signals
 
     p = ArmParameters()
     names = plant_signals(p.n_modes).names("states")

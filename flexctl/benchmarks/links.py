@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..bench import Row, median_time
-from ..params import ArmParameters
+from ..model.params import ArmParameters
 
 __all__ = ["ARMS", "run", "sta_run_time"]
 
@@ -44,7 +44,7 @@ def sta_run_time(params: ArmParameters, repeats: int, thetaF: Any = 0.5, tf: Any
     Raises whatever the engine or the law raises for an arm they cannot run.
     """
     from ..controllers import super_twisting
-    from ..engine import law_spec, pack_gains, reference_vector, run
+    from ..native.engine import law_spec, pack_gains, reference_vector, run
 
     law = super_twisting(params, dt=1e-3).law
     spec = law_spec(law)

@@ -25,8 +25,8 @@ CALLS = 20000
 
 def rhs_times(params: list, repeats: int) -> list[float]:
     """Time of one C ``arm_rhs`` call [ns] for each parameter set (median over rounds, cases interleaved)."""
-    from ..arm import FlexibleArm
-    from ..engine import model_library, pack_arm, pack_params
+    from ..model.arm import FlexibleArm
+    from ..native.engine import model_library, pack_arm, pack_params
 
     timers = []
     for p in params:
@@ -48,7 +48,7 @@ def rhs_times(params: list, repeats: int) -> list[float]:
 
 def run(repeats: int) -> list[Row]:
     """The C right-hand side of both models, two and three links."""
-    from ..params import ArmParameters
+    from ..model.params import ArmParameters
 
     plain = dict(model="exact", foreshortening=False, curvature=False)     # the exact energy, linear beam
     cases = [ArmParameters(model="first_order"), ArmParameters(**plain),

@@ -6,7 +6,7 @@ import numpy as np
 import control as ct
 
 from ..bench import Row, median_time
-from ..plant import arm_plant
+from ..blocks.plant import arm_plant
 
 __all__ = ["run"]
 

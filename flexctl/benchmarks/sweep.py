@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from ..bench import Row
-from ..sweep import SweepGrid, sweep
+from ..studies.sweep import SweepGrid, sweep
 
 __all__ = ["run"]
 

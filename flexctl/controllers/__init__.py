@@ -11,13 +11,13 @@ plus the gain helpers `levant_gains`, `moreno_osorio_k2`, `sta_bound_gains`,
 neuro-fuzzy network, fuzzy gain) in their own modules.
 """
 
-from .composite import composite_smc, fast_gain
-from .computed_torque import computed_torque
-from .equivalent_control import EquivalentControl
-from .gains import levant_gains, moreno_osorio_k2, smc_gain, sta_bound_gains
-from .nf_smc import nf_smc
-from .smc import smc
-from .super_twisting import super_twisting
+from ..laws.composite import composite_smc, fast_gain
+from ..laws.computed_torque import computed_torque
+from ..laws.equivalent_control import EquivalentControl
+from ..laws.gains import levant_gains, moreno_osorio_k2, smc_gain, sta_bound_gains
+from ..laws.nf_smc import nf_smc
+from ..laws.smc import smc
+from ..laws.super_twisting import super_twisting
 
 __all__ = ["smc", "super_twisting", "nf_smc", "levant_gains", "moreno_osorio_k2",
            "sta_bound_gains", "smc_gain", "EquivalentControl", "composite_smc", "fast_gain", "computed_torque"]

@@ -1,0 +1,308 @@
+"""The flexible arm as a python-control `NonlinearIOSystem` block.
+
+The signal names defined here are a public interface, shared by the Python
+block and the FMU's model description:
+
+- states: ``theta[0..1]``, ``delta[0..2n-1]``, ``dtheta[0..1]``, ``ddelta[0..2n-1]``
+- inputs: ``tau[0..1]`` (joint torques) and ``d[0..1]`` (joint disturbance torques)
+- outputs: ``theta``, ``dtheta``, ``delta``, ``ddelta``, ``tip[0..1]``,
+  ``tip_angle[0..1]``, ``tip_deflection[0..1]``
+
+``delta`` is ordered link by link: with two modes per link,
+``delta[0], delta[1], delta[2], delta[3]`` are delta_11, delta_12, delta_21,
+delta_22.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+import warnings
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+import control as ct
+
+from ..model.arm import FlexibleArm
+from ..model.params import MAX_LINKS, ArmParameters
+
+__all__ = ["arm_plant", "PlantSignals", "plant_signals", "param_names"]
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One named signal of the plant: name, unit and description."""
+
+    name: str
+    unit: str
+    description: str
+
+
+@dataclass(frozen=True)
+class PlantSignals:
+    """The plant's signal table: states, inputs and outputs, in order."""
+
+    states: tuple[Signal, ...]
+    inputs: tuple[Signal, ...]
+    outputs: tuple[Signal, ...]
+
+    def names(self, kind: str) -> list[str]:
+        """Names of ``"states"``, ``"inputs"`` or ``"outputs"``."""
+        return [s.name for s in getattr(self, kind)]
+
+
+def _vector(base: str, n: int, unit: str, what: str) -> list[Signal]:
+    return [Signal(f"{base}[{i}]", unit, what.format(i=i)) for i in range(n)]
+
+
+def _mode_labels(counts: tuple[int, ...]) -> list[str]:
+    return [f"delta_{i + 1}{j + 1}" for i, n in enumerate(counts) for j in range(n)]
+
+
+def _counts(n_modes: int | tuple[int, ...], n_links: int) -> tuple[int, ...]:
+    if isinstance(n_modes, (tuple, list)):
+        if len(n_modes) != n_links:
+            raise ValueError(f"plant_signals: n_modes must give one count per link ({n_links}), got {n_modes!r}")
+        return tuple(int(n) for n in n_modes)
+    return (int(n_modes),) * n_links
+
+
+@lru_cache(maxsize=32)
+def plant_signals(n_modes: int | tuple[int, ...] = 2, n_links: int = 2) -> PlantSignals:
+    """Signal table of the plant: `n_links` joints and `n_modes` assumed modes per link.
+
+    Parameters
+    ----------
+    n_modes : int or tuple of int
+        Modes per link: one count for every link, or one per link.
+    n_links : int
+        Number of links (joints).
+
+    Examples
+    --------
+    >>> from flexctl.plant import plant_signals
+    >>> sig = plant_signals(2)
+    >>> sig.names("inputs")
+    ['tau[0]', 'tau[1]', 'd[0]', 'd[1]']
+    >>> sig.names("states")[:3]
+    ['theta[0]', 'theta[1]', 'delta[0]']
+    >>> len(plant_signals((1, 2, 3), n_links=3).states)
+    18
+    """
+    counts = _counts(n_modes, n_links)
+    labels = _mode_labels(counts)
+    nl = n_links
+    theta = _vector("theta", nl, "rad", "joint angle {i}")
+    delta = [Signal(f"delta[{i}]", "m", f"modal coordinate {lab}") for i, lab in enumerate(labels)]
+    dtheta = _vector("dtheta", nl, "rad/s", "joint velocity {i}")
+    ddelta = [Signal(f"ddelta[{i}]", "m/s", f"modal velocity {lab}") for i, lab in enumerate(labels)]
+    inputs = (_vector("tau", nl, "N.m", "joint torque {i}")
+              + _vector("d", nl, "N.m", "disturbance torque at joint {i}"))
+    outputs = (theta + dtheta + delta + ddelta
+               + [Signal("tip[0]", "m", "end-effector x"), Signal("tip[1]", "m", "end-effector y")]
+               + _vector("tip_angle", nl, "rad", "tip angle theta_i + w_i(l_i)/l_i of link {i}")
+               + _vector("tip_deflection", nl, "m", "tip deflection w_i(l_i) of link {i}"))
+    return PlantSignals(tuple(theta + delta + dtheta + ddelta), tuple(inputs), tuple(outputs))
+
+
+def param_names(name: str = "arm", n_links: int = 2) -> dict[str, str]:
+    """Map block param keys (``"<name>_<field>"``) to `ArmParameters` flat names.
+
+    ``n_modes``, ``n_links`` and ``model`` are not params: they fix the states and the equations.
+    """
+    return {f"{name}_{f}": f for f in ArmParameters.flat_names(n_links)}
+
+
+class _ArmResolver:
+    """Maps a params dict to a (cached) `FlexibleArm`; cheap when nothing changed."""
+
+    def __init__(self, arm: FlexibleArm, name: str) -> None:
+        self.default = arm
+        names = param_names(name, arm.n_links)
+        self.keys = tuple(names)
+        self.fields = tuple(names.values())
+        self._last_vals: tuple = tuple(getattr(arm.params, f) for f in self.fields)
+        self._last_arm = arm
+        self.name, self._checked = name, None
+
+    def __call__(self, params: dict[str, Any]) -> FlexibleArm:
+        if params is not self._checked:     # python-control passes one dict per simulation
+            self._checked = params
+            _warn_unprefixed(params, self.name)
+        vals = tuple(map(params.get, self.keys))
+        if vals == self._last_vals:
+            return self._last_arm
+        arm = self._build(vals)
+        self._last_vals, self._last_arm = vals, arm
+        return arm
+
+    def _build(self, vals: tuple) -> FlexibleArm:
+        changes = {f: v for f, v, k in zip(self.fields, vals, self.keys) if v is not None}
+        try:
+            p = self.default.params.replace(**changes)
+        except ValueError as exc:
+            field = str(exc).split(" ")[0].split(".")[-1]
+            key = next((k for k, f in zip(self.keys, self.fields) if f == field), None)
+            raise ValueError(f"param {key!r}: {exc}") from None
+        return _cached_arm(p)
+
+
+_FIELDS = frozenset(ArmParameters.flat_names(MAX_LINKS) + ["n_modes", "n_links", "links", "model"])
+
+
+def _warn_unprefixed(params: dict[str, Any], name: str) -> None:
+    """Warn about params no flexctl block reads: an `ArmParameters` field or a gain without a block prefix."""
+    odd = sorted(k for k in params if isinstance(k, str) and (k in _FIELDS or "_" not in k))
+    if odd:
+        warnings.warn(f"params {odd} are ignored: flexctl blocks read only params prefixed by the block name, "
+                      f"e.g. {name + '_' + odd[0] if odd[0] in _FIELDS else name + '_mp'!r} for plant {name!r}, "
+                      f"'sta_lam' for a controller named 'sta'", UserWarning, stacklevel=4)
+
+
+@lru_cache(maxsize=32)
+def _cached_arm(p: ArmParameters) -> FlexibleArm:
+    return FlexibleArm(p)
+
+
+def _outputs(a: FlexibleArm, x: np.ndarray, n: int) -> np.ndarray:
+    """Plant outputs from the state: the hot-path twin of `FlexibleArm.link_tips` et al.
+
+    First-order model:
+    ``p_E = e^{i th1} ((l1 + i w1e) + (1 + i w1e') e^{i th2} (l2 + i w2e))``
+    written out in real arithmetic (tested against `FlexibleArm.tip_position`).
+    Exact model: `flexctl.kinetics.ExactKinetics.link_tips`.
+    """
+    q = x[:n]
+    nl = a.n_links
+    if a.model == "exact":
+        w = a._tip_phi @ q
+        tip = a.kinetics.link_tips(q)[-1]
+        return np.concatenate((x[:nl], x[n:n + nl], x[nl:n], x[n + nl:], tip,
+                               x[:nl] + w / a._lengths, w))
+    w1, w2 = (a._tip_phi @ q).tolist()
+    wp1 = float(a.dphi1 @ x[a.i1])
+    l1, l2 = a.params.l1, a.params.l2
+    th1, th2 = float(x[0]), float(x[1])
+    c1, s1, c12, s12 = math.cos(th1), math.sin(th1), math.cos(th1 + th2), math.sin(th1 + th2)
+    br, bi = l2 - wp1 * w2, w2 + wp1 * l2
+    tail = (l1 * c1 - w1 * s1 + br * c12 - bi * s12, l1 * s1 + w1 * c1 + br * s12 + bi * c12,
+            th1 + w1 / l1, th2 + w2 / l2, w1, w2)
+    return np.concatenate((x[:2], x[n:n + 2], x[2:n], x[n + 2:], tail))
+
+
+def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
+              backend: str = "python", **overrides: Any) -> ct.NonlinearIOSystem:
+    """Planar flexible arm as a continuous-time `control.NonlinearIOSystem`.
+
+    Parameters
+    ----------
+    arm : FlexibleArm or ArmParameters, optional
+        The arm model; the De Luca & Siciliano arm by default.
+    name : str
+        System name. It also prefixes the params: ``f"{name}_mp"``,
+        ``f"{name}_EI1"``, ... (every `ArmParameters` field but ``n_modes``),
+        so that `control.interconnect` can merge params of several blocks.
+        Params without a block prefix (``{"mp": 0.2}``) are read by no block;
+        the plant warns when it is simulated with one.
+    backend : {"python", "c"}
+        ``"python"``: `FlexibleArm` (the specification). ``"c"``: the same
+        equations through the C model of `flexctl.engine` (``fmu/arm_model.c``,
+        compiled on first use); `flexctl.loops.zoh_plant` then also runs its
+        RK4 hold step in C. Both give the same signals to ~1e-15.
+    **overrides
+        `ArmParameters` fields to change, e.g. ``arm_plant(mp=0.3)``; applied
+        to `arm` (unknown fields raise `ValueError`).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States ``theta[0..n-1], delta[*], dtheta[0..n-1], ddelta[*]`` for an
+        arm of n links; inputs ``tau[0..n-1], d[0..n-1]``; outputs ``theta,
+        dtheta, delta, ddelta, tip, tip_angle, tip_deflection`` (see
+        `plant_signals`). The outputs depend on the state only.
+
+    Raises
+    ------
+    flexctl.ModelValidityError
+        During simulation, when the state leaves the model's range of
+        validity (see `FlexibleArm.check_validity`).
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct
+    >>> from flexctl import ArmParameters, arm_plant
+    >>> plant = arm_plant()
+    >>> plant.ninputs, plant.nstates, plant.noutputs
+    (4, 12, 18)
+    >>> T = np.linspace(0, 1, 101)
+    >>> U = np.zeros((4, T.size)); U[0] = 0.1          # 0.1 N m on joint 1
+    >>> r = ct.input_output_response(plant, T, U, params={"arm_mp": 0.2})
+    >>> bool(r.outputs["theta[0]"][-1] > 0)
+    True
+    >>> arm_plant(mp=0.3).params["arm_mp"]
+    0.3
+    >>> three = arm_plant(ArmParameters(n_links=3))   # the exact model, three links
+    >>> three.ninputs, three.nstates
+    (6, 18)
+    """
+    if arm is None or isinstance(arm, ArmParameters):
+        arm = _cached_arm(arm if arm is not None else ArmParameters())
+    if not isinstance(arm, FlexibleArm):
+        raise ValueError(f"arm_plant: arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
+    if overrides:
+        try:
+            arm = _cached_arm(arm.params.replace(**overrides))
+        except ValueError as exc:
+            raise ValueError(f"arm_plant: {exc}") from None
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ValueError(f"arm_plant: name must be an identifier string, got {name!r}")
+    if backend not in ("python", "c"):
+        raise ValueError(f"arm_plant: backend must be 'python' or 'c', got {backend!r}")
+    resolve = _ArmResolver(arm, name)
+    n = arm.n_q
+    if backend == "c":
+        c_plant = _c_plant_resolver(resolve)
+
+        def updfcn(t, x, u, params):
+            return c_plant(params).rhs(x, u)
+
+        def outfcn(t, x, u, params):
+            return c_plant(params).outputs(x)
+    else:
+        c_plant = None
+
+        nl = arm.n_links
+
+        def updfcn(t, x, u, params):
+            a = resolve(params)
+            dq = x[n:]
+            return np.concatenate((dq, a._accel(x[:n], dq, u[:nl] + u[nl:2 * nl])))
+
+        def outfcn(t, x, u, params):
+            a = resolve(params)
+            return _outputs(a, x, n)
+
+    sig = plant_signals(arm.n_modes, arm.n_links)
+    params = {k: getattr(arm.params, f) for k, f in param_names(name, arm.n_links).items()}
+    block = ct.nlsys(updfcn, outfcn, name=name, params=params,
+                     states=sig.names("states"), inputs=sig.names("inputs"),
+                     outputs=sig.names("outputs"))
+    block.c_plant = c_plant     # params -> flexctl.engine.CPlant (C backend), for zoh_plant
+    return block
+
+
+def _c_plant_resolver(resolve: _ArmResolver):
+    """params -> `flexctl.engine.CPlant` of the resolved arm (the last one kept)."""
+    from ..native.engine import CPlant
+
+    last = [resolve.default, CPlant(resolve.default)]    # a missing compiler shows at construction
+
+    def c_plant(params: dict[str, Any]):
+        a = resolve(params)
+        if a is not last[0]:
+            last[0], last[1] = a, CPlant(a)
+        return last[1]
+
+    return c_plant
+
