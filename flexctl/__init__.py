@@ -13,7 +13,7 @@ The reference block of eq. 41 is `flexctl.reference.reference`. Results
 (`flexctl.results`); `plot_tip_path` draws the end effector's x-y path.
 """
 
-from ._moved import install as _install_moved
+from ._moved import install as _install_moved, register_loaded as _register_moved
 
 _install_moved()
 
@@ -44,6 +44,8 @@ __all__ = [
 ]
 
 __version__ = "0.1.0"
+
+_register_moved()
 
 
 def __getattr__(name: str):

@@ -23,7 +23,7 @@ import importlib.util
 import sys
 from types import ModuleType
 
-__all__ = ["MOVED", "install"]
+__all__ = ["MOVED", "install", "register_loaded"]
 
 _LAWS = ("sliding_surface", "equivalent_control", "neuro_fuzzy", "fuzzy_gain", "gains", "super_twisting",
          "nf_smc", "smc", "computed_torque", "composite", "batched_arm")
@@ -81,3 +81,17 @@ def install() -> None:
     """Put the alias finder on `sys.meta_path` (once)."""
     if not any(isinstance(f, _AliasFinder) for f in sys.meta_path):
         sys.meta_path.insert(0, _AliasFinder())
+
+
+def register_loaded() -> None:
+    """Enter every old path whose module is already imported into `sys.modules`.
+
+    Called at the end of ``flexctl/__init__``. Importing a submodule sets it as an
+    attribute of its parent package; without this, ``import flexctl.sweep`` would
+    replace the function `flexctl.sweep` by the module (and likewise
+    ``flexctl.controllers.nf_smc``). A path found in `sys.modules` is not imported
+    again, so the parent's attribute stays what the package defined.
+    """
+    for old, new in MOVED.items():
+        if new in sys.modules and old not in sys.modules:
+            sys.modules[old] = sys.modules[new]
