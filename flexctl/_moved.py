@@ -94,4 +94,7 @@ def register_loaded() -> None:
     """
     for old, new in MOVED.items():
         if new in sys.modules and old not in sys.modules:
-            sys.modules[old] = sys.modules[new]
+            sys.modules[old] = module = sys.modules[new]
+            parent, _, child = old.rpartition(".")
+            if parent in sys.modules and not hasattr(sys.modules[parent], child):
+                setattr(sys.modules[parent], child, module)      # as a submodule import would
