@@ -43,7 +43,7 @@ __all__ = [
     "load_result", "save_result", "plot_tip_path",
 ]
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 _register_moved()
 

@@ -231,7 +231,7 @@ def _check_arm_runs(controllers: Sequence[str], arm, t_end: float, scaling: str)
 
 
 def _require_compiler(command: str) -> None:
-    from .fmu import BuildError, require_compiler
+    from .native.toolchain import BuildError, require_compiler
 
     try:
         require_compiler()
@@ -279,12 +279,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_fmu_build(args: argparse.Namespace) -> int:
-    from . import fmu
+    from .fmi.plant import build
 
     out = _out_file(args.output, "-o/--output", (".fmu",))
     params = _params_file(args.params)
     _require_compiler("fmu build")
-    path = fmu.build(out, params=params, fmi_version=args.fmi_version)
+    path = build(out, params=params, fmi_version=args.fmi_version)
     print(f"FMU written to {path}")
     return 0
 
@@ -311,20 +311,20 @@ def _gains(pairs: list[tuple[str, object]] | None) -> dict[str, object]:
 
 
 def _cmd_fmu_build_controller(args: argparse.Namespace) -> int:
-    from . import fmu
+    from .fmi.controller import build_controller
 
     out = _out_file(args.output, "-o/--output", (".fmu",))
     nominal = _params_file(args.params)
     gains = _gains(args.gain)
     _require_compiler("fmu build-controller")
-    path = fmu.build_controller(out, args.controller, gains=gains, nominal=nominal,
-                                fmi_version=args.fmi_version, Ts=args.ts)
+    path = build_controller(out, args.controller, gains=gains, nominal=nominal,
+                            fmi_version=args.fmi_version, Ts=args.ts)
     print(f"FMU written to {path}")
     return 0
 
 
 def _cmd_fmu_build_ssp(args: argparse.Namespace) -> int:
-    from . import fmu
+    from .fmi.ssp import build_ssp
 
     out = _out_file(args.output, "-o/--output", (".ssp",))
     params = _params_file(args.params)
@@ -333,8 +333,7 @@ def _cmd_fmu_build_ssp(args: argparse.Namespace) -> int:
         raise UserError(f"--stop-time {args.stop_time!r} is shorter than one step --ts {args.ts!r} "
                         "(stop_time must be >= Ts)")
     _require_compiler("fmu build-ssp")
-    path = fmu.build_ssp(out, args.controller, gains=gains, params=params, Ts=args.ts,
-                         stop_time=args.stop_time)
+    path = build_ssp(out, args.controller, gains=gains, params=params, Ts=args.ts, stop_time=args.stop_time)
     print(f"SSP written to {path}")
     return 0
 
@@ -811,7 +810,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     handler: Callable[[argparse.Namespace], int] = args.func
     args.argv = list(sys.argv[1:] if argv is None else argv)      # for a resume hint
-    from .fmu import BuildError
+    from .native.toolchain import BuildError
 
     try:
         return handler(args)

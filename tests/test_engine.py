@@ -12,6 +12,7 @@ import pytest
 
 import flexctl
 from flexctl import engine
+from flexctl.native import packing
 from flexctl.arm import FlexibleArm, ModelValidityError
 from flexctl.controllers import nf_smc, smc, super_twisting
 from flexctl.controllers.block import Signals
@@ -235,14 +236,13 @@ def test_torque_limit_holds_on_the_engine():
 
 # ------------------------------------------------------------- building
 def test_missing_compiler_is_one_clear_error(monkeypatch, tmp_path):
-    from flexctl import fmu
+    from flexctl.native import toolchain
 
     def no_compiler():
-        raise fmu.BuildError("flexctl.fmu: no C compiler found (looked for $CC, cc, gcc, clang)")
+        raise toolchain.BuildError("flexctl.fmu: no C compiler found (looked for $CC, cc, gcc, clang)")
 
     monkeypatch.setenv("FLEXCTL_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(fmu, "require_compiler", no_compiler, raising=False)
-    monkeypatch.setattr(fmu, "_compiler", no_compiler)
+    monkeypatch.setattr(toolchain, "_compiler", no_compiler)
     engine.engine_library.cache_clear()
     try:
         with pytest.raises(engine.EngineUnavailable) as err:
@@ -574,7 +574,7 @@ def test_engine_loop_for_three_joints_equals_hand_zoh_loop(laws3, delay, quantum
     assert size == laws3.engine_data_size()
     data = np.zeros(size)
     laws3.double_data(data.ctypes.data)
-    st = engine._engine_law_type(nl)()
+    st = packing.engine_law_type(nl)()
     st.kind, st.decoupling, st.inputs, st.prediction = 0, 0, 0, 0.0
     for i in range(nl):
         st.tau_max[i] = np.inf

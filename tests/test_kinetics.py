@@ -441,3 +441,49 @@ def test_foreshortened_mass_at_zero_deflection_is_the_plain_exact_one(rng):
 @pytest.mark.parametrize("kw", [dict(n_links=2, n_modes=2), dict(n_links=3, n_modes=(1, 3, 2))])
 def test_foreshortened_batch_gives_each_state_its_own_numbers(kw, rng):
     check_batch_equals_single_states(short_arm(**kw).kinetics, rng, 1e-14)
+
+
+# ------------------------------------------------ the foreshortened field's constants
+def _fine(lm, k: int = 20001):
+    """A fine trapezoid grid on [0, l] and its weights: an integration independent of the Gauss rule."""
+    x = np.linspace(0.0, lm.length, k)
+    w = np.full(k, x[1] - x[0])
+    w[[0, -1]] *= 0.5
+    return x, w
+
+
+@pytest.mark.parametrize("n_links, n_modes", [(2, 2), (3, (1, 2, 3))])
+def test_shortening_moments_are_the_integrals_of_the_field(n_links, n_modes):
+    """Every moment of `shortening_moments` against the integral it stands for, computed on a fine grid."""
+    arm = FlexibleArm(ArmParameters(model="exact", foreshortening=True, curvature=False, n_links=n_links,
+                                    n_modes=n_modes, Jp=7e-4))
+    m = arm.kinetics.shortening_moments()
+    p = arm.params
+    for i, lm in enumerate(arm.link_modes):
+        rho, l = lm.rho, lm.length
+        x, w = _fine(lm)
+        rw = rho * w
+        phi, d1 = lm.shape(x).T, lm.derivative(x, 1).T        # (k, n_i)
+        tol = dict(rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose([m.m0[i], m.m1[i], m.m2[i]], [rho * l, rho * l**2 / 2, rho * l**3 / 3],
+                                   rtol=1e-12)
+        sl = slice(arm.link_slices[i].start - n_links, arm.link_slices[i].stop - n_links)
+        np.testing.assert_allclose(m.V[sl], rw @ phi, **tol)
+        np.testing.assert_allclose(m.W[sl], (rw * x) @ phi, **tol)
+        np.testing.assert_allclose(m.M[i], (phi * rw[:, None]).T @ phi, **tol)
+        # H(l) = int_0^l phi' phi'^T, and int rho H(x) dx = int rho (l - s) phi'(s) phi'(s)^T ds
+        np.testing.assert_allclose(m.He[i], (d1 * w[:, None]).T @ d1, **tol)
+        np.testing.assert_allclose(m.H[i], (d1 * (rho * w * (l - x))[:, None]).T @ d1, **tol)
+        # int rho x H(x) dx = int rho (l^2 - s^2) / 2 phi' phi'^T ds
+        np.testing.assert_allclose(m.xH[i], (d1 * (rho * w * (l**2 - x**2) / 2)[:, None]).T @ d1, **tol)
+        assert m.phiH[i].shape == (lm.n,) * 3 and m.HH[i].shape == (lm.n,) * 4
+        np.testing.assert_allclose(m.HH[i], m.HH[i].transpose(2, 3, 0, 1), rtol=1e-13, atol=0)  # H (x) H symmetric
+    # the rotors: every hub and the payload turn with theta[0]; hub i only with the joints up to i
+    assert m.rotors[0, 0] == pytest.approx(sum(lp.hub_inertia for lp in p.links) + p.Jp, rel=1e-14)
+    assert m.rotors[n_links - 1, n_links - 1] == pytest.approx(p.links[-1].hub_inertia + p.Jp, rel=1e-14)
+    np.testing.assert_array_equal(m.hub_masses, [0.0] + [lp.hub_mass for lp in p.links[1:]])
+
+
+def test_shortening_moments_need_the_foreshortened_field():
+    with pytest.raises(ValueError, match="foreshortening"):
+        exact_arm().kinetics.shortening_moments()

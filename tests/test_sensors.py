@@ -7,6 +7,7 @@ import pytest
 
 import flexctl
 from flexctl import engine
+from flexctl.native import packing
 from flexctl.controllers import smc
 from flexctl.loops import closed_loop, simulate, simulate_batch
 from flexctl.paper import PaperSetup, make_controller
@@ -49,7 +50,7 @@ def test_c_measurement_equals_the_python_model_bit_for_bit():
     lib = engine.engine_library(2)
     rng = np.random.default_rng(1)
     for sm in (SensorModel(), SensorModel(encoder_counts=1000, delta_noise=1e-3, ddelta_noise=0.1)):
-        st = engine._EngineSensors(sm.quantum, 0)
+        st = packing.EngineSensors(sm.quantum, 0)
         for _ in range(50):
             x = rng.normal(0, 1.0, 12)
             noise = rng.normal(0, 1e-3, 8)

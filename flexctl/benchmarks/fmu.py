@@ -26,7 +26,10 @@ def run(repeats: int) -> list[Row]:
     """Time the FMU's C model, fmpy.simulate_fmu and raw doStep loops."""
     from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu
 
-    from ..fmu import DEFAULT_TOLERANCE, BuildError, ModelProbe, build
+    from ..fmi.plant import build
+    from ..fmi.probe import ModelProbe
+    from ..native.toolchain import BuildError
+    from ..native.variables import DEFAULT_TOLERANCE
     from ..blocks.plant import plant_signals
 
     p = ArmParameters()

@@ -49,7 +49,7 @@ import numpy as np
 from .modes import LinkModes, gauss_points
 from .params import ArmParameters
 
-__all__ = ["ExactKinetics"]
+__all__ = ["ExactKinetics", "ShorteningMoments"]
 
 
 @dataclass(frozen=True)
@@ -87,6 +87,34 @@ class _Shortening:
         Hx = _slope_grams(lm, x, points)
         return cls(x, lm.rho * w, lm.shape(x).T, Hx, _slope_grams(lm, [lm.length], points)[0],
                    Hx.transpose(2, 0, 1).reshape(lm.n, -1))
+
+
+@dataclass(frozen=True)
+class ShorteningMoments:
+    """The constants of the foreshortened field (`ExactKinetics.shortening_moments`).
+
+    ``hub_masses`` (n,) and ``rotors`` (n_q, n_q), the constant part of B from
+    the rotors and the payload inertia; then, per link i, the sums over the
+    points of its quadrature rule of ``rho w`` times: 1, x, x^2 (``m0``,
+    ``m1``, ``m2``, each (n,)); phi and x phi (``V``, ``W``, each (n_delta,),
+    the links one after the other); and the tables ``He = H(l)``,
+    ``M = phi phi^T``, ``H``, ``xH`` (n_i, n_i), ``phiH = phi (x) H``
+    (n_i, n_i, n_i) and ``HH = H (x) H`` (n_i, n_i, n_i, n_i).
+    """
+
+    hub_masses: np.ndarray
+    rotors: np.ndarray
+    m0: np.ndarray
+    m1: np.ndarray
+    m2: np.ndarray
+    V: np.ndarray
+    W: np.ndarray
+    He: tuple[np.ndarray, ...]
+    M: tuple[np.ndarray, ...]
+    H: tuple[np.ndarray, ...]
+    xH: tuple[np.ndarray, ...]
+    phiH: tuple[np.ndarray, ...]
+    HH: tuple[np.ndarray, ...]
 
 
 def _slope_grams(lm: LinkModes, x: np.ndarray, points: int) -> np.ndarray:
@@ -333,6 +361,46 @@ class ExactKinetics:
         return tuple(out)
 
     # -- the foreshortened field -------------------------------------------------------
+    def shortening_moments(self) -> ShorteningMoments:
+        """The moments of each link's quadrature rule of the foreshortened field (its C twin's data).
+
+        Raises
+        ------
+        ValueError
+            If ``params.foreshortening`` is off (there is no such field).
+
+        Examples
+        --------
+        >>> from flexctl import ArmParameters
+        >>> from flexctl.modes import arm_modes
+        >>> from flexctl.kinetics import ExactKinetics
+        >>> p = ArmParameters(model="exact", foreshortening=True)
+        >>> m = ExactKinetics(p, arm_modes(p)).shortening_moments()
+        >>> round(float(m.m0[0]), 12) == round(p.rho1 * p.l1, 12), m.HH[1].shape
+        (True, (2, 2, 2, 2))
+        """
+        if not self.foreshortening:
+            raise ValueError(f"ExactKinetics: params.foreshortening is {self.foreshortening!r}: "
+                             "no foreshortened field")
+        m0, m1, m2, V, W = [], [], [], [], []
+        He, M, H, xH, phiH, HH = [], [], [], [], [], []
+        for sh in self._short:
+            rw, x = sh.rw, sh.x
+            m0.append(rw.sum())
+            m1.append(rw @ x)
+            m2.append(rw @ x**2)
+            V.append(rw @ sh.phi)
+            W.append((rw * x) @ sh.phi)
+            He.append(sh.He)
+            M.append(np.einsum("g,ga,gb->ab", rw, sh.phi, sh.phi))
+            H.append(np.einsum("g,gab->ab", rw, sh.H))
+            xH.append(np.einsum("g,gab->ab", rw * x, sh.H))
+            phiH.append(np.einsum("g,ga,gbc->abc", rw, sh.phi, sh.H))
+            HH.append(np.einsum("g,gab,gce->abce", rw, sh.H, sh.H))
+        return ShorteningMoments(np.array([k.hub_mass for k in self.links]), self._B_rotors.copy(),
+                                 np.array(m0), np.array(m1), np.array(m2), np.concatenate(V), np.concatenate(W),
+                                 tuple(He), tuple(M), tuple(H), tuple(xH), tuple(phiH), tuple(HH))
+
     def _short_frames(self, qb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple]:
         """Foreshortened chain, for a batch: rotations ``e^{i alpha_i}`` (nb, n), the tip vectors
         ``e^{i alpha_i} t_i`` (nb, n), the origin Jacobians ``Jr_0..Jr_n`` (nb, n + 1, N), the tips

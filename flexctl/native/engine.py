@@ -12,8 +12,8 @@ threads or the other runs. ``sensors=`` of `run` is the sensor model of
 
 How it is built. On first use, the C sources shipped with flexctl (the
 ``fmu/`` folder, installed as ``flexctl/fmu_src``) are compiled with the
-generated headers of `flexctl.fmu.model_headers` into a shared library in a
-user cache directory (``$FLEXCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/flexctl``,
+generated headers of `flexctl.native.codegen.model_headers` into a shared library
+in a user cache directory (`flexctl.native.toolchain.cached_library`: (``$FLEXCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/flexctl``,
 else ``~/.cache/flexctl``), one per count of modes of each link (an int for the
 two-link arm, else a tuple, e.g. ``(1, 2, 3)``), keyed by a hash of the
 sources, the headers, the compiler and its flags. The kinetic energy
@@ -26,22 +26,17 @@ library (a few ms). Without a C compiler the first use raises
 `EngineUnavailable` with a one-line message; ``simulate_batch(...,
 backend="numpy")`` is the documented fallback.
 
-Layout of the flat arrays (see ``fmu/arm_engine.h``): an ``ArmData`` is the
-concatenation of `flexctl.fmu.arm_data_parts`; the tunable parameters are
-those of `flexctl.fmu.tunable` (``n_links``) in order; the gains of a law are its
-``gain_names`` in order, each as ``n`` per-joint entries for an arm of ``n``
-links (``arm.n_links``, ``ARM_NL`` of the C build); the eq. 41 reference is
-``theta0[n], thetaF[n], tf[n]``, torques and sliding variables have ``n``
-entries per sample.
+The flat arrays (``ArmData``, tunable parameters, gains, the eq. 41
+reference) are packed by `flexctl.native.packing` (see ``fmu/arm_engine.h``);
+torques and sliding variables have ``n`` entries per sample for an arm of
+``n`` links. This module imports the toolchain, the code generator and the
+packing of `flexctl.native`, never the FMU exporter.
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import subprocess
-import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -51,15 +46,15 @@ import numpy as np
 
 from ..model.arm import FlexibleArm, ModelValidityError
 from ..model.params import ArmParameters
+from .codegen import model_headers
+from .packing import (KINDS, EngineSensors, LawSpec, arm_of, arm_params, law_spec, pack_arm, pack_gains,
+                      pack_params, reference_vector)
+from .toolchain import BuildError, CompileError, cache_dir, cached_library, source_dir
 
 __all__ = ["EngineUnavailable", "EngineRun", "engine_library", "model_library", "cache_dir", "pack_arm",
            "pack_params", "LawSpec", "law_spec", "pack_gains", "run", "reference", "reference_vector",
            "default_threads", "CPlant", "CController", "failure_message", "KINDS", "supports"]
 
-#: Law class name -> C kind (CtrlKind in fmu/arm_control.h).
-KINDS = {"SMCLaw": 0, "STALaw": 1, "SaturatedSTALaw": 2, "NFSMCLaw": 3, "CompositeLaw": 4}
-_DECOUPLING = {"reduced": 0, "rigid": 1, "collocated": 2}
-_INPUTS = {"s": 0, "e": 1, "de": 2}
 _SOURCES = ("arm_model.h", "arm_model.c", "arm_control.h", "arm_control.c", "arm_engine.h", "arm_engine.c")
 _C_SOURCES = ("arm_model.c", "arm_control.c", "arm_engine.c")
 #: The model library (`model_library`): the C model alone, with its flat entry points.
@@ -76,34 +71,6 @@ class EngineUnavailable(RuntimeError):
     """The compiled engine cannot be built here (no C compiler, or compiling failed)."""
 
 
-class _EngineSensors(ctypes.Structure):
-    _fields_ = [("quantum", ctypes.c_double), ("delay", ctypes.c_int)]
-
-
-@lru_cache(maxsize=None)
-def _engine_law_type(n_joints: int) -> type:
-    """The ctypes twin of ``EngineLaw`` (fmu/arm_engine.h) for `n_joints` joints."""
-    return type(f"_EngineLaw{n_joints}", (ctypes.Structure,), {"_fields_": [
-        ("kind", ctypes.c_int), ("decoupling", ctypes.c_int), ("inputs", ctypes.c_int),
-        ("prediction", ctypes.c_double), ("tau_max", ctypes.c_double * n_joints),
-        ("singletons", ctypes.c_double * 5)]})
-
-
-def cache_dir() -> Path:
-    """Where compiled engines are kept.
-
-    Examples
-    --------
-    >>> from flexctl.engine import cache_dir
-    >>> cache_dir().name
-    'flexctl'
-    """
-    env = os.environ.get("FLEXCTL_CACHE_DIR")
-    if env:
-        return Path(env).expanduser() / "flexctl"
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "flexctl"
-
 
 def _modes_per_link(n_modes: int | Sequence[int]) -> tuple[int, ...]:
     """``2`` -> ``(2, 2)`` (the two-link arm), ``(1, 2, 3)`` -> itself (one count per link)."""
@@ -119,44 +86,24 @@ def _modes_per_link(n_modes: int | Sequence[int]) -> tuple[int, ...]:
     return counts
 
 
+
 def _compile(n_modes: int | Sequence[int], sources: Sequence[str] = _SOURCES,
              c_sources: Sequence[str] = _C_SOURCES, kind: str = "engine") -> Path:
-    from . import fmu
-
     counts = _modes_per_link(n_modes)
-    cc = fmu.require_compiler()
-    src = fmu.source_dir()
+    src = source_dir()
     files = {name: (src / name).read_bytes() for name in sources}
-    files.update(fmu.model_headers(ArmParameters(n_links=len(counts), n_modes=counts)))
-    h = hashlib.sha256(repr((cc, _CFLAGS)).encode())
-    for name in sorted(files):
-        h.update(name.encode() + b"\0" + files[name])
+    files.update(model_headers(ArmParameters(n_links=len(counts), n_modes=counts)))
     tag = f"{counts[0]}modes" if counts == (counts[0],) * 2 else "modes" + "-".join(map(str, counts))
-    lib = cache_dir() / f"{kind}-{tag}-{h.hexdigest()[:16]}.so"
-    if lib.exists():
-        return lib
-    lib.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f"flexctl-{kind}-") as tmp:
-        for name, data in files.items():
-            (Path(tmp) / name).write_bytes(data)
-        out = Path(tmp) / f"{kind}.so"
-        cmd = [cc, *_CFLAGS, "-shared", f"-I{tmp}", "-o", str(out), *(str(Path(tmp) / s) for s in c_sources),
-               "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise EngineUnavailable(f"flexctl.engine: compiling the {kind} failed: {proc.stderr.strip()}")
-        tmp_lib = lib.with_name(lib.name + f".{os.getpid()}.tmp")
-        tmp_lib.write_bytes(out.read_bytes())
-        os.replace(tmp_lib, lib)        # atomic: concurrent first uses never load half a file
-    return lib
+    try:
+        return cached_library(files, c_sources, _CFLAGS, f"{kind}-{tag}")
+    except CompileError as exc:
+        raise EngineUnavailable(f"flexctl.engine: compiling the {kind} failed: {exc.stderr}") from None
 
 
 def _load(n_modes: int | Sequence[int], *args: Any) -> ctypes.CDLL:
     try:
         path = _compile(n_modes, *args)
-    except EngineUnavailable:
-        raise
-    except Exception as exc:            # BuildError of flexctl.fmu: no compiler
+    except BuildError as exc:           # no compiler, or no sources
         raise EngineUnavailable(f"flexctl.engine needs a C compiler: {exc} "
                                 "(or pass backend='numpy' to simulate_batch)") from None
     return ctypes.CDLL(str(path))
@@ -248,40 +195,6 @@ def engine_library(n_modes: int | Sequence[int] = 2) -> ctypes.CDLL:
     return lib
 
 
-# ---------------------------------------------------------------------- packing
-@lru_cache(maxsize=64)
-def _packed_arm(p: ArmParameters) -> np.ndarray:
-    from ..fmu import arm_data_parts
-    from ..blocks.plant import _cached_arm
-    return np.concatenate(arm_data_parts(_cached_arm(p)))
-
-
-def pack_arm(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
-    """The C ``ArmData`` of a parameter set, as one flat array.
-
-    Examples
-    --------
-    >>> from flexctl.engine import pack_arm
-    >>> pack_arm(None).shape
-    (480,)
-    """
-    return _packed_arm(_params(arm))
-
-
-def pack_params(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
-    """The tunable parameters (``flexctl.fmu.tunable(n_links)`` order) of a parameter set.
-
-    Examples
-    --------
-    >>> from flexctl.engine import pack_params
-    >>> pack_params(None).tolist()
-    [0.01, 0.01, 0.0, 0.0, 0.0, 0.0, 0.01]
-    """
-    from ..fmu import tunable
-
-    p = _params(arm)
-    return np.array([getattr(p, f) for f in tunable(p.n_links)], dtype=float)
-
 
 def _library(p: ArmParameters) -> ctypes.CDLL:
     """The engine library of parameter set `p` (its links and modes), checked against ``ARM_NL``."""
@@ -307,88 +220,6 @@ def supports(params: ArmParameters) -> bool:
     """
     return isinstance(params, ArmParameters) and 1 <= params.n_links
 
-
-def _params(arm: Any) -> ArmParameters:
-    if arm is None:
-        return ArmParameters()
-    if isinstance(arm, FlexibleArm):
-        return arm.params
-    if isinstance(arm, ArmParameters):
-        return arm
-    raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
-
-
-@dataclass(frozen=True)
-class LawSpec:
-    """What the engine needs of a control law: kind, options and the nominal model.
-
-    ``n_joints`` is the number of joints of the nominal model (``arm.n_links``):
-    every gain takes ``n_joints`` entries of the flat gain array.
-    """
-
-    kind: int
-    n_gains: int
-    n_states: int
-    law: Any            # the _EngineLaw struct
-    model_data: np.ndarray
-    model_p: np.ndarray
-    gain_names: tuple
-    n_joints: int = 2
-
-
-def law_spec(law: Any) -> LawSpec:
-    """The engine's description of a `flexctl.controllers.block.ControlLaw`.
-
-    Examples
-    --------
-    >>> from flexctl.controllers.super_twisting import STALaw
-    >>> from flexctl.engine import law_spec
-    >>> s = law_spec(STALaw())
-    >>> s.kind, s.n_gains, s.n_states, s.n_joints
-    (1, 10, 2, 2)
-    """
-    name = type(law).__name__
-    if name not in KINDS:
-        raise ValueError(f"the engine has no C twin of {name}; known: {sorted(KINDS)}")
-    kind = KINDS[name]
-    p = law.model.arm.params
-    n = p.n_links
-    st = _engine_law_type(n)()
-    st.kind, st.decoupling = kind, _DECOUPLING[law.decoupling]
-    st.inputs = _INPUTS[getattr(law, "inputs", "s")]
-    st.prediction = float(law.prediction)
-    tau_max = np.broadcast_to(np.asarray(getattr(law, "tau_max", np.inf), dtype=float), (n,))
-    for i in range(n):
-        st.tau_max[i] = float(tau_max[i])
-    sing = np.asarray(getattr(law, "singletons", np.zeros(5)), dtype=float)
-    for i in range(5):
-        st.singletons[i] = float(sing[i])
-    n_gains = n * len(law.gain_names)
-    return LawSpec(kind, n_gains, len(law.state_names), st, pack_arm(p), pack_params(p), tuple(law.gain_names), n)
-
-
-def pack_gains(spec: LawSpec, gains: dict[str, Any]) -> np.ndarray:
-    """Validated gains of a law as the engine's flat array (``spec.n_joints`` entries per gain).
-
-    A scalar gain is repeated for every joint; a per-joint gain must have
-    ``spec.n_joints`` entries.
-
-    Examples
-    --------
-    >>> from flexctl.controllers.smc import SMCLaw
-    >>> from flexctl.engine import law_spec, pack_gains
-    >>> law = SMCLaw(kc=2.0)
-    >>> pack_gains(law_spec(law), law.defaults).tolist()
-    [5.0, 5.0, 0.0, 0.0, 2.0, 2.0, 0.0, 0.0, 0.0, 0.0]
-    """
-    n = spec.n_joints
-    out = []
-    for g in spec.gain_names:
-        v = np.asarray(gains[g], dtype=float)
-        if v.ndim > 1 or (v.ndim == 1 and v.shape != (n,)):
-            raise ValueError(f"gain {g!r} must be a scalar or have shape ({n},) for {n} joints, got shape {v.shape}")
-        out.append(np.broadcast_to(v, (n,)))
-    return np.concatenate(out)
 
 
 # ------------------------------------------------------------------------- run
@@ -526,7 +357,7 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
     else:
         sens = None
         if sensors is not None:
-            sens = _EngineSensors(float(sensors.quantum), int(bool(sensors.delay)))
+            sens = EngineSensors(float(sensors.quantum), int(bool(sensors.delay)))
         if noise is not None:
             noise = c(noise, dtype=float)
             nd = nq - n
@@ -537,24 +368,6 @@ def run(spec: LawSpec, t: np.ndarray, gains: np.ndarray, d: np.ndarray, x0: np.n
                                   _ptr(x0), _ptr(z0), _ptr(d), *outs)
     return EngineRun(q, dq, tau, s, z, status.astype(int), k_fail.astype(int), x_fail)
 
-
-def reference_vector(theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0, n_joints: int = 2) -> np.ndarray:
-    """The engine's eq. 41 argument ``[theta0[0..n-1], thetaF[0..n-1], tf[0..n-1]]``, validated.
-
-    Each of `theta0`, `thetaF`, `tf` is a scalar (every joint) or has
-    `n_joints` entries; `tf` must be > 0.
-
-    Examples
-    --------
-    >>> from flexctl.engine import reference_vector
-    >>> reference_vector(0.0, [0.5, 0.4, 0.3], 2.0, n_joints=3).tolist()
-    [0.0, 0.0, 0.0, 0.5, 0.4, 0.3, 2.0, 2.0, 2.0]
-    """
-    from ..signals.reference import per_joint
-
-    n = int(n_joints)
-    return np.concatenate((per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n),
-                           per_joint("tf", tf, positive=True, n=n)))
 
 
 def reference(t: float, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,
@@ -570,7 +383,7 @@ def reference(t: float, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0,
     >>> [round(float(v), 4) for v in reference(1.5)[::2]]
     [0.25, 0.3333, 0.0]
     """
-    p = _params(arm)
+    p = arm_params(arm)
     ref = reference_vector(theta0, thetaF, tf, p.n_links)
     r = np.zeros(3 * p.n_links)
     _library(p).engine_reference(float(t), ref.ctypes.data, r.ctypes.data)
@@ -587,9 +400,7 @@ def failure_message(code: int, x: np.ndarray, arm: FlexibleArm | ArmParameters |
     >>> failure_message(1, np.zeros(12), None).split(":")[:2]
     ['FlexibleArm', " tip deflection beyond the model's range"]
     """
-    from ..blocks.plant import _cached_arm
-
-    a = _cached_arm(_params(arm))
+    a = arm_of(arm_params(arm))
     controller = code >= _CONTROLLER_FAILED
     why = _REASONS.get(code - _CONTROLLER_FAILED if controller else code, f"engine status {code}")
     q = np.asarray(x, dtype=float)[:a.n_q]
@@ -623,7 +434,7 @@ class CPlant:
     """
 
     def __init__(self, arm: FlexibleArm | ArmParameters | None = None) -> None:
-        self.params = _params(arm)
+        self.params = arm_params(arm)
         self.lib = model_library(self.params.modes_per_link)
         self.nx = 2 * (self.params.n_links + self.params.n_delta)
         self.ny = self.lib.arm_flat_ny()

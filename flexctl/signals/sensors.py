@@ -203,10 +203,10 @@ class SensorModel:
 
 
 def _tip_norms(arm: Any) -> np.ndarray:
-    from ..native.engine import _params
+    from ..native.packing import arm_params
     from ..blocks.plant import _cached_arm
 
-    return np.linalg.norm(_cached_arm(_params(arm))._tip_phi, axis=1)
+    return np.linalg.norm(_cached_arm(arm_params(arm))._tip_phi, axis=1)
 
 
 def _check_seed(seed: Any) -> int:

@@ -19,7 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from ..fmi.plant import build as build_fmu
 from ..model.params import ArmParameters
+from ..native.toolchain import require_compiler
 
 __all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "arm_option", "run_point", "run_points",
            "simulate_case",
@@ -332,14 +334,13 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
     flexctl.fmu.BuildError
         If there is no C compiler; checked before any computation.
     """
-    from . import fmu
     from .paper import PaperSetup, reproduce
     from ..progress import Progress
 
     outdir = Path(out)
     if outdir.exists() and not outdir.is_dir():
         raise ValueError(f"out {str(outdir)!r} is a file, not a folder")
-    fmu.require_compiler()
+    require_compiler()
     outdir.mkdir(parents=True, exist_ok=True)
     weights = demo_weights(outdir, quick)
     with Progress(len(DEMO_STAGES), "demo", enabled=progress, weights=weights) as bar:
@@ -355,7 +356,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
             rep = reproduce(outdir / "paper", processes=2, progress=step)
         _modal_outputs(outdir / "modal")
         step("modal analysis")
-        fmu.build(outdir / "arm.fmu")
+        build_fmu(outdir / "arm.fmu")
         step("plant FMU")
         from .vibration import write_study      # tip-level study: shaping, composite SMC, GIFs
 
