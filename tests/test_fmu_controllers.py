@@ -276,3 +276,27 @@ def test_three_link_controller_fmu_has_per_joint_variables_and_the_engine_law(tm
         fmu.freeInstance()
     np.testing.assert_array_equal(y[:3], tau)
     np.testing.assert_array_equal(y[3:], s)
+
+
+@pytest.mark.parametrize("key, factory", [("sta", super_twisting), ("nfsmc", nf_smc), ("smc", smc)])
+def test_law_block_is_the_key_s_factory_at_the_sample_period(key, factory):
+    """`law_block` maps a key to the block whose law the FMU runs: the factory's law, dt = Ts (the
+    equivalent control looks Ts/2 ahead, as the sampled-data block does)."""
+    from flexctl import ArmParameters
+    from flexctl.fmi.controller import CONTROLLERS, law_block
+
+    nominal = ArmParameters(mp=0.2)
+    law, ref = law_block(key, nominal, 2e-3).law, factory(nominal, dt=2e-3).law
+    assert key in CONTROLLERS and type(law) is type(ref)
+    assert law.prediction == ref.prediction == pytest.approx(1e-3)
+    assert law.model.arm.params == nominal
+    assert {g: np.asarray(v).tolist() for g, v in law.defaults.items()} == \
+        {g: np.asarray(v).tolist() for g, v in ref.defaults.items()}
+
+
+@pytest.mark.parametrize("args, words", [(("pid",), "'pid'"), (("sta", None, 0.0), "Ts"), (("sta", None, True), "Ts")])
+def test_law_block_names_the_bad_argument(args, words):
+    from flexctl.fmi.controller import law_block
+
+    with pytest.raises(ValueError, match=words):
+        law_block(*args)

@@ -326,6 +326,15 @@ def _type_definitions(lay: Layout, fmi_version: int) -> ET.Element:
     return td
 
 
+def _append_sections(root: ET.Element, lay: Layout, fmi_version: int, experiment: ET.Element) -> None:
+    """The sections every model description has, in the standard's order: units, types, log categories and
+    the default experiment."""
+    root.append(_units(lay))
+    root.append(_type_definitions(lay, fmi_version))
+    root.append(_log_categories())
+    root.append(experiment)
+
+
 def source_date_epoch() -> int:
     """Build time stamp [s since 1970]: ``$SOURCE_DATE_EPOCH`` if set, else now.
 
@@ -410,10 +419,7 @@ def model_description(p: ArmParameters, lay: Layout, guid: str, fmi_version: int
             sf = ET.SubElement(el, "SourceFiles")
             for s in sources:
                 ET.SubElement(sf, "File", name=s)
-        root.append(_units(lay))
-        root.append(_type_definitions(lay, fmi_version))
-        root.append(_log_categories())
-        root.append(_default_experiment())
+        _append_sections(root, lay, fmi_version, _default_experiment())
         mv = ET.SubElement(root, "ModelVariables")
         for v in lay.variables:
             sv = ET.SubElement(mv, "ScalarVariable", _variable_attrs(v))
@@ -435,10 +441,7 @@ def model_description(p: ArmParameters, lay: Layout, guid: str, fmi_version: int
         ET.SubElement(root, "ModelExchange", **flags, needsCompletedIntegratorStep="false")
         ET.SubElement(root, "CoSimulation", **flags, canHandleVariableCommunicationStepSize="true",
                       hasEventMode="false", maxOutputDerivativeOrder="0")
-        root.append(_units(lay))
-        root.append(_type_definitions(lay, fmi_version))
-        root.append(_log_categories())
-        root.append(_default_experiment())
+        _append_sections(root, lay, fmi_version, _default_experiment())
         mv = ET.SubElement(root, "ModelVariables")
         for v in lay.variables:
             attrs = {**_variable_attrs(v), **_value_attrs(v)}
@@ -498,10 +501,7 @@ def controller_description(controller: str, lay: Layout, guid: str, fmi_version:
         ET.SubElement(root, "CoSimulation", modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUState="true",
                       canSerializeFMUState="true", canHandleVariableCommunicationStepSize="true",
                       hasEventMode="false", maxOutputDerivativeOrder="0")
-    root.append(_units(lay))
-    root.append(_type_definitions(lay, fmi_version))
-    root.append(_log_categories())
-    root.append(experiment)
+    _append_sections(root, lay, fmi_version, experiment)
     mv = ET.SubElement(root, "ModelVariables")
     for v in lay.variables:
         if fmi_version == 2:

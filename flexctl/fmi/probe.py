@@ -112,7 +112,7 @@ class ModelProbe:
     fmu : path-like
         An FMU built by `build`.
     workdir : path-like
-        Directory for the extracted sources and the probe library.
+        Directory for the probe library (``probe.so``).
 
     Examples
     --------

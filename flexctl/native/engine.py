@@ -12,11 +12,13 @@ threads or the other runs. ``sensors=`` of `run` is the sensor model of
 
 How it is built. On first use, the C sources shipped with flexctl (the
 ``fmu/`` folder, installed as ``flexctl/fmu_src``) are compiled with the
-generated headers of `flexctl.native.codegen.model_headers` into a shared library
-in a user cache directory (`flexctl.native.toolchain.cached_library`: (``$FLEXCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/flexctl``,
-else ``~/.cache/flexctl``), one per count of modes of each link (an int for the
+generated headers of `flexctl.native.codegen.model_headers` into a shared
+library in a user cache directory (`flexctl.native.toolchain.cache_dir`:
+``$FLEXCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/flexctl``, else
+``~/.cache/flexctl``), one per count of modes of each link (an int for the
 two-link arm, else a tuple, e.g. ``(1, 2, 3)``), keyed by a hash of the
-sources, the headers, the compiler and its flags. The kinetic energy
+sources, the headers, the compiler and its flags
+(`flexctl.native.toolchain.cached_library`). The kinetic energy
 (first order or exact, ``ArmParameters.model``) is a member of each
 ``ArmData``, so one library serves a true plant of one model and a
 controller model of the other. `model_library` is the C model alone

@@ -61,7 +61,7 @@ SOLVER_SETTINGS: dict[str, tuple[float, str, str]] = {
 }
 DEFAULT_TOLERANCE = 1e-9     # relative tolerance; the FMI experiment tolerance overrides it
 
-
+#: Log categories of the FMUs (``ARM_CAT_*`` in C): name -> description.
 LOG_CATEGORIES: dict[str, str] = {
     "logStatusWarning": "warnings",
     "logStatusError": "errors: rejected calls, invalid values, model failures (also sent with logging off)",
