@@ -11,8 +11,8 @@ from flexctl.native.engine import model_library
 
 ARMS = {
     "paper": ArmParameters(model="first_order"),
-    "exact": ArmParameters(),
-    "fs+curvature": ArmParameters(foreshortening=True, curvature=True),
+    "exact": ArmParameters(foreshortening=False, curvature=False),
+    "default (fs + curvature)": ArmParameters(),
     "three links": ArmParameters(n_links=3, n_modes=(1, 2, 3), foreshortening=True),
 }
 
@@ -47,8 +47,8 @@ def test_config_header_sizes_are_the_arm_s(name):
 def test_foreshortening_data_are_zero_unless_the_field_is_on():
     """The foreshortened field's block (flag to the last moment table) is all zeros for a plain arm and carries
     the link masses rho l in its m0 member when the field is on."""
-    plain = arm_data_parts(FlexibleArm(ArmParameters()))
-    fs_arm = FlexibleArm(ArmParameters(foreshortening=True))
+    plain = arm_data_parts(FlexibleArm(ArmParameters(foreshortening=False, curvature=False)))
+    fs_arm = FlexibleArm(ArmParameters(foreshortening=True, curvature=False))
     fs = arm_data_parts(fs_arm)
     block = slice(18, 32)                 # ArmData members: fs flag .. H (x) H (arm_model.h)
     assert all(not np.any(part) for part in plain[block])
