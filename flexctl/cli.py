@@ -30,6 +30,8 @@ import sys
 from pathlib import Path
 from typing import Callable, NoReturn, Sequence
 
+from ._deprecate import add_flag_alias
+
 __all__ = ["main", "build_parser", "UserError"]
 
 #: Figure formats accepted by ``modes --plot``.
@@ -225,7 +227,7 @@ def _check_arm_runs(controllers: Sequence[str], arm, t_end: float, scaling: str)
 
     for c in controllers:
         try:
-            _check_arm(c, arm, PaperSetup(horizon=max(t_end, 4.5), scaling=scaling))
+            _check_arm(c, arm, PaperSetup(t_end=max(t_end, 4.5), scaling=scaling))
         except ValueError as exc:
             raise UserError(f"--links/--params: {str(exc).removeprefix('arm: ')}") from None
 
@@ -329,12 +331,12 @@ def _cmd_fmu_build_ssp(args: argparse.Namespace) -> int:
     out = _out_file(args.output, "-o/--output", (".ssp",))
     params = _params_file(args.params)
     gains = _gains(args.gain)
-    if args.stop_time < args.ts:
-        raise UserError(f"--stop-time {args.stop_time!r} is shorter than one step --ts {args.ts!r} "
-                        "(stop_time must be >= Ts)")
+    if args.t_end < args.ts:
+        raise UserError(f"--t-end {args.t_end!r} is shorter than one step --ts {args.ts!r} "
+                        "(t_end must be >= Ts)")
     _require_compiler("fmu build-ssp")
     path = fmu.build_ssp(out, args.controller, gains=gains, params=params, Ts=args.ts,
-                         stop_time=args.stop_time)
+                         t_end=args.t_end)
     print(f"SSP written to {path}")
     return 0
 
@@ -378,7 +380,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                      mp=tuple(args.mp), ei_scale=tuple(args.ei_scale), t_end=args.t_end,
                      options={"scaling": args.scaling, **({} if arm is None else {"arm": arm.to_dict()})})
     try:
-        res = sweep(grid, out=runs, max_workers=args.workers, progress=not args.quiet)
+        res = sweep(grid, out=runs, workers=args.workers, progress=not args.quiet)
     except KeyboardInterrupt:
         from .studies.sweep import read_rows
 
@@ -439,7 +441,7 @@ def _check_engine(arm) -> None:
     try:
         _check_engine_supports([arm])
     except ValueError as exc:
-        raise UserError(f"--links/--params/--model: {exc}".replace("; use backend='numpy' (the batched Python "
+        raise UserError(f"--links/--params/--model: {exc}".replace("; use backend='python' (the batched Python "
                                                                    "model)", "")) from None
 
 
@@ -508,7 +510,7 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     plants = _plants_of(opts["plants"], arm)
     try:
         res = atlas(controllers, args.gain_set, plants=plants, sigmas=sigmas, seeds=seeds, sensors=args.sensors,
-                    t_end=args.t_end, out=runs, max_workers=_atlas_workers(args.workers), progress=not args.quiet,
+                    t_end=args.t_end, out=runs, workers=_atlas_workers(args.workers), progress=not args.quiet,
                     **({} if arm is None else {"nominal": arm}))
     except KeyboardInterrupt:
         from .studies.sweep import read_rows
@@ -567,7 +569,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     for name in names:
         tag = "" if args.objective == "sigma" else "_robust"
         r = tune(name, candidates=args.candidates, refine=args.refine, seeds=args.seeds, t_end=args.t_end,
-                 seed=args.seed, out=out / f"tune_{name}{tag}.jsonl", max_workers=args.workers,
+                 seed=args.seed, out=out / f"tune_{name}{tag}.jsonl", workers=args.workers,
                  progress=not args.quiet, command=command, objective=args.objective)
         (out / f"tuned_{name}{tag}.json").write_text(json.dumps(r.gain_set(), indent=2) + "\n")
         results.append(r)
@@ -684,7 +686,8 @@ def build_parser() -> argparse.ArgumentParser:
         else:
             b.add_argument("--params", help="the plant's ArmParameters as JSON, also the controller's nominal "
                            "model (default arm)")
-            b.add_argument("--stop-time", type=_type("> 0"), default=10.0, help="default experiment [s]")
+            b.add_argument("--t-end", type=_type("> 0"), default=10.0, help="default experiment's stop time [s]")
+            add_flag_alias(b, "--stop-time", "--t-end")
             b.add_argument("-o", "--output", required=True, help="the .ssp file to write")
             b.set_defaults(func=_cmd_fmu_build_ssp)
 

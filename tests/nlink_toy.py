@@ -67,4 +67,4 @@ def three_link_batch(t_end=0.3, nb=2):
     d = np.zeros((nb, 3, T.size))
     d[-1, 2, 50:] = 0.003
     move = dict(theta0=[0.1, 0.0, -0.2], thetaF=[0.5, 0.2, -0.1], tf=[0.2, 0.15, 0.25])
-    return p, simulate_batch(pd_block(p, kp=0.3, kd=0.05), T, d, arm=p, backend="numpy", **move), move
+    return p, simulate_batch(pd_block(p, kp=0.3, kd=0.05), T, d, arm=p, backend="python", **move), move

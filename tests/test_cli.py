@@ -145,7 +145,7 @@ BAD_INPUTS = [
     (["sweep", "--mp", "0.1,0.1"], "argument --mp: values must not repeat"),
     (["sweep", "--ei-scale", "1,1.0"], "argument --ei-scale: values must not repeat"),
     (["fmu", "build-controller", "--gain", "k1=1", "--gain", "k1=2", "-o", "c.fmu"], "--gain k1 is given twice"),
-    (["fmu", "build-ssp", "--ts", "0.01", "--stop-time", "0.005", "-o", "l.ssp"], "stop_time"),
+    (["fmu", "build-ssp", "--ts", "0.01", "--t-end", "0.005", "-o", "l.ssp"], "t_end"),
     (["tune", "--t-end", "3"], "argument --t-end: must be a finite number > 4, got '3'"),
 ]
 

@@ -17,7 +17,7 @@ def test_help(capsys):
     for cmd in (["fmu", "build-controller"], ["fmu", "build-ssp"]):
         assert main([*cmd, "--help"]) == 0
     out = capsys.readouterr().out
-    assert "NAME=VALUE[,VALUE]" in out and "--stop-time" in out
+    assert "NAME=VALUE[,VALUE]" in out and "--t-end" in out and "--stop-time" not in out
 
 
 def test_build_controller_with_gains_and_nominal_model(tmp_path, capsys):
@@ -36,7 +36,7 @@ def test_build_controller_with_gains_and_nominal_model(tmp_path, capsys):
 
 def test_build_ssp(tmp_path, capsys):
     out = tmp_path / "loop.ssp"
-    assert main(["fmu", "build-ssp", "--controller", "smc", "--gain", "kc=4", "--stop-time", "5",
+    assert main(["fmu", "build-ssp", "--controller", "smc", "--gain", "kc=4", "--t-end", "5",
                  "-o", str(out)]) == 0
     assert f"SSP written to {out}" in capsys.readouterr().out
     with zipfile.ZipFile(out) as z:

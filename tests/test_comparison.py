@@ -70,7 +70,7 @@ def test_midpoint_switch_moves_only_the_equivalent_control_point(make):
 
 def test_bl_smc_equals_nf_smc_with_the_network_off():
     """With the default singletons, NF-SMC (gamma = 0) is exactly the boundary-layer SMC."""
-    setup = PaperSetup(horizon=4.5)
+    setup = PaperSetup(t_end=4.5)
     d = np.stack([disturbance(setup.T, 20.0, seed=k, scaling="acceleration") for k in range(2)])
     bl = [v for v in VARIANTS if v.name.startswith("BL-SMC")][0].block("tuned")
     nf = variants(["NF-SMC, network off (gamma = 0)"])[0].block("tuned")
@@ -97,7 +97,7 @@ def test_the_torque_limit_is_never_exceeded_on_the_engine():
 def test_docs_tables_are_the_ones_the_demo_writes():
     """Recompute the tuned rows of the main controllers as the demo does; they stand in docs/results.md."""
     names = ["STA", "NF-SMC", "SMC", "CT-PD"]
-    breaks, t1 = run_comparison(("tuned",), names, processes=2)
+    breaks, t1 = run_comparison(("tuned",), names, workers=2)
     docs = (ROOT / "docs" / "results.md").read_text()
     block = generated_block(docs, "breaking_sigma.md")
     for line in breaking_markdown(breaks).splitlines()[4:]:

@@ -37,7 +37,7 @@ def test_engine_equals_python_path_over_10_s():
     ctrl = composite_smc()
     d = disturbance(T10, 6.0, seed=0, scaling="acceleration")
     c = simulate_batch(ctrl, T10, d)
-    p = simulate_batch(ctrl, T10, d, backend="numpy")
+    p = simulate_batch(ctrl, T10, d, backend="python")
     np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-12)
     np.testing.assert_allclose(c.tip_deflection, p.tip_deflection, rtol=0, atol=1e-12)
     np.testing.assert_allclose(c.controller_states, p.controller_states, rtol=0, atol=1e-12)

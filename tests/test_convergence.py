@@ -9,7 +9,7 @@ from flexctl.convergence import mode_convergence
 
 @pytest.fixture(scope="module")
 def first_order_sta():
-    return mode_convergence(models=["first_order"], controllers=["sta"], horizon=6.0)
+    return mode_convergence(models=["first_order"], controllers=["sta"], t_end=6.0)
 
 
 def test_first_order_model_fails_with_three_and_four_modes(first_order_sta):
@@ -35,13 +35,13 @@ def test_bad_arguments_name_the_option():
         mode_convergence(controllers=["lqr"])
     with pytest.raises(ValueError, match=r"modes must be ints from 1 to 4, got \[0\]"):
         mode_convergence(modes=[0])
-    with pytest.raises(ValueError, match="horizon must be > 4 s"):
-        mode_convergence(horizon=3.0)
+    with pytest.raises(ValueError, match="t_end must be > 4 s"):
+        mode_convergence(t_end=3.0)
 
 
 @pytest.fixture(scope="module")
 def exact_runs():
-    return mode_convergence(models=["exact"], controllers=["sta", "pd"], horizon=6.0)
+    return mode_convergence(models=["exact"], controllers=["sta", "pd"], t_end=6.0)
 
 
 def test_exact_model_completes_the_move_with_every_mode_count(exact_runs):

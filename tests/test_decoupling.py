@@ -60,7 +60,7 @@ def _engine_and_numpy(ctrl, arm, t_end):
     running, and their joint angles and tip deflections equal to 1e-12."""
     T = np.arange(0.0, t_end, 1e-3)
     c = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=arm)
-    p = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=arm, backend="numpy")
+    p = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=arm, backend="python")
     assert c.diverged.tolist() == p.diverged.tolist() == [False]
     np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-12)
     np.testing.assert_allclose(c.tip_deflection, p.tip_deflection, rtol=0, atol=1e-12)

@@ -102,7 +102,7 @@ def test_engine_equals_python_path_over_10_s(name, decoupling, midpoint):
     ctrl = make_controller(name, SETUP, decoupling=decoupling, midpoint=midpoint)
     d = _d(6.0)
     c = simulate_batch(ctrl, T10, d)
-    p = simulate_batch(ctrl, T10, d, backend="numpy")
+    p = simulate_batch(ctrl, T10, d, backend="python")
     assert c.diverged.tolist() == p.diverged.tolist()
     np.testing.assert_allclose(c.t_diverged, p.t_diverged)
     np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-12, equal_nan=True)
@@ -119,7 +119,7 @@ def test_same_divergence_time_and_reason_at_sigma_180(name):
     ctrl = make_controller(name, SETUP)
     d = np.stack([_d(180.0, seed) for seed in range(3)])
     c = simulate_batch(ctrl, T10, d)
-    p = simulate_batch(ctrl, T10, d, backend="numpy")
+    p = simulate_batch(ctrl, T10, d, backend="python")
     assert c.diverged.all() and p.diverged.all()
     np.testing.assert_array_equal(c.t_diverged, p.t_diverged)
     assert c.message == p.message
@@ -248,8 +248,8 @@ def test_missing_compiler_is_one_clear_error(monkeypatch, tmp_path):
         with pytest.raises(engine.EngineUnavailable) as err:
             simulate_batch(smc(dt=1e-3), T10[:10], np.zeros((2, 10)))
         msg = str(err.value)
-        assert "C compiler" in msg and "backend='numpy'" in msg and "\n" not in msg
-        simulate_batch(smc(dt=1e-3), T10[:10], np.zeros((2, 10)), backend="numpy")   # the fallback works
+        assert "C compiler" in msg and "backend='python'" in msg and "\n" not in msg
+        simulate_batch(smc(dt=1e-3), T10[:10], np.zeros((2, 10)), backend="python")   # the fallback works
     finally:
         engine.engine_library.cache_clear()
 
@@ -273,7 +273,7 @@ def test_other_mode_counts(n_modes):
     ctrl = super_twisting(nominal, dt=1e-3, phi=0.01)
     T = T10[:1500]
     c = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=nominal)
-    p = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=nominal, backend="numpy")
+    p = simulate_batch(ctrl, T, np.zeros((2, T.size)), arm=nominal, backend="python")
     np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-12)
 
 

@@ -121,8 +121,8 @@ def test_ssp_package_loads_in_libcosimpy_and_gives_the_same_result(fmus, tmp_pat
 def test_build_ssp_checks_its_arguments(tmp_path):
     with pytest.raises(ValueError, match=r"\.ssp"):
         build_ssp(tmp_path / "loop.zip")
-    with pytest.raises(ValueError, match="stop_time"):
-        build_ssp(tmp_path / "loop.ssp", stop_time=0.0)
+    with pytest.raises(ValueError, match="t_end"):
+        build_ssp(tmp_path / "loop.ssp", t_end=0.0)
     with pytest.raises(ValueError, match="controller"):
         build_ssp(tmp_path / "loop.ssp", "pid")
 

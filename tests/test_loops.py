@@ -202,8 +202,8 @@ def test_three_link_interconnect_and_batch_fallback_run_the_same_equations():
     assert loop.input_labels == ["d[0]", "d[1]", "d[2]"]
     x0 = np.zeros(loop.nstates)
     x0[:3] = MOVE3["theta0"]
-    res = simulate(loop, T, d, X0=x0)
-    batch = simulate_batch(c, T, np.stack([d, 0 * d]), arm=THREE, backend="numpy", **MOVE3)
+    res = simulate(loop, T, d, x0=x0)
+    batch = simulate_batch(c, T, np.stack([d, 0 * d]), arm=THREE, backend="python", **MOVE3)
     assert res.status == "ok" and batch.status == ["ok", "ok"]
     theta = np.column_stack([res.signal(f"theta[{i}]") for i in range(3)])
     w = np.column_stack([res.signal(f"tip_deflection[{i}]") for i in range(3)])
@@ -223,11 +223,11 @@ def test_three_link_shapes_are_checked_and_named():
     c = pd_block(THREE)
     T = np.arange(0, 0.01, TS)
     with pytest.raises(ValueError, match=r"d must have shape \(nb, 3, 10\)"):
-        simulate_batch(c, T, np.zeros((2, T.size)), arm=THREE, backend="numpy")
+        simulate_batch(c, T, np.zeros((2, T.size)), arm=THREE, backend="python")
     with pytest.raises(ValueError, match=r"thetaF must be a finite scalar or have shape \(3,\)"):
-        simulate_batch(c, T, np.zeros((3, T.size)), arm=THREE, backend="numpy", thetaF=[0.1, 0.2])
+        simulate_batch(c, T, np.zeros((3, T.size)), arm=THREE, backend="python", thetaF=[0.1, 0.2])
     with pytest.raises(ValueError, match="controller model has 3 links"):
-        simulate_batch(c, T, np.zeros((3, T.size)), arm=flexctl.ArmParameters(), backend="numpy")
+        simulate_batch(c, T, np.zeros((3, T.size)), arm=flexctl.ArmParameters(), backend="python")
     loop = closed_loop(c, flexctl.arm_plant(THREE), _ref3())
     with pytest.raises(ValueError, match=r"d must have shape \(3, 10\)"):
         simulate(loop, T, np.zeros((2, T.size)))
@@ -244,7 +244,7 @@ def test_a_diverging_three_link_run_is_flagged_with_the_link_that_left_the_range
 
     T = np.arange(0, 0.1, TS)
     batch = simulate_batch(pd_block(THREE, kp=4.0, kd=1.0), T, np.zeros((3, T.size)), arm=THREE,
-                           backend="numpy")
+                           backend="python")
     assert batch.diverged.tolist() == [True] and 0 < batch.t_diverged[0] < 0.1
     assert "tip_deflection[2]" in batch.message[0] and "exact model" in batch.message[0]
     assert np.isnan(batch.theta[0, -1]).all()
@@ -285,7 +285,7 @@ def test_the_engine_runs_the_foreshortened_arm_with_curvature_as_numpy_does(arm)
     d[0] = 0.5 * np.sin(40 * T)
     ctrl = smc(arm, dt=TS)
     c = simulate_batch(ctrl, T, d, arm=arm, **move)
-    p = simulate_batch(ctrl, T, d, arm=arm, backend="numpy", **move)
+    p = simulate_batch(ctrl, T, d, arm=arm, backend="python", **move)
     assert c.status == p.status == ["ok"]
     assert np.max(np.abs(c.tip_deflection)) > 1e-3           # the links do bend
     np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-9)

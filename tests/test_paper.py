@@ -19,8 +19,8 @@ def _metrics(status="ok", precision=1e-4):
 
 
 def test_reproduce_writes_figures_and_tables(tmp_path):
-    setup = PaperSetup(horizon=4.5, sigmas=(0.0, 6.0, 120.0), seeds=1)
-    rep = reproduce(tmp_path, setup, processes=2, break_sigmas=(6.0, 200.0),
+    setup = PaperSetup(t_end=4.5, sigmas=(0.0, 6.0, 120.0), seeds=1)
+    rep = reproduce(tmp_path, setup, workers=2, break_sigmas=(6.0, 200.0),
                     break_sigmas_torque=(0.001, 1.0), break_seeds=1, rigid_sample_times=(1e-3,))
     names = {p.name for p in rep.files}
     for n in ("fig02_link0_modes.png", "fig03_link1_modes.png", "fig04_torques.png",
@@ -64,7 +64,7 @@ def test_robustness_label_and_breaking_sigma():
 
 
 @pytest.mark.parametrize("kwargs, field", [
-    (dict(tf=0.0), "tf"), (dict(Ts=-1e-3), "Ts"), (dict(horizon=3.5), "horizon"),
+    (dict(tf=0.0), "tf"), (dict(Ts=-1e-3), "Ts"), (dict(t_end=3.5), "t_end"),
     (dict(seeds=0), "seeds"), (dict(sigmas=(0.0, -6.0)), "sigmas"), (dict(Tw=np.nan), "Tw"),
 ])
 def test_setup_rejects_bad_input(kwargs, field):
@@ -84,8 +84,8 @@ def test_table1_columns_are_numeric_per_joint_and_explained():
     from flexctl.paper import COLUMNS, run_grid, table1_rows
     from flexctl.reference import disturbance, disturbance_gain
 
-    setup = PaperSetup(horizon=4.5, sigmas=(0.0, 120.0), seeds=1)
-    rows = table1_rows(run_grid(setup, processes=1), setup)
+    setup = PaperSetup(t_end=4.5, sigmas=(0.0, 120.0), seeds=1)
+    rows = table1_rows(run_grid(setup, workers=1), setup)
     keys = list(rows[0])
     assert "rise_time_s" not in keys and "rise_lag_s" in keys
     assert {"chattering_Nm[0]", "chattering_Nm[1]", "d_std_Nm[0]", "d_std_Nm[1]"} <= set(keys)
@@ -117,7 +117,7 @@ def test_write_index_lists_every_file_and_column(tmp_path):
 
 
 @pytest.mark.parametrize("kwargs,match", [
-    (dict(processes=0), "processes must be an int >= 1, got 0"),
+    (dict(workers=0), "workers must be an int >= 1, got 0"),
     (dict(break_seeds=1.5), "break_seeds must be an int >= 1"),
     (dict(break_sigmas=()), "break_sigmas must hold finite numbers >= 0"),
     (dict(setup=PaperSetup(sigmas=(6.0,))), "setup.sigmas must include 0"),
@@ -133,8 +133,8 @@ def test_reproduce_refuses_bad_input_before_any_work(kwargs, match, tmp_path):
 
 
 def test_paper_setup_horizon_message_says_why():
-    with pytest.raises(ValueError, match=r"horizon must exceed tf \+ 1 s = 4 s \(precision is measured"):
-        PaperSetup(horizon=3.5)
+    with pytest.raises(ValueError, match=r"t_end must exceed tf \+ 1 s = 4 s \(precision is measured"):
+        PaperSetup(t_end=3.5)
 
 
 # ------------------------------------------------------------------ figures, inspected as drawn
@@ -145,8 +145,8 @@ def _figure_set(tmp_path_factory):
 
     from flexctl.paper import _figures, _vibration_rows, run_grid
 
-    setup = PaperSetup(horizon=4.5, sigmas=(0.0, 120.0), seeds=1)
-    grid = run_grid(setup, processes=1)
+    setup = PaperSetup(t_end=4.5, sigmas=(0.0, 120.0), seeds=1)
+    grid = run_grid(setup, workers=1)
     _, vib = _vibration_rows(setup, {"joint, lam=5": {}}, 1)
     figs, close, savefig = {}, plt.close, Figure.savefig
 

@@ -27,7 +27,7 @@ def test_box_sample_is_sobol_plus_every_corner():
 
 def test_box_fraction_is_what_the_plants_do(pd_row):
     row, plants = pd_row
-    s = PaperSetup(horizon=7.0)
+    s = PaperSetup(t_end=7.0)
     b = simulate_batch(gain_sets.controller("pd", "untuned"), s.T, np.zeros((2, 2, s.T.size)), arm=plants.params)
     after = s.T >= 6.0
     ok = [not b.diverged[i] and np.max(np.abs(b.theta[i][after] - 0.5)) <= 1e-3 for i in range(2)]

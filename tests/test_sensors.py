@@ -158,7 +158,7 @@ def test_engine_equals_numpy_fallback_with_sensors_over_5_s(name):
     d = np.stack([_d(T, 6.0, s) for s in range(2)])
     arms = SETUP.arm                            # the controllers' nominal arm (the paper's): no mismatch
     c = simulate_batch(ctrl, T, d, arm=arms, sensors=NOISY, noise_seed=[3, 4])
-    p = simulate_batch(ctrl, T, d, arm=arms, sensors=NOISY, noise_seed=[3, 4], backend="numpy")
+    p = simulate_batch(ctrl, T, d, arm=arms, sensors=NOISY, noise_seed=[3, 4], backend="python")
     assert c.diverged.tolist() == p.diverged.tolist() == [False, False]
     np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-12)
     np.testing.assert_allclose(c.tip_deflection, p.tip_deflection, rtol=0, atol=1e-12)
@@ -200,8 +200,8 @@ def test_no_sensors_is_todays_loop_bit_for_bit():
         b = simulate_batch(ctrl, T, d, **kw)
         for f in ("theta", "delta", "tau", "s", "controller_states"):
             assert np.array_equal(getattr(b, f), getattr(today, f), equal_nan=True), f
-    p_today = simulate_batch(ctrl, T[:500], d[:, :500], backend="numpy")
-    p_exact = simulate_batch(ctrl, T[:500], d[:, :500], backend="numpy", sensors=exact)
+    p_today = simulate_batch(ctrl, T[:500], d[:, :500], backend="python")
+    p_exact = simulate_batch(ctrl, T[:500], d[:, :500], backend="python", sensors=exact)
     assert np.array_equal(p_today.theta, p_exact.theta)
     a = simulate(closed_loop(ctrl), T[:200], d[:, :200])
     e = simulate(closed_loop(ctrl, sensors=exact), T[:200], d[:, :200])

@@ -151,7 +151,7 @@ def test_engine_with_shaped_reference_equals_the_python_block_loop():
     T10 = np.arange(0, 10, 1e-3)
     d = flexctl.disturbance(T10, 6.0, seed=1, scaling="acceleration")
     a = simulate_shaped(c, s, T10, d)
-    b = simulate_shaped(c, s, T10, d, backend="numpy")
+    b = simulate_shaped(c, s, T10, d, backend="python")
     np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=1e-12)
     np.testing.assert_allclose(a.tip_deflection, b.tip_deflection, rtol=0, atol=1e-12)
 

@@ -48,7 +48,7 @@ def test_killed_sweep_resumes_with_exactly_one_row_per_point(tmp_path):
         from flexctl.sweep import SweepGrid, sweep
         grid = SweepGrid(controllers=("sta",), sigma=(0, 6, 20, 120), seeds=tuple(range(6)),
                          options={{"sleep": 0.15}})
-        sweep(grid, out={str(out)!r}, runner=toy_runner, max_workers=2, progress=False)
+        sweep(grid, out={str(out)!r}, runner=toy_runner, workers=2, progress=False)
     """)
     proc = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
     deadline = time.time() + 60
@@ -61,7 +61,7 @@ def test_killed_sweep_resumes_with_exactly_one_row_per_point(tmp_path):
     with open(out, "a") as fh:                 # an interrupted write: half a row
         fh.write('{"key": "sta|sig')
     grid = SweepGrid(controllers=("sta",), sigma=(0, 6, 20, 120), seeds=tuple(range(6)), options={"sleep": 0.15})
-    res = sweep(grid, out=out, runner=toy_runner, max_workers=2, progress=False)
+    res = sweep(grid, out=out, runner=toy_runner, workers=2, progress=False)
     assert res.skipped == len(before) and res.ran == 24 - len(before)
     rows = read_rows(out)
     keys = [r["key"] for r in rows]
@@ -75,7 +75,7 @@ def test_killed_sweep_resumes_with_exactly_one_row_per_point(tmp_path):
 def test_dask_executor_gives_the_same_rows(tmp_path):
     distributed = pytest.importorskip("distributed")
     grid = SweepGrid(controllers=("sta", "nfsmc"), sigma=(0, 6), seeds=(0, 1, 2))
-    local = sweep(grid, out=tmp_path / "local.jsonl", runner=toy_runner, max_workers=2, progress=False)
+    local = sweep(grid, out=tmp_path / "local.jsonl", runner=toy_runner, workers=2, progress=False)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         remote = sweep(grid, executor=client.get_executor(), out=tmp_path / "dask.jsonl", runner=toy_runner,
@@ -130,8 +130,8 @@ def test_bad_sweep_arguments(tmp_path):
         sweep({"sigma": 1}, out=tmp_path / "x.jsonl")
     with pytest.raises(ValueError, match="executor must be a concurrent.futures.Executor"):
         sweep(SweepGrid(), executor=object(), out=tmp_path / "x.jsonl")
-    with pytest.raises(ValueError, match="max_workers must be an int >= 1"):
-        sweep(SweepGrid(), max_workers=0, out=tmp_path / "x.jsonl")
+    with pytest.raises(ValueError, match="workers must be an int >= 1"):
+        sweep(SweepGrid(), workers=0, out=tmp_path / "x.jsonl")
 
 
 def test_rows_are_json_lines(tmp_path):
@@ -146,7 +146,7 @@ def test_real_runner_dask_equals_local_pool(tmp_path):
     """The paper's closed loop (fast path) gives identical rows on dask and on the process pool."""
     distributed = pytest.importorskip("distributed")
     grid = SweepGrid(controllers=("sta", "nfsmc"), sigma=(6.0,), seeds=(0,), mp=(0.1, 0.11), t_end=4.5)
-    local = sweep(grid, out=tmp_path / "local.jsonl", max_workers=2, progress=False)
+    local = sweep(grid, out=tmp_path / "local.jsonl", workers=2, progress=False)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         remote = sweep(grid, executor=client.get_executor(), out=tmp_path / "dask.jsonl", progress=False)
@@ -168,7 +168,7 @@ def test_real_runner_killed_and_resumed_equals_uninterrupted_and_dask(tmp_path):
     out = tmp_path / "killed.jsonl"
     script = textwrap.dedent(f"""
         from flexctl.sweep import SweepGrid, sweep
-        sweep(SweepGrid(**{kw!r}), out={str(out)!r}, max_workers=1, chunk_size=2, progress=False)
+        sweep(SweepGrid(**{kw!r}), out={str(out)!r}, workers=1, chunk_size=2, progress=False)
     """)
     proc = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
     deadline = time.time() + 120
@@ -178,11 +178,11 @@ def test_real_runner_killed_and_resumed_equals_uninterrupted_and_dask(tmp_path):
     proc.wait()
     before = read_rows(out)
     assert 8 <= len(before) < n, "the sweep was not killed half-way"
-    resumed = sweep(grid, out=out, max_workers=2, chunk_size=5, progress=False)
+    resumed = sweep(grid, out=out, workers=2, chunk_size=5, progress=False)
     assert resumed.skipped == len(before) and resumed.ran == n - len(before)
     rows = read_rows(out)
     assert len(rows) == n and len({r["key"] for r in rows}) == n
-    whole = sweep(grid, out=tmp_path / "whole.jsonl", max_workers=2, progress=False)
+    whole = sweep(grid, out=tmp_path / "whole.jsonl", workers=2, progress=False)
     assert _strip(resumed.rows) == _strip(whole.rows)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
@@ -247,8 +247,8 @@ def test_grid_refuses_values_that_would_share_a_resume_key():
             SweepGrid(**kw)
     from flexctl.sweep import sweep
 
-    with pytest.raises(ValueError, match="max_workers"):
-        sweep(SweepGrid(seeds=(0,)), max_workers=True)
+    with pytest.raises(ValueError, match="workers"):
+        sweep(SweepGrid(seeds=(0,)), workers=True)
 
 
 def test_summary_and_plot_refuse_a_metric_no_row_has(tmp_path):

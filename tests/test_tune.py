@@ -18,11 +18,11 @@ SMALL = dict(candidates=6, refine=3, seeds=3, t_end=4.5, axis=AXIS, progress=Fal
 @pytest.fixture(scope="module")
 def small_sta(tmp_path_factory):
     out = tmp_path_factory.mktemp("tune") / "sta.jsonl"
-    return tune("sta", out=out, max_workers=2, **SMALL), out
+    return tune("sta", out=out, workers=2, **SMALL), out
 
 
 def _fraction(controller, gains, sigma, seeds=3, t_end=4.5):
-    setup = PaperSetup(horizon=t_end)
+    setup = PaperSetup(t_end=t_end)
     d = np.stack([disturbance(setup.T, sigma, seed=k, scaling="acceleration") for k in range(seeds)])
     return simulate_batch(make_tuned_controller(controller, gains), setup.T, d).diverged.mean()
 
@@ -31,7 +31,7 @@ def test_tuning_improves_the_objective_and_respects_the_constraints(small_sta):
     r, _ = small_sta
     assert r.best.feasible and r.best.breaking_sigma > r.untuned.breaking_sigma
     # constraints, re-measured independently of the tuner's bookkeeping
-    setup = PaperSetup(horizon=4.5)
+    setup = PaperSetup(t_end=4.5)
     ctrl = make_tuned_controller("sta", r.best.gains)
     b = simulate_batch(ctrl, setup.T, np.zeros((2, setup.T.size)))
     e = b.theta[0] - b.theta_d
@@ -48,7 +48,7 @@ def test_tuning_improves_the_objective_and_respects_the_constraints(small_sta):
 def test_tuning_resumes_without_rerunning(small_sta):
     r, out = small_sta
     lines = out.read_text().splitlines()
-    again = tune("sta", out=out, max_workers=1, **SMALL)
+    again = tune("sta", out=out, workers=1, **SMALL)
     assert out.read_text().splitlines() == lines                 # nothing new evaluated
     assert again.best == r.best and again.runs == r.runs
 

@@ -55,7 +55,7 @@ def test_constraints_are_what_an_independent_measurement_says():
     p = _protocol()
     ctrl = make_tuned_controller("pd", GOOD_PD)
     v = check_plants("pd", ctrl, p)
-    s = PaperSetup(horizon=p.t_end)  # measured here with simulate_batch, not with the atlas rows check_plants reads
+    s = PaperSetup(t_end=p.t_end)  # measured here with simulate_batch, not with the atlas rows check_plants reads
     b = simulate_batch(ctrl, s.T, np.zeros((2, 2, s.T.size)), arm=list(MILD))
     after = s.T >= PRECISION_FROM
     prec = np.max(np.abs(b.theta[:, after, :] - 0.5))
@@ -83,7 +83,7 @@ def test_breaking_sigma_is_the_first_level_where_a_corner_breaks():
     j = AXIS.index(c.breaking_sigma)
 
     def worst(sigma):                       # recount independently of worst_corner_count
-        s = PaperSetup(horizon=p.t_end)
+        s = PaperSetup(t_end=p.t_end)
         d = np.stack([disturbance(s.T, sigma, seed=k, scaling="acceleration") for _ in MILD for k in range(2)])
         b = simulate_batch(ctrl, s.T, d, arm=[q for q in MILD for _ in range(2)])
         return b.diverged.reshape(2, 2).sum(axis=1).max()
@@ -104,7 +104,7 @@ def test_robust_tuning_resumes_and_writes_the_robust_set(tmp_path, monkeypatch):
     import flexctl.gain_sets as gs
 
     out = tmp_path / "pd.jsonl"
-    kw = dict(candidates=2, refine=1, max_workers=1, progress=False, axis=AXIS, objective="robust",
+    kw = dict(candidates=2, refine=1, workers=1, progress=False, axis=AXIS, objective="robust",
               protocol=_protocol())
     r = tune("pd", out=out, **kw)
     lines = out.read_text().splitlines()

@@ -31,7 +31,7 @@ def run(repeats: int) -> list[Row]:
     samples = []
     for _ in range(max(1, min(repeats, 3))):
         t0 = time.perf_counter()
-        grid = run_grid(setup, processes=1)
+        grid = run_grid(setup, workers=1)
         samples.append(time.perf_counter() - t0)
     n = sum(len(m) for m, _ in grid.values())
     rows.append(Row("Table 1 grid (2 ctrl x 5 sigma x 10 seeds x 10 s), in process", sorted(samples)[len(samples) // 2],

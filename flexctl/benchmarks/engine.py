@@ -25,7 +25,7 @@ __all__ = ["run", "batch_throughput"]
 BATCH = 64
 
 _TABLE1 = ("from flexctl.paper import PaperSetup, run_grid; "
-           "g = run_grid(PaperSetup(), processes=1); assert sum(len(m) for m, _ in g.values()) == 100")
+           "g = run_grid(PaperSetup(), workers=1); assert sum(len(m) for m, _ in g.values()) == 100")
 #: 2 controllers x 5 sigma x 20 seeds x 5 payloads = 1000 runs of 10 s
 _SWEEP_ARGS = ["sweep", "--controllers", "sta,nfsmc", "--sigma", "0,6,20,60,120", "--seeds", "20",
                "--mp", "0.08,0.09,0.1,0.11,0.12", "--t-end", "10", "--quiet"]

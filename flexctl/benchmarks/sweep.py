@@ -15,7 +15,7 @@ __all__ = ["run"]
 def _throughput(workers: int, grid: SweepGrid) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        sweep(grid, out=Path(tmp) / "runs.jsonl", max_workers=workers, progress=False)
+        sweep(grid, out=Path(tmp) / "runs.jsonl", workers=workers, progress=False)
         return len(grid.points()) / (time.perf_counter() - t0)
 
 

@@ -24,7 +24,7 @@ controller model of the other. `model_library` is the C model alone
 of links; `CPlant` evaluates through it. Later uses load the cached
 library (a few ms). Without a C compiler the first use raises
 `EngineUnavailable` with a one-line message; ``simulate_batch(...,
-backend="numpy")`` is the documented fallback.
+backend="python")`` is the documented fallback.
 
 Layout of the flat arrays (see ``fmu/arm_engine.h``): an ``ArmData`` is the
 concatenation of `flexctl.fmu.arm_data_parts`; the tunable parameters are
@@ -158,7 +158,7 @@ def _load(n_modes: int | Sequence[int], *args: Any) -> ctypes.CDLL:
         raise
     except Exception as exc:            # BuildError of flexctl.fmu: no compiler
         raise EngineUnavailable(f"flexctl.engine needs a C compiler: {exc} "
-                                "(or pass backend='numpy' to simulate_batch)") from None
+                                "(or pass backend='python' to simulate_batch)") from None
     return ctypes.CDLL(str(path))
 
 

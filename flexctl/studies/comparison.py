@@ -31,6 +31,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .._deprecate import renamed_keywords
 from ..blocks.controller import DEFAULT_TAU_MAX
 from .stats import BreakingSigma, bisect_first, breaking_sigma, sigma_axis, wilson_interval
 
@@ -125,7 +126,7 @@ class SigmaRunner:
         from .paper import PaperSetup
 
         self.block, self.seeds, self.threads, self.arm = block, seeds, threads, arm
-        self.setup = PaperSetup(horizon=t_end)
+        self.setup = PaperSetup(t_end=t_end)
         self.counts: dict[float, int] = {}
         self.batches: dict[float, Any] = {}
 
@@ -235,11 +236,15 @@ def _job(args: tuple) -> tuple:
     return _rows_for(variants([name])[0], config, seeds, t_end, axis, sigmas)
 
 
+@renamed_keywords(processes="workers")
 def run_comparison(configs: Sequence[str] = CONFIGS, names: Sequence[str] | None = None, seeds: int = 20,
                    t_end: float = 10.0, axis: Sequence[float] = COMPARISON_AXIS,
-                   sigmas: Sequence[float] = TABLE1_SIGMAS, processes: int = 1,
+                   sigmas: Sequence[float] = TABLE1_SIGMAS, workers: int = 1,
                    progress: Callable[[str], None] | None = None) -> tuple[list[BreakRow], list[Table1Row]]:
     """Every variant in every configuration: the breaking-sigma rows and the Table 1 rows.
+
+    `workers` processes run the (variant, configuration) jobs (``processes=``,
+    its old name, is a deprecated alias).
 
     Examples
     --------
@@ -258,10 +263,10 @@ def run_comparison(configs: Sequence[str] = CONFIGS, names: Sequence[str] | None
     if 0.0 not in sig:
         sig = (0.0,) + sig
     jobs = [(v.name, c, seeds, t_end, tuple(axis), sig) for c in configs for v in variants(names)]
-    if processes > 1:
+    if workers > 1:
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(max_workers=processes) as ex:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
             results = list(ex.map(_job, jobs))
     else:
         results = []

@@ -24,6 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .._deprecate import renamed_keywords
 from ..model.params import MAX_MODES, MODELS, ArmParameters
 
 __all__ = ["ConvergenceCase", "ConvergenceResult", "mode_convergence", "CONVERGENCE_CONTROLLERS"]
@@ -141,16 +142,17 @@ def _controller(key: str, p: ArmParameters, dt: float = _TS) -> Any:
     return controller(key, "untuned", nominal=p, dt=dt)
 
 
-def _run(key: str, p: ArmParameters, horizon: float, dt: float, backend: str) -> tuple[np.ndarray, Any]:
+def _run(key: str, p: ArmParameters, t_end: float, dt: float, backend: str) -> tuple[np.ndarray, Any]:
     """One undisturbed run of the paper's move, controller sampled at `dt`: (T, BatchResult)."""
     from ..sim.loops import simulate_batch
 
-    T = np.arange(0.0, horizon, dt)
+    T = np.arange(0.0, t_end, dt)
     return T, simulate_batch(_controller(key, p, dt), T, np.zeros((p.n_links, T.size)), arm=p, backend=backend)
 
 
+@renamed_keywords(horizon="t_end")
 def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tuple(range(1, MAX_MODES + 1)),
-                     controllers: Sequence[str] = tuple(CONVERGENCE_CONTROLLERS), horizon: float = 10.0,
+                     controllers: Sequence[str] = tuple(CONVERGENCE_CONTROLLERS), t_end: float = 10.0,
                      backend: str = "c", base: ArmParameters | None = None) -> ConvergenceResult:
     """Run the paper's move for every (model, modes per link, controller).
 
@@ -162,9 +164,10 @@ def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tupl
         against the largest count given.
     controllers : sequence of str
         Keys of `CONVERGENCE_CONTROLLERS`.
-    horizon : float
-        Run length [s] (> 4 s: precision is measured from tf + 1 = 4 s).
-    backend : {"c", "numpy"}
+    t_end : float
+        Run length [s] (> 4 s: precision is measured from tf + 1 = 4 s);
+        ``horizon=``, its old name, is a deprecated alias.
+    backend : {"c", "python"}
         `flexctl.loops.simulate_batch`'s backend.
     base : ArmParameters, optional
         The two-link arm (default: the paper's); its model and mode count are replaced.
@@ -172,7 +175,7 @@ def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tupl
     Examples
     --------
     >>> from flexctl.convergence import mode_convergence
-    >>> r = mode_convergence(models=["exact"], modes=[1, 2], controllers=["pd"], horizon=5.0)
+    >>> r = mode_convergence(models=["exact"], modes=[1, 2], controllers=["pd"], t_end=5.0)
     >>> [(c.n_modes, c.completed) for c in r.cases]
     [(1, True), (2, True)]
     """
@@ -187,23 +190,23 @@ def mode_convergence(models: Sequence[str] = MODELS, modes: Sequence[int] = tupl
             raise ValueError(f"mode_convergence: controllers must be in {list(CONVERGENCE_CONTROLLERS)}, got {c!r}")
     if not modes or any(isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_MODES for n in modes):
         raise ValueError(f"mode_convergence: modes must be ints from 1 to {MAX_MODES}, got {list(modes)!r}")
-    if not (isinstance(horizon, (int, float)) and math.isfinite(horizon) and horizon > 4.0):
-        raise ValueError(f"mode_convergence: horizon must be > 4 s, got {horizon!r}")
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 4.0):
+        raise ValueError(f"mode_convergence: t_end must be > 4 s, got {t_end!r}")
     base = ArmParameters() if base is None else base
-    T = np.arange(0.0, horizon, _TS)
+    T = np.arange(0.0, t_end, _TS)
     cases, series = [], {}
     lengths = np.array([link.length for link in base.links])
     for model in models:
         for key in controllers:
             for n in modes:
                 p = base.replace(model=model, n_modes=n)
-                r = _run(key, p, horizon, _TS, backend)[1]
+                r = _run(key, p, t_end, _TS, backend)[1]
                 ok = not bool(r.diverged[0])
                 tip = r.tip_deflection[0]
                 valid = np.all(np.isfinite(tip), axis=1)
                 t_stop = float(r.t_diverged[0]) if not ok else math.nan
                 who = "" if ok else who_failed(r.message[0], T, r.tau[0], None, t_stop)
-                quarter = None if ok else not bool(_run(key, p, horizon, _TS / 4, backend)[1].diverged[0])
+                quarter = None if ok else not bool(_run(key, p, t_end, _TS / 4, backend)[1].diverged[0])
                 e = r.theta_d - r.theta[0]
                 cases.append(dict(model=model, n_modes=n, controller=key, completed=ok, t_stop=t_stop,
                                   who_failed=who,

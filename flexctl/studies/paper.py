@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +32,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .._deprecate import renamed_keywords
 from ..controllers import nf_smc, smc, super_twisting
 from ..sim.loops import simulate_batch
 from ..sim.metrics import Metrics, Trajectory, compute_metrics, reference_rise_time
@@ -70,8 +72,9 @@ class PaperSetup:
     ----------
     theta0, thetaF, tf : float
         The move (both joints) [rad], [rad], [s].
-    Ts, horizon : float
-        Control period and run length [s].
+    Ts, t_end : float
+        Control period and run length [s] (``horizon``, the old name of
+        `t_end`, is a deprecated alias of the keyword and of the attribute).
     Tw : float
         Hold time of the noise w [s].
     scaling : str
@@ -94,7 +97,7 @@ class PaperSetup:
     thetaF: float = 0.5
     tf: float = 3.0
     Ts: float = 1e-3
-    horizon: float = 10.0
+    t_end: float = 10.0
     Tw: float = 1e-3
     scaling: str = "acceleration"
     sigmas: tuple = (0.0, 6.0, 20.0, 120.0, 180.0)
@@ -106,13 +109,13 @@ class PaperSetup:
     arm: ArmParameters = PAPER_ARM
 
     def __post_init__(self) -> None:
-        for name in ("tf", "Ts", "horizon", "Tw"):
+        for name in ("tf", "Ts", "t_end", "Tw"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"PaperSetup.{name} must be > 0, got {v!r}")
-        if self.horizon <= self.tf + 1:
-            raise ValueError(f"PaperSetup.horizon must exceed tf + 1 s = {self.tf + 1:g} s (precision is "
-                             f"measured over t >= tf + 1 s), got {self.horizon!r}")
+        if self.t_end <= self.tf + 1:
+            raise ValueError(f"PaperSetup.t_end must exceed tf + 1 s = {self.tf + 1:g} s (precision is "
+                             f"measured over t >= tf + 1 s), got {self.t_end!r}")
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
             raise ValueError(f"PaperSetup.seeds must be an int >= 1, got {self.seeds!r}")
         if any(not (math.isfinite(s) and s >= 0) for s in self.sigmas):
@@ -123,7 +126,16 @@ class PaperSetup:
     @property
     def T(self) -> np.ndarray:
         """The time grid [s]."""
-        return np.arange(0.0, self.horizon, self.Ts)
+        return np.arange(0.0, self.t_end, self.Ts)
+
+    @property
+    def horizon(self) -> float:
+        """Deprecated name of `t_end` (one release)."""
+        warnings.warn("PaperSetup.horizon is deprecated, use PaperSetup.t_end", DeprecationWarning, stacklevel=2)
+        return self.t_end
+
+
+PaperSetup.__init__ = renamed_keywords(horizon="t_end")(PaperSetup.__init__)  # type: ignore[method-assign]
 
 
 def make_controller(name: str, setup: PaperSetup, **overrides: Any):
@@ -169,11 +181,14 @@ def _run_batch(args: tuple) -> tuple[list[Metrics], dict[str, np.ndarray]]:
     return metrics, traces
 
 
+@renamed_keywords(processes="workers")
 def run_grid(setup: PaperSetup, controllers: Sequence[str] = ("STA", "NF-SMC"),
              sigmas: Sequence[float] | None = None, seeds: int | None = None,
-             scaling: str | None = None, processes: int = 2,
+             scaling: str | None = None, workers: int = 2,
              overrides: dict[str, dict] | None = None) -> dict[str, tuple]:
     """Run controllers x sigmas x seeds through the fast path, one process per controller.
+
+    At most `workers` processes (``processes=``, its old name, is a deprecated alias).
 
     Returns
     -------
@@ -186,8 +201,8 @@ def run_grid(setup: PaperSetup, controllers: Sequence[str] = ("STA", "NF-SMC"),
     scaling = setup.scaling if scaling is None else scaling
     overrides = overrides or {}
     jobs = [(c, setup, sigmas, seeds, scaling, overrides.get(c, {})) for c in controllers]
-    if processes > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(max_workers=min(processes, len(jobs))) as ex:
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as ex:
             results = list(ex.map(_run_batch, jobs))
     else:
         results = [_run_batch(j) for j in jobs]
@@ -557,12 +572,12 @@ SURFACES = {
 }
 
 
-def _vibration_rows(setup: PaperSetup, surfaces: dict[str, dict], processes: int
+def _vibration_rows(setup: PaperSetup, surfaces: dict[str, dict], workers: int
                     ) -> tuple[list[dict], dict]:
     out, traces = [], {}
     for surface, gains in surfaces.items():
         over = {c: gains for c in ("STA", "NF-SMC")}
-        grid = run_grid(setup, sigmas=(0.0,), seeds=1, processes=processes, overrides=over)
+        grid = run_grid(setup, sigmas=(0.0,), seeds=1, workers=workers, overrides=over)
         for name, (metrics, tr) in grid.items():
             m = metrics[0]
             traces[f"{name}, {surface}"] = (m, tr)
@@ -593,8 +608,9 @@ def _decoupling_rows(setup: PaperSetup, sample_times: Sequence[float]) -> list[d
     return rows
 
 
+@renamed_keywords(processes="workers")
 def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | None = None,
-              processes: int = 2, break_sigmas: Sequence[float] = (6.0, 20.0, 40.0, 60.0, 80.0, 100.0,
+              workers: int = 2, break_sigmas: Sequence[float] = (6.0, 20.0, 40.0, 60.0, 80.0, 100.0,
                                                                   120.0, 150.0, 180.0),
               break_sigmas_torque: Sequence[float] = (0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0),
               break_seeds: int = 5, surfaces: dict[str, dict] | None = None,
@@ -608,8 +624,9 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
         Output folder (created).
     setup : PaperSetup, optional
         The experiment (defaults documented in `PaperSetup`).
-    processes : int
-        Worker processes (one per controller).
+    workers : int
+        Worker processes (one per controller; ``processes=``, its old name,
+        is a deprecated alias).
     break_sigmas, break_sigmas_torque : sequence of float
         Sigma axes of the breaking study, acceleration [rad/s^2] and torque [N m].
     break_seeds : int
@@ -632,8 +649,8 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
     --------
     >>> import tempfile
     >>> from flexctl.paper import PaperSetup, reproduce
-    >>> setup = PaperSetup(horizon=4.5, sigmas=(0.0, 6.0), seeds=1)
-    >>> rep = reproduce(tempfile.mkdtemp(), setup, processes=1, break_sigmas=(6.0,),
+    >>> setup = PaperSetup(t_end=4.5, sigmas=(0.0, 6.0), seeds=1)
+    >>> rep = reproduce(tempfile.mkdtemp(), setup, workers=1, break_sigmas=(6.0,),
     ...                 break_sigmas_torque=(0.001,), break_seeds=1, surfaces={"joint": {}},
     ...                 rigid_sample_times=(1e-3,), figures=False)
     >>> [r["robustness"] for r in rep.table1 if r["sigma"] == 0.0]
@@ -642,7 +659,7 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
     setup = PaperSetup() if setup is None else setup
     if not isinstance(setup, PaperSetup):
         raise ValueError(f"setup must be a PaperSetup, got {type(setup).__name__}")
-    for name, v in (("processes", processes), ("break_seeds", break_seeds)):
+    for name, v in (("workers", workers), ("break_seeds", break_seeds)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"{name} must be an int >= 1, got {v!r}")
     for name, axis in (("break_sigmas", break_sigmas), ("break_sigmas_torque", break_sigmas_torque),
@@ -656,7 +673,7 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
     if out.exists() and not out.is_dir():
         raise ValueError(f"out_dir {str(out)!r} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    grid = run_grid(setup, processes=processes)
+    grid = run_grid(setup, workers=workers)
     t1 = table1_rows(grid, setup)
     note = (f"Move {setup.theta0} -> {setup.thetaF} rad in tf = {setup.tf} s, Ts = {setup.Ts} s, "
             f"Tw = {setup.Tw} s, sigma scaling '{setup.scaling}', {setup.seeds} seeds; medians over "
@@ -667,7 +684,7 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
     done(REPRODUCE_STAGES[0])
     breaking = []
     for scaling, axis in (("acceleration", break_sigmas), ("torque", break_sigmas_torque)):
-        g = run_grid(setup, ("STA", "NF-SMC", "SMC"), axis, break_seeds, scaling, processes)
+        g = run_grid(setup, ("STA", "NF-SMC", "SMC"), axis, break_seeds, scaling, workers)
         for name, s in breaking_sigma(g, axis, break_seeds).items():
             breaking.append({"controller": name, "scaling": scaling, "breaking_sigma": s,
                              "axis": " ".join(f"{a:g}" for a in axis), "seeds": break_seeds})
@@ -675,7 +692,7 @@ def reproduce(out_dir: str | Path = "flexctl-out/paper", setup: PaperSetup | Non
     _write_table(breaking, out / "breaking_sigma.md", "Sigma at which each controller breaks",
                  "Smallest sigma on the axis at which at least half the seeds diverge "
                  "(model validity left); inf = none did.")
-    vib_rows, vib_traces = _vibration_rows(setup, SURFACES if surfaces is None else surfaces, processes)
+    vib_rows, vib_traces = _vibration_rows(setup, SURFACES if surfaces is None else surfaces, workers)
     _write_table(vib_rows, out / "vibration.md", "Tip deflection: joint vs elastic sliding surface",
                  "sigma = 0, one run per controller and surface, default gains with the surface's "
                  "overrides; the elastic surface is s = e' + lam e - kappa w / l (w the tip "

@@ -162,7 +162,7 @@ def _simulate(controller: str, t_end: float, scaling: str, cases: list[tuple], t
     from ..signals.reference import disturbance
 
     arm = ArmParameters() if arm is None else arm
-    setup = PaperSetup(horizon=t_end, scaling=scaling, arm=arm)
+    setup = PaperSetup(t_end=t_end, scaling=scaling, arm=arm)
     _check_arm(controller, arm, setup)
     ctrl = make_controller(_controller_name(controller), setup)
     T = setup.T
@@ -347,12 +347,12 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
             k = bar.done + 1
             bar.advance(note=f"{stage} done" + (f"; next: {DEMO_STAGES[k]}" if k < len(DEMO_STAGES) else ""))
         if quick:
-            setup = PaperSetup(horizon=4.5, seeds=2)
-            rep = reproduce(outdir / "paper", setup, processes=2, break_sigmas=(20.0, 120.0),
+            setup = PaperSetup(t_end=4.5, seeds=2)
+            rep = reproduce(outdir / "paper", setup, workers=2, break_sigmas=(20.0, 120.0),
                             break_sigmas_torque=(0.01, 1.0), break_seeds=1, rigid_sample_times=(1e-3,),
                             progress=step)
         else:
-            rep = reproduce(outdir / "paper", processes=2, progress=step)
+            rep = reproduce(outdir / "paper", workers=2, progress=step)
         _modal_outputs(outdir / "modal")
         step("modal analysis")
         fmu.build(outdir / "arm.fmu")
@@ -459,9 +459,9 @@ def _comparison(out: Path, quick: bool) -> dict[str, Path]:
 
     if quick:
         breaks, t1 = run_comparison(("tuned",), ["STA", "NF-SMC"], seeds=2, t_end=4.5, axis=(20.0, 120.0, 720.0),
-                                    sigmas=(0.0, 20.0), processes=1)
+                                    sigmas=(0.0, 20.0), workers=1)
     else:
-        breaks, t1 = run_comparison(processes=2)
+        breaks, t1 = run_comparison(workers=2)
     return write_comparison(out, breaks, t1)
 
 
@@ -472,9 +472,9 @@ def _two_axes(out: Path, quick: bool) -> dict[str, Path]:
 
     if quick:
         rows = two_axis_rows(["sta", "pd"], ["tuned"], seeds=2, t_end=7.0, axis=(20.0, 120.0, 720.0),
-                             plants=box_sample(sobol=4), processes=1)
+                             plants=box_sample(sobol=4), workers=1)
     else:
-        rows = two_axis_rows(plants=box_sample(sobol=32), processes=2)
+        rows = two_axis_rows(plants=box_sample(sobol=32), workers=2)
     return write_two_axes(out, rows)
 
 

@@ -25,6 +25,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from .._deprecate import renamed_keywords
 from ..progress import Progress
 
 __all__ = ["SweepGrid", "SweepResult", "sweep", "read_rows", "summarize", "point_key", "plot_robustness",
@@ -234,8 +235,9 @@ class SweepResult:
         return paths
 
 
+@renamed_keywords(max_workers="workers")
 def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathLike = "sweep.jsonl",
-          runner: Callable[[dict[str, Any]], dict[str, Any]] | None = None, max_workers: int | None = None,
+          runner: Callable[[dict[str, Any]], dict[str, Any]] | None = None, workers: int | None = None,
           progress: bool = True, chunk_size: int | None = None) -> SweepResult:
     """Run a robustness sweep, streaming one row per run to `out`; resumable.
 
@@ -245,7 +247,7 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
         The points to run.
     executor : concurrent.futures.Executor, optional
         Where runs execute. Default: a local `ProcessPoolExecutor` with
-        `max_workers` processes (all cores). Any Executor works, e.g. dask's
+        `workers` processes (all cores). Any Executor works, e.g. dask's
         ``Client(LocalCluster()).get_executor()``. An executor passed in is
         not shut down.
     out : path
@@ -255,8 +257,9 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
         for process pools. Default: the paper's closed loop on the compiled
         engine, points that share a controller and a horizon batched by
         `flexctl.runner.run_points` (a row does not depend on its chunk).
-    max_workers : int, optional
-        Size of the default process pool.
+    workers : int, optional
+        Size of the default process pool (``max_workers=``, its old name, is
+        a deprecated alias).
     progress : bool
         Show a progress bar on standard error.
     chunk_size : int, optional
@@ -273,9 +276,9 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
         raise ValueError(f"grid must be a SweepGrid, got {type(grid).__name__}")
     if executor is not None and not isinstance(executor, Executor):
         raise ValueError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
-    if max_workers is not None and (isinstance(max_workers, bool) or not isinstance(max_workers, int)
-                                    or max_workers < 1):
-        raise ValueError(f"max_workers must be an int >= 1, got {max_workers!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
     if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int)
                                    or chunk_size < 1):
         raise ValueError(f"chunk_size must be an int >= 1, got {chunk_size!r}")
@@ -287,14 +290,15 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
     else:
         run_chunk, _group_key, chunk_size = functools.partial(_run_each, runner), None, 1
     points = grid.points()
-    done, ran = stream_rows(points, run_chunk, out, executor=executor, max_workers=max_workers, progress=progress,
+    done, ran = stream_rows(points, run_chunk, out, executor=executor, workers=workers, progress=progress,
                             chunk_size=chunk_size, group=_group_key, label="sweep",
                             note=lambda r: f"{r['controller']} sigma={r['sigma']:g}: {r['status']}")
     return SweepResult([done[p["key"]] for p in points], Path(out), ran=ran, skipped=len(points) - ran)
 
 
+@renamed_keywords(max_workers="workers")
 def stream_rows(points: Sequence[dict[str, Any]], run_chunk: Callable[[list[dict[str, Any]]], list[dict[str, Any]]],
-                out: str | os.PathLike, executor: Executor | None = None, max_workers: int | None = None,
+                out: str | os.PathLike, executor: Executor | None = None, workers: int | None = None,
                 progress: bool = True, chunk_size: int | None = None, group: Callable[[dict], Any] | None = None,
                 label: str = "runs", note: Callable[[dict], str] | None = None, inline: bool = False
                 ) -> tuple[dict[str, dict[str, Any]], int]:
@@ -311,7 +315,7 @@ def stream_rows(points: Sequence[dict[str, Any]], run_chunk: Callable[[list[dict
     Parameters
     ----------
     executor : concurrent.futures.Executor, optional
-        Where chunks run; default a `ProcessPoolExecutor` of `max_workers`
+        Where chunks run; default a `ProcessPoolExecutor` of `workers`
         (not used for ``inline=True``). An executor passed in is not shut down.
     inline : bool
         Run the chunks one after the other in this process (no executor).
@@ -334,8 +338,8 @@ def stream_rows(points: Sequence[dict[str, Any]], run_chunk: Callable[[list[dict
     """
     if executor is not None and not isinstance(executor, Executor):
         raise ValueError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
-    if max_workers is not None and (not isinstance(max_workers, int) or max_workers < 1):
-        raise ValueError(f"max_workers must be an int >= 1, got {max_workers!r}")
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
     if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int)
                                    or chunk_size < 1):
         raise ValueError(f"chunk_size must be an int >= 1, got {chunk_size!r}")
@@ -347,9 +351,9 @@ def stream_rows(points: Sequence[dict[str, Any]], run_chunk: Callable[[list[dict
     pending = [p for p in points if p["key"] not in done]
     own = executor is None and not inline and pending
     if own:
-        executor = ProcessPoolExecutor(max_workers=max_workers)
-    workers = max_workers or os.cpu_count() or 1
-    chunks = _chunks(pending, chunk_size or _auto_chunk(len(pending), workers), group)
+        executor = ProcessPoolExecutor(max_workers=workers)
+    n_workers = workers or os.cpu_count() or 1
+    chunks = _chunks(pending, chunk_size or _auto_chunk(len(pending), n_workers), group)
     try:
         with open(path, "a", encoding="utf-8") as fh, \
                 Progress(len(pending), label, enabled=progress and bool(pending)) as bar:

@@ -45,6 +45,7 @@ from ..controllers import composite_smc, computed_torque, nf_smc, smc, super_twi
 from ..blocks.controller import DEFAULT_TAU_MAX
 from ..laws.gains import levant_gains
 from .stats import bisect_first, sigma_axis
+from .._deprecate import renamed_keywords
 
 __all__ = ["SPACES", "UNTUNED", "ROBUST_SPACES", "ROBUST_UNTUNED", "ROBUST_OPTIONS", "OBJECTIVES", "Candidate",
            "TuneResult", "make_tuned_controller", "evaluate", "tune", "write_gain_sets", "PRECISION_LIMIT",
@@ -185,7 +186,7 @@ def evaluate(controller: str, gains: dict[str, float], seeds: int = 10, t_end: f
         raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
     if objective == "robust":
         return _evaluate_robust(controller, gains, axis, tau_max, stage, threads, protocol)
-    setup = PaperSetup(horizon=t_end)
+    setup = PaperSetup(t_end=t_end)
     T = setup.T
     ctrl = make_tuned_controller(controller, gains, setup.Ts, tau_max)
     nominal = simulate_batch(ctrl, T, np.zeros((2, T.size)), threads=threads)
@@ -307,8 +308,9 @@ def _run_stage(controller: str, points: list[dict], stage: int, seeds: int, t_en
                     else f"stage {stage}: infeasible ({row['passed']:.0%} of plants pass)")
 
 
+@renamed_keywords(max_workers="workers")
 def tune(controller: str, candidates: int = 64, refine: int = 32, seeds: int | None = None, t_end: float = 10.0,
-         seed: int = 0, out: str | os.PathLike = "tune.jsonl", max_workers: int | None = None,
+         seed: int = 0, out: str | os.PathLike = "tune.jsonl", workers: int | None = None,
          progress: bool = True, axis: Sequence[float] = TUNE_AXIS, tau_max: Any = DEFAULT_TAU_MAX,
          command: str | None = None, objective: str = "sigma", protocol: Any = None) -> TuneResult:
     """Tune `controller` under the module's protocol; resumable through `out`.
@@ -330,8 +332,9 @@ def tune(controller: str, candidates: int = 64, refine: int = 32, seeds: int | N
         Seed of the Sobol scrambling.
     out : path
         JSON-lines file of the evaluated candidates; a rerun resumes from it.
-    max_workers : int, optional
-        Worker processes (default: all cores; 1 runs in this process).
+    workers : int, optional
+        Worker processes (default: all cores; 1 runs in this process);
+        ``max_workers=``, its old name, is a deprecated alias.
     progress : bool
         Show a progress bar on standard error.
     axis, tau_max
@@ -360,7 +363,7 @@ def tune(controller: str, candidates: int = 64, refine: int = 32, seeds: int | N
     >>> import tempfile, pathlib
     >>> from flexctl.tune import tune
     >>> r = tune("pd", candidates=2, refine=1, seeds=2, t_end=4.5, out=pathlib.Path(tempfile.mkdtemp()) / "t.jsonl",
-    ...          max_workers=1, progress=False, axis=(10.0, 100.0, 1000.0))
+    ...          workers=1, progress=False, axis=(10.0, 100.0, 1000.0))
     >>> r.best.feasible, r.best.score() >= r.untuned.score()
     (True, True)
     """
@@ -380,9 +383,9 @@ def tune(controller: str, candidates: int = 64, refine: int = 32, seeds: int | N
             raise ValueError(f"{name} must be an int >= {low}, got {v!r}")
     if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 4.0):
         raise ValueError(f"t_end must be > 4 s (the move lasts 3 s, precision is taken after 4 s), got {t_end!r}")
-    if max_workers is not None and (isinstance(max_workers, bool) or not isinstance(max_workers, int)
-                                    or max_workers < 1):
-        raise ValueError(f"max_workers must be an int >= 1, got {max_workers!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
     if objective == "robust" and protocol is None:
         from .tune_robust import robust_protocol
 
@@ -394,8 +397,8 @@ def tune(controller: str, candidates: int = 64, refine: int = 32, seeds: int | N
     space = spaces[controller]
     first = [untuned[controller]] + _sobol(space, candidates, seed)
     total = len(first) + refine
-    workers = max_workers or os.cpu_count() or 1
-    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    n_workers = workers or os.cpu_count() or 1
+    pool = ProcessPoolExecutor(max_workers=n_workers) if n_workers > 1 else None
     try:
         with open(path, "a", encoding="utf-8") as fh, Progress(total, f"tune {controller}", enabled=progress) as bar:
             _run_stage(controller, first, 1, seeds, t_end, axis, tau_max, done, fh, pool, bar, objective, protocol)

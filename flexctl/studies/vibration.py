@@ -22,6 +22,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .._deprecate import renamed_keywords
 from ..model.params import ArmParameters
 
 __all__ = ["CONTROLLERS", "PLANTS", "run_study", "write_study", "study_rows", "index_section"]
@@ -55,8 +56,11 @@ CONTROLLERS = ("joint STA", "joint NF-SMC", "elastic STA (kappa 2, lambda 1)", "
                "composite SMC")
 
 
-def run_study(horizon: float = 12.0, tf: float = 3.0, thetaF: float = 0.5) -> dict[str, Any]:
-    """Run every controller on every plant (one engine batch per controller).
+@renamed_keywords(horizon="t_end")
+def run_study(t_end: float = 12.0, tf: float = 3.0, thetaF: float = 0.5) -> dict[str, Any]:
+    """Run every controller on every plant (one engine batch per controller), `t_end` seconds each.
+
+    ``horizon=``, the old name of `t_end`, is a deprecated alias.
 
     Returns
     -------
@@ -66,7 +70,7 @@ def run_study(horizon: float = 12.0, tf: float = 3.0, thetaF: float = 0.5) -> di
     from ..sim.loops import simulate_batch
     from ..signals.shaping import modal_shaper, simulate_shaped
 
-    T = np.arange(0.0, horizon, 1e-3)
+    T = np.arange(0.0, t_end, 1e-3)
     D = np.zeros((len(PLANTS), 2, T.size))
     plants = list(PLANTS.values())
     out = {}
@@ -75,8 +79,8 @@ def run_study(horizon: float = 12.0, tf: float = 3.0, thetaF: float = 0.5) -> di
             out[name] = (simulate_batch(make(), T, D, arm=plants, thetaF=thetaF, tf=tf), tf)
         else:
             s = modal_shaper(kind, modes=(0, 1))
-            if tf + s.duration + 5.0 > horizon:
-                raise ValueError(f"horizon must cover the shaped move and its window: > {tf + s.duration + 5:g} s")
+            if tf + s.duration + 5.0 > t_end:
+                raise ValueError(f"t_end must cover the shaped move and its window: > {tf + s.duration + 5:g} s")
             out[name] = (simulate_shaped(make(), s, T, D, arm=plants, thetaF=thetaF, tf=tf), tf + s.duration)
     return out
 

@@ -53,6 +53,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ..._deprecate import renamed_keywords
 from ...model.params import ArmParameters
 from .box import DEFAULT_BOX, Plants, UncertaintyBox, default_box
 from .result import AtlasResult
@@ -446,10 +447,11 @@ def check_atlas(controllers: Any, gain_set: str, sigmas: Any, seeds: Any, sensor
     return controllers, tuple(float(s) for s in sigmas), tuple(int(s) for s in seeds), label
 
 
+@renamed_keywords(max_workers="workers")
 def atlas(controllers: Sequence[str] | str = "all", gain_set: str = "tuned", plants: Any = None,
           sigmas: Sequence[float] = (0.0,), seeds: int | Sequence[int] = 1, sensors: str | None = None,
           t_end: float = 10.0, out: str | os.PathLike | None = None, executor: Executor | None = None,
-          progress: bool = True, max_workers: int | None = None, chunk_size: int | None = None,
+          progress: bool = True, workers: int | None = None, chunk_size: int | None = None,
           precision_from: float = 6.0, nominal: ArmParameters | None = None) -> AtlasResult:
     """Run the robustness atlas: controllers x plants x sigma x seeds, one row per run; resumable.
 
@@ -479,10 +481,13 @@ def atlas(controllers: Sequence[str] | str = "all", gain_set: str = "tuned", pla
     executor : concurrent.futures.Executor, optional
         Where chunks run (a process pool, ``dask.distributed.Client(...).
         get_executor()``); each chunk's engine uses one thread. Default: with
-        `max_workers`, a local process pool; without, the chunks run here one
+        `workers`, a local process pool; without, the chunks run here one
         after the other, each on all the engine's threads.
     progress : bool
         Progress bar on standard error.
+    workers : int, optional
+        Processes of the local pool (``max_workers=``, its old name, is a
+        deprecated alias).
     chunk_size : int, optional
         Runs per engine batch (default: 4 tasks per worker, at most 32).
     precision_from : float
@@ -523,9 +528,9 @@ def atlas(controllers: Sequence[str] | str = "all", gain_set: str = "tuned", pla
     if out is None:
         out = Path(tempfile.mkdtemp(prefix="flexctl-atlas-")) / "runs.jsonl"
     points = atlas_points(controllers, gain_set, plants, sigmas, seeds, label, t_end, precision_from, nominal)
-    inline = executor is None and max_workers is None
+    inline = executor is None and workers is None
     run = functools.partial(run_chunk, threads=None if inline else 1)
-    done, ran = stream_rows(points, run, out, executor=executor, max_workers=max_workers, progress=progress,
+    done, ran = stream_rows(points, run, out, executor=executor, workers=workers, progress=progress,
                             chunk_size=chunk_size, group=_group, label="atlas", inline=inline,
                             note=lambda r: f"{r['controller']} plant {r['plant']}: "
                                            f"{r['who_failed'] + ' failed' if r['diverged'] else 'ok'}")

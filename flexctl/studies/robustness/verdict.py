@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 
+from ..._deprecate import renamed_keywords
 from .runs import CONTROLLERS, TARGETS, atlas, make_controller
 from .box import DEFAULT_BOX, Plants, UncertaintyBox
 from .heatmap import WHO_FAILED
@@ -103,10 +104,11 @@ def _row(args: tuple) -> VerdictRow:
     return VerdictRow(key, gain_set, nominal, worst, where, fraction, n, failed)
 
 
+@renamed_keywords(processes="workers")
 def two_axis_rows(controllers: Sequence[str] = ("sta", "nfsmc", "smc", "pd", "composite"),
                   gain_sets: Sequence[str] = ("untuned", "tuned", "robust"), seeds: int = 10,
                   t_end: float = 10.0, axis: Sequence[float] | None = None, plants: Plants | None = None,
-                  box: UncertaintyBox = DEFAULT_BOX, processes: int = 1,
+                  box: UncertaintyBox = DEFAULT_BOX, workers: int = 1,
                   progress: Callable[[str], None] | None = None) -> list[VerdictRow]:
     """Every controller and gain set on both axes.
 
@@ -126,8 +128,9 @@ def two_axis_rows(controllers: Sequence[str] = ("sta", "nfsmc", "smc", "pd", "co
         The plants of the box fraction (default `box_sample`).
     box : UncertaintyBox
         Its payload x EI corners give the worst-plant breaking sigma.
-    processes : int
-        Worker processes, one (controller, gain set) each.
+    workers : int
+        Worker processes, one (controller, gain set) each (``processes=``,
+        its old name, is a deprecated alias).
     progress : callable, optional
         Called with a label after each row (serial runs).
 
@@ -150,10 +153,10 @@ def two_axis_rows(controllers: Sequence[str] = ("sta", "nfsmc", "smc", "pd", "co
     plants = box_sample(box) if plants is None else plants
     jobs = [(c, g, seeds, t_end, tuple(COMPARISON_AXIS if axis is None else axis), plants, box)
             for g in gain_sets for c in controllers]
-    if processes > 1:
+    if workers > 1:
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(max_workers=processes) as ex:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
             return list(ex.map(_row, jobs))
     rows = []
     for j in jobs:
