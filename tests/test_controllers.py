@@ -247,3 +247,63 @@ def test_continuous_hard_sign_block_warns(make, hard):
     assert bool(msgs) == hard
     if hard:
         assert "dt=1e-3" in msgs[0] and "phi > 0" in msgs[0]
+
+
+# ------------------------------------------------------------------ blocks copy their law
+def _one_step(block, x, u):
+    """The block's outputs and next state at (x, u) with its default params."""
+    return block.output(0.0, x, u), block.dynamics(0.0, x, u)
+
+
+def test_two_blocks_from_one_law_do_not_interfere():
+    from flexctl.controllers.block import ControllerBlock, controller_block
+    from flexctl.controllers.super_twisting import STALaw
+
+    law = STALaw(phi=0.05)
+    sampled = controller_block(law, "fast", dt=1e-3)             # mid-sample prediction Ts/2
+    continuous = controller_block(law, "slow", dt=0.0)            # no prediction
+    assert law.prediction == 0.0 and sampled.law is not law and continuous.law is not law
+    assert (sampled.law.prediction, continuous.law.prediction) == (5e-4, 0.0)
+    assert isinstance(sampled, ControllerBlock) and isinstance(sampled, ct.NonlinearIOSystem)
+    # The prediction acts on the torque through q + prediction q': a moving arm tells them apart,
+    # and building the continuous block after the sampled one did not change the sampled one's torque.
+    x, u = np.zeros(sampled.nstates), np.zeros(sampled.ninputs)
+    u[sampled.input_index["dtheta[1]"]] = 0.5
+    u[sampled.input_index["ddelta[0]"]] = 2.0
+    alone = controller_block(STALaw(phi=0.05), "fast", dt=1e-3)
+    np.testing.assert_array_equal(sampled.output(0.0, x, u), alone.output(0.0, x, u))
+    assert not np.array_equal(sampled.output(0.0, x, u)[:2], continuous.output(0.0, x, u)[:2])
+
+
+@pytest.mark.parametrize("how", ["copy", "deepcopy", "ct_copy"])
+def test_copies_keep_the_law_and_options(how):
+    import copy
+
+    blk = super_twisting(phi=0.05, dt=1e-3, midpoint=False)
+    if how == "copy":
+        twin = copy.copy(blk)
+    elif how == "deepcopy":
+        twin = copy.deepcopy(blk)
+    else:       # python-control's copy (deepcopy + a new name), what interconnect does to a repeated block
+        twin = blk.copy(name="sta2")
+    assert (twin.midpoint, twin.backend, twin.law.prediction) == (False, "python", 0.0)
+    assert type(twin.law) is type(blk.law) and twin.law.defaults.keys() == blk.law.defaults.keys()
+    assert (twin.law is blk.law) == (how == "copy")
+    # The copy evaluates the law its .law returns: same numbers as the original.
+    x = np.zeros(blk.nstates)
+    x[0] = 0.01
+    u = np.zeros(blk.ninputs)
+    u[blk.input_index["theta_d[0]"]] = 0.1
+    for a, b in zip(_one_step(twin, x, u), _one_step(blk, x, u)):
+        np.testing.assert_array_equal(a, b)
+    assert twin._ev.law is twin.law
+
+
+def test_controller_block_law_is_read_only_and_checked():
+    from flexctl.controllers.block import controller_block
+
+    blk = smc()
+    with pytest.raises(AttributeError):
+        blk.law = blk.law
+    with pytest.raises(ValueError, match="law must be a ControlLaw, got dict"):
+        controller_block({}, "x")

@@ -179,3 +179,26 @@ def test_bad_constructor_arguments():
         arm_plant({"mp": 1})
     with pytest.raises(ValueError, match="name must be an identifier"):
         arm_plant(name="my arm")
+
+
+# ------------------------------------------------------------------ the block keeps its arm through copies
+@pytest.mark.parametrize("how", ["copy", "deepcopy", "ct_copy", "zoh"])
+def test_plant_block_keeps_its_arm_backend_and_c_plant(how):
+    import copy
+
+    from flexctl.loops import zoh_plant
+    from flexctl.plant import PlantBlock
+
+    arm = ArmParameters(mp=0.3)
+    blk = arm_plant(arm)
+    twin = {"copy": copy.copy, "deepcopy": copy.deepcopy, "ct_copy": lambda b: b.copy(name="arm2"),
+            "zoh": lambda b: zoh_plant(b, 1e-3)}[how](blk)
+    assert isinstance(twin, PlantBlock)
+    assert twin.arm.params == arm and twin.backend == "python" and twin.c_plant is None
+    with pytest.raises(AttributeError):
+        twin.arm = None
+    if how != "zoh":        # same equations
+        x = np.zeros(blk.nstates)
+        x[0], x[2] = 0.2, 0.01
+        u = np.array([0.1, 0.0, 0.0, 0.0])
+        np.testing.assert_array_equal(twin.dynamics(0.0, x, u), blk.dynamics(0.0, x, u))

@@ -34,11 +34,12 @@ served from a one-entry cache keyed by those arguments.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import warnings
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import control as ct
@@ -54,6 +55,7 @@ from ..laws.sliding_surface import SurfaceState, sliding_surface
 _CACHE_SIZE = 4
 
 __all__ = ["Signals", "ControlLaw", "HardSwitchWarning", "DEFAULT_TAU_MAX", "default_tau_max", "controller_block",
+           "ControllerBlock",
            "controller_inputs", "check_dt"]
 
 
@@ -264,7 +266,7 @@ class _Evaluator:
     """Resolves block params into gains and caches the last evaluation."""
 
     def __init__(self, law: ControlLaw, name: str, backend: str = "python") -> None:
-        self.law, self.block = law, name
+        self.law, self.block, self.backend = law, name, backend
         self.c = None
         if backend == "c":      # the law's C twin (flexctl.engine), one point at a time
             from ..native.engine import CController
@@ -281,6 +283,10 @@ class _Evaluator:
         self._n_inputs = 2 * (law.n_links + law.model.n_delta) + 3 * law.n_links
         self._zero_key = np.zeros(self._n_inputs).tobytes()
         self._rest_signals: tuple = ()
+
+    def __deepcopy__(self, memo: dict) -> "_Evaluator":
+        # A fresh evaluator of the copied law (its caches and C twin are not shared, nor copied).
+        return _Evaluator(copy.deepcopy(self.law, memo), self.block, self.backend)
 
     def gains(self, params: dict[str, Any]) -> dict[str, Any]:
         if params is self._params:      # python-control passes one dict per simulation
@@ -328,53 +334,97 @@ class _Evaluator:
         return hit
 
 
+class ControllerBlock(ct.NonlinearIOSystem):
+    """A flexctl controller: a `control.NonlinearIOSystem` that keeps its law and options.
+
+    Built by `controller_block` (and the factories of `flexctl.controllers`).
+    Besides what python-control knows, the block keeps
+
+    - `law`: its own copy of the `ControlLaw` it was built from (the fast path
+      `flexctl.loops.simulate_batch`, the engine and the FMUs read it);
+    - `midpoint`, `backend`: the options it was built with.
+
+    These survive `copy.copy` (the copy shares the law, as it shares the
+    block's functions), `copy.deepcopy` and python-control's `copy` (used by
+    `control.interconnect` for a repeated name): a deep copy evaluates its
+    own deep copy of the law, which is the one its `law` returns. `law` is
+    read-only: build another block to change it.
+    """
+
+    def __init__(self, law: ControlLaw, name: str, dt: float, midpoint: bool, backend: str) -> None:
+        self._law, self._midpoint, self._backend = law, bool(midpoint), backend
+        self._ev = _Evaluator(law, name, backend)
+        n = law.n_links
+        extra = {"states": list(law.state_names)} if law.state_names else {}
+        super().__init__(self._update if law.state_names else None, self._output, name=name, **extra,
+                         inputs=controller_inputs(law.model.arm.modes_per_link, n),
+                         outputs=[f"tau[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)],
+                         params={f"{name}_{g}": v for g, v in law.defaults.items()}, dt=dt)
+
+    @property
+    def law(self) -> "ControlLaw":
+        """The batched law behind the block (its own copy; read by `flexctl.loops.simulate_batch`)."""
+        return self._law
+
+    @property
+    def midpoint(self) -> bool:
+        """Whether a sampled-data block evaluates the equivalent control mid-sample."""
+        return self._midpoint
+
+    @property
+    def backend(self) -> str:
+        """``"python"`` (the batched law) or ``"c"`` (its C twin)."""
+        return self._backend
+
+    def _output(self, t: float, x: Any, u: Any, params: dict[str, Any]) -> np.ndarray:
+        return self._ev(x if type(x) is np.ndarray else np.asarray(x, dtype=float),
+                        u if type(u) is np.ndarray else np.asarray(u, dtype=float), params)[0]
+
+    def _update(self, t: float, x: Any, u: Any, params: dict[str, Any]) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        rate = self._ev(x, np.asarray(u, dtype=float), params)[1]
+        if self.dt == 0:            # continuous time: z' = rate
+            return rate
+        return x + self.dt * rate   # sampled data: explicit Euler over one period
+
+
 def controller_block(law: ControlLaw, name: str, dt: float = 0.0,
-                     midpoint: bool = True, backend: str = "python") -> ct.NonlinearIOSystem:
+                     midpoint: bool = True, backend: str = "python") -> ControllerBlock:
     """Wrap a `ControlLaw` as a continuous (dt = 0) or sampled-data (dt = Ts) block.
 
-    With ``dt > 0`` and `midpoint`, the equivalent control is evaluated at
-    the mid-sample predicted configuration ``q + (Ts/2) q'`` (see module
-    docstring). ``backend="c"`` evaluates the law by its C twin
-    (``fmu/arm_control.c`` through `flexctl.engine`); ``"python"`` (default)
-    by the batched numpy law, the specification.
+    The block holds its own copy of `law` (`ControllerBlock.law`, a shallow
+    copy with the block's ``prediction``), so two blocks built from one law
+    do not interfere and `law` itself is left unchanged. With ``dt > 0`` and
+    `midpoint`, the equivalent control is evaluated at the mid-sample
+    predicted configuration ``q + (Ts/2) q'`` (see module docstring).
+    ``backend="c"`` evaluates the law by its C twin (``fmu/arm_control.c``
+    through `flexctl.engine`); ``"python"`` (default) by the batched numpy
+    law, the specification.
 
     Examples
     --------
     >>> from flexctl.controllers.block import controller_block
     >>> from flexctl.controllers.smc import SMCLaw
-    >>> blk = controller_block(SMCLaw(kc=2.0), "mysmc", dt=1e-3)
-    >>> blk.name, blk.params["mysmc_kc"].tolist(), blk.law.prediction
-    ('mysmc', [2.0, 2.0], 0.0005)
+    >>> law = SMCLaw(kc=2.0)
+    >>> blk = controller_block(law, "mysmc", dt=1e-3)
+    >>> blk.name, blk.params["mysmc_kc"].tolist(), blk.law.prediction, law.prediction
+    ('mysmc', [2.0, 2.0], 0.0005, 0.0)
+    >>> import copy
+    >>> twin = copy.deepcopy(blk)
+    >>> twin.law is blk.law, twin.law.prediction, twin.midpoint
+    (False, 0.0005, True)
     """
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"name must be an identifier string, got {name!r}")
     dt = check_dt(dt)
     if backend not in ("python", "c"):
         raise ValueError(f"backend must be 'python' or 'c', got {backend!r}")
+    if not isinstance(law, ControlLaw):
+        raise ValueError(f"law must be a ControlLaw, got {type(law).__name__}")
+    law = copy.copy(law)            # the block's own law: setting its prediction leaves the caller's alone
     law.prediction = dt / 2 if (dt > 0 and midpoint) else 0.0
     if dt == 0 and law.hard_switch(law.defaults):
         warnings.warn(f"{name}: a continuous-time block (dt=0) with a hard sign (phi=0) makes adaptive "
                       "solvers stall (Filippov sliding); use the sampled-data block (dt=1e-3, the default) "
                       "or a boundary layer phi > 0", HardSwitchWarning, stacklevel=3)
-    ev = _Evaluator(law, name, backend)
-
-    def outfcn(t, x, u, params):
-        return ev(x if type(x) is np.ndarray else np.asarray(x, dtype=float),
-                  u if type(u) is np.ndarray else np.asarray(u, dtype=float), params)[0]
-
-    if dt == 0:
-        updfcn: Callable | None = lambda t, x, u, params: ev(  # noqa: E731
-            np.asarray(x, dtype=float), np.asarray(u, dtype=float), params)[1]
-    else:
-        def updfcn(t, x, u, params):
-            x = np.asarray(x, dtype=float)
-            return x + dt * ev(x, np.asarray(u, dtype=float), params)[1]
-    params = {f"{name}_{g}": v for g, v in law.defaults.items()}
-    n = law.n_links
-    extra = {"states": list(law.state_names)} if law.state_names else {}
-    block = ct.nlsys(updfcn if law.state_names else None, outfcn, name=name, **extra,
-                    inputs=controller_inputs(law.model.arm.modes_per_link, n),
-                    outputs=[f"tau[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)],
-                    params=params, dt=dt)
-    block.law = law     # the batched law behind the block, for flexctl.loops.simulate_batch
-    return block
+    return ControllerBlock(law, name, dt, midpoint, backend)

@@ -27,7 +27,50 @@ import control as ct
 from ..model.arm import FlexibleArm
 from ..model.params import MAX_LINKS, ArmParameters
 
-__all__ = ["arm_plant", "PlantSignals", "plant_signals", "param_names"]
+__all__ = ["arm_plant", "PlantBlock", "PlantSignals", "plant_signals", "param_names"]
+
+
+class PlantBlock(ct.NonlinearIOSystem):
+    """A flexctl plant: a `control.NonlinearIOSystem` that keeps the arm it was built from and its backend.
+
+    Built by `arm_plant` (continuous) and `flexctl.loops.zoh_plant`
+    (sampled). Besides what python-control knows, the block keeps `arm`
+    (the `FlexibleArm` of its default params; None for a `zoh_plant` of a
+    foreign block), `backend` and `c_plant` (params -> `flexctl.engine.CPlant`
+    for ``backend="c"``, else None). They are read-only and survive
+    `copy.copy`, `copy.deepcopy` and python-control's `copy` (used by
+    `control.interconnect` for a repeated name).
+
+    Examples
+    --------
+    >>> import copy
+    >>> from flexctl import arm_plant
+    >>> plant = arm_plant()
+    >>> type(plant).__name__, plant.backend, plant.c_plant is None, plant.arm.n_links
+    ('PlantBlock', 'python', True, 2)
+    >>> copy.deepcopy(plant).arm.params == plant.arm.params
+    True
+    """
+
+    def __init__(self, updfcn: Any, outfcn: Any, *, arm: FlexibleArm | None, backend: str, c_plant: Any,
+                 **kwargs: Any) -> None:
+        self._arm, self._backend, self._c_plant = arm, backend, c_plant
+        super().__init__(updfcn, outfcn, **kwargs)
+
+    @property
+    def arm(self) -> FlexibleArm | None:
+        """The arm of the block's default params (params given at simulation time may select another)."""
+        return self._arm
+
+    @property
+    def backend(self) -> str:
+        """``"python"`` (`FlexibleArm`) or ``"c"`` (the C model)."""
+        return self._backend
+
+    @property
+    def c_plant(self) -> Any:
+        """params -> `flexctl.engine.CPlant` (``backend="c"``; `zoh_plant` steps with it), else None."""
+        return self._c_plant
 
 
 @dataclass(frozen=True)
@@ -192,7 +235,7 @@ def _outputs(a: FlexibleArm, x: np.ndarray, n: int) -> np.ndarray:
 
 
 def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
-              backend: str = "python", **overrides: Any) -> ct.NonlinearIOSystem:
+              backend: str = "python", **overrides: Any) -> PlantBlock:
     """Planar flexible arm as a continuous-time `control.NonlinearIOSystem`.
 
     Parameters
@@ -216,7 +259,7 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
 
     Returns
     -------
-    control.NonlinearIOSystem
+    PlantBlock
         States ``theta[0..n-1], delta[*], dtheta[0..n-1], ddelta[*]`` for an
         arm of n links; inputs ``tau[0..n-1], d[0..n-1]``; outputs ``theta,
         dtheta, delta, ddelta, tip, tip_angle, tip_deflection`` (see
@@ -285,11 +328,9 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
 
     sig = plant_signals(arm.n_modes, arm.n_links)
     params = {k: getattr(arm.params, f) for k, f in param_names(name, arm.n_links).items()}
-    block = ct.nlsys(updfcn, outfcn, name=name, params=params,
-                     states=sig.names("states"), inputs=sig.names("inputs"),
-                     outputs=sig.names("outputs"))
-    block.c_plant = c_plant     # params -> flexctl.engine.CPlant (C backend), for zoh_plant
-    return block
+    return PlantBlock(updfcn, outfcn, arm=resolve.default, backend=backend, c_plant=c_plant, name=name,
+                      params=params, states=sig.names("states"), inputs=sig.names("inputs"),
+                      outputs=sig.names("outputs"))
 
 
 def _c_plant_resolver(resolve: _ArmResolver):

@@ -489,7 +489,7 @@ def simulate_shaped(controller: ct.NonlinearIOSystem, shaper: Shaper, T: np.ndar
     The loop is ``closed_loop(controller, arm_plant(arm),
     shaped_reference(shaper, theta0, thetaF, tf))`` sampled at ``T[1] - T[0]``.
     ``backend="c"`` runs the compiled engine, which reads the shaped reference
-    at each sample (``arm_engine_run_sampled``); ``"numpy"`` the batched
+    at each sample (``arm_engine_run_sampled``); ``"python"`` the batched
     Python law, as `simulate_batch` does.
 
     Returns

@@ -16,7 +16,7 @@ import numpy as np
 import control as ct
 
 from ..blocks.controller import check_dt
-from ..blocks.plant import arm_plant, plant_signals
+from ..blocks.plant import PlantBlock, arm_plant, plant_signals
 
 __all__ = ["zoh_plant", "rk4"]
 
@@ -76,7 +76,7 @@ def rk4(f: Callable[[float, np.ndarray], np.ndarray], t: float, x: np.ndarray, h
 
 
 def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, substeps: int = 1,
-              strictly_proper: bool | None = None) -> ct.NonlinearIOSystem:
+              strictly_proper: bool | None = None) -> PlantBlock:
     """Discretize a continuous plant block under a zero-order hold.
 
     Parameters
@@ -96,8 +96,8 @@ def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, subst
 
     Returns
     -------
-    control.NonlinearIOSystem
-        Discrete block, ``dt = Ts``.
+    flexctl.plant.PlantBlock
+        Discrete block, ``dt = Ts``; it keeps the plant's `arm`, `backend` and `c_plant`.
 
     Examples
     --------
@@ -146,11 +146,9 @@ def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, subst
             hit = cache[key] = (params, g(t, x, u, params))
         return hit[1]
 
-    block = ct.nlsys(updfcn, outfcn, name=plant.name, inputs=plant.input_labels,
-                     outputs=plant.output_labels, states=plant.state_labels,
-                     params=dict(plant.params), dt=Ts)
-    block.c_plant = c_plant
-    return block
+    return PlantBlock(updfcn, outfcn, arm=getattr(plant, "arm", None), backend=getattr(plant, "backend", "python"),
+                      c_plant=c_plant, name=plant.name, inputs=plant.input_labels, outputs=plant.output_labels,
+                      states=plant.state_labels, params=dict(plant.params), dt=Ts)
 
 
 def _has_arm_interface(plant: ct.NonlinearIOSystem) -> bool:
