@@ -81,3 +81,15 @@ def test_bad_gains_are_named():
         composite_smc(zeta_f=1.5)
     with pytest.raises(ValueError, match="modes"):
         fast_gain(modes=[9])
+
+
+def test_design_configuration_by_0_based_joint_angles():
+    from flexctl.controllers.composite import fast_gain
+
+    by_theta, by_theta2 = fast_gain(theta=[0.7, 0.4]), fast_gain(theta2=0.4)
+    assert np.array_equal(by_theta["G"], by_theta2["G"])          # the shoulder angle does not matter
+    assert not np.array_equal(by_theta["G"], fast_gain()["G"])    # the elbow angle does
+    with pytest.raises(ValueError, match="give theta .* or theta2 .*, not both"):
+        fast_gain(theta=[0.0, 0.4], theta2=0.4)
+    with pytest.raises(ValueError, match=r"theta must be finite joint angles theta\[0..1\]"):
+        fast_gain(theta=[0.4])

@@ -216,3 +216,21 @@ def test_changing_the_model_takes_its_defaults():
 def test_foreshortening_rejects(kw, match):
     with pytest.raises(ValueError, match=match):
         ArmParameters(**kw)
+
+
+# ------------------------------------------------------------------ index conventions
+def test_links_count_from_0_beside_the_papers_names_from_1():
+    p = ArmParameters(n_links=3, EI2=0.7, l3=0.4)
+    assert [link.EI for link in p.links] == [1.0, 0.7, 1.0] and p.links[1].EI == p.EI2
+    assert p.links[2].length == p.l3 == 0.4
+
+
+def test_messages_say_which_index_convention_they_use():
+    with pytest.raises(ValueError, match=r"ArmParameters.EI2 must be > 0, got -1.0 \(EI2 is links\[1\].EI: "
+                                         r"the paper's names count links from 1\)"):
+        ArmParameters(EI2=-1.0)
+    with pytest.raises(ValueError, match=r"no field\(s\) \['EI3'\] \(a 2-link arm: the paper's names count "
+                                         r"links from 1 to 2; links\[i\] counts from 0 to 1\)"):
+        ArmParameters(links=ArmParameters().links, EI3=1.0)
+    with pytest.raises(AttributeError, match=r"'l3' \(a 2-link arm"):
+        ArmParameters().l3

@@ -98,7 +98,7 @@ def _design_configuration(arm, theta2: Any) -> tuple[np.ndarray, Any]:
 
 
 def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: float = 2 ** -0.5,
-              modes: Sequence[int] | None = None) -> FastDesign:
+              modes: Sequence[int] | None = None, *, theta: Any = None) -> FastDesign:
     """Derive the fast modal-damping gain ``G`` (n, n_delta) from the nominal model.
 
     Parameters
@@ -110,6 +110,10 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: f
         Elbow angle of the design configuration [rad]: ``theta[1]`` of the
         two-joint arm; for n joints a scalar sets every elbow
         ``theta[1..n-1]``, or give n - 1 angles.
+    theta : array_like, shape (n,), optional
+        The design configuration as joint angles counting from 0, like the
+        signals (`flexctl.modal.elbow_angles`): ``theta=[0, a]`` is
+        ``theta2=a``. Give it or `theta2`, not both.
     zeta_f : float
         Damping ratio targeted for each damped mode, in (0, 1].
     modes : sequence of int, optional
@@ -141,6 +145,10 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: f
         raise ValueError(f"zeta_f must be in (0, 1], got {zeta_f!r}")
     arm = p if isinstance(p, FlexibleArm) else FlexibleArm(p)
     n = arm.n_links
+    if theta is not None:
+        from ..analysis.modal import elbow_angles
+
+        theta2 = elbow_angles(theta, n, theta2)
     q0, theta2 = _design_configuration(arm, theta2)
     M, K = arm.mass_matrix(q0), arm.K
     Bdd, Btd = M[n:, n:], M[:n, n:]
@@ -341,7 +349,7 @@ def kinetic_energy_gradient(arm: Any, q: np.ndarray, dq: np.ndarray, first: int 
 def composite_smc(nominal: ArmParameters | None = None, *, dt: float = 1e-3, theta2: float = 0.0,
                   zeta_f: float = 2 ** -0.5, modes: Sequence[int] | None = None, decoupling: str = "reduced",
                   midpoint: bool = True, name: str = "comp", tau_max: Any = DEFAULT_TAU_MAX, backend: str = "python",
-                  **gains: Any) -> ct.NonlinearIOSystem:
+                  theta: Any = None, **gains: Any) -> ct.NonlinearIOSystem:
     """Composite SMC: slow joint STA plus the fast modal-damping loop of `fast_gain`.
 
     Parameters
@@ -350,8 +358,9 @@ def composite_smc(nominal: ArmParameters | None = None, *, dt: float = 1e-3, the
         The controller's model of the arm (equivalent control and fast gain).
     dt : float
         Sample time Ts [s] (0 = continuous).
-    theta2, zeta_f, modes
-        The fast-loop design (`fast_gain`): configuration [rad], target
+    theta2, zeta_f, modes, theta
+        The fast-loop design (`fast_gain`): configuration [rad] (``theta2`` is
+        ``theta[1]``; or ``theta``, the joint angles counting from 0), target
         damping ratio, damped modes.
     decoupling : {"reduced", "rigid", "collocated"}
         Equivalent control; the fast loop needs the modal state either way.
@@ -391,7 +400,7 @@ def composite_smc(nominal: ArmParameters | None = None, *, dt: float = 1e-3, the
     ['comp_G0', 'comp_G1', 'comp_G2']
     """
     if not any(k.startswith("G") for k in gains):
-        G = fast_gain(nominal, theta2, zeta_f, modes)["G"]
+        G = fast_gain(nominal, theta2, zeta_f, modes, theta=theta)["G"]
         gains.update({f"G{j}": G[:, j] for j in range(G.shape[1])})
     law = CompositeLaw(nominal, decoupling, tau_max=tau_max, **gains)
     return controller_block(law, name, dt, midpoint, backend)

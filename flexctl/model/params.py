@@ -163,6 +163,15 @@ class LinkParameters:
         return dataclasses.replace(self, **changes)
 
 
+def _paper_index_note(key: str, n_links: int) -> str:
+    """For a paper name whose link index is out of range: which indices exist, and how they count."""
+    m = _INDEXED.match(key)
+    if m is None or m.group(1) == "m":
+        return ""
+    return (f" (a {n_links}-link arm: the paper's names count links from 1 to {n_links}; "
+            f"links[i] counts from 0 to {n_links - 1})")
+
+
 _PAPER_LINK0 = LinkParameters(hub_mass=0.0)
 _PAPER_LINK = LinkParameters()
 
@@ -227,7 +236,20 @@ class ArmParameters:
     >>> ArmParameters(EI1=-1.0)
     Traceback (most recent call last):
     ...
-    ValueError: ArmParameters.EI1 must be > 0, got -1.0
+    ValueError: ArmParameters.EI1 must be > 0, got -1.0 (EI1 is links[0].EI: the paper's names count links from 1)
+
+    Per link, counting from 0 like the signals (``theta[0]``, ``tau[0]``):
+    `links` is that access, ``p.links[i]`` the `LinkParameters` of link i
+    (there is no second spelling such as ``p.link[i]``):
+
+    >>> p.links[0].EI == p.EI1, p.links[1].length == p.l2, p.links[1].hub_mass == p.mh2
+    (True, True, True)
+    >>> [link.EI for link in p.replace(EI2=0.9).links]
+    [1.0, 0.9]
+    >>> p.EI3
+    Traceback (most recent call last):
+    ...
+    AttributeError: ArmParameters has no attribute 'EI3' (a 2-link arm: the paper's names count links from 1 to 2; links[i] counts from 0 to 1)
     >>> three = ArmParameters(n_links=3)
     >>> three.n_links, three.EI3, three.field_names()[:3]
     (3, 1.0, ['l1', 'l2', 'l3'])
@@ -322,7 +344,7 @@ class ArmParameters:
         for key, value in paper.items():
             m = _INDEXED.match(key)
             if m is None or m.group(1) == "m" or int(m.group(2)) > len(links):
-                raise ValueError(f"ArmParameters has no field(s) {[key]}")
+                raise ValueError(f"ArmParameters has no field(s) {[key]}{_paper_index_note(key, len(links))}")
             per_link.setdefault(int(m.group(2)) - 1, {})[_PAPER_TO_LINK[m.group(1)]] = (key, value)
         out = list(links)
         for i, changes in per_link.items():
@@ -331,7 +353,9 @@ class ArmParameters:
             except ValueError as exc:
                 msg = str(exc)
                 for name, (key, _) in changes.items():
-                    msg = msg.replace(f"LinkParameters.{name} ", f"ArmParameters.{key} ")
+                    if f"LinkParameters.{name} " in msg:
+                        msg = (msg.replace(f"LinkParameters.{name} ", f"ArmParameters.{key} ")
+                               + f" ({key} is links[{i}].{name}: the paper's names count links from 1)")
                 raise ValueError(msg) from None
         return tuple(out)
 
@@ -374,7 +398,8 @@ class ArmParameters:
         m = _INDEXED.match(name)
         links = self.__dict__.get("links")
         if m is None or links is None or int(m.group(2)) > len(links):
-            raise AttributeError(f"ArmParameters has no attribute {name!r}")
+            note = _paper_index_note(name, len(links)) if links is not None else ""
+            raise AttributeError(f"ArmParameters has no attribute {name!r}{note}")
         link = links[int(m.group(2)) - 1]
         return link.mass if m.group(1) == "m" else getattr(link, _PAPER_TO_LINK[m.group(1)])
 

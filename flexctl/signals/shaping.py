@@ -282,11 +282,14 @@ def residual_vibration(shaper: Shaper, omega: Any, zeta: float = 0.0) -> np.ndar
     return np.sqrt(C * C + S * S)
 
 
-def _move_frequencies(arm: Any, theta2: Any, joints: str, theta0: Any, thetaF: Any) -> tuple[np.ndarray, np.ndarray]:
-    from ..analysis.modal import _as_arm, modal_analysis
+def _move_frequencies(arm: Any, theta2: Any, joints: str, theta0: Any, thetaF: Any,
+                      theta: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    from ..analysis.modal import _as_arm, elbow_angles, modal_analysis
 
     arm = _as_arm(arm)
     n = arm.n_links
+    if theta is not None:
+        theta2 = elbow_angles(theta, n, theta2)
     if isinstance(theta2, str):
         if theta2 != "move":
             raise ValueError(f"theta2 must be an angle [rad], a sequence of angles or 'move', got {theta2!r}")
@@ -335,7 +338,8 @@ def _chain_modes(arm: Any, elbows: np.ndarray, joints: str) -> tuple[np.ndarray,
 
 
 def modal_shaper(kind: str = "ZV", arm: Any = None, theta2: Any = 0.0, modes: Sequence[int] = (0,),
-                 joints: str = "locked", V: float = 0.05, theta0: Any = 0.0, thetaF: Any = 0.5) -> Shaper:
+                 joints: str = "locked", V: float = 0.05, theta0: Any = 0.0, thetaF: Any = 0.5,
+                 theta: Any = None) -> Shaper:
     """A shaper for the arm's modes, designed from `flexctl.modal.modal_analysis`.
 
     Parameters
@@ -360,6 +364,10 @@ def modal_shaper(kind: str = "ZV", arm: Any = None, theta2: Any = 0.0, modes: Se
         Tolerable vibration of the EI shaper.
     theta0, thetaF : float or array_like, shape (n,)
         The move, for ``theta2="move"``.
+    theta : array_like, shape (n,) or (m, n), optional
+        The design configuration(s) as joint angles counting from 0, like the
+        signals (`flexctl.modal.elbow_angles`): ``theta=[0, a]`` is
+        ``theta2=a`` (``theta2`` is ``theta[1]``). Give it or `theta2`, not both.
 
     Returns
     -------
@@ -374,13 +382,15 @@ def modal_shaper(kind: str = "ZV", arm: Any = None, theta2: Any = 0.0, modes: Se
     ('ZV(0.438 Hz)', 1.1413)
     >>> modal_shaper("ZVD", modes=(0, 1)).label
     'ZVD(0.438 Hz)*ZVD(1.97 Hz)'
+    >>> modal_shaper("ZV", theta=[0.0, 0.5]).label == modal_shaper("ZV", theta2=0.5).label
+    True
     >>> from flexctl import ArmParameters
     >>> modal_shaper("ZV", ArmParameters(n_links=3)).label
     'ZV(0.194 Hz)'
     """
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
-    omegas, zetas = _move_frequencies(arm, theta2, joints, theta0, thetaF)
+    omegas, zetas = _move_frequencies(arm, theta2, joints, theta0, thetaF, theta)
     modes = list(modes)
     if not modes or any(isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 0 <= m < len(omegas)
                         for m in modes):
