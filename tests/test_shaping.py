@@ -193,3 +193,15 @@ def test_sensitivity_plot_has_one_curve_per_shaper():
     assert len(ax.lines) == 4 and "omega" in ax.get_xlabel() and "[%]" in ax.get_ylabel()
     x, y = ax.lines[0].get_data()
     assert y[np.argmin(abs(x - 1.0))] < 1e-6                 # ZV: zero at the design frequency
+
+
+def test_shaped_reference_keeps_its_shaper_through_copies():
+    import copy
+
+    from flexctl.shaping import shaped_reference
+
+    s = modal_shaper("ZV")
+    ref = shaped_reference(s)
+    for twin in (copy.copy(ref), copy.deepcopy(ref), ref.copy(name="ref2")):
+        assert (twin.shaper.label, twin.shaper.duration) == (s.label, s.duration)
+        np.testing.assert_array_equal(twin.output(2.0, [], []), ref.output(2.0, [], []))

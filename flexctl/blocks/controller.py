@@ -3,7 +3,8 @@
 A control law (`ControlLaw`) works on arrays with a leading batch axis and
 returns, for controller states ``z`` and measured signals, the torque, the
 sliding variable and ``dz/dt``. `controller_block` wraps one law as a
-`control.NonlinearIOSystem`:
+`ControllerBlock`, a `control.NonlinearIOSystem` that holds its own copy of
+the law (``.law``) and its options through copies:
 
 - inputs (wired by name to `flexctl.arm_plant` and `flexctl.reference`):
   ``theta[0..n-1], dtheta[0..n-1], delta[*], ddelta[*], theta_d[0..n-1],
