@@ -71,12 +71,10 @@ def _check_angle(value: float, name: str = "theta2") -> float:
 def elbow_angles(theta: Any, n_links: int, theta2: Any = 0.0) -> Any:
     """The ``theta2`` (the elbow angles ``theta[1..n-1]``) that 0-based joint angles `theta` give.
 
-    Design keywords named after the paper (``theta2=`` of `flexctl.controllers.composite.fast_gain`,
-    `flexctl.controllers.composite_smc`, `flexctl.shaping.modal_shaper`)
-    count joints from 1: ``theta2`` is ``theta[1]``. Their ``theta=`` takes
-    the joint angles counting from 0, as the signals do; this is the
-    translation. The shoulder angle ``theta[0]`` does not change the modes
-    of a planar arm and is not used.
+    ``theta2=`` (of `flexctl.controllers.composite.fast_gain`, `composite_smc`,
+    `flexctl.shaping.modal_shaper`) counts joints from 1, the paper's way: it
+    is ``theta[1]``. Their ``theta=`` counts from 0, as the signals do. The
+    shoulder ``theta[0]`` does not change a planar arm's modes: unused.
 
     Parameters
     ----------
@@ -85,7 +83,7 @@ def elbow_angles(theta: Any, n_links: int, theta2: Any = 0.0) -> Any:
     n_links : int
         Number of joints n (>= 2).
     theta2 : object
-        The ``theta2`` given beside `theta` (its default 0.0 when not given).
+        The ``theta2`` given beside `theta` (0.0: not given).
 
     Returns
     -------

@@ -243,9 +243,6 @@ def run_comparison(configs: Sequence[str] = CONFIGS, names: Sequence[str] | None
                    progress: Callable[[str], None] | None = None) -> tuple[list[BreakRow], list[Table1Row]]:
     """Every variant in every configuration: the breaking-sigma rows and the Table 1 rows.
 
-    `workers` processes run the (variant, configuration) jobs (``processes=``,
-    its old name, is a deprecated alias).
-
     Examples
     --------
     >>> from flexctl.comparison import run_comparison
