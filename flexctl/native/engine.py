@@ -26,7 +26,7 @@ controller model of the other. `model_library` is the C model alone
 of links; `CPlant` evaluates through it. Later uses load the cached
 library (a few ms). Without a C compiler the first use raises
 `EngineUnavailable` with a one-line message; ``simulate_batch(...,
-backend="numpy")`` is the documented fallback.
+backend="python")`` is the documented fallback.
 
 The flat arrays (``ArmData``, tunable parameters, gains, the eq. 41
 reference) are packed by `flexctl.native.packing` (see ``fmu/arm_engine.h``);
@@ -107,7 +107,7 @@ def _load(n_modes: int | Sequence[int], *args: Any) -> ctypes.CDLL:
         path = _compile(n_modes, *args)
     except BuildError as exc:           # no compiler, or no sources
         raise EngineUnavailable(f"flexctl.engine needs a C compiler: {exc} "
-                                "(or pass backend='numpy' to simulate_batch)") from None
+                                "(or pass backend='python' to simulate_batch)") from None
     return ctypes.CDLL(str(path))
 
 
