@@ -335,12 +335,7 @@ def _cmd_fmu_build_ssp(args: argparse.Namespace) -> int:
         raise UserError(f"--t-end {args.t_end!r} is shorter than one step --ts {args.ts!r} "
                         "(t_end must be >= Ts)")
     _require_compiler("fmu build-ssp")
-<<<<<<< HEAD
-    path = build_ssp(out, args.controller, gains=gains, params=params, Ts=args.ts, stop_time=args.stop_time)
-=======
-    path = fmu.build_ssp(out, args.controller, gains=gains, params=params, Ts=args.ts,
-                         t_end=args.t_end)
->>>>>>> h17-vocab
+    path = build_ssp(out, args.controller, gains=gains, params=params, Ts=args.ts, t_end=args.t_end)
     print(f"SSP written to {path}")
     return 0
 

@@ -9,6 +9,7 @@ import zipfile
 from pathlib import Path
 from typing import Any, Mapping
 
+from .._deprecate import renamed_keywords
 from ..model.params import ArmParameters
 from ..native.variables import arm_parameters
 from .controller import CONTROLLER_STEP, build_controller, controller_inputs
@@ -60,17 +61,18 @@ def _system_structure(controller: str, plant_md: bytes, ctrl_md: bytes, plant_sr
     return indent_xml(root)
 
 
+@renamed_keywords(stop_time="t_end")
 def build_ssp(path: str | os.PathLike, controller: str = "sta", gains: Mapping[str, Any] | None = None,
               params: ArmParameters | Mapping[str, Any] | None = None,
               nominal: ArmParameters | Mapping[str, Any] | None = None, Ts: float = CONTROLLER_STEP,
-              stop_time: float = DEFAULT_STOP_TIME, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0) -> Path:
+              t_end: float = DEFAULT_STOP_TIME, theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0) -> Path:
     """The closed loop as an SSP package: the plant FMU and a controller FMU, wired by name.
 
     Writes ``SystemStructure.ssd`` (SSP 1.0) and ``resources/arm.fmu``,
     ``resources/<controller>.fmu`` (FMI 2 co-simulation, the version that
     SSP tools such as libcosim load). Every controller input is connected
     from the plant output of the same name, and ``tau[0..1]`` back. The
-    default experiment runs `stop_time` seconds with a fixed step ``Ts``,
+    default experiment runs `t_end` seconds with a fixed step ``Ts``,
     also as the libcosim annotation ``osp:FixedStepAlgorithm``.
 
     A fixed-step SSP master exchanges values after every step (Jacobi), so the
@@ -90,8 +92,9 @@ def build_ssp(path: str | os.PathLike, controller: str = "sta", gains: Mapping[s
         The controller's nominal model (default: `params`).
     Ts : float
         Sample period and communication step [s].
-    stop_time : float
-        End of the default experiment [s].
+    t_end : float
+        End of the default experiment [s] (its ``stopTime``; ``stop_time=``,
+        the old name, is a deprecated alias).
     theta0, thetaF, tf : float or pair
         The reference (eq. 41) in the controller.
 
@@ -117,11 +120,11 @@ def build_ssp(path: str | os.PathLike, controller: str = "sta", gains: Mapping[s
     out = Path(path)
     if out.suffix != ".ssp":
         raise ValueError(f"flexctl.fmu.build_ssp: path must end in .ssp, got {str(out)!r}")
-    if isinstance(stop_time, bool) or not isinstance(stop_time, (int, float)) or not stop_time > 0:
-        raise ValueError(f"flexctl.fmu.build_ssp: stop_time must be > 0, got {stop_time!r}")
-    if isinstance(Ts, (int, float)) and not isinstance(Ts, bool) and stop_time < Ts:
-        raise ValueError(f"flexctl.fmu.build_ssp: stop_time must be >= Ts (one step), got stop_time = "
-                         f"{stop_time!r}, Ts = {Ts!r}")
+    if isinstance(t_end, bool) or not isinstance(t_end, (int, float)) or not t_end > 0:
+        raise ValueError(f"flexctl.fmu.build_ssp: t_end must be > 0, got {t_end!r}")
+    if isinstance(Ts, (int, float)) and not isinstance(Ts, bool) and t_end < Ts:
+        raise ValueError(f"flexctl.fmu.build_ssp: t_end must be >= Ts (one step), got t_end = "
+                         f"{t_end!r}, Ts = {Ts!r}")
     p = arm_parameters(params)
     nom = p if nominal is None else arm_parameters(nominal)
     epoch = source_date_epoch()
@@ -130,7 +133,7 @@ def build_ssp(path: str | os.PathLike, controller: str = "sta", gains: Mapping[s
         plant = build(Path(tmp) / "arm.fmu", p, 2)
         read = lambda f: zipfile.ZipFile(f).read("modelDescription.xml")  # noqa: E731
         ssd = _system_structure(controller, read(plant), read(ctrl), "resources/arm.fmu",
-                                f"resources/{controller}.fmu", float(Ts), float(stop_time))
+                                f"resources/{controller}.fmu", float(Ts), float(t_end))
         write_zip(out, {"SystemStructure.ssd": ssd, "resources/arm.fmu": plant.read_bytes(),
                          f"resources/{controller}.fmu": ctrl.read_bytes()}, epoch)
     return out
