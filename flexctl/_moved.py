@@ -26,7 +26,7 @@ from types import ModuleType
 __all__ = ["MOVED", "install", "register_loaded"]
 
 _LAWS = ("sliding_surface", "equivalent_control", "neuro_fuzzy", "fuzzy_gain", "gains", "super_twisting",
-         "nf_smc", "smc", "computed_torque", "composite", "batched_arm")
+         "nf_smc", "smc", "computed_torque", "composite")
 _ROBUSTNESS = ("box", "heatmap", "result", "runs", "verdict")
 
 #: Old module path -> the module it now is.

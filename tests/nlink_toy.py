@@ -6,7 +6,7 @@ laws that exercise the loop machinery (the batched law, the interconnect).
 import numpy as np
 import control as ct
 from flexctl.controllers.block import ControlLaw
-from flexctl.controllers.batched_arm import BatchedArm
+from flexctl import FlexibleArm
 from flexctl.loops import joint_trajectory
 
 
@@ -16,7 +16,7 @@ class JointPD(ControlLaw):
     gain_names = ("kp", "kd")
 
     def __init__(self, nominal, kp=4.0, kd=1.0):
-        self.model = BatchedArm(nominal)
+        self.model = FlexibleArm(nominal)
         self.tau_max = np.full(self.model.n_links, np.inf)
         self._kp, self._kd = kp, kd
         self.defaults = self.validate({})

@@ -18,7 +18,6 @@ from scipy.integrate import quad, solve_ivp
 
 from flexctl import ArmParameters, FlexibleArm
 from flexctl.bending import CurvatureEnergy
-from flexctl.controllers.batched_arm import BatchedArm
 from flexctl.modes import arm_modes, gauss_points
 
 ARMS = {
@@ -160,17 +159,17 @@ def test_undamped_arm_with_curvature_conserves_energy():
     assert np.abs(E - E[0]).max() <= 1e-11 * E[0]
 
 
-def test_batched_arm_includes_the_curvature_force():
-    """BatchedArm's accelerations equal FlexibleArm's with the curvature term (and differ without it)."""
+def test_batched_accelerations_include_the_curvature_force():
+    """A batch's accelerations equal one state's with the curvature term (and differ without it)."""
     p = ArmParameters(model="exact", foreshortening=True, curvature=True)
     arm, rng = FlexibleArm(p), np.random.default_rng(8)
-    b = BatchedArm(arm)
+    b = arm
     Q = np.array([_state(arm, rng, ratio=0.05) for _ in range(3)])
     dQ = rng.normal(size=Q.shape)
     u = rng.normal(size=(3, 2))
     single = np.array([arm.forward_dynamics(q, dq, uu) for q, dq, uu in zip(Q, dQ, u)])
     assert np.allclose(b.accel(Q, dQ, u), single, rtol=1e-10, atol=1e-10)
-    plain = BatchedArm(FlexibleArm(p.replace(curvature=False)))
+    plain = FlexibleArm(p.replace(curvature=False))
     assert not np.allclose(plain.accel(Q, dQ, u), single, rtol=1e-6, atol=1e-6)
 
 

@@ -7,7 +7,6 @@ import control as ct
 from flexctl import ArmParameters, FlexibleArm
 from flexctl.controllers import (EquivalentControl, levant_gains, moreno_osorio_k2, nf_smc, smc,
                                  smc_gain, sta_bound_gains, super_twisting)
-from flexctl.controllers.batched_arm import BatchedArm
 from flexctl.controllers.block import controller_inputs
 from flexctl.controllers.fuzzy_gain import fuzzy_gain
 from flexctl.controllers.neuro_fuzzy import rule_features
@@ -30,15 +29,16 @@ FACTORIES = {
 
 
 # --------------------------------------------------------------- shared pieces
-def test_batched_arm_runs_the_arm_equations():
+def test_the_laws_model_is_the_nominal_arm_and_runs_its_equations_on_batches():
     arm = FlexibleArm(ArmParameters(viscous1=0.1, coulomb2=0.05))
-    b = BatchedArm(arm)
+    ec = EquivalentControl(arm)
+    assert ec.model is arm                  # no batched copy of the arm: FlexibleArm itself
     q, dq = _random_states(5)
     u = RNG.normal(0, 0.3, (5, 2))
     for i in range(5):
-        np.testing.assert_allclose(b.mass(q)[i], arm.mass_matrix(q[i]), rtol=1e-13, atol=1e-15)
-        np.testing.assert_allclose(b.bias(q, dq)[i], arm.bias_forces(q[i], dq[i]), rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(b.accel(q, dq, u)[i], arm.forward_dynamics(q[i], dq[i], u[i]),
+        np.testing.assert_allclose(arm.mass_matrix(q)[i], arm.mass_matrix(q[i]), rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(arm.bias_forces(q, dq)[i], arm.bias_forces(q[i], dq[i]), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(arm.accel(q, dq, u)[i], arm.forward_dynamics(q[i], dq[i], u[i]),
                                    rtol=1e-9, atol=1e-9)
 
 

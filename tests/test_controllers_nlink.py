@@ -178,7 +178,7 @@ def test_nf_smc_adapts_its_weights_along_s_times_the_regressor():
 def test_kinetic_energy_gradient_matches_the_first_order_closed_form():
     """Polarization of h against the first-order model's own dT/d delta = sin(theta2) q'^T G q' / 2."""
     law = composite_smc(nominal=ArmParameters(model="first_order")).law
-    arm, rng = law.model.arm, np.random.default_rng(7)
+    arm, rng = law.model, np.random.default_rng(7)
     Q, dQ = zip(*(_state(arm, rng) for _ in range(6)))
     Q, dQ = np.array(Q), np.array(dQ)
     K = arm.K.diagonal()[2:]

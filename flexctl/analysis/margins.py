@@ -73,7 +73,7 @@ def _check_controller(controller: Any) -> ct.NonlinearIOSystem:
 def _nominal(controller: ct.NonlinearIOSystem) -> ArmParameters:
     law = getattr(controller, "law", None)
     model = getattr(law, "model", None)
-    return model.arm.params if model is not None else ArmParameters()
+    return model.params if model is not None else ArmParameters()
 
 
 def _true_params(arm: Any, controller: ct.NonlinearIOSystem) -> ArmParameters:

@@ -45,9 +45,9 @@ import control as ct
 
 from .plant import plant_signals
 from ..signals.reference import per_joint
-from ..laws.batched_arm import BatchedArm
 from ..laws.equivalent_control import EquivalentControl
 from ..laws.sliding_surface import SurfaceState, sliding_surface
+from ..model.arm import FlexibleArm
 
 # python-control evaluates each block's output 2-3 times per step with
 # different trial inputs (zero first); a few entries cover one step.
@@ -192,9 +192,9 @@ class ControlLaw:
     def __init__(self, nominal: Any = None, decoupling: str = "reduced", tau_max: Any = None,
                  **gains: Any) -> None:
         self.ec = EquivalentControl(nominal, decoupling)
-        self.model: BatchedArm = self.ec.model
+        self.model: FlexibleArm = self.ec.model
         #: Number of joints of the nominal arm (the shape of every per-joint gain).
-        self.n_links: int = self.model.arm.n_links
+        self.n_links: int = self.model.n_links
         self.decoupling = decoupling
         n = self.n_links
         self.state_names = self.make_state_names(n)
@@ -241,9 +241,9 @@ class ControlLaw:
         kappa = g["kappa"]
         if not any(kappa.tolist()):
             return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"])
-        phi = self.model.tip_phi
+        arm = self.model
         return sliding_surface(th, dth, sig.theta_d, sig.dtheta_d, sig.ddtheta_d, g["lam"],
-                               g["kappa"], sig.q @ phi.T, sig.dq @ phi.T, self.model.lengths)
+                               g["kappa"], arm.tip_deflections(sig.q), arm.tip_deflections(sig.dq), arm.lengths)
 
     def evaluate(self, z: np.ndarray, sig: Signals, g: dict[str, Any],
                  st: SurfaceState | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -373,7 +373,7 @@ def controller_block(law: ControlLaw, name: str, dt: float = 0.0,
     n = law.n_links
     extra = {"states": list(law.state_names)} if law.state_names else {}
     block = ct.nlsys(updfcn if law.state_names else None, outfcn, name=name, **extra,
-                    inputs=controller_inputs(law.model.arm.modes_per_link, n),
+                    inputs=controller_inputs(law.model.modes_per_link, n),
                     outputs=[f"tau[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)],
                     params=params, dt=dt)
     block.law = law     # the batched law behind the block, for flexctl.loops.simulate_batch

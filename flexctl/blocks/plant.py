@@ -15,7 +15,6 @@ delta_22.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 import warnings
 from functools import lru_cache
@@ -166,29 +165,13 @@ def _cached_arm(p: ArmParameters) -> FlexibleArm:
 
 
 def _outputs(a: FlexibleArm, x: np.ndarray, n: int) -> np.ndarray:
-    """Plant outputs from the state: the hot-path twin of `FlexibleArm.link_tips` et al.
-
-    First-order model:
-    ``p_E = e^{i th1} ((l1 + i w1e) + (1 + i w1e') e^{i th2} (l2 + i w2e))``
-    written out in real arithmetic (tested against `FlexibleArm.tip_position`).
-    Exact model: `flexctl.kinetics.ExactKinetics.link_tips`.
-    """
+    """Plant outputs from the state: joint angles and rates, modal coordinates and rates, then the
+    tip kinematics of `FlexibleArm` (`FlexibleArm.tip_position`, `tip_angles`, `tip_deflections`)."""
     q = x[:n]
     nl = a.n_links
-    if a.model == "exact":
-        w = a._tip_phi @ q
-        tip = a.kinetics.link_tips(q)[-1]
-        return np.concatenate((x[:nl], x[n:n + nl], x[nl:n], x[n + nl:], tip,
-                               x[:nl] + w / a._lengths, w))
-    w1, w2 = (a._tip_phi @ q).tolist()
-    wp1 = float(a.dphi1 @ x[a.i1])
-    l1, l2 = a.params.l1, a.params.l2
-    th1, th2 = float(x[0]), float(x[1])
-    c1, s1, c12, s12 = math.cos(th1), math.sin(th1), math.cos(th1 + th2), math.sin(th1 + th2)
-    br, bi = l2 - wp1 * w2, w2 + wp1 * l2
-    tail = (l1 * c1 - w1 * s1 + br * c12 - bi * s12, l1 * s1 + w1 * c1 + br * s12 + bi * c12,
-            th1 + w1 / l1, th2 + w2 / l2, w1, w2)
-    return np.concatenate((x[:2], x[n:n + 2], x[2:n], x[n + 2:], tail))
+    w = a.tip_deflections(q)
+    return np.concatenate((x[:nl], x[n:n + nl], x[nl:n], x[n + nl:], a.tip_position(q, check=False),
+                           x[:nl] + w / a.lengths, w))
 
 
 def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",

@@ -184,7 +184,7 @@ class CompositeLaw(ControlLaw):
         self._n_delta = n_delta
         self._nominal = nominal
         super().__init__(nominal, decoupling, tau_max, **gains)
-        arm = self.model.arm
+        arm = self.model
         # the first-order model's B = A0 + c2 A1 + s2 sum_k delta_k G_k gives dB/d delta_k = s2 G_k
         self._quad = np.ascontiguousarray(arm.G) if arm.model == "first_order" else None
 
@@ -236,11 +236,11 @@ class CompositeLaw(ControlLaw):
         beside ``K delta``, so ``delta_c = (dT/d delta - dV4/d delta) / K``.
         """
         n = self.n_links
-        K = self.model.arm.K.diagonal()[n:]
+        K = self.model.K.diagonal()[n:]
         if self._quad is None:
-            g = kinetic_energy_gradient(self.model.arm, q, dq, first=n)
-            if self.model.arm.curvature is not None:        # the nonlinear elastic force integrates too
-                g = g - self.model.arm.curvature.force(q)[:, n:]
+            g = kinetic_energy_gradient(self.model, q, dq, first=n)
+            if self.model.curvature is not None:        # the nonlinear elastic force integrates too
+                g = g - self.model.curvature.force(q)[:, n:]
             return g / K
         Gk = self._quad
         half_s2 = 0.5 * np.sin(q[:, 1])
@@ -334,7 +334,7 @@ def kinetic_energy_gradient(arm: Any, q: np.ndarray, dq: np.ndarray, first: int 
             vp, vm = v.copy(), v.copy()
             vp[k] += c
             vm[k] -= c
-            out[b, k - first] = v @ (arm._bias(qb, vp) - arm._bias(qb, vm)) / (4.0 * c)
+            out[b, k - first] = v @ (arm.bias_forces(qb, vp, check=False) - arm.bias_forces(qb, vm, check=False)) / (4.0 * c)
     return out
 
 

@@ -39,28 +39,26 @@ error"). It needs no deflection measurement.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
 
 from ..model.arm import FlexibleArm
 from ..model.params import ArmParameters
-from .batched_arm import BatchedArm
 
 __all__ = ["EquivalentControl", "VARIANTS", "nominal_model"]
 
 VARIANTS = ("reduced", "rigid", "collocated")
 
 
-def nominal_model(nominal: ArmParameters | FlexibleArm | None = None) -> BatchedArm:
-    """The batched model a law evaluates: `BatchedArm` of the nominal arm (any links, either model).
+def nominal_model(nominal: ArmParameters | FlexibleArm | None = None) -> FlexibleArm:
+    """The model a law evaluates on batches: the nominal `FlexibleArm` (any links, either model).
 
     Examples
     --------
     >>> from flexctl.params import ArmParameters
     >>> from flexctl.controllers.equivalent_control import nominal_model
     >>> type(nominal_model()).__name__, nominal_model(ArmParameters(n_links=3)).n_q
-    ('BatchedArm', 9)
+    ('FlexibleArm', 9)
     """
-    return BatchedArm(nominal if isinstance(nominal, FlexibleArm) else FlexibleArm(nominal))
+    return nominal if isinstance(nominal, FlexibleArm) else FlexibleArm(nominal)
 
 
 class EquivalentControl:
@@ -102,9 +100,9 @@ class EquivalentControl:
             raise ValueError(f"nominal must be ArmParameters, FlexibleArm or None, got {type(nominal).__name__}")
         self.variant = variant
         self.model = nominal_model(nominal)
-        self.nominal = self.model.arm.params
+        self.nominal = self.model.params
         #: Number of joints (the size of the joint block).
-        self.n_links: int = self.model.arm.n_links
+        self.n_links: int = self.model.n_links
         self._rest: tuple[np.ndarray, np.ndarray] | None = None
 
     def _terms(self, q: np.ndarray, dq: np.ndarray, rest: bool = False
@@ -118,51 +116,22 @@ class EquivalentControl:
         return M, h
 
     def _compute(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if self.variant == "collocated":
-            return self._collocated(q, dq)
-        if q.shape[0] == 1 and self.variant == "reduced":
-            M, h = self._reduced_single(q[0], dq[0])
-            return M[None], h[None]
         j = self.n_links                 # the joint block is q[:j]
-        if self.variant == "rigid":
+        if self.variant != "reduced":    # the undeformed arm: delta = delta' = 0
             q, dq = q.copy(), dq.copy()
             q[:, j:] = 0.0
             dq[:, j:] = 0.0
-        B = self.model.mass(q)
-        n = self.model.nonlinear_forces(q, dq)
+        arm = self.model
         if self.variant == "rigid":
-            return B[:, :j, :j], n[:, :j]
-        Btd = B[:, :j, j:]
-        rhs = np.concatenate((B[:, j:, :j], n[:, j:, None]), axis=2)
-        X = np.linalg.solve(B[:, j:, j:], rhs)            # B_dd^-1 [B_dt, n_d]
-        M = B[:, :j, :j] - Btd @ X[:, :, :j]
-        h = n[:, :j] - (Btd @ X[:, :, j:])[..., 0]
-        return M, h
-
-    def _collocated(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Reduced inertia and rigid-body joint forces of the undeformed arm (delta = delta' = 0)."""
-        j = self.n_links
-        q, dq = q.copy(), dq.copy()
-        q[:, j:] = 0.0
-        dq[:, j:] = 0.0
-        if q.shape[0] == 1:
-            M = self._reduced_single(q[0], dq[0])[0][None]
+            return arm.mass_matrix(q, check=False)[:, :j, :j], arm.nonlinear_forces(q, dq, check=False)[:, :j]
+        if q.shape[0] == 1:              # one state (the blocks): the same equations without the batch axis
+            M, h = arm.reduced_dynamics(q[0], dq[0], check=False)
+            M, h = M[None], h[None]
+        elif self.variant == "reduced":
+            M, h = arm.reduced_dynamics(q, dq, check=False)
         else:
-            B = self.model.mass(q)
-            M = B[:, :j, :j] - B[:, :j, j:] @ np.linalg.solve(B[:, j:, j:], B[:, j:, :j])
-        return M, self.model.nonlinear_forces(q, dq)[:, :j]
-
-    def _reduced_single(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The reduced terms for one state (same equations, without the batch axis)."""
-        j = self.n_links
-        B = self.model.arm._mass(q)
-        n = self.model.nonlinear_forces(q[None], dq[None])[0]
-        Btd = B[:j, j:]
-        rhs = np.empty((self.model.n_delta, j + 1))
-        rhs[:, :j], rhs[:, j] = B[j:, :j], n[j:]
-        X = lapack.dposv(B[j:, j:], rhs)[1]              # B_dd^-1 [B_dt, n_d] (Cholesky)
-        Y = Btd @ X
-        return B[:j, :j] - Y[:, :j], n[:j] - Y[:, j]
+            M = arm.reduced_inertia(q, check=False)
+        return M, (h if self.variant == "reduced" else arm.nonlinear_forces(q, dq, check=False)[:, :j])
 
     def inertia(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Joint inertia ``M`` used by the variant, shape (nb, n, n)."""

@@ -37,16 +37,21 @@ import numpy as np
 from scipy.linalg import lapack
 
 from .bending import CurvatureEnergy
+from .kinematics import ArmKinematics
 from .kinetics import ExactKinetics
 from .modes import arm_modes
 from .params import ArmParameters
 
-__all__ = ["FlexibleArm", "ModelValidityError", "Energy"]
+__all__ = ["FlexibleArm", "ModelValidityError", "Energy", "FAILURES", "MAX_TIP_DEFLECTION_RATIO"]
 
 # Relative deflection |w_e| / l above which the first-order closed form is
 # no longer trusted. Chosen well below the ~0.3 where B was seen to lose
 # positive definiteness; see docs/model.rst ("Range of validity").
 MAX_TIP_DEFLECTION_RATIO = 0.2
+
+#: Why the model fails at a state, by the status code of ``fmu/arm_model.h`` (`FlexibleArm.failure`).
+FAILURES = {1: "tip deflection beyond the model's range", 2: "B(q) is not positive definite",
+            3: "non-finite state, input or result"}
 
 
 class ModelValidityError(ValueError):
@@ -66,7 +71,7 @@ class Energy:
         return self.kinetic + self.elastic
 
 
-class FlexibleArm:
+class FlexibleArm(ArmKinematics):
     """Dynamics and kinematics of a planar arm of flexible links.
 
     Parameters
@@ -117,6 +122,8 @@ class FlexibleArm:
         for i, (sl, lm) in enumerate(zip(self.link_slices, self.link_modes)):
             self._tip_phi[i, sl], self._tip_dphi[i, sl] = lm.phi_e, lm.dphi_e
         self._lengths = np.array([link.length for link in params.links])
+        #: Link lengths [m], shape (n_links,).
+        self.lengths = self._lengths
         self._w_max = MAX_TIP_DEFLECTION_RATIO * self._lengths
         if nl == 2:
             self.link1, self.link2 = self.link_modes
@@ -205,26 +212,58 @@ class FlexibleArm:
         return np.diag(np.concatenate([np.zeros(self.n_links)] + d))
 
     # --------------------------------------------------------------- dynamics
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+    # Every method takes one state, q of shape (n_q,), or a batch, (nb, n_q), and answers in kind
+    # (a leading nb axis). The batch is the laws' and `flexctl.loops.simulate_batch`'s; one state
+    # is the plant block's.
+    def mass_matrix(self, q: np.ndarray, *, check: bool = True) -> np.ndarray:
         """Inertia matrix ``B(q)``, symmetric (first order in the deflections for ``model="first_order"``).
 
         Parameters
         ----------
-        q : array_like, shape (n_q,)
-            Generalized coordinates.
+        q : array_like, shape (n_q,) or (nb, n_q)
+            Generalized coordinates: one state or a batch.
+        check : bool
+            Check the shape and finiteness of `q` (False: the laws' hot path,
+            a float ndarray of the right shape is trusted and a non-finite
+            state gives non-finite numbers, as in the engine).
+
+        Returns
+        -------
+        ndarray, shape (n_q, n_q) or (nb, n_q, n_q)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexctl import FlexibleArm
+        >>> arm = FlexibleArm(); q = np.zeros((3, arm.n_q)); q[:, 1] = [0.0, 0.3, 0.6]
+        >>> B = arm.mass_matrix(q)
+        >>> B.shape, bool(np.array_equal(B[1], arm.mass_matrix(q[1])))
+        ((3, 6, 6), True)
         """
-        return self._mass(self._vector(q, "q"))
+        return self._mass(self._vector(q, "q") if check else q)
 
     def _mass(self, q: np.ndarray) -> np.ndarray:
         N = self.n_q
-        return self.A0 + math.cos(q[1]) * self.A1 + math.sin(q[1]) * (q[2:] @ self._G_flat).reshape(N, N)
+        if q.ndim == 1:
+            return self.A0 + math.cos(q[1]) * self.A1 + math.sin(q[1]) * (q[2:] @ self._G_flat).reshape(N, N)
+        if q.shape[0] == 1:         # the same equations without the batch axis (faster for one run)
+            return self._mass(q[0])[None]
+        c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+        return (self.A0 + c2[:, None, None] * self.A1
+                + s2[:, None, None] * (q[:, 2:] @ self._G_flat).reshape(-1, N, N))
 
-    def bias_forces(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Coriolis and centrifugal forces ``h(q, q') = B' q' - 1/2 d(q'^T B q')/dq``."""
-        q, dq = self._vector(q, "q"), self._vector(dq, "dq")
+    def bias_forces(self, q: np.ndarray, dq: np.ndarray, *, check: bool = True) -> np.ndarray:
+        """Coriolis and centrifugal forces ``h(q, q') = B' q' - 1/2 d(q'^T B q')/dq``, shape of `q`.
+
+        `check` as in `mass_matrix`.
+        """
+        if check:
+            q, dq = self._pair(q, dq)
         return self._bias(q, dq)
 
     def _bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        if q.ndim == 2:
+            return self._bias(q[0], dq[0])[None] if q.shape[0] == 1 else self._bias_batch(q, dq)
         # Rows of P: A1 q', G_1 q', ..., G_nd q'. With them
         #   B' q'            = -s2 th2' A1 q' + sum_k (c2 th2' delta_k + s2 delta_k') G_k q'
         #   d(q'^T B q')/dth2 = q'^T (-s2 A1 + c2 sum_k delta_k G_k) q'
@@ -240,75 +279,192 @@ class FlexibleArm:
         h[2:] -= (0.5 * s2) * Pd[1:]
         return h
 
+    def _bias_batch(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """`_bias`'s terms for nb > 1 states: ``dB/dth2 q'`` and ``G_k q'`` per state."""
+        c2, s2 = np.cos(q[:, 1])[:, None], np.sin(q[:, 1])[:, None]
+        Gq = np.einsum("kij,bj->bki", self.G, dq)                   # row k: G_k q'
+        dB2 = -s2 * (dq @ self.A1.T) + c2 * np.einsum("bk,bki->bi", q[:, 2:], Gq)
+        h = dq[:, 1:2] * dB2 + s2 * np.einsum("bk,bki->bi", dq[:, 2:], Gq)
+        h[:, 1] -= 0.5 * np.einsum("bi,bi->b", dq, dB2)
+        h[:, 2:] -= 0.5 * s2 * np.einsum("bki,bi->bk", Gq, dq)
+        return h
+
     def friction(self, dq: np.ndarray) -> np.ndarray:
-        """Joint friction torques (viscous plus smooth Coulomb), shape (n_links,)."""
-        w = np.asarray(dq, dtype=float)[:self.n_links]
+        """Joint friction torques (viscous plus smooth Coulomb), shape (n_links,) or (nb, n_links)."""
+        w = np.asarray(dq, dtype=float)[..., :self.n_links]
         return self._viscous * w + self._coulomb * np.tanh(w / self.params.coulomb_velocity)
+
+    def nonlinear_forces(self, q: np.ndarray, dq: np.ndarray, *, check: bool = True) -> np.ndarray:
+        """``n = h + D q' + K q (+ dV4/dq) + [f(theta'); 0]``, so that ``B q'' + n = Q (tau + d)``.
+
+        Shape of `q`; `check` as in `mass_matrix`.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexctl import FlexibleArm
+        >>> arm = FlexibleArm(); q = np.full((2, 6), 0.01); dq = np.ones((2, 6))
+        >>> n = arm.nonlinear_forces(q, dq)
+        >>> n.shape, bool(np.allclose(n[0], arm.nonlinear_forces(q[0], dq[0]), rtol=1e-13, atol=0))
+        ((2, 6), True)
+        """
+        if check:
+            q, dq = self._pair(q, dq)
+        return self._nonlinear(q, dq)
+
+    def _nonlinear(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        n = self._bias(q, dq) + self._Dd * dq + self._Kd * q
+        if self.curvature is not None:
+            n += self.curvature.force(q)
+        if self._has_friction:
+            n[..., :self.n_links] += self.friction(dq)
+        return n
 
     def generalized_forces(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
                            d: np.ndarray | None = None) -> np.ndarray:
-        """Right-hand side ``Q (tau + d) - h - D q' - K q - f``."""
-        q, dq = self._vector(q, "q"), self._vector(dq, "dq")
-        u = self._joint_input(tau, d)
-        return self._forces(q, dq, u)
+        """Right-hand side ``Q (tau + d) - h - D q' - K q - f``, shape of `q`."""
+        q, dq = self._pair(q, dq)
+        return self._forces(q, dq, self._joint_input(tau, d, q))
 
     def _forces(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
-        rhs = -self._bias(q, dq) - self._Dd * dq - self._Kd * q
-        if self.curvature is not None:
-            rhs -= self.curvature.force(q)
-        nl = self.n_links
-        rhs[:nl] += u
-        if self._has_friction:
-            rhs[:nl] -= self.friction(dq)
+        rhs = -self._nonlinear(q, dq)
+        rhs[..., :self.n_links] += u
         return rhs
 
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
                          d: np.ndarray | None = None) -> np.ndarray:
         """Accelerations ``q''`` from ``B q'' = Q (tau + d) - h - D q' - K q - f``.
 
-        ``B`` is ill-conditioned (cond ~ 8e3): the system is solved by a
-        Cholesky factorization (LAPACK ``dposv``), never by inverting ``B``.
+        ``B`` is ill-conditioned (cond ~ 8e3): one state is solved by a
+        Cholesky factorization (LAPACK ``dposv``), never by inverting ``B``; a
+        batch by LU (`numpy.linalg.solve`), which agrees to ~1e-12 relative.
 
         Parameters
         ----------
-        q, dq : array_like, shape (n_q,)
-            Coordinates and velocities.
-        tau, d : array_like, shape (n_links,)
+        q, dq : array_like, shape (n_q,) or (nb, n_q)
+            Coordinates and velocities: one state or a batch.
+        tau, d : array_like, shape (n_links,) or (nb, n_links)
             Joint torques and joint disturbance torques [N m].
 
         Raises
         ------
         ModelValidityError
-            If a tip deflection exceeds ``MAX_TIP_DEFLECTION_RATIO`` of its
-            link length, or ``B`` is not positive definite.
+            If a state is outside the model's range (`failure`): a tip
+            deflection beyond ``MAX_TIP_DEFLECTION_RATIO`` of its link length,
+            or ``B`` not positive definite.
         ValueError
             For wrong shapes or non-finite values.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexctl import FlexibleArm
+        >>> arm = FlexibleArm(); q = np.zeros((2, 6)); q[1, 1] = 0.4
+        >>> a = arm.forward_dynamics(q, np.zeros((2, 6)), np.full((2, 2), 0.1))
+        >>> a.shape, bool(np.allclose(a[1], arm.forward_dynamics(q[1], np.zeros(6), [0.1, 0.1]), rtol=1e-11))
+        ((2, 6), True)
         """
-        q, dq = self._vector(q, "q"), self._vector(dq, "dq")
-        u = self._joint_input(tau, d)
-        return self._accel(q, dq, u)
+        q, dq = self._pair(q, dq)
+        u = self._joint_input(tau, d, q)
+        if q.ndim == 1:
+            return self._accel(q, dq, u)
+        code = self.failure(q)
+        if code.any():
+            i = int(np.flatnonzero(code)[0])
+            raise ModelValidityError(self.failure_message(int(code[i]), q[i]))
+        return self.accel(q, dq, u)
+
+    def accel(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Unchecked accelerations ``q''`` for the joint torques ``u = tau + d``, shape of `q`.
+
+        The simulation hot path (`flexctl.loops.simulate_batch`'s numpy
+        backend): no shape, finiteness or validity check (see `failure` and
+        `forward_dynamics`). One state is solved by Cholesky, a batch by LU.
+        """
+        rhs = self._forces(q, dq, u)
+        if q.ndim == 1:
+            return lapack.dposv(self._mass(q), rhs)[1]
+        return np.linalg.solve(self._mass(q), rhs[..., None])[..., 0]
 
     def _accel(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Unchecked forward dynamics for the simulation hot path (u = tau + d)."""
-        if np.any(np.abs(self._tip_phi @ q) > self._w_max):
+        """Forward dynamics of one state for the plant block's hot path (u = tau + d): `failure`'s rule."""
+        if self.beyond_range(q):
             self.check_validity(q)
         _, x, info = lapack.dposv(self._mass(q), self._forces(q, dq, u))
         if info != 0 or not math.isfinite(x.sum()):
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq)) and np.all(np.isfinite(u))):
                 raise ValueError(f"FlexibleArm: non-finite state or input: q = {q}, dq = {dq}, u = {u}")
-            raise ModelValidityError(self._validity_message(q, "B(q) is not positive definite"))
+            raise ModelValidityError(self.failure_message(2, q))
         return x
 
+    # --------------------------------------------------------------- validity
+    def beyond_range(self, q: np.ndarray) -> bool | np.ndarray:
+        """Whether a tip deflection exceeds ``MAX_TIP_DEFLECTION_RATIO`` of its link length.
+
+        The one validity rule of the model (``fmu/arm_model.c`` is its C
+        twin): the assumed modes are small-slope Euler-Bernoulli beams.
+        A bool for one state, a boolean (nb,) mask for a batch (False for a
+        non-finite deflection: `failure` tells those apart).
+        """
+        return bool(np.any(np.abs(self.tip_deflections(q)) > self._w_max)) if np.ndim(q) == 1 else \
+            (np.abs(self.tip_deflections(q)) > self._w_max).any(axis=-1)
+
+    def failure(self, q: np.ndarray) -> np.ndarray:
+        """Per state of a batch (nb, n_q), why the model fails there: a `FAILURES` code, 0 if it does not.
+
+        1: a tip deflection beyond the model's range (`beyond_range`), 2:
+        ``B(q)`` not positive definite, 3: a non-finite state (the codes of
+        ``fmu/arm_model.h``).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexctl import FlexibleArm
+        >>> arm = FlexibleArm(); q = np.zeros((3, 6)); q[1, 2] = 1.0; q[2, 0] = np.nan
+        >>> arm.failure(q).tolist()
+        [0, 1, 3]
+        """
+        q = np.asarray(q, dtype=float)
+        w = self.tip_deflections(q)
+        code = np.zeros(q.shape[0], dtype=int)
+        code[~np.isfinite(w).all(axis=1) | ~np.isfinite(q).all(axis=1)] = 3
+        code[(code == 0) & self.beyond_range(q)] = 1
+        ok = np.flatnonzero(code == 0)
+        if ok.size:
+            B = self._mass(q[ok])
+            try:
+                np.linalg.cholesky(B)
+            except np.linalg.LinAlgError:       # find which (rare: only when one fails)
+                for i, Bi in zip(ok, B):
+                    try:
+                        np.linalg.cholesky(Bi)
+                    except np.linalg.LinAlgError:
+                        code[i] = 2
+        return code
+
     def check_validity(self, q: np.ndarray) -> None:
-        """Raise `ModelValidityError` if ``q`` is outside the model's valid range.
+        """Raise `ModelValidityError` if the state ``q`` (n_q,) is outside the model's valid range.
 
         The range accepted is ``|w_ie| <= MAX_TIP_DEFLECTION_RATIO * l_i`` for
-        every link: the assumed modes are small-slope Euler-Bernoulli beams.
+        every link (`beyond_range`).
         """
-        if np.any(np.abs(self.tip_deflections(q)) > self._w_max):
-            raise ModelValidityError(self._validity_message(q, "tip deflection beyond the model's range"))
+        if self.beyond_range(q):
+            raise ModelValidityError(self.failure_message(1, q))
 
-    def _validity_message(self, q: np.ndarray, why: str) -> str:
+    def failure_message(self, code: int, q: np.ndarray) -> str:
+        """The `ModelValidityError` message of a `FAILURES` `code` at the state ``q`` (n_q,).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexctl import FlexibleArm
+        >>> FlexibleArm().failure_message(2, np.zeros(6)).split(":")[:2]
+        ['FlexibleArm', ' B(q) is not positive definite']
+        """
+        why = FAILURES.get(code, f"engine status {code}")
+        q = np.asarray(q, dtype=float)
+        if not np.all(np.isfinite(q)):
+            return f"FlexibleArm: {why}: state q = {q}"
         w = self.tip_deflections(q)
         parts = ", ".join(f"tip_deflection[{i}] = {w[i]:.4g} m ({abs(w[i]) / self._lengths[i]:.1%} of link {i})"
                           for i in range(self.n_links))
@@ -317,9 +473,64 @@ class FlexibleArm:
                 f"for |w_e| <= {MAX_TIP_DEFLECTION_RATIO:.0%} of the link length. "
                 f"State q = {np.array2string(np.asarray(q), precision=4)}")
 
+    # ---------------------------------------------------- joint reduction
+    def reduced_inertia(self, q: np.ndarray, *, check: bool = True) -> np.ndarray:
+        """Joint inertia reduced over the elastic coordinates, ``M_r = B_tt - B_td B_dd^-1 B_dt``.
+
+        The Schur complement of ``B_dd`` in ``B(q)`` (symmetric positive
+        definite): the inertia a joint torque meets when the elastic rows are
+        eliminated. Shape (n, n), or (nb, n, n) for a batch; `check` as in
+        `mass_matrix`. One state is solved by Cholesky, a batch by LU.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexctl import FlexibleArm
+        >>> round(float(FlexibleArm().reduced_inertia(np.zeros(6))[1, 1]), 6)
+        0.000233
+        """
+        return self._schur(self.mass_matrix(q, check=check), None)[0]
+
+    def reduced_dynamics(self, q: np.ndarray, dq: np.ndarray, *, check: bool = True
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """The exact joint subsystem ``M_r theta'' + h_r = tau``: ``(M_r, h_r)``.
+
+        ``h_r = n_t - B_td B_dd^-1 n_d`` with `nonlinear_forces` ``n``; shapes
+        (n, n) and (n,), or with a leading nb axis for a batch; `check` as in
+        `mass_matrix`. ``tau = M_r a + h_r`` imposes ``theta'' = a`` exactly.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexctl import FlexibleArm
+        >>> arm = FlexibleArm(); q = np.full(6, 0.01); dq = np.ones(6); a = np.array([1.0, -2.0])
+        >>> M, h = arm.reduced_dynamics(q, dq)
+        >>> bool(np.allclose(arm.forward_dynamics(q, dq, M @ a + h)[:2], a, rtol=1e-8))
+        True
+        """
+        if check:
+            q, dq = self._pair(q, dq)
+        return self._schur(self._mass(q), self._nonlinear(q, dq))
+
+    def _schur(self, B: np.ndarray, n: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """The one Schur decoupling: ``B_tt - B_td X[:, :j]`` and ``n_t - B_td X[:, j]``, X = B_dd^-1 [B_dt, n_d]."""
+        j = self.n_links
+        if B.ndim == 2:             # one state: Cholesky (LAPACK dposv)
+            rhs = np.empty((self.n_delta, j + (n is not None)))
+            rhs[:, :j] = B[j:, :j]
+            if n is not None:
+                rhs[:, j] = n[j:]
+            Y = B[:j, j:] @ lapack.dposv(B[j:, j:], rhs)[1]
+            return B[:j, :j] - Y[:, :j], (None if n is None else n[:j] - Y[:, j])
+        Btd = B[:, :j, j:]
+        if n is None:
+            return B[:, :j, :j] - Btd @ np.linalg.solve(B[:, j:, j:], B[:, j:, :j]), None
+        X = np.linalg.solve(B[:, j:, j:], np.concatenate((B[:, j:, :j], n[:, j:, None]), axis=2))
+        return B[:, :j, :j] - Btd @ X[:, :, :j], n[:, :j] - (Btd @ X[:, :, j:])[..., 0]
+
     def energy(self, q: np.ndarray, dq: np.ndarray) -> Energy:
         """Kinetic ``1/2 q'^T B q'`` and elastic ``1/2 q^T K q`` (plus ``V4``, `flexctl.bending`) energy [J]."""
-        q, dq = self._vector(q, "q"), self._vector(dq, "dq")
+        q, dq = self._one(q, "q"), self._one(dq, "dq")
         elastic = 0.5 * q @ self.K @ q
         if self.curvature is not None:
             elastic += self.curvature.energy(q)
@@ -339,7 +550,7 @@ class FlexibleArm:
         >>> bool(np.array_equal(arm.stiffness(np.zeros(6)), arm.K))
         True
         """
-        q = self._vector(q, "q")
+        q = self._one(q, "q")
         if self.curvature is None:
             return self.K.copy()
         return self.K + self.curvature.stiffness(q)
@@ -347,116 +558,46 @@ class FlexibleArm:
     def power(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
               d: np.ndarray | None = None) -> float:
         """Net power into the arm: ``(tau + d) . theta' - delta'^T D delta' - f . theta'`` [W]."""
-        dq = self._vector(dq, "dq")
+        dq = self._one(dq, "dq")
         u = np.asarray(tau, dtype=float) + (0.0 if d is None else np.asarray(d, dtype=float))
         nl = self.n_links
         return float(u @ dq[:nl] - dq @ self.D @ dq - self.friction(dq) @ dq[:nl])
 
-    # ------------------------------------------------------------- kinematics
-    def tip_deflections(self, q: np.ndarray) -> np.ndarray:
-        """Tip deflections ``w_ie = sum_j phi_ij(l_i) delta_ij`` [m], shape (n_links,)."""
-        return self._tip_phi @ np.asarray(q, dtype=float)
-
-    def tip_slopes(self, q: np.ndarray) -> np.ndarray:
-        """Tip slopes ``w'_ie`` [rad], shape (n_links,)."""
-        return self._tip_dphi @ np.asarray(q, dtype=float)
-
-    def tip_angles(self, q: np.ndarray) -> np.ndarray:
-        """Tip angles ``theta_i + w_ie / l_i`` of each link [rad], shape (n_links,).
-
-        The angle under which the link's tip is seen from its own joint,
-        measured like ``theta_i`` (relative to the previous link's tip frame).
-        """
-        q = np.asarray(q, dtype=float)
-        return q[:self.n_links] + self.tip_deflections(q) / self._lengths
-
-    def _complex_parts(self, q: np.ndarray) -> tuple:
-        p = self.params
-        we, wpe = self.tip_deflections(q), self.tip_slopes(q)
-        E1, E2 = np.exp(1j * q[0]), np.exp(1j * q[1])
-        a = p.l1 + 1j * we[0]       # link-1 tip in link-1 frame
-        b = 1.0 + 1j * wpe[0]       # linearized rotation E1 by link-1 tip slope
-        c = p.l2 + 1j * we[1]       # link-2 tip in link-2 frame
-        return E1, E2, a, b, c
-
-    def link_tips(self, q: np.ndarray) -> np.ndarray:
-        """Planar positions of the tips of every link [m], shape (n_links, 2).
-
-        Exact model: each frame turns by its predecessor's tip slope
-        (`flexctl.kinetics`). First-order model: the end effector is
-        ``p_E = r2 + R(theta1) E1 R(theta2) [l2, w2e]``, with ``E1`` the
-        linearized rotation by the tip slope of link 1.
-        """
-        q = self._vector(q, "q")
-        if self.model == "exact":
-            return self.kinetics.link_tips(q)
-        E1, E2, a, b, c = self._complex_parts(q)
-        tips = np.array([E1 * a, E1 * (a + b * E2 * c)])
-        return np.column_stack([tips.real, tips.imag])
-
-    def tip_position(self, q: np.ndarray) -> np.ndarray:
-        """End-effector position ``P = f(theta, delta)`` [m], shape (2,)."""
-        return self.link_tips(q)[-1]
-
-    def jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Jacobians ``J_theta`` (2 x n_links) and ``J_delta`` (2 x n_delta) of eq. (1)."""
-        q = self._vector(q, "q")
-        if self.model == "exact":
-            J = self.kinetics.tip_jacobian(q)
-            return J[:, :self.n_links], J[:, self.n_links:]
-        E1, E2, a, b, c = self._complex_parts(q)
-        p_E = E1 * (a + b * E2 * c)
-        cols = np.empty(self.n_q, dtype=complex)
-        cols[0] = 1j * p_E
-        cols[1] = E1 * b * 1j * E2 * c
-        cols[self.i1] = E1 * 1j * (self.phi1 + self.dphi1 * E2 * c)
-        cols[self.i2] = E1 * b * E2 * 1j * self.phi2
-        J = np.vstack([cols.real, cols.imag])
-        return J[:, :2], J[:, 2:]
-
-    def tip_velocity(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """End-effector velocity ``J_theta theta' + J_delta delta'`` (eq. 1) [m/s]."""
-        Jt, Jd = self.jacobians(q)
-        dq = self._vector(dq, "dq")
-        nl = self.n_links
-        return Jt @ dq[:nl] + Jd @ dq[nl:]
-
-    def tip_acceleration(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
-        """End-effector acceleration of eq. (2): ``J q'' + J' q'`` [m/s^2]."""
-        q, dq, ddq = self._vector(q, "q"), self._vector(dq, "dq"), self._vector(ddq, "ddq")
-        Jt, Jd = self.jacobians(q)
-        nl = self.n_links
-        return Jt @ ddq[:nl] + Jd @ ddq[nl:] + self.jacobian_rate_times_velocity(q, dq)
-
-    def jacobian_rate_times_velocity(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """``J_theta' theta' + J_delta' delta'``, the velocity-product term of eq. (2)."""
-        q, dq = self._vector(q, "q"), self._vector(dq, "dq")
-        if self.model == "exact":
-            return self.kinetics.tip_bias_acceleration(q, dq)
-        E1, E2, a, b, c = self._complex_parts(q)
-        we_dot = np.array([self.phi1 @ dq[self.i1], self.phi2 @ dq[self.i2]])
-        da, db, dc = 1j * we_dot[0], 1j * (self.dphi1 @ dq[self.i1]), 1j * we_dot[1]
-        w1, w2 = dq[0], dq[1]
-        u = a + b * E2 * c
-        du = da + db * E2 * c + b * 1j * w2 * E2 * c + b * E2 * dc
-        ddu = 2 * db * 1j * w2 * E2 * c + 2 * db * E2 * dc + 2 * b * 1j * w2 * E2 * dc - b * w2**2 * E2 * c
-        acc = -w1**2 * E1 * u + 2j * w1 * E1 * du + E1 * ddu
-        return np.array([acc.real, acc.imag])
-
     # ---------------------------------------------------------------- helpers
-    def _joint_input(self, tau: np.ndarray, d: np.ndarray | None) -> np.ndarray:
-        """Checked ``tau + d`` (d optional), shape (n_links,)."""
+    def _joint_input(self, tau: np.ndarray, d: np.ndarray | None, q: np.ndarray) -> np.ndarray:
+        """Checked ``tau + d`` (d optional), shape (n_links,) or, for a batch `q`, (nb, n_links)."""
         u = self._vector(tau, "tau", self.n_links)
-        return u if d is None else u + self._vector(d, "d", self.n_links)
+        if d is not None:
+            u = u + self._vector(d, "d", self.n_links)
+        if u.ndim == 2 and (q.ndim == 1 or u.shape[0] != q.shape[0]):
+            raise ValueError(f"FlexibleArm: tau and d must have shape ({self.n_links},) or "
+                             f"({q.shape[0] if q.ndim == 2 else 1}, {self.n_links}) for q of shape {q.shape}, "
+                             f"got {u.shape}")
+        return u
 
     def _vector(self, x: np.ndarray, name: str, size: int | None = None) -> np.ndarray:
+        """`x` as a checked float array of shape (size,) or a batch (nb, size) (size = n_q by default)."""
         size = self.n_q if size is None else size
         x = np.asarray(x, dtype=float)
-        if x.shape != (size,):
-            raise ValueError(f"FlexibleArm: {name} must have shape ({size},), got {x.shape}")
+        if x.ndim not in (1, 2) or x.shape[-1] != size or x.ndim == 2 and x.shape[0] == 0:
+            raise ValueError(f"FlexibleArm: {name} must have shape ({size},) or (nb, {size}), got {x.shape}")
         if not np.all(np.isfinite(x)):
             raise ValueError(f"FlexibleArm: {name} must be finite, got {np.array2string(x, precision=4)}")
         return x
+
+    def _one(self, x: np.ndarray, name: str) -> np.ndarray:
+        """`x` as one checked state, shape (n_q,)."""
+        x = self._vector(x, name)
+        if x.ndim != 1:
+            raise ValueError(f"FlexibleArm: {name} must have shape ({self.n_q},) (one state), got {x.shape}")
+        return x
+
+    def _pair(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Checked ``q, q'`` of the same shape, (n_q,) or (nb, n_q)."""
+        q, dq = self._vector(q, "q"), self._vector(dq, "dq")
+        if q.shape != dq.shape:
+            raise ValueError(f"FlexibleArm: q and dq must have the same shape, got {q.shape} and {dq.shape}")
+        return q, dq
 
     def __repr__(self) -> str:
         return f"FlexibleArm(n_links={self.n_links}, n_modes={self.n_modes}, model={self.model!r}, params={self.params!r})"

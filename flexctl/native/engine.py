@@ -68,8 +68,6 @@ _MODEL_C_SOURCES = ("arm_model.c", "arm_flat.c")
 _CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-fPIC", "-O3", "-D_DEFAULT_SOURCE", "-pthread")
 #: status codes of the engine (ArmResult, and ENGINE_CONTROLLER_FAILED + ArmResult)
 _CONTROLLER_FAILED = 16
-_REASONS = {1: "tip deflection beyond the model's range", 2: "B(q) is not positive definite",
-            3: "non-finite state, input or result"}
 
 
 class EngineUnavailable(RuntimeError):
@@ -351,7 +349,7 @@ def law_spec(law: Any) -> LawSpec:
     if name not in KINDS:
         raise ValueError(f"the engine has no C twin of {name}; known: {sorted(KINDS)}")
     kind = KINDS[name]
-    p = law.model.arm.params
+    p = law.model.params
     n = p.n_links
     st = _engine_law_type(n)()
     st.kind, st.decoupling = kind, _DECOUPLING[law.decoupling]
@@ -591,9 +589,7 @@ def failure_message(code: int, x: np.ndarray, arm: FlexibleArm | ArmParameters |
 
     a = _cached_arm(_params(arm))
     controller = code >= _CONTROLLER_FAILED
-    why = _REASONS.get(code - _CONTROLLER_FAILED if controller else code, f"engine status {code}")
-    q = np.asarray(x, dtype=float)[:a.n_q]
-    msg = a._validity_message(q, why) if np.all(np.isfinite(q)) else f"FlexibleArm: {why}: state q = {q}"
+    msg = a.failure_message(code - _CONTROLLER_FAILED if controller else code, np.asarray(x, dtype=float)[:a.n_q])
     return ("controller's nominal model: " + msg) if controller else msg
 
 
@@ -680,7 +676,7 @@ class CController:
     def __init__(self, law: Any) -> None:
         self.law = law
         self.spec = law_spec(law)
-        self.lib = _library(law.model.arm.params)
+        self.lib = _library(law.model.params)
         self._gains_for: Any = None
         self._g = np.zeros(self.spec.n_gains)
         self._z = np.zeros(max(self.spec.n_states, 1))
@@ -709,5 +705,5 @@ class CController:
         code = self.lib.engine_controller_eval(*self._args)
         if code:
             raise ModelValidityError(failure_message(_CONTROLLER_FAILED + code,
-                                                     np.r_[q, dq], self.law.model.arm.params))
+                                                     np.r_[q, dq], self.law.model.params))
         return self._tau.copy(), self._s.copy(), self._rate[:self._nz].copy()

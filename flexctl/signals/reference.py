@@ -29,7 +29,6 @@ Disturbance scale
 
 from __future__ import annotations
 
-import math
 from typing import Any, Sequence
 
 import numpy as np
@@ -38,7 +37,7 @@ import control as ct
 from ..model.arm import FlexibleArm
 from ..model.params import ArmParameters
 
-__all__ = ["trajectory", "reference", "disturbance", "disturbance_gain", "per_joint", "joint_count", "SCALINGS"]
+__all__ = ["trajectory", "profile", "reference", "disturbance", "disturbance_gain", "per_joint", "joint_count", "SCALINGS"]
 
 SCALINGS = ("torque", "acceleration")
 
@@ -150,12 +149,37 @@ def trajectory(t: float | np.ndarray, theta0: float | Sequence[float] = 0.0,
     """
     n = joint_count(n_links)
     th0, thF = per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n)
-    return _profile(t, th0, thF, per_joint("tf", tf, positive=True, n=n))
+    return profile(t, th0, thF, per_joint("tf", tf, positive=True, n=n))
 
 
-def _profile(t: float | np.ndarray, th0: np.ndarray, thF: np.ndarray, tf: np.ndarray
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. 41 and its derivatives for validated (n,) arrays."""
+def profile(t: float | np.ndarray, th0: np.ndarray, thF: np.ndarray, tf: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. 41 and its derivatives for validated per-joint (n,) arrays: the one Python eq. 41.
+
+    `trajectory` (which validates its arguments), the `reference` block,
+    the input shapers (`flexctl.shaping`) and the batch loops call it;
+    ``ctrl_reference`` in ``fmu/arm_control.c`` is its C twin (held equal by
+    tests/test_engine.py).
+
+    Parameters
+    ----------
+    t : float or ndarray
+        Time [s].
+    th0, thF, tf : ndarray, shape (n,)
+        Start and final angles [rad] and durations [s] (> 0) per joint,
+        already validated (`per_joint`).
+
+    Returns
+    -------
+    theta_d, dtheta_d, ddtheta_d : ndarray, shape (n,) + shape(t)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.signals.reference import profile
+    >>> [v.round(4).tolist() for v in profile(1.5, np.zeros(2), np.full(2, 0.5), np.array([3.0, 1.0]))]
+    [[0.25, 0.5], [0.3333, 0.0], [0.0, 0.0]]
+    """
     t = np.asarray(t, dtype=float)
     shape = (th0.size,) + (1,) * t.ndim
     th0, thF, tf = th0.reshape(shape), thF.reshape(shape), tf.reshape(shape)
@@ -167,24 +191,6 @@ def _profile(t: float | np.ndarray, th0: np.ndarray, thF: np.ndarray, tf: np.nda
     vel = np.where(moving, amp / tf * (1 - np.cos(phase)), 0.0)
     acc = np.where(moving, amp * 2 * np.pi / tf**2 * np.sin(phase), 0.0)
     return pos, vel, acc
-
-
-def _profile_at(t: float, th0: np.ndarray, thF: np.ndarray, tf: np.ndarray) -> np.ndarray:
-    """`_profile` at one scalar time, as the block's output vector (fast path of the block)."""
-    n = th0.size
-    y = np.zeros(3 * n)
-    for i in range(n):
-        T, amp = tf[i], thF[i] - th0[i]
-        if t <= 0.0:
-            y[i] = th0[i]
-        elif t >= T:
-            y[i] = thF[i]
-        else:
-            ph = 2 * math.pi * t / T
-            y[i] = th0[i] + amp / (2 * math.pi) * (ph - math.sin(ph))
-            y[n + i] = amp / T * (1 - math.cos(ph))
-            y[2 * n + i] = amp * 2 * math.pi / T**2 * math.sin(ph)
-    return y
 
 
 def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[float] = 0.5,
@@ -238,7 +244,7 @@ def reference(theta0: float | Sequence[float] = 0.0, thetaF: float | Sequence[fl
                                              per_joint("tf", vals[2], positive=True, n=n)), t=None)
             last["params"] = params
         if t != last["t"]:          # outputs depend on (t, params) only: memoize the last t
-            last["t"], last["y"] = t, _profile_at(float(t), *last["args"])
+            last["t"], last["y"] = t, np.concatenate(profile(float(t), *last["args"]))
         return last["y"]
 
     outputs = [f"{b}[{i}]" for b in ("theta_d", "dtheta_d", "ddtheta_d") for i in range(n)]
@@ -280,8 +286,7 @@ def disturbance_gain(scaling: str = "torque", nominal: ArmParameters | None = No
     n = arm.n_links
     q = np.zeros(arm.n_q)
     q[:n] = per_joint("theta0", theta0, n=n)
-    B = arm.mass_matrix(q)
-    return B[:n, :n] - B[:n, n:] @ np.linalg.solve(B[n:, n:], B[n:, :n])
+    return arm.reduced_inertia(q)
 
 
 def disturbance(T: np.ndarray, sigma: float, seed: int | None = 0, Tw: float = 1e-3,

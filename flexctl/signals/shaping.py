@@ -54,7 +54,7 @@ import control as ct
 import scipy.linalg as sla
 import scipy.optimize as so
 
-from .reference import _profile, joint_count, per_joint
+from .reference import joint_count, per_joint, profile
 
 __all__ = ["Shaper", "zv", "zvd", "ei", "convolve", "residual_vibration", "modal_shaper", "shaped_trajectory",
            "shaped_reference", "simulate_shaped", "plot_sensitivity", "KINDS"]
@@ -291,8 +291,8 @@ def _move_frequencies(arm: Any, theta2: Any, joints: str, theta0: Any, thetaF: A
         if theta2 != "move":
             raise ValueError(f"theta2 must be an angle [rad], a sequence of angles or 'move', got {theta2!r}")
         th0, thF = per_joint("theta0", theta0, n=n), per_joint("thetaF", thetaF, n=n)
-        t = np.linspace(0.0, 1.0, 9)          # eq. 41 at nine equally spaced times of the move
-        path = t - np.sin(2 * np.pi * t) / (2 * np.pi)
+        one = np.ones(1)                      # eq. 41 from 0 to 1 in 1 s at nine equally spaced times
+        path = profile(np.linspace(0.0, 1.0, 9), np.zeros(1), one, one)[0][0]
         angles = th0[1] + (thF[1] - th0[1]) * path if n == 2 else th0[1:] + np.outer(path, thF[1:] - th0[1:])
     else:
         angles = np.atleast_1d(np.asarray(theta2, dtype=float))
@@ -423,7 +423,7 @@ def shaped_trajectory(t: Any, shaper: Shaper, theta0: Any = 0.0, thetaF: Any = 0
     out = [np.zeros((n,) + t.shape) for _ in range(3)]
     zero = np.zeros(n)
     for a, ti in zip(shaper.amplitudes, shaper.times):
-        parts = _profile(t - ti, zero, thF - th0, T)
+        parts = profile(t - ti, zero, thF - th0, T)
         for o, p in zip(out, parts):
             o += a * p
     out[0] += th0.reshape((n,) + (1,) * t.ndim)

@@ -20,7 +20,7 @@ Three ways to run the same closed loop:
     controller states) for many runs at once on the compiled engine
     (`flexctl.engine`, the C twins of the laws and of the arm), with
     per-run disturbances, true plants, gains and initial states.
-    ``backend="numpy"`` runs the batched Python laws on `BatchedArm`
+    ``backend="numpy"`` runs the batched Python laws on `FlexibleArm`
     instead (the documented fallback without a C compiler).
     `tests/test_engine.py` holds the engine to the interconnect and to the
     fallback within 1e-12 rad.
@@ -39,7 +39,6 @@ import numpy as np
 import control as ct
 
 from ..model.arm import FlexibleArm, ModelValidityError
-from ..laws.batched_arm import BatchedArm
 from ..blocks.controller import ControlLaw, Signals, check_dt
 from ..model.params import ArmParameters
 from ..blocks.plant import arm_plant, plant_signals
@@ -238,7 +237,7 @@ def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | 
     """
     if plant is None:
         law = getattr(controller, "law", None)
-        plant = arm_plant(law.model.arm.params if law is not None else None)
+        plant = arm_plant(law.model.params if law is not None else None)
     reference = reference_block() if reference is None else reference
     if sensors is not None and not (isinstance(sensors, SensorModel) and controller.isdtime(strict=True)):
         raise ValueError("sensors must be a SensorModel, with a sampled-data controller (dt > 0); got "
@@ -525,9 +524,9 @@ def _law_gains(controller: ct.NonlinearIOSystem, params: dict[str, Any] | None) 
         raise ValueError(f"controller {controller.name!r} params: {exc}") from None
 
 
-def _rk4(arm: BatchedArm, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float, n: int
+def _rk4(arm: FlexibleArm, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float, n: int
          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """`n` RK4 steps; also, per run, the first failure (`BatchedArm.failure` code) and its state.
+    """`n` RK4 steps; also, per run, the first failure (`FlexibleArm.failure` code) and its state.
 
     Every stage is checked as `FlexibleArm` checks each evaluation of the
     right-hand side, and so is the end state, as ``fmu/arm_engine.c`` does.
@@ -612,7 +611,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     backend : {"c", "numpy"}
         ``"c"``: the compiled engine (`flexctl.engine`, needs a C compiler
         on first use). ``"numpy"``: the documented fallback, the controller's
-        batched Python law on `BatchedArm` (about 100x slower).
+        batched Python law on `FlexibleArm` (about 100x slower).
     threads : int, optional
         Engine threads sharing the runs (default: `flexctl.engine.default_threads`);
         each run is computed by one thread, so results do not depend on it.
@@ -673,7 +672,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     if controller.isdtime(strict=True) and not np.isclose(controller.dt, Ts):
         raise ValueError(f"T spacing {Ts!r} must equal the controller's dt {controller.dt!r}")
     nb, nt = D.shape[0], T.size
-    plants = [_true_arm(a, law0.model.arm) for a in _per_run("arm", arm, nb, (FlexibleArm, ArmParameters))]
+    plants = [_true_arm(a, law0.model) for a in _per_run("arm", arm, nb, (FlexibleArm, ArmParameters))]
     gains = [_law_gains(controller, p) for p in _per_run("params", params, nb, dict)]
     law = gains[0][0]
     for p in plants:
@@ -701,7 +700,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         raise ValueError(f"sensors: the sensor model is for two-joint arms, the controller has {nj} joints")
     noise = sensor_noise(sensors, nb, nt, nq - nj, noise_seed)
     if backend == "c":
-        _check_engine_supports([law.model.arm.params] + [p.params for p in plants])
+        _check_engine_supports([law.model.params] + [p.params for p in plants])
         return _batch_engine(law, [g for _, g in gains], T, D, plants, X0, (theta0, thetaF, tf), ref, substeps,
                              threads, sampled=reference is not None, sensors=sensors, noise=noise)
     return _batch_numpy(law, [g for _, g in gains], T, D, plants, X0, ref, substeps, sensors, noise)
@@ -832,7 +831,7 @@ def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: Fl
                  noise: np.ndarray | None = None) -> dict[str, Any]:
     from ..native.engine import failure_message
 
-    plant = BatchedArm(arm)
+    plant = arm
     pos, vel, acc = ref
     nb, nt, nq, nd, nj = D.shape[0], T.size, plant.n_q, plant.n_delta, plant.n_links
     Ts = float(T[1] - T[0])
@@ -861,7 +860,7 @@ def _numpy_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: Fl
                 tau, held[idx] = held[idx], tau
                 tau = np.where(computed_ok[:, None], tau, np.nan)
             for key, val in (("theta", qa[:, :nj]), ("dtheta", dqa[:, :nj]), ("delta", qa[:, nj:]),
-                             ("ddelta", dqa[:, nj:]), ("tip", qa @ plant.tip_phi.T), ("tau", tau),
+                             ("ddelta", dqa[:, nj:]), ("tip", plant.tip_deflections(qa)), ("tau", tau),
                              ("s", s)):
                 out[key][idx, k] = val
             qn, dqn, code, where = _rk4(plant, qa, dqa, tau + D[idx, :, k], h, substeps)

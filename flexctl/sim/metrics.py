@@ -482,10 +482,10 @@ def _resolve_arm(arm: Any) -> Any:
 
 
 def tip_path(arm: Any, theta: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """End-effector positions (nt, 2) [m] of `arm` (the last of `flexctl.FlexibleArm.link_tips`, vectorized).
+    """End-effector positions (nt, 2) [m] of `arm`: `flexctl.FlexibleArm.tip_position` on the batch.
 
     `theta` (nt, n_links) and `delta` (nt, n_delta); the kinematics of the
-    arm's model (exact: `flexctl.kinetics.ExactKinetics.link_tips` on the batch).
+    arm's model.
 
     Examples
     --------
@@ -504,15 +504,9 @@ def tip_path(arm: Any, theta: np.ndarray, delta: np.ndarray) -> np.ndarray:
     if theta.ndim != 2 or theta.shape[1] != n or delta.shape != (theta.shape[0], arm.n_delta):
         raise ValueError(f"theta must have shape (nt, {n}) and delta (nt, {arm.n_delta}), "
                          f"got {theta.shape} and {delta.shape}")
-    q = np.concatenate((theta, delta), axis=1)
-    if arm.model == "exact":
-        return arm.kinetics.link_tips(q)[:, -1] if q.shape[0] else np.zeros((0, 2))
-    p = arm.params
-    we = q @ arm._tip_phi.T
-    wpe = q[:, arm.i1] @ arm.dphi1
-    E1, E2 = np.exp(1j * theta[:, 0]), np.exp(1j * theta[:, 1])
-    tip = E1 * ((p.l1 + 1j * we[:, 0]) + (1.0 + 1j * wpe) * E2 * (p.l2 + 1j * we[:, 1]))
-    return np.column_stack([tip.real, tip.imag])
+    if theta.shape[0] == 0:
+        return np.zeros((0, 2))
+    return arm.tip_position(np.concatenate((theta, delta), axis=1))
 
 
 def rigid_tip_path(arm: Any, theta_d: np.ndarray) -> np.ndarray:
@@ -614,7 +608,7 @@ def tip_metrics(t: np.ndarray, theta: np.ndarray, delta: np.ndarray, theta_d: np
     if status == "diverged" or not (np.all(np.isfinite(theta)) and np.all(np.isfinite(delta))):
         return TipMetrics("diverged", nan_n, nan_n, nan_n, math.nan, math.nan)
     delta = np.asarray(delta, dtype=float)
-    w = delta @ a._tip_phi[:, a.n_links:].T
+    w = a.tip_deflections(np.concatenate((np.asarray(theta, dtype=float), delta), axis=1))
     e_max, e_rms = tip_path_error(a, theta, delta, theta_d)
     return TipMetrics("ok", residual_tip_vibration(t, w, t_end, window), tip_settling_time(t, w, t_end, band),
                       rms_tip_deflection(w), e_max, e_rms)

@@ -135,7 +135,7 @@ def make_controller(name: str, setup: PaperSetup, **overrides: Any):
     --------
     >>> from flexctl.paper import PaperSetup, make_controller
     >>> c = make_controller("NF-SMC", PaperSetup(), kappa=2.0)
-    >>> c.dt, c.params["nfsmc_kappa"].tolist(), c.law.model.arm.model
+    >>> c.dt, c.params["nfsmc_kappa"].tolist(), c.law.model.model
     (0.001, [2.0, 2.0], 'first_order')
     """
     factory = {"STA": super_twisting, "NF-SMC": nf_smc, "SMC": smc}

@@ -29,7 +29,7 @@ does in such drives. (2 % of the peak limit itself, 0.04 / 0.016 N m, breaks
 every law on joint 1, whose flexible inertia is tiny: docs/robustness.md.)
 The smooth Coulomb law keeps its nominal velocity scale
 (``coulomb_velocity`` = 0.01 rad/s). The controllers' nominal model keeps what
-it has: no friction (`flexctl.controllers.batched_arm.BatchedArm` adds
+it has: no friction (`flexctl.FlexibleArm.nonlinear_forces` adds
 friction only when its parameters have some), so friction is a matched,
 unmodelled disturbance to every law.
 """
