@@ -40,7 +40,7 @@ int ctrl_n_states(int kind)
 void ctrl_reference(double t, const double theta0[NL], const double thetaF[NL], const double tf[NL],
                     double r[3 * NL])
 {
-    /* reference._profile: eq. 41 and its derivatives, per joint */
+    /* reference.profile: eq. 41 and its derivatives, per joint */
     int i;
     for (i = 0; i < NL; i++) {
         double tau = t < 0.0 ? 0.0 : (t > tf[i] ? tf[i] : t);

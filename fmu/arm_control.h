@@ -15,7 +15,7 @@
  *   neuro_fuzzy.rule_features       ctrl_rule_features
  *   fuzzy_gain.fuzzy_gain           ctrl_fuzzy_gain
  *   block.ControlLaw.evaluate       ctrl_evaluate
- *   reference._profile (eq. 41)     ctrl_reference
+ *   reference.profile (eq. 41)      ctrl_reference
  *
  * A controller of an arm with ARM_NL joints (arm_config.h) sees the plant's
  * measured q = [theta, delta], dq and the reference r = [theta_d[ARM_NL],

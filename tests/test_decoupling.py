@@ -150,3 +150,27 @@ def test_engine_equals_python_path_for_the_composite_with_K_on_the_worst_corner(
     ctrl = composite_smc(lam=100.0, K=1000.0, k1=3.0, k2=5.0, phi=0.01, modes=[0, 1])
     c, p = _engine_and_numpy(ctrl, ArmParameters(Jh1=0.08, Jh2=0.08, mp=0.15, EI1=0.8, EI2=0.8), 2.0)
     np.testing.assert_allclose(c.controller_states, p.controller_states, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("params", [NOMINAL, ArmParameters(model="first_order"), ArmParameters(n_links=3)],
+                         ids=["exact", "first_order", "three"])
+def test_every_variant_is_the_arms_one_schur_decoupling(params):
+    """`EquivalentControl` evaluates `FlexibleArm.reduced_dynamics` / `reduced_inertia` (the one Schur
+    complement), bit for bit, for one state and a batch; "collocated" is the undeformed arm's."""
+    arm = FlexibleArm(params)
+    rng, n = np.random.default_rng(4), arm.n_links
+    q = rng.normal(0, 2e-3, (4, arm.n_q))
+    q[:, :n] = rng.uniform(-1, 1, (4, n))
+    dq = rng.normal(0, 0.5, (4, arm.n_q))
+    rigid = q.copy()
+    rigid[:, n:] = 0.0
+    for k in (1, 4):
+        M, h = EquivalentControl(arm, "reduced")._terms(q[:k], dq[:k])
+        Mr, hr = arm.reduced_dynamics(q[0], dq[0]) if k == 1 else arm.reduced_dynamics(q, dq)
+        np.testing.assert_array_equal(M, Mr[None] if k == 1 else Mr)
+        np.testing.assert_array_equal(h, hr[None] if k == 1 else hr)
+        Mc = EquivalentControl(arm, "collocated").inertia(q[:k], dq[:k])
+        np.testing.assert_allclose(Mc, arm.reduced_inertia(rigid[:k]), rtol=1e-12, atol=0)
+    # the Schur complement is the joint block of B^-1, inverted (an independent computation)
+    Binv = np.linalg.inv(arm.mass_matrix(q))
+    np.testing.assert_allclose(arm.reduced_inertia(q), np.linalg.inv(Binv[:, :n, :n]), rtol=1e-9)

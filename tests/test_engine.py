@@ -94,6 +94,28 @@ def test_c_plant_equals_flexible_arm_and_raises_its_error():
     assert str(c_err.value) == str(py_err.value)
 
 
+def test_c_model_fails_where_the_python_validity_rule_does_and_says_the_same():
+    """One validity rule: `FlexibleArm.failure` (batch), `check_validity`, the engine's messages and the C model."""
+    arm = FlexibleArm()
+    cp = engine.CPlant(arm)
+    w = np.linspace(0.05, 0.35, 12) * arm.params.l1          # link 1's tip at 5 ... 35 % of l1 (none at 20 %)
+    Q = np.zeros((w.size, 6))
+    Q[:, 2] = w / arm.phi1[0]
+    Q[:, 1] = 0.4
+    codes = arm.failure(Q)
+    assert codes.tolist() == [0 if x <= 0.2 * arm.params.l1 else 1 for x in w]
+    for q, code in zip(Q, codes):
+        assert arm.beyond_range(q) == bool(code)
+        if not code:
+            cp.rhs(np.r_[q, np.zeros(6)], np.zeros(4))             # the C model accepts it too
+            continue
+        with pytest.raises(ModelValidityError) as c_err:
+            cp.rhs(np.r_[q, np.zeros(6)], np.zeros(4))
+        assert str(c_err.value) == arm.failure_message(1, q) == engine.failure_message(1, np.r_[q, q], arm)
+    assert engine.failure_message(17, np.r_[Q[-1], Q[-1]], arm) == "controller's nominal model: " + \
+        arm.failure_message(1, Q[-1])
+
+
 # --------------------------------------------------- whole closed loops
 @pytest.mark.parametrize("name,decoupling,midpoint",
                          list(itertools.product(NAMES, ("reduced", "rigid"), (True, False))))

@@ -167,3 +167,18 @@ def test_tip_path_of_a_first_order_arm_with_per_link_mode_counts(rng):
     arm = FlexibleArm(ArmParameters(n_modes=(2, 3)))
     q = 0.01 * rng.normal(size=(4, arm.n_q))
     np.testing.assert_allclose(tip_path(arm, q[:, :2], q[:, 2:]), [arm.tip_position(x) for x in q], atol=1e-15)
+
+
+@pytest.mark.parametrize("params", [dict(model="first_order"), dict(), dict(n_links=3, model="exact")])
+def test_tip_path_and_tip_metrics_are_the_arms_one_tip_kinematics(rng, params):
+    """`tip_path` is `FlexibleArm.tip_position` on the batch, and the metrics' deflections its `tip_deflections`,
+    bit for bit; the batch agrees with one state at a time (a straight arm reaches the summed link lengths)."""
+    from flexctl import ArmParameters, FlexibleArm
+    from flexctl.metrics import tip_path
+
+    arm = FlexibleArm(ArmParameters(**params))
+    q = 0.01 * rng.normal(size=(6, arm.n_q))
+    q[:, :arm.n_links] = rng.uniform(-2, 2, (6, arm.n_links))
+    np.testing.assert_array_equal(tip_path(arm, q[:, :arm.n_links], q[:, arm.n_links:]), arm.tip_position(q))
+    np.testing.assert_allclose(arm.tip_position(q), [arm.tip_position(x) for x in q], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(arm.tip_position(np.zeros(arm.n_q)), [arm.lengths.sum(), 0.0], atol=1e-15)

@@ -147,9 +147,10 @@ def test_outfcn_is_pure_and_state_only(plant, rng):
     arm = flexctl.FlexibleArm()
     y = dict(zip(plant.output_labels, y0))
     assert y["dtheta[1]"] == x[7] and y["delta[2]"] == x[4] and y["ddelta[3]"] == x[11]
-    np.testing.assert_allclose([y["tip[0]"], y["tip[1]"]], arm.tip_position(x[:6]), rtol=1e-14)
-    np.testing.assert_allclose([y["tip_deflection[0]"], y["tip_deflection[1]"]], arm.tip_deflections(x[:6]))
-    np.testing.assert_allclose([y["tip_angle[0]"], y["tip_angle[1]"]], arm.tip_angles(x[:6]))
+    # the tip outputs are the arm's one tip kinematics, bit for bit
+    np.testing.assert_array_equal([y["tip[0]"], y["tip[1]"]], arm.tip_position(x[:6]))
+    np.testing.assert_array_equal([y["tip_deflection[0]"], y["tip_deflection[1]"]], arm.tip_deflections(x[:6]))
+    np.testing.assert_array_equal([y["tip_angle[0]"], y["tip_angle[1]"]], arm.tip_angles(x[:6]))
 
 
 def test_disturbance_adds_to_torque(plant):

@@ -91,6 +91,39 @@ def test_disturbance_is_held_per_Tw_and_has_std_sigma():
     assert np.std(per_interval) == pytest.approx(sigma, abs=3 * sigma / np.sqrt(2 * 2 * n))
 
 
+@pytest.mark.parametrize("move", [dict(), dict(theta0=0.1, thetaF=-0.3, tf=2.5),
+                                  dict(theta0=[0.0, 0.1, 0.2], thetaF=[0.2, -0.3, 0.0], tf=[2.0, 3.5, 1.0], n_links=3)])
+def test_block_trajectory_and_shaper_share_the_one_eq41_profile(move):
+    """The block, `trajectory` and the input shapers evaluate `profile`: equal bit for bit, hold included."""
+    from flexctl.shaping import Shaper, shaped_trajectory
+    from flexctl.signals.reference import profile
+
+    n = move.get("n_links", 2)
+    T = np.linspace(-0.5, 4.0, 91)
+    r = ct.input_output_response(reference(**move), T)
+    pos, vel, acc = trajectory(T, **move)
+    np.testing.assert_array_equal(r.outputs, np.vstack([pos, vel, acc]))
+    for k in (0, 45, 90):           # one time at a time, as the block calls it
+        y = reference(**move).output(T[k], np.zeros(0), np.zeros(0))
+        np.testing.assert_array_equal(y, np.concatenate([a[:, k] for a in (pos, vel, acc)]))
+    identity = Shaper(np.array([1.0]), np.array([0.0]), "none")
+    for a, b in zip(shaped_trajectory(T, identity, **move), (pos, vel, acc)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
+    th0, thF, tf = (np.broadcast_to(np.asarray(move.get(k, d), float), (n,)) for k, d in
+                    (("theta0", 0.0), ("thetaF", 0.5), ("tf", 3.0)))
+    np.testing.assert_array_equal(profile(T, th0, thF, tf)[0], pos)
+
+
+def test_disturbance_gain_is_the_arms_reduced_inertia():
+    """One Schur decoupling: the acceleration scaling is `FlexibleArm.reduced_inertia` itself."""
+    from flexctl import ArmParameters, FlexibleArm
+
+    for p, th in ((ArmParameters(), 0.0), (ArmParameters(n_links=3), 0.2)):
+        q = np.zeros(FlexibleArm(p).n_q)
+        q[:p.n_links] = th
+        np.testing.assert_array_equal(disturbance_gain("acceleration", p, th), FlexibleArm(p).reduced_inertia(q))
+
+
 def test_acceleration_scaling_uses_reduced_inertia():
     G = disturbance_gain("acceleration")
     assert np.allclose(G, G.T) and np.all(np.linalg.eigvalsh(G) > 0)

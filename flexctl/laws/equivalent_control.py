@@ -18,8 +18,9 @@ accordingly. Both use a *nominal* model, so mismatch can be studied.
 
 For an arm of n joints the joint block is n x n (``theta = q[:n]``, ``delta
 = q[n:]``); nothing else changes. The nominal model may be either kinetic
-energy (`flexctl.params.ArmParameters.model`): the terms only call the arm's
-``B(q)`` and forces.
+energy (`flexctl.params.ArmParameters.model`): the terms are the arm's own
+(`flexctl.FlexibleArm.reduced_dynamics`, the one Schur decoupling of the
+package, and `~flexctl.FlexibleArm.nonlinear_forces`), on one state or a batch.
 
 The ``"collocated"`` variant keeps the reduced inertia but of the undeformed
 arm, and cancels no elastic force::

@@ -24,6 +24,13 @@ The elastic force is ``K q``, the modal bending stiffness; with
 ``ArmParameters(curvature=True)`` (exact model) it also has the gradient of
 the exact curvature's quartic energy (`flexctl.bending`), so the elastic
 force is ``K q + dV4/dq``.
+Every method of the dynamics takes one state ``q`` (n_q,) or a batch (nb, n_q)
+and answers in kind: the plant block evaluates one state, the laws and
+`flexctl.loops.simulate_batch`'s numpy backend a batch (there is no batched
+copy of the arm). The same class holds the one Schur decoupling of the joints
+(`FlexibleArm.reduced_dynamics`), the one validity rule (`FlexibleArm.failure`,
+codes `FAILURES`) and, through `flexctl.model.kinematics.ArmKinematics`, the
+one tip kinematics; ``fmu/arm_model.c`` is the C twin of all of them.
 This module is pure numpy: it knows nothing of python-control.
 """
 
@@ -41,21 +48,9 @@ from .kinematics import ArmKinematics
 from .kinetics import ExactKinetics
 from .modes import arm_modes
 from .params import ArmParameters
+from .validity import FAILURES, MAX_TIP_DEFLECTION_RATIO, ArmValidity, ModelValidityError
 
 __all__ = ["FlexibleArm", "ModelValidityError", "Energy", "FAILURES", "MAX_TIP_DEFLECTION_RATIO"]
-
-# Relative deflection |w_e| / l above which the first-order closed form is
-# no longer trusted. Chosen well below the ~0.3 where B was seen to lose
-# positive definiteness; see docs/model.rst ("Range of validity").
-MAX_TIP_DEFLECTION_RATIO = 0.2
-
-#: Why the model fails at a state, by the status code of ``fmu/arm_model.h`` (`FlexibleArm.failure`).
-FAILURES = {1: "tip deflection beyond the model's range", 2: "B(q) is not positive definite",
-            3: "non-finite state, input or result"}
-
-
-class ModelValidityError(ValueError):
-    """The state is outside the range in which the model is valid."""
 
 
 @dataclass(frozen=True)
@@ -71,7 +66,7 @@ class Energy:
         return self.kinetic + self.elastic
 
 
-class FlexibleArm(ArmKinematics):
+class FlexibleArm(ArmKinematics, ArmValidity):
     """Dynamics and kinematics of a planar arm of flexible links.
 
     Parameters
@@ -396,82 +391,6 @@ class FlexibleArm(ArmKinematics):
                 raise ValueError(f"FlexibleArm: non-finite state or input: q = {q}, dq = {dq}, u = {u}")
             raise ModelValidityError(self.failure_message(2, q))
         return x
-
-    # --------------------------------------------------------------- validity
-    def beyond_range(self, q: np.ndarray) -> bool | np.ndarray:
-        """Whether a tip deflection exceeds ``MAX_TIP_DEFLECTION_RATIO`` of its link length.
-
-        The one validity rule of the model (``fmu/arm_model.c`` is its C
-        twin): the assumed modes are small-slope Euler-Bernoulli beams.
-        A bool for one state, a boolean (nb,) mask for a batch (False for a
-        non-finite deflection: `failure` tells those apart).
-        """
-        return bool(np.any(np.abs(self.tip_deflections(q)) > self._w_max)) if np.ndim(q) == 1 else \
-            (np.abs(self.tip_deflections(q)) > self._w_max).any(axis=-1)
-
-    def failure(self, q: np.ndarray) -> np.ndarray:
-        """Per state of a batch (nb, n_q), why the model fails there: a `FAILURES` code, 0 if it does not.
-
-        1: a tip deflection beyond the model's range (`beyond_range`), 2:
-        ``B(q)`` not positive definite, 3: a non-finite state (the codes of
-        ``fmu/arm_model.h``).
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> from flexctl import FlexibleArm
-        >>> arm = FlexibleArm(); q = np.zeros((3, 6)); q[1, 2] = 1.0; q[2, 0] = np.nan
-        >>> arm.failure(q).tolist()
-        [0, 1, 3]
-        """
-        q = np.asarray(q, dtype=float)
-        w = self.tip_deflections(q)
-        code = np.zeros(q.shape[0], dtype=int)
-        code[~np.isfinite(w).all(axis=1) | ~np.isfinite(q).all(axis=1)] = 3
-        code[(code == 0) & self.beyond_range(q)] = 1
-        ok = np.flatnonzero(code == 0)
-        if ok.size:
-            B = self._mass(q[ok])
-            try:
-                np.linalg.cholesky(B)
-            except np.linalg.LinAlgError:       # find which (rare: only when one fails)
-                for i, Bi in zip(ok, B):
-                    try:
-                        np.linalg.cholesky(Bi)
-                    except np.linalg.LinAlgError:
-                        code[i] = 2
-        return code
-
-    def check_validity(self, q: np.ndarray) -> None:
-        """Raise `ModelValidityError` if the state ``q`` (n_q,) is outside the model's valid range.
-
-        The range accepted is ``|w_ie| <= MAX_TIP_DEFLECTION_RATIO * l_i`` for
-        every link (`beyond_range`).
-        """
-        if self.beyond_range(q):
-            raise ModelValidityError(self.failure_message(1, q))
-
-    def failure_message(self, code: int, q: np.ndarray) -> str:
-        """The `ModelValidityError` message of a `FAILURES` `code` at the state ``q`` (n_q,).
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> from flexctl import FlexibleArm
-        >>> FlexibleArm().failure_message(2, np.zeros(6)).split(":")[:2]
-        ['FlexibleArm', ' B(q) is not positive definite']
-        """
-        why = FAILURES.get(code, f"engine status {code}")
-        q = np.asarray(q, dtype=float)
-        if not np.all(np.isfinite(q)):
-            return f"FlexibleArm: {why}: state q = {q}"
-        w = self.tip_deflections(q)
-        parts = ", ".join(f"tip_deflection[{i}] = {w[i]:.4g} m ({abs(w[i]) / self._lengths[i]:.1%} of link {i})"
-                          for i in range(self.n_links))
-        model = "first-order" if self.model == "first_order" else "exact"
-        return (f"FlexibleArm: {why}: {parts}; the {model} model is valid "
-                f"for |w_e| <= {MAX_TIP_DEFLECTION_RATIO:.0%} of the link length. "
-                f"State q = {np.array2string(np.asarray(q), precision=4)}")
 
     # ---------------------------------------------------- joint reduction
     def reduced_inertia(self, q: np.ndarray, *, check: bool = True) -> np.ndarray:

@@ -13,6 +13,8 @@ Exact model: each frame turns by its predecessor's tip slope
 
 from __future__ import annotations
 
+import cmath
+
 import numpy as np
 
 __all__ = ["ArmKinematics"]
@@ -56,13 +58,18 @@ class ArmKinematics:
         return q[..., :self.n_links] + self.tip_deflections(q) / self._lengths
 
     def _complex_parts(self, q: np.ndarray) -> tuple:
+        """The first-order model's factors: Python complex numbers for one state, complex arrays for a batch."""
         p = self.params
-        we, wpe = self.tip_deflections(q), self.tip_slopes(q)
-        E1, E2 = np.exp(1j * q[..., 0]), np.exp(1j * q[..., 1])
-        a = p.l1 + 1j * we[..., 0]      # link-1 tip in link-1 frame
-        b = 1.0 + 1j * wpe[..., 0]      # linearized rotation E1 by link-1 tip slope
-        c = p.l2 + 1j * we[..., 1]      # link-2 tip in link-2 frame
-        return E1, E2, a, b, c
+        we, wpe = self.tip_deflections(q).T, self.tip_slopes(q).T
+        if q.ndim == 1:                 # one state (the plant block's hot path): scalar arithmetic
+            exp, th1, th2 = cmath.exp, float(q[0]), float(q[1])
+            we, wpe = we.tolist(), wpe.tolist()
+        else:
+            exp, th1, th2 = np.exp, q[:, 0], q[:, 1]
+        a = p.l1 + 1j * we[0]           # link-1 tip in link-1 frame
+        b = 1.0 + 1j * wpe[0]           # linearized rotation E1 by link-1 tip slope
+        c = p.l2 + 1j * we[1]           # link-2 tip in link-2 frame
+        return exp(1j * th1), exp(1j * th2), a, b, c
 
     def link_tips(self, q: np.ndarray, *, check: bool = True) -> np.ndarray:
         """Planar positions of the tips of every link [m], shape (n_links, 2) or (nb, n_links, 2).
