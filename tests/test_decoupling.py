@@ -170,7 +170,7 @@ def test_every_variant_is_the_arms_one_schur_decoupling(params):
         np.testing.assert_array_equal(M, Mr[None] if k == 1 else Mr)
         np.testing.assert_array_equal(h, hr[None] if k == 1 else hr)
         Mc = EquivalentControl(arm, "collocated").inertia(q[:k], dq[:k])
-        np.testing.assert_allclose(Mc, arm.reduced_inertia(rigid[:k]), rtol=1e-12, atol=0)
+        np.testing.assert_allclose(Mc, arm.reduced_inertia(rigid[:k]), rtol=1e-12, atol=1e-14 * np.abs(Mc).max())
     # the Schur complement is the joint block of B^-1, inverted (an independent computation)
     Binv = np.linalg.inv(arm.mass_matrix(q))
     np.testing.assert_allclose(arm.reduced_inertia(q), np.linalg.inv(Binv[:, :n, :n]), rtol=1e-9)

@@ -384,7 +384,7 @@ class FlexibleArm(ArmKinematics, ArmValidity):
     def _accel(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Forward dynamics of one state for the plant block's hot path (u = tau + d): `failure`'s rule."""
         if self.beyond_range(q):
-            self.check_validity(q)
+            raise ModelValidityError(self.failure_message(1, q))
         _, x, info = lapack.dposv(self._mass(q), self._forces(q, dq, u))
         if info != 0 or not math.isfinite(x.sum()):
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq)) and np.all(np.isfinite(u))):
