@@ -152,7 +152,7 @@ def law_spec(law: Any) -> LawSpec:
     if name not in KINDS:
         raise ValueError(f"the engine has no C twin of {name}; known: {sorted(KINDS)}")
     kind = KINDS[name]
-    p = law.model.arm.params
+    p = law.model.params
     n = p.n_links
     st = engine_law_type(n)()
     st.kind, st.decoupling = kind, _DECOUPLING[law.decoupling]

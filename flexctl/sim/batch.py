@@ -5,7 +5,7 @@ the arm's equations, the same RK4 and hold, the same Euler update of the
 controller states) for many runs at once on the compiled engine
 (`flexctl.engine`, the C twins of the laws and of the arm), with per-run
 disturbances, true plants, gains and initial states. ``backend="python"``
-runs the batched Python laws on `BatchedArm` instead, stepped by the one
+runs the batched Python laws on `FlexibleArm` instead, stepped by the one
 Python RK4 (`flexctl.sim.zoh.rk4`): the documented fallback without a C
 compiler. `tests/test_engine.py` holds the engine to the interconnect and
 to the fallback within 1e-12 rad. Re-exported by `flexctl.loops`.
@@ -20,7 +20,6 @@ import control as ct
 
 from .._deprecate import renamed_value
 from ..model.arm import FlexibleArm
-from ..laws.batched_arm import BatchedArm
 from ..blocks.controller import ControlLaw, Signals
 from ..model.params import ArmParameters
 from ..signals.reference import trajectory
@@ -53,10 +52,10 @@ def _law_gains(controller: ct.NonlinearIOSystem, params: dict[str, Any] | None) 
         raise ValueError(f"controller {controller.name!r} params: {exc}") from None
 
 
-def _rk4(arm: BatchedArm, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float, n: int
+def _rk4(arm: FlexibleArm, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float, n: int
          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """`n` RK4 steps (`flexctl.sim.zoh.rk4`) of a batch of arm states; also, per run, the first failure
-    (`BatchedArm.failure` code) and its state.
+    (`FlexibleArm.failure` code) and its state.
 
     Every stage is checked as `FlexibleArm` checks each evaluation of the
     right-hand side, and so is the end state, as ``fmu/arm_engine.c`` does.
@@ -135,7 +134,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     backend : {"c", "python"}
         ``"c"``: the compiled engine (`flexctl.engine`, needs a C compiler
         on first use). ``"python"``: the documented fallback, the controller's
-        batched Python law on `BatchedArm` (about 100x slower), the same
+        batched Python law on `FlexibleArm` (about 100x slower), the same
         name as the blocks' ``backend="python"``. ``"numpy"``, its old name,
         is accepted with a `DeprecationWarning` for one release.
     threads : int, optional
@@ -199,7 +198,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
     if controller.isdtime(strict=True) and not np.isclose(controller.dt, Ts):
         raise ValueError(f"T spacing {Ts!r} must equal the controller's dt {controller.dt!r}")
     nb, nt = D.shape[0], T.size
-    plants = [_true_arm(a, law0.model.arm) for a in _per_run("arm", arm, nb, (FlexibleArm, ArmParameters))]
+    plants = [_true_arm(a, law0.model) for a in _per_run("arm", arm, nb, (FlexibleArm, ArmParameters))]
     gains = [_law_gains(controller, p) for p in _per_run("params", params, nb, dict)]
     law = gains[0][0]
     for p in plants:
@@ -227,7 +226,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         raise ValueError(f"sensors: the sensor model is for two-joint arms, the controller has {nj} joints")
     noise = sensor_noise(sensors, nb, nt, nq - nj, noise_seed)
     if backend == "c":
-        _check_engine_supports([law.model.arm.params] + [p.params for p in plants])
+        _check_engine_supports([law.model.params] + [p.params for p in plants])
         return _batch_engine(law, [g for _, g in gains], T, D, plants, x0s, (theta0, thetaF, tf), ref, substeps,
                              threads, sampled=reference is not None, sensors=sensors, noise=noise)
     return _batch_python(law, [g for _, g in gains], T, D, plants, x0s, ref, substeps, sensors, noise)
@@ -299,8 +298,8 @@ def _true_arm(arm: Any, nominal: FlexibleArm) -> FlexibleArm:
 def _tips(plants: list[FlexibleArm], q: np.ndarray) -> np.ndarray:
     """Tip deflections (nb, nt, n) of each run's true plant."""
     if all(p is plants[0] for p in plants):
-        return q @ plants[0]._tip_phi.T
-    return np.stack([qb @ p._tip_phi.T for p, qb in zip(plants, q)])
+        return plants[0].tip_deflections(q)
+    return np.stack([p.tip_deflections(qb) for p, qb in zip(plants, q)])
 
 
 def _batch_engine(law: ControlLaw, gains: list[dict], T: np.ndarray, D: np.ndarray, plants: list[FlexibleArm],
@@ -358,7 +357,7 @@ def _python_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: F
                   noise: np.ndarray | None = None) -> dict[str, Any]:
     from ..native.engine import failure_message
 
-    plant = BatchedArm(arm)
+    plant = arm
     pos, vel, acc = ref
     nb, nt, nq, nd, nj = D.shape[0], T.size, plant.n_q, plant.n_delta, plant.n_links
     Ts = float(T[1] - T[0])
@@ -387,7 +386,7 @@ def _python_group(law: ControlLaw, g: dict, T: np.ndarray, D: np.ndarray, arm: F
                 tau, held[idx] = held[idx], tau
                 tau = np.where(computed_ok[:, None], tau, np.nan)
             for key, val in (("theta", qa[:, :nj]), ("dtheta", dqa[:, :nj]), ("delta", qa[:, nj:]),
-                             ("ddelta", dqa[:, nj:]), ("tip", qa @ plant.tip_phi.T), ("tau", tau),
+                             ("ddelta", dqa[:, nj:]), ("tip", plant.tip_deflections(qa)), ("tau", tau),
                              ("s", s)):
                 out[key][idx, k] = val
             qn, dqn, code, where = _rk4(plant, qa, dqa, tau + D[idx, :, k], h, substeps)

@@ -21,7 +21,7 @@ Three ways to run the same closed loop:
     controller states) for many runs at once on the compiled engine
     (`flexctl.engine`, the C twins of the laws and of the arm), with
     per-run disturbances, true plants, gains and initial states.
-    ``backend="python"`` runs the batched Python laws on `BatchedArm`
+    ``backend="python"`` runs the batched Python laws on `FlexibleArm`
     instead (the documented fallback without a C compiler).
     `tests/test_engine.py` holds the engine to the interconnect and to the
     fallback within 1e-12 rad.
@@ -142,7 +142,7 @@ def closed_loop(controller: ct.NonlinearIOSystem, plant: ct.NonlinearIOSystem | 
     """
     if plant is None:
         law = getattr(controller, "law", None)
-        plant = arm_plant(law.model.arm.params if law is not None else None)
+        plant = arm_plant(law.model.params if law is not None else None)
     reference = reference_block() if reference is None else reference
     if sensors is not None and not (isinstance(sensors, SensorModel) and controller.isdtime(strict=True)):
         raise ValueError("sensors must be a SensorModel, with a sampled-data controller (dt > 0); got "
