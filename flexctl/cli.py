@@ -120,9 +120,9 @@ def _key_list(text: str, known: Sequence[str], also: str = "") -> list[str]:
 
 
 def _controllers(text: str) -> list[str]:
-    from .studies.runner import CONTROLLERS
+    from .laws.registry import controller_keys
 
-    return _key_list(text, list(CONTROLLERS))
+    return _key_list(text, controller_keys())
 
 
 # ------------------------------------------------------------- path checkers
@@ -550,16 +550,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .studies.tune import ROBUST_SPACES, SPACES, tune, write_gain_sets
+    from .laws.registry import controller_keys
+    from .studies.tune import tune, write_gain_sets
 
-    spaces = SPACES if args.objective == "sigma" else ROBUST_SPACES
-    if args.controller != "all" and args.controller not in spaces:
-        raise UserError(f"--controller {args.controller} can only be tuned with --objective robust "
-                        f"(the sigma objective knows {', '.join(SPACES)})")
     if args.objective == "robust" and args.t_end <= 6.0:
         raise UserError(f"--t-end must be > 6 s with --objective robust (precision is taken over t >= 6 s), "
                         f"got {args.t_end:g}")
-    names = list(spaces) if args.controller == "all" else [args.controller]
+    names = list(controller_keys()) if args.controller == "all" else [args.controller]
     out = _out_dir(args.out, "--out")
     target = _out_file(args.write_gain_sets, "--write-gain-sets", (".json",)) if args.write_gain_sets else None
     command = "flexctl " + " ".join(sys.argv[1:]) if sys.argv and sys.argv[0].endswith(("flexctl", "__main__.py")) else None
@@ -612,6 +609,7 @@ def build_parser() -> argparse.ArgumentParser:
     ('nfsmc', 6.0, 10.0)
     """
     from .bench import available_suites
+    from .laws.registry import controller_keys
 
     def parser(sub, name: str, help: str, description: str | None = None) -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help, description=description or help[0].upper() + help[1:] + ".",
@@ -637,7 +635,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = parser(sub, "simulate", "one closed-loop run: trajectory CSV, metrics JSON, PNG",
                "One run of the paper's experiment; writes <ctrl>_sigma<S>_seed<N>.csv (trajectory), "
                ".json (metrics, see flexctl.metrics) and .png (plot) into --out.")
-    p.add_argument("--controller", choices=("sta", "nfsmc", "smc"), required=True, help="the controller")
+    p.add_argument("--controller", choices=controller_keys(), required=True, help="the controller")
     p.add_argument("--sigma", type=_type(">= 0"), default=0.0,
                    help="disturbance level on the paper's axis (see --scaling)")
     p.add_argument("--seed", type=_type(">= 0", integer=True), default=0, help="disturbance seed")
@@ -693,7 +691,7 @@ def build_parser() -> argparse.ArgumentParser:
                "to --out/runs.jsonl (a rerun resumes); summary.md, summary.csv and robustness.png are "
                "written at the end.")
     p.add_argument("--controllers", type=_controllers, default=["sta", "nfsmc"],
-                   help="comma-separated, from sta, nfsmc, smc")
+                   help=f"comma-separated, from {', '.join(controller_keys())}")
     p.add_argument("--sigma", type=_type(">= 0", many=True, unique=True), default=[0.0, 6.0, 20.0, 120.0, 180.0],
                    help="comma-separated disturbance levels (see --scaling)")
     p.add_argument("--seeds", type=_seeds, default=list(range(10)),
@@ -713,6 +711,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
 
+    from .studies.robustness.runs import CONTROLLERS as atlas_keys
+
     p = parser(sub, "atlas", "robustness atlas: controllers x plants of the uncertainty box x sigma x seeds",
                "Every controller (joint laws, shaped STA, composite SMC) on true plants of the uncertainty box "
                "(flexctl.robustness.DEFAULT_BOX: payload x [0.5, 1.5], EI of each link x [0.8, 1.2], hubs x "
@@ -721,7 +721,7 @@ def build_parser() -> argparse.ArgumentParser:
                "vibration, peak torque. Runs are appended to --out/runs.jsonl (a rerun resumes); atlas.csv, "
                "summary.md and heat maps (payload x EI) are written at the end.")
     p.add_argument("--controller", type=_atlas_controllers, default=None,
-                   help="comma-separated from sta, nfsmc, smc, pd, composite, sta+zvd, sta+ei, or all (every "
+                   help=f"comma-separated from {', '.join(atlas_keys)}, or all (every "
                    "one that has the gain set; the others are named on standard error) (default: all; with "
                    "--quick: sta,pd,sta+zvd)")
     p.add_argument("--gain-set", default="tuned",
@@ -762,8 +762,8 @@ def build_parser() -> argparse.ArgumentParser:
                "which half the seeds diverge, subject to sigma = 0 precision <= 1e-3 rad and no torque-limit "
                "sample on the nominal move, inside sampled-data gain bounds. Seeded Sobol search; "
                "resumable through --out/tune_<controller>.jsonl.")
-    p.add_argument("--controller", choices=("sta", "nfsmc", "smc", "pd", "composite", "all"), default="all",
-                   help="what to tune (composite: --objective robust only)")
+    p.add_argument("--controller", choices=(*controller_keys(), "all"), default="all",
+                   help="what to tune (all: every registered controller)")
     p.add_argument("--objective", choices=("sigma", "robust"), default="sigma",
                    help="sigma: breaking sigma on the nominal plant; robust: breaking sigma at the worst plant "
                         "of the uncertainty box, constrained on every sampled plant (flexctl.tune_robust)")

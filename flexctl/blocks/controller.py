@@ -180,6 +180,8 @@ class ControlLaw:
     """
 
     gain_names: tuple[str, ...] = ()
+    #: The value of each gain a law is not given (`validate` fills them in).
+    default_gains: dict[str, Any] = {}
     #: Per-joint state vectors of the law, in order.
     state_vectors: tuple[str, ...] = ()
     #: The law's state names (set from `make_state_names` for the nominal arm's joints).

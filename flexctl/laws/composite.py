@@ -173,14 +173,20 @@ class CompositeLaw(ControlLaw):
     """
 
     state_vectors = ("z", "thf")
+    #: Defaults of the gains other than the fast gain G0..G{n_delta-1} (which `fast_gain` derives).
+    default_gains = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0, "K": 0.0}
+
+    @staticmethod
+    def layout(n_delta: int) -> tuple[str, ...]:
+        """The gain names for `n_delta` modal coordinates: the STA's, the columns ``G0 ..``, then ``K``."""
+        return ("lam", "k1", "k2", "phi", "kappa") + tuple(f"G{j}" for j in range(n_delta)) + ("K",)
 
     def __init__(self, nominal: ArmParameters | Any = None, decoupling: str = "reduced", tau_max: Any = None,
                  **gains: Any) -> None:
         if nominal is not None and not isinstance(nominal, (ArmParameters, FlexibleArm)):
             raise ValueError(f"nominal must be ArmParameters, FlexibleArm or None, got {type(nominal).__name__}")
         n_delta = (ArmParameters() if nominal is None else nominal).n_delta
-        self.gain_names = (("lam", "k1", "k2", "phi", "kappa") + tuple(f"G{j}" for j in range(n_delta))
-                           + ("K",))
+        self.gain_names = self.layout(n_delta)
         self._n_delta = n_delta
         self._nominal = nominal
         super().__init__(nominal, decoupling, tau_max, **gains)
@@ -189,7 +195,7 @@ class CompositeLaw(ControlLaw):
         self._quad = np.ascontiguousarray(arm.G) if arm.model == "first_order" else None
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
-        g = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0, "K": 0.0, **gains}
+        g = {**self.default_gains, **gains}
         missing = [f"G{j}" for j in range(self._n_delta) if f"G{j}" not in g]
         if len(missing) == self._n_delta:           # none given: the model-derived default
             G = fast_gain(self._nominal)["G"]

@@ -8,7 +8,8 @@ Four sets per controller (``"sta"``, ``"nfsmc"``, ``"smc"``, ``"pd"``, ``"compos
     asking for its gains raises a ValueError that explains why.
 ``untuned``
     The gains the project used before the tuning protocol existed, set once by
-    hand (``lam = 5``, Levant's rule with ``L = 100``, ``K = 10``, ``gamma = 50``).
+    hand (``lam = 5``, Levant's rule with ``L = 100``, ``K = 10``, ``gamma = 50``):
+    the defaults of `flexctl.laws.registry` (the file holds their provenance only).
 ``tuned``
     The result of `flexctl.tune` under its documented objective; the
     provenance records the command, the objective, the search, the number of
@@ -30,13 +31,15 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from .registry import REGISTRY, entry, make_block
+
 __all__ = ["GAIN_SETS_FILE", "SET_NAMES", "CONTROLLER_NAMES", "load_gain_sets", "gains", "provenance",
            "controller"]
 
 GAIN_SETS_FILE = Path(__file__).with_name("gain_sets.json")
 SET_NAMES = ("paper", "untuned", "tuned", "robust")
-#: Controller keys -> the names used in tables and figures.
-CONTROLLER_NAMES = {"sta": "STA", "nfsmc": "NF-SMC", "smc": "SMC", "pd": "CT-PD", "composite": "composite SMC"}
+#: Controller keys -> the names used in tables and figures (a view of `flexctl.laws.registry`).
+CONTROLLER_NAMES = {k: e.label for k, e in REGISTRY.items()}
 
 
 @lru_cache(maxsize=4)
@@ -44,16 +47,31 @@ def _read(path: str) -> dict[str, Any]:
     return json.loads(Path(path).read_text())
 
 
-def load_gain_sets(path: str | Path | None = None) -> dict[str, Any]:
+@lru_cache(maxsize=4)
+def _filled(path: str) -> dict[str, Any]:
+    sets = json.loads(json.dumps(_read(path)))
+    for key, per in sets.items():
+        if key in REGISTRY and "untuned" in per and per["untuned"].get("gains") is None:
+            per["untuned"] = {"gains": dict(entry(key).defaults), **per["untuned"]}
+    return sets
+
+
+def load_gain_sets(path: str | Path | None = None, stored: bool = False) -> dict[str, Any]:
     """All gain sets: ``{controller: {set name: {"gains": ..., "provenance": ...}}}``.
+
+    The ``untuned`` gains are the registry's defaults (`flexctl.laws.registry`);
+    ``stored=True`` returns the file as stored (the untuned sets without their gains).
 
     Examples
     --------
     >>> from flexctl.gain_sets import load_gain_sets
     >>> sorted(load_gain_sets())
     ['composite', 'nfsmc', 'pd', 'smc', 'sta']
+    >>> load_gain_sets()["pd"]["untuned"]["gains"], "gains" in load_gain_sets(stored=True)["pd"]["untuned"]
+    ({'lam': 5.0, 'K': 10.0}, False)
     """
-    return _read(str(GAIN_SETS_FILE if path is None else path))
+    name = str(GAIN_SETS_FILE if path is None else path)
+    return _read(name) if stored else _filled(name)
 
 
 def _entry(controller: str, name: str) -> dict[str, Any]:
@@ -114,7 +132,5 @@ def controller(controller: str, name: str = "tuned", **options: Any):
     >>> c.name, c.dt
     ('smc', 0.001)
     """
-    from ..studies.tune import _FACTORIES
-
     g = gains(controller, name)
-    return _FACTORIES[controller](**{"dt": 1e-3, **g, **options})
+    return make_block(controller, **{**g, **options})

@@ -45,6 +45,8 @@ class NFSMCLaw(ControlLaw):
     """Batched NF-SMC law. Gains: lam, K, gamma, nu, spread, kf, phi_f, kappa. States T[0..n 3^n - 1]."""
 
     gain_names = ("lam", "K", "gamma", "nu", "spread", "kf", "phi_f", "kappa")
+    default_gains = {"lam": 5.0, "K": 10.0, "gamma": 50.0, "nu": 0.0, "spread": 0.5, "kf": 2.0,
+                     "phi_f": 0.05, "kappa": 0.0}
 
     def __init__(self, nominal: Any = None, decoupling: str = "reduced", inputs: str = "s",
                  singletons: Any = DEFAULT_SINGLETONS, **gains: Any) -> None:
@@ -63,8 +65,7 @@ class NFSMCLaw(ControlLaw):
         return tuple(f"T[{i}]" for i in range(n_links * n_rules(n_links)))
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
-        g = {"lam": 5.0, "K": 10.0, "gamma": 50.0, "nu": 0.0, "spread": 0.5, "kf": 2.0,
-             "phi_f": 0.05, "kappa": 0.0, **gains}
+        g = {**self.default_gains, **gains}
         out = {k: check_gain(k, g[k], positive=k in ("lam", "spread", "phi_f"), n=self.n_links)
                for k in self.gain_names if k != "gamma"}
         gamma = np.asarray(g["gamma"], dtype=float)

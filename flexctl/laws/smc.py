@@ -29,9 +29,10 @@ class SMCLaw(ControlLaw):
     """Batched classic SMC law. Gains: lam [1/s], K [1/s], kc [rad/s^2], phi [rad/s], kappa [-]."""
 
     gain_names = ("lam", "K", "kc", "phi", "kappa")
+    default_gains = {"lam": 5.0, "K": 0.0, "kc": 5.0, "phi": 0.0, "kappa": 0.0}
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
-        g = {"lam": 5.0, "K": 0.0, "kc": 5.0, "phi": 0.0, "kappa": 0.0, **gains}
+        g = {**self.default_gains, **gains}
         n = self.n_links
         return {"lam": check_gain("lam", g["lam"], positive=True, n=n), "K": check_gain("K", g["K"], n=n),
                 "kc": check_gain("kc", g["kc"], n=n), "phi": check_gain("phi", g["phi"], n=n),

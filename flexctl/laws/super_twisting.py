@@ -42,10 +42,11 @@ class STALaw(ControlLaw):
     """Simplified STA (eqs. 14-15). Gains: lam, k1, k2, phi, kappa. States z[0..n-1]."""
 
     gain_names = ("lam", "k1", "k2", "phi", "kappa")
+    default_gains = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0}
     state_vectors = ("z",)
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
-        g = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0, **gains}
+        g = {**self.default_gains, **gains}
         return {k: check_gain(k, g[k], positive=(k == "lam"), n=self.n_links) for k in self.gain_names}
 
     def hard_switch(self, g: dict[str, Any]) -> bool:
@@ -60,11 +61,12 @@ class SaturatedSTALaw(ControlLaw):
     """Saturated STA (eqs. 7-11). Gains: lam, W, lam_u, rho, s0, v_max, phi, kappa. States u1[0..n-1]."""
 
     gain_names = ("lam", "W", "lam_u", "rho", "s0", "v_max", "phi", "kappa")
+    default_gains = {"lam": 5.0, "W": 1.1, "lam_u": 1.5, "rho": 0.5, "s0": 1.0, "v_max": 100.0,
+                     "phi": 0.0, "kappa": 0.0}
     state_vectors = ("u1",)
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:
-        g = {"lam": 5.0, "W": 1.1, "lam_u": 1.5, "rho": 0.5, "s0": 1.0, "v_max": 100.0,
-             "phi": 0.0, "kappa": 0.0, **gains}
+        g = {**self.default_gains, **gains}
         out = {k: check_gain(k, g[k], positive=k in ("lam", "s0", "v_max"), n=self.n_links)
                for k in self.gain_names}
         if np.any(out["rho"] > 1) or np.any(out["rho"] <= 0):

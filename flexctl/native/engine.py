@@ -49,6 +49,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..laws.registry import kinds, law_code
 from ..model.arm import FlexibleArm, ModelValidityError
 from ..model.params import ArmParameters
 
@@ -56,8 +57,8 @@ __all__ = ["EngineUnavailable", "EngineRun", "engine_library", "model_library", 
            "pack_params", "LawSpec", "law_spec", "pack_gains", "run", "reference", "reference_vector",
            "default_threads", "CPlant", "CController", "failure_message", "KINDS", "supports"]
 
-#: Law class name -> C kind (CtrlKind in fmu/arm_control.h).
-KINDS = {"SMCLaw": 0, "STALaw": 1, "SaturatedSTALaw": 2, "NFSMCLaw": 3, "CompositeLaw": 4}
+#: Law class name -> C kind (CtrlKind in fmu/arm_control.h), a view of `flexctl.laws.registry.LAWS`.
+KINDS = kinds()
 _DECOUPLING = {"reduced": 0, "rigid": 1, "collocated": 2}
 _INPUTS = {"s": 0, "e": 1, "de": 2}
 _SOURCES = ("arm_model.h", "arm_model.c", "arm_control.h", "arm_control.c", "arm_engine.h", "arm_engine.c")
@@ -347,10 +348,7 @@ def law_spec(law: Any) -> LawSpec:
     >>> s.kind, s.n_gains, s.n_states, s.n_joints
     (1, 10, 2, 2)
     """
-    name = type(law).__name__
-    if name not in KINDS:
-        raise ValueError(f"the engine has no C twin of {name}; known: {sorted(KINDS)}")
-    kind = KINDS[name]
+    kind = law_code(law).kind
     p = law.model.arm.params
     n = p.n_links
     st = _engine_law_type(n)()

@@ -32,6 +32,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..blocks.controller import DEFAULT_TAU_MAX
+from ..laws.registry import entry
 from .stats import BreakingSigma, bisect_first, breaking_sigma, sigma_axis, wilson_interval
 
 __all__ = ["SigmaRunner", "bracket", "breaking", "CONFIGS", "VARIANTS", "COMPARISON_AXIS", "TABLE1_SIGMAS", "Variant", "variants", "BreakRow",
@@ -57,15 +58,14 @@ class Variant:
     def block(self, config: str):
         """The sampled-data block of this variant in `config` (nominal model: the paper's arm, `flexctl.paper.PAPER_ARM`)."""
         from ..laws.gain_sets import gains
-        from .tune import _FACTORIES
 
         set_name = "untuned" if config == "untuned" else "tuned"
         g = self.derive(gains("nfsmc", set_name)) if self.derive else gains(self.controller, set_name)
         tau_max = DEFAULT_TAU_MAX if config == "tuned+limit" else None
         from .paper import PAPER_ARM
 
-        return _FACTORIES[self.controller](dt=1e-3, tau_max=tau_max, nominal=PAPER_ARM,
-                                           **{**g, **dict(self.options)})
+        return entry(self.controller).factory(dt=1e-3, tau_max=tau_max, nominal=PAPER_ARM,
+                                              **{**g, **dict(self.options)})
 
 
 BL_SMC = "BL-SMC (NF-SMC's lam, K, kf, phi_f)"

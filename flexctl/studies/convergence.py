@@ -24,13 +24,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..laws.registry import REGISTRY, make_block
 from ..model.params import MAX_MODES, MODELS, ArmParameters
 
 __all__ = ["ConvergenceCase", "ConvergenceResult", "mode_convergence", "CONVERGENCE_CONTROLLERS"]
 
-#: Controllers of the study: key -> label (factories from `flexctl.gain_sets`, the composite SMC's own).
-CONVERGENCE_CONTROLLERS = {"sta": "STA", "nfsmc": "NF-SMC", "smc": "SMC", "pd": "CT-PD",
-                           "composite": "composite SMC"}
+#: Controllers of the study: key -> label, every controller of `flexctl.laws.registry` (untuned gains).
+CONVERGENCE_CONTROLLERS = {k: e.label for k, e in REGISTRY.items()}
 _TS = 1e-3
 
 
@@ -132,13 +132,7 @@ def _fmt(x: float) -> str:
 
 
 def _controller(key: str, p: ArmParameters, dt: float = _TS) -> Any:
-    if key == "composite":
-        from ..controllers import composite_smc
-
-        return composite_smc(nominal=p, dt=dt)
-    from ..laws.gain_sets import controller
-
-    return controller(key, "untuned", nominal=p, dt=dt)
+    return make_block(key, p, dt=dt)
 
 
 def _run(key: str, p: ArmParameters, horizon: float, dt: float, backend: str) -> tuple[np.ndarray, Any]:

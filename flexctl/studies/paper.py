@@ -31,7 +31,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..controllers import nf_smc, smc, super_twisting
+from ..laws.registry import entry, key_of
 from ..sim.loops import simulate_batch
 from ..sim.metrics import Metrics, Trajectory, compute_metrics, reference_rise_time
 from ..model.params import ArmParameters
@@ -52,9 +52,11 @@ PAPER_TABLE1 = {
     ("NF-SMC", 120): ("0.5", "0.1", "Good"), ("NF-SMC", 180): ("0.6", "0.2", "Good"),
 }
 
-STA_GAINS = {"lam": 5.0, "k1": 15.0, "k2": 110.0}           # Levant's rule with L = 100 rad/s^3
-NF_GAINS = {"lam": 5.0, "K": 10.0, "gamma": 50.0, "spread": 0.5, "kf": 2.0, "phi_f": 0.05}
-SMC_GAINS = {"lam": 5.0, "kc": 5.0}
+#: The paper experiment's gains: the registry's defaults (`flexctl.laws.registry`, the untuned set;
+#: STA: Levant's rule with L = 100 rad/s^3).
+STA_GAINS = dict(entry("sta").defaults)
+NF_GAINS = dict(entry("nfsmc").defaults)
+SMC_GAINS = dict(entry("smc").defaults)
 
 
 #: The reproduction's arm: the paper's two links with De Luca & Siciliano's first-order kinetic
@@ -81,7 +83,8 @@ class PaperSetup:
     seeds : int
         Seeds per sigma (0 .. seeds-1).
     gains : dict
-        Controller name -> gains ("STA", "NF-SMC", "SMC").
+        Controller name -> gains ("STA", "NF-SMC", "SMC"); another registered controller
+        (`flexctl.laws.registry` label) runs with its registry defaults.
     tau_max : float or (2,) or None
         Torque limit of every controller [N m]; None (default): no limit, as in the paper.
     arm : ArmParameters
@@ -127,9 +130,11 @@ class PaperSetup:
 
 
 def make_controller(name: str, setup: PaperSetup, **overrides: Any):
-    """The sampled-data controller block ``"STA"``, ``"NF-SMC"`` or ``"SMC"`` of `setup`.
+    """The sampled-data controller block of `setup` by its label (``"STA"``, ``"NF-SMC"``, ``"SMC"``, ...).
 
-    Its nominal model is ``setup.arm`` unless `overrides` give ``nominal``.
+    `name` is a label of `flexctl.laws.registry`; its gains are ``setup.gains[name]``,
+    else the registry's defaults. Its nominal model is ``setup.arm`` unless `overrides`
+    give ``nominal``.
 
     Examples
     --------
@@ -137,12 +142,12 @@ def make_controller(name: str, setup: PaperSetup, **overrides: Any):
     >>> c = make_controller("NF-SMC", PaperSetup(), kappa=2.0)
     >>> c.dt, c.params["nfsmc_kappa"].tolist(), c.law.model.arm.model
     (0.001, [2.0, 2.0], 'first_order')
+    >>> make_controller("CT-PD", PaperSetup()).params["ctpd_K"].tolist()
+    [10.0, 10.0]
     """
-    factory = {"STA": super_twisting, "NF-SMC": nf_smc, "SMC": smc}
-    if name not in factory:
-        raise ValueError(f"controller must be one of {sorted(factory)}, got {name!r}")
-    kw = {"tau_max": setup.tau_max, "nominal": setup.arm, **setup.gains.get(name, {}), **overrides}
-    return factory[name](dt=setup.Ts, **kw)
+    e = entry(key_of(name))
+    kw = {"tau_max": setup.tau_max, "nominal": setup.arm, **setup.gains.get(name, e.defaults), **overrides}
+    return e.factory(dt=setup.Ts, **kw)
 
 
 def _disturbances(setup: PaperSetup, sigmas: Sequence[float], seeds: int, scaling: str) -> np.ndarray:

@@ -19,14 +19,15 @@ from typing import Any
 
 import numpy as np
 
+from ..laws.registry import REGISTRY, entry
 from ..model.params import ArmParameters
 
 __all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "arm_option", "run_point", "run_points",
            "simulate_case",
            "demo", "DEMO_STAGES", "DEMO_STAGE_SECONDS", "demo_weights", "write_timings"]
 
-#: Command-line names of the controllers -> names used by `flexctl.paper`.
-CONTROLLERS = {"sta": "STA", "nfsmc": "NF-SMC", "smc": "SMC"}
+#: Command-line names of the controllers -> names used by `flexctl.paper` (a view of `flexctl.laws.registry`).
+CONTROLLERS = {k: e.label for k, e in REGISTRY.items()}
 
 #: Shortest run [s]: the move lasts t_f = 3 s and precision is measured over t >= t_f + 1 s.
 MIN_T_END = 4.0
@@ -37,9 +38,7 @@ _SCALINGS = ("acceleration", "torque")
 
 
 def _controller_name(name: str) -> str:
-    if name not in CONTROLLERS:
-        raise ValueError(f"controller must be one of {sorted(CONTROLLERS)}, got {name!r}")
-    return CONTROLLERS[name]
+    return entry(name).label
 
 
 def _real(x: Any) -> bool:
@@ -65,7 +64,7 @@ def check_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: float 
     >>> check_case("pid", names={"controller": "--controller"})
     Traceback (most recent call last):
     ...
-    ValueError: --controller must be one of sta, nfsmc, smc, got 'pid'
+    ValueError: --controller must be one of sta, nfsmc, smc, pd, composite, got 'pid'
     """
     n = {k: k for k in ("controller", "sigma", "seed", "t_end", "scaling", "mp", "ei_scale")}
     n.update(names or {})
@@ -186,7 +185,7 @@ def _run(controller: str, sigma: float, seed: int, t_end: float, scaling: str,
 def run_point(point: dict[str, Any]) -> dict[str, Any]:
     """Sweep runner: metrics of one grid point (see `flexctl.sweep.sweep`).
 
-    `point` has ``controller`` (``"sta"``, ``"nfsmc"``, ``"smc"``), ``sigma``,
+    `point` has ``controller`` (a key of `flexctl.laws.registry`), ``sigma``,
     ``seed``, ``mp``, ``ei_scale``, ``t_end`` and ``options`` (``scaling``).
     The result holds ``status`` and the flat metrics of
     `flexctl.metrics.Metrics.as_dict`, plus the worst-joint values
@@ -211,8 +210,8 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
 
     Parameters
     ----------
-    controller : {"sta", "nfsmc", "smc"}
-        The controller (gains of `flexctl.paper.PaperSetup`).
+    controller : str
+        A key of `flexctl.laws.registry` (gains of `flexctl.paper.PaperSetup`, else the registry's).
     sigma : float
         Disturbance level, >= 0 (see `scaling`).
     seed : int
@@ -259,7 +258,8 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     stem = f"{controller}_sigma{sigma:g}_seed{seed}"
     paths = [outdir / f"{stem}{ext}" for ext in (".csv", ".json", ".npz", ".png")]
     csv_path, json_path, npz_path, png_path = paths
-    meta = {"controller": CONTROLLERS[controller], "gains": setup.gains[CONTROLLERS[controller]],
+    meta = {"controller": CONTROLLERS[controller],
+            "gains": setup.gains.get(CONTROLLERS[controller], dict(entry(controller).defaults)),
             "sigma": sigma, "seed": seed, "scaling": scaling, "t_end": t_end,
             "mp": mp, "ei_scale": ei_scale, "theta0": setup.theta0, "thetaF": setup.thetaF, "tf": setup.tf,
             **({} if arm is None else {"arm": arm.to_dict()})}

@@ -37,13 +37,13 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-from ..controllers import composite_smc, computed_torque, nf_smc, smc, super_twisting
 from ..blocks.controller import DEFAULT_TAU_MAX
 from ..laws.gains import levant_gains
+from ..laws.registry import controller_keys, entry
 from .stats import bisect_first, sigma_axis
 
 __all__ = ["SPACES", "UNTUNED", "ROBUST_SPACES", "ROBUST_UNTUNED", "ROBUST_OPTIONS", "OBJECTIVES", "Candidate",
@@ -55,38 +55,43 @@ PRECISION_LIMIT = 1e-3
 #: The sigma axis of the objective [rad/s^2] (ratio 1.5).
 TUNE_AXIS = sigma_axis(1.0, 1e4)
 
-#: Gain boxes (low, high) searched in log space; per-joint equal gains. STA is parametrized by L
-#: (k1 = 1.5 sqrt(L), k2 = 1.1 L, Levant's rule).
+#: Gain boxes (low, high) searched in log space, one per registered controller
+#: (`flexctl.laws.registry`); per-joint equal gains. The STA and the composite SMC's slow STA are
+#: parametrized by L (k1 = 1.5 sqrt(L), k2 = 1.1 L, Levant's rule); the composite SMC also by its
+#: linear reaching gain K (the sampled-data bound K Ts <= 0.5) and the fast loop's target damping
+#: zeta_f of `flexctl.controllers.fast_gain`.
 SPACES: dict[str, dict[str, tuple[float, float]]] = {
     "sta": {"lam": (1.0, 100.0), "L": (10.0, 1e4), "phi": (1e-3, 0.2)},
     "nfsmc": {"lam": (1.0, 100.0), "K": (1.0, 500.0), "gamma": (1.0, 5000.0), "kf": (0.1, 100.0),
               "phi_f": (5e-3, 1.0)},
     "smc": {"lam": (1.0, 100.0), "K": (1.0, 500.0), "kc": (0.1, 100.0), "phi": (5e-3, 1.0)},
     "pd": {"lam": (1.0, 100.0), "K": (1.0, 500.0)},
+    "composite": {"lam": (1.0, 100.0), "K": (1.0, 500.0), "L": (1.0, 1e4), "zeta_f": (0.3, 1.0)},
 }
-#: Today's gains ("untuned": set once, see docs/controllers.md), in the coordinates of `SPACES`.
-UNTUNED: dict[str, dict[str, float]] = {
-    "sta": {"lam": 5.0, "L": 100.0, "phi": 0.0},
-    "nfsmc": {"lam": 5.0, "K": 10.0, "gamma": 50.0, "kf": 2.0, "phi_f": 0.05},
-    "smc": {"lam": 5.0, "K": 0.0, "kc": 5.0, "phi": 0.0},
-    "pd": {"lam": 5.0, "K": 10.0},
-}
-_FACTORIES: dict[str, Callable[..., Any]] = {"sta": super_twisting, "nfsmc": nf_smc, "smc": smc,
-                                             "pd": computed_torque, "composite": composite_smc}
+
+
+def _search_point(key: str) -> dict[str, float]:
+    """The registry's default gains of `key` in the coordinates of its space (``L = (k1 / 1.5)^2``);
+    a coordinate the defaults do not set takes the law's own default."""
+    if key not in SPACES:
+        raise ValueError(f"flexctl.tune: controller {key!r} of the registry has no gain box in SPACES")
+    g = {**entry(key).law.default_gains, **entry(key).defaults}
+    if "L" in SPACES[key]:
+        g["L"] = (g["k1"] / 1.5) ** 2
+    return {k: float(g[k]) for k in SPACES[key]}
+
+
+#: The untuned gains (`flexctl.laws.registry` defaults, see docs/controllers.md) in the coordinates of
+#: `SPACES`: the first candidate of every search.
+UNTUNED: dict[str, dict[str, float]] = {k: _search_point(k) for k in controller_keys()}
 
 #: The objectives: ``"sigma"`` (breaking sigma on the nominal plant, the module docstring) and
 #: ``"robust"`` (breaking sigma at the worst plant of an uncertainty box, `flexctl.tune_robust`).
 OBJECTIVES = ("sigma", "robust")
-#: Gain boxes of the robust objective: those of `SPACES`, plus the composite SMC: its slow STA by
-#: Levant's rule on L, its linear reaching gain K (the sampled-data bound K Ts <= 0.5 of `SPACES`) and
-#: the fast loop's target damping zeta_f of `flexctl.controllers.fast_gain`.
-ROBUST_SPACES: dict[str, dict[str, tuple[float, float]]] = {
-    **SPACES,
-    "composite": {"lam": (1.0, 100.0), "K": (1.0, 500.0), "L": (1.0, 1e4), "zeta_f": (0.3, 1.0)},
-}
-#: The first candidate of the robust search: the untuned gains (composite: its factory defaults).
-ROBUST_UNTUNED: dict[str, dict[str, float]] = {
-    **UNTUNED, "composite": {"lam": 5.0, "K": 0.0, "L": 100.0, "zeta_f": 2 ** -0.5}}
+#: Gain boxes of the robust objective: those of `SPACES`.
+ROBUST_SPACES: dict[str, dict[str, tuple[float, float]]] = SPACES
+#: The first candidate of the robust search: the untuned gains.
+ROBUST_UNTUNED: dict[str, dict[str, float]] = UNTUNED
 #: Fixed factory options of the robust objective, per controller. The composite damps the two lowest
 #: locked-joint modes only (the margin map of docs/controllers.md: damping the 2.67 Hz mode through the
 #: joints is fragile) and its slow STA has the boundary layer phi = 0.01 rad/s (smooth at the end point).
@@ -97,7 +102,7 @@ ROBUST_OPTIONS: dict[str, dict[str, Any]] = {"sta": {}, "nfsmc": {}, "smc": {}, 
 def _block_gains(controller: str, g: dict[str, float]) -> dict[str, Any]:
     """Factory keywords of search coordinates `g`."""
     g = dict(g)
-    if controller in ("sta", "composite") and "L" in g:
+    if "L" in g:                # Levant's rule (the STA and the composite SMC's slow STA)
         k1, k2 = levant_gains(g.pop("L"))
         g.update(k1=float(k1[0]), k2=float(k2[0]))
     return g
@@ -117,12 +122,11 @@ def make_tuned_controller(controller: str, gains: dict[str, float], Ts: float = 
     >>> c.params["sta_k1"].tolist(), c.dt
     ([30.0, 30.0], 0.001)
     """
-    if controller not in _FACTORIES:
-        raise ValueError(f"controller must be one of {sorted(_FACTORIES)}, got {controller!r}")
+    factory = entry(controller).factory
     from .paper import PAPER_ARM
 
     options = {"nominal": PAPER_ARM, **options}
-    return _FACTORIES[controller](dt=Ts, tau_max=tau_max, **options, **_block_gains(controller, gains))
+    return factory(dt=Ts, tau_max=tau_max, **options, **_block_gains(controller, gains))
 
 
 @dataclass(frozen=True)
@@ -315,9 +319,9 @@ def tune(controller: str, candidates: int = 64, refine: int = 32, seeds: int | N
 
     Parameters
     ----------
-    controller : {"sta", "nfsmc", "smc", "pd", "composite"}
-        What to tune (`SPACES` holds the searched gains; `ROBUST_SPACES` for
-        the robust objective, which alone knows ``"composite"``).
+    controller : str
+        What to tune: a key of `flexctl.laws.registry` (``"sta"``, ``"nfsmc"``,
+        ``"smc"``, ``"pd"``, ``"composite"``); `SPACES` holds the searched gains.
     candidates, refine : int
         Sobol points of the first stage (the untuned gains are added) and of the refinement.
     seeds : int, optional
@@ -440,7 +444,7 @@ def write_gain_sets(results: Sequence[TuneResult], path: str | os.PathLike) -> P
     """
     from ..laws.gain_sets import load_gain_sets
 
-    sets = json.loads(json.dumps(load_gain_sets()))
+    sets = json.loads(json.dumps(load_gain_sets(stored=True)))
     for r in results:
         sets.setdefault(r.controller, {})["tuned" if r.objective == "sigma" else "robust"] = r.gain_set()
     out = Path(path)

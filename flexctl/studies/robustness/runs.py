@@ -53,6 +53,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ...laws.registry import REGISTRY, label
 from ...model.params import ArmParameters
 from .box import DEFAULT_BOX, Plants, UncertaintyBox, default_box
 from .result import AtlasResult
@@ -61,15 +62,13 @@ __all__ = ["CONTROLLERS", "SENSORS", "TARGETS", "atlas", "AtlasResult", "make_co
            "atlas_points", "run_chunk", "default_plants", "check_atlas", "min_t_end",
            "available", "noise_seed"]
 
-#: Atlas controllers: key -> (label, joint law or "composite", shaper kind or None). The one table.
+#: The atlas's input-shaped variants: key -> (registry key of the law, shaper kind of `flexctl.shaping`).
+_SHAPED = {"sta+zvd": ("sta", "ZVD"), "sta+ei": ("sta", "EI")}
+#: Atlas controllers: key -> (label, registry key of the law, shaper kind or None): every controller of
+#: `flexctl.laws.registry`, then the shaped variants.
 CONTROLLERS: dict[str, tuple[str, str, str | None]] = {
-    "sta": ("STA", "sta", None),
-    "nfsmc": ("NF-SMC", "nfsmc", None),
-    "smc": ("SMC", "smc", None),
-    "pd": ("CT-PD", "pd", None),
-    "composite": ("composite SMC", "composite", None),
-    "sta+zvd": ("STA + ZVD", "sta", "ZVD"),
-    "sta+ei": ("STA + EI", "sta", "EI"),
+    **{k: (e.label, k, None) for k, e in REGISTRY.items()},
+    **{k: (f"{label(law)} + {kind}", law, kind) for k, (law, kind) in _SHAPED.items()},
 }
 
 #: Tip-deflection noise [m] of ``"noisy"``, on the tip where it is largest (link 1): 2 % of the model's range.
@@ -107,9 +106,8 @@ _SATURATED_WINDOW = 0.5                     # s before the stop examined by who_
 def make_controller(key: str, gain_set: str = "tuned", nominal: ArmParameters | None = None):
     """The sampled-data block of an atlas controller with a gain set (Ts = 1 ms).
 
-    Joint laws use `flexctl.gain_sets.controller`; the composite SMC its
-    factory defaults for ``"untuned"`` and ``flexctl.gain_sets.gains("composite",
-    gain_set)`` otherwise; a shaped variant is the STA of that gain set.
+    Every law uses `flexctl.gain_sets.controller` (``"untuned"``: the registry's
+    defaults); a shaped variant is the STA of that gain set.
     `nominal`: the controller's model (None: its factory's default, the paper's arm).
 
     Examples
@@ -122,7 +120,6 @@ def make_controller(key: str, gain_set: str = "tuned", nominal: ArmParameters | 
     ...
     ValueError: controller must be one of sta, nfsmc, smc, pd, composite, sta+zvd, sta+ei, got 'lqr'
     """
-    from ...controllers import composite_smc
     from ...laws.gain_sets import controller, gains
 
     if key not in CONTROLLERS:
@@ -131,16 +128,13 @@ def make_controller(key: str, gain_set: str = "tuned", nominal: ArmParameters | 
         raise ValueError(f"gain_set must be a gain-set name, got {gain_set!r}")
     law = CONTROLLERS[key][1]
     model = {} if nominal is None else {"nominal": nominal}
-    if law != "composite":
-        return controller(law, gain_set, **model)
-    if gain_set == "untuned":
-        return composite_smc(dt=_TS, **model)
-    try:
-        g = gains("composite", gain_set)
-    except ValueError as exc:
-        raise ValueError(f"the composite SMC has no gain set {gain_set!r} yet (flexctl.gain_sets: {exc}); "
-                         f"use gain_set 'untuned' (its factory defaults) or leave 'composite' out") from None
-    return composite_smc(dt=_TS, **g, **model)
+    if law == "composite":              # tuned for vibration only: say which sets it has
+        try:
+            gains(law, gain_set)
+        except ValueError as exc:
+            raise ValueError(f"the composite SMC has no gain set {gain_set!r} yet (flexctl.gain_sets: {exc}); "
+                             f"use gain_set 'untuned' (its factory defaults) or leave 'composite' out") from None
+    return controller(law, gain_set, dt=_TS, **model)
 
 
 def available(gain_set: str, keys: Sequence[str] | None = None) -> tuple[list[str], dict[str, str]]:
