@@ -40,7 +40,6 @@ from typing import Any, Callable, Mapping
 
 import control as ct
 
-from ..blocks.controller import ControlLaw
 from ..model.params import ArmParameters
 from .composite import CompositeLaw, composite_smc
 from .computed_torque import computed_torque

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..laws.registry import REGISTRY, entry
+from ..laws import registry
 from ..model.params import ArmParameters
 
 __all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "arm_option", "run_point", "run_points",
@@ -27,7 +27,7 @@ __all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "a
            "demo", "DEMO_STAGES", "DEMO_STAGE_SECONDS", "demo_weights", "write_timings"]
 
 #: Command-line names of the controllers -> names used by `flexctl.paper` (a view of `flexctl.laws.registry`).
-CONTROLLERS = {k: e.label for k, e in REGISTRY.items()}
+CONTROLLERS = {k: e.label for k, e in registry.REGISTRY.items()}
 
 #: Shortest run [s]: the move lasts t_f = 3 s and precision is measured over t >= t_f + 1 s.
 MIN_T_END = 4.0
@@ -38,7 +38,7 @@ _SCALINGS = ("acceleration", "torque")
 
 
 def _controller_name(name: str) -> str:
-    return entry(name).label
+    return registry.label(name)
 
 
 def _real(x: Any) -> bool:
@@ -259,7 +259,7 @@ def simulate_case(controller: str, sigma: float = 0.0, seed: int = 0, t_end: flo
     paths = [outdir / f"{stem}{ext}" for ext in (".csv", ".json", ".npz", ".png")]
     csv_path, json_path, npz_path, png_path = paths
     meta = {"controller": CONTROLLERS[controller],
-            "gains": setup.gains.get(CONTROLLERS[controller], dict(entry(controller).defaults)),
+            "gains": setup.gains.get(CONTROLLERS[controller], dict(registry.entry(controller).defaults)),
             "sigma": sigma, "seed": seed, "scaling": scaling, "t_end": t_end,
             "mp": mp, "ei_scale": ei_scale, "theta0": setup.theta0, "thetaF": setup.thetaF, "tf": setup.tf,
             **({} if arm is None else {"arm": arm.to_dict()})}
