@@ -669,7 +669,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name, what in (("build-controller", "a sampled-data controller as a co-simulation FMU"),
                        ("build-ssp", "the closed loop (plant + controller FMUs) as an SSP package")):
         b = parser(fsub, name, f"build {what} (needs a C compiler)")
-        b.add_argument("--controller", choices=("sta", "nfsmc", "smc"), default="sta", help="the law")
+        b.add_argument("--controller", choices=controller_keys(), default="sta", help="the law")
         b.add_argument("--gain", type=_gain, action="append", metavar="NAME=VALUE[,VALUE]",
                        help="a gain of the law, for both joints or per joint (repeatable)")
         b.add_argument("--ts", type=_type("> 0"), default=1e-3, help="sample period [s]")

@@ -16,11 +16,11 @@
 int ctrl_n_gains(int kind)
 {
     switch (kind) {
-    case CTRL_SMC: return 5 * NL;            /* lam, K, kc, phi, kappa */
-    case CTRL_STA: return 5 * NL;            /* lam, k1, k2, phi, kappa */
-    case CTRL_STA_SATURATED: return 8 * NL;  /* lam, W, lam_u, rho, s0, v_max, phi, kappa */
-    case CTRL_NFSMC: return 8 * NL;          /* lam, K, gamma, nu, spread, kf, phi_f, kappa */
-    case CTRL_COMPOSITE: return (6 + ND) * NL;  /* lam, k1, k2, phi, kappa, G0..G{ND-1}, K */
+    case CTRL_SMC: return CTRL_N_GAINS_SMC;
+    case CTRL_STA: return CTRL_N_GAINS_STA;
+    case CTRL_STA_SATURATED: return CTRL_N_GAINS_SAT;
+    case CTRL_NFSMC: return CTRL_N_GAINS_NF;
+    case CTRL_COMPOSITE: return CTRL_N_GAINS_COMP;
     }
     return -1;
 }

@@ -26,10 +26,10 @@
  * through the nominal model (the Schur complement over the ARM_NL x ARM_NL
  * joint block).
  *
- * Gains are one flat array: the law's gain names (ControlLaw.gain_names) in
- * order, each as ARM_NL per-joint entries (NF-SMC's scalar gamma is
- * repeated). The CTRL_G_* offsets below index it (for two joints: the
- * offsets of before). There are no globals.
+ * Gains are one flat array: the law's gain names (ControlLaw.gain_names, from
+ * flexctl.laws.codes) in order, each as ARM_NL per-joint entries (NF-SMC's
+ * scalar gamma is repeated). The CTRL_G_* offsets of the generated
+ * arm_control_kinds.h index it. There are no globals.
  */
 #ifndef ARM_CONTROL_H
 #define ARM_CONTROL_H
@@ -38,14 +38,9 @@
 
 #define CTRL_NL ARM_NL
 
-typedef enum {
-    CTRL_SMC = 0,            /* classic SMC (eq. 20, corrected); no states */
-    CTRL_STA = 1,            /* simplified STA (eqs. 14-15); states z[0..NL-1] */
-    CTRL_STA_SATURATED = 2,  /* saturated STA (eqs. 7-11); states u1[0..NL-1] */
-    CTRL_NFSMC = 3,          /* neuro-fuzzy SMC (eqs. 28-40, corrected); states T (NL x CTRL_N_RULES) */
-    CTRL_COMPOSITE = 4       /* composite SMC: slow STA + fast modal damping; states z[0..NL-1], thf[0..NL-1] */
-} CtrlKind;
-#define CTRL_N_KINDS 5
+/* CtrlKind (CTRL_SMC, CTRL_STA, ...), CTRL_N_KINDS, the gain offsets CTRL_G_* and the gain counts
+ * CTRL_N_GAINS_*: generated from the laws' table (flexctl.laws.codes.LAWS) by flexctl.native.codegen. */
+#include "arm_control_kinds.h"
 
 /* equivalent_control.VARIANTS: reduced (Schur complement, nominal elastic forces), rigid joint block,
  * collocated (Schur complement of the undeformed arm, rigid-body forces only) */
@@ -63,42 +58,6 @@ typedef enum { CTRL_INPUT_S = 0, CTRL_INPUT_E = 1, CTRL_INPUT_DE = 2 } CtrlNetwo
 /* CTRL_COMPOSITE has the most gains: (6 + ARM_ND) NL (28 for two joints of 4 modes each) */
 #define CTRL_MAX_GAINS (CTRL_NL * (8 + ARM_ND) > 32 ? CTRL_NL * (8 + ARM_ND) : 32)
 
-/* Gain offsets (NL entries each: joint 0 .. joint NL-1). */
-#define CTRL_G_LAM 0             /* every law: surface slope lambda [1/s] */
-/* CTRL_SMC */
-#define CTRL_G_SMC_K (1 * CTRL_NL)
-#define CTRL_G_SMC_KC (2 * CTRL_NL)
-#define CTRL_G_SMC_PHI (3 * CTRL_NL)
-#define CTRL_G_SMC_KAPPA (4 * CTRL_NL)
-/* CTRL_STA */
-#define CTRL_G_STA_K1 (1 * CTRL_NL)
-#define CTRL_G_STA_K2 (2 * CTRL_NL)
-#define CTRL_G_STA_PHI (3 * CTRL_NL)
-#define CTRL_G_STA_KAPPA (4 * CTRL_NL)
-/* CTRL_STA_SATURATED */
-#define CTRL_G_SAT_W (1 * CTRL_NL)
-#define CTRL_G_SAT_LAM_U (2 * CTRL_NL)
-#define CTRL_G_SAT_RHO (3 * CTRL_NL)
-#define CTRL_G_SAT_S0 (4 * CTRL_NL)
-#define CTRL_G_SAT_V_MAX (5 * CTRL_NL)
-#define CTRL_G_SAT_PHI (6 * CTRL_NL)
-#define CTRL_G_SAT_KAPPA (7 * CTRL_NL)
-/* CTRL_NFSMC */
-#define CTRL_G_NF_K (1 * CTRL_NL)
-#define CTRL_G_NF_GAMMA (2 * CTRL_NL)
-#define CTRL_G_NF_NU (3 * CTRL_NL)
-#define CTRL_G_NF_SPREAD (4 * CTRL_NL)
-#define CTRL_G_NF_KF (5 * CTRL_NL)
-#define CTRL_G_NF_PHI_F (6 * CTRL_NL)
-#define CTRL_G_NF_KAPPA (7 * CTRL_NL)
-/* CTRL_COMPOSITE: lam, k1, k2, phi, kappa, then the fast gain G (NL x ARM_ND) by columns:
- * G[i][j] (joint i, delta[j]) is g[CTRL_G_COMP_G + NL j + i]; then K (linear reaching gain) */
-#define CTRL_G_COMP_K1 (1 * CTRL_NL)
-#define CTRL_G_COMP_K2 (2 * CTRL_NL)
-#define CTRL_G_COMP_PHI (3 * CTRL_NL)
-#define CTRL_G_COMP_KAPPA (4 * CTRL_NL)
-#define CTRL_G_COMP_G (5 * CTRL_NL)
-#define CTRL_G_COMP_K (CTRL_G_COMP_G + CTRL_NL * ARM_ND)
 
 typedef struct {
     CtrlKind kind;

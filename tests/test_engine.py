@@ -321,6 +321,10 @@ def laws3(tmp_path_factory):
     src = fmu.source_dir()
     for name in ("arm_control.h", "arm_control.c"):
         (tmp / name).write_bytes((src / name).read_bytes())
+    from flexctl.native.codegen import control_headers
+
+    for name, data in control_headers().items():      # the generated constants arm_control.h includes
+        (tmp / name).write_bytes(data)
     # the per-link arrays of the model header sized ARM_NL, as the n-link model declares them (a no-op then)
     header = re.sub(r"\b(length|w_max|link_mass|f|w|wp|angles)\[2\]", r"\1[ARM_NL]",
                     (src / "arm_model.h").read_text())

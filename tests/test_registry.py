@@ -2,7 +2,8 @@
 
 One parametrised test drives each registered key through the compiled engine
 against the Python law and through the command line (``simulate``, ``sweep``,
-``tune``, ``atlas``) with short horizons and tiny budgets; the others
+``tune``, ``atlas``, ``fmu build-controller``, the FMU's C law against the
+Python block) with short horizons and tiny budgets; the others
 hold the derived views (engine kinds, gain sets, CLI choices, labels) and the
 generated C constants to the registry and to the law classes.
 """
@@ -23,9 +24,11 @@ from flexctl.cli import build_parser, main
 from flexctl.laws import registry
 from flexctl.laws.registry import (LAWS, REGISTRY, c_constants, controller_keys, entry, gain_layout, gain_offsets,
                                    key_of, kinds, label, law_code, make_block)
+from flexctl.laws.codes import CONTROL_HEADER
 from flexctl.loops import simulate_batch
+from flexctl.native.codegen import control_headers, model_headers
 from flexctl.params import ArmParameters
-from flexctl.reference import disturbance
+from flexctl.reference import disturbance, trajectory
 from flexctl.results import load_result
 from flexctl.tune import SPACES, UNTUNED
 
@@ -43,7 +46,7 @@ def _cli(argv):
 
 # ------------------------------------------------------ every key, everywhere
 @pytest.mark.parametrize("key", KEYS)
-def test_every_key_runs_through_the_engine_simulate_sweep_tune_and_atlas(key, tmp_path):
+def test_every_key_runs_through_the_engine_simulate_sweep_tune_atlas_and_fmu(key, tmp_path):
     e = entry(key)
     # the engine: the C twin of the registered law equals the Python law over 1 s of the move, sigma = 20
     block = make_block(key, ArmParameters(model="first_order"))
@@ -89,6 +92,49 @@ def test_every_key_runs_through_the_engine_simulate_sweep_tune_and_atlas(key, tm
     assert status == 0, err
     rows = [json.loads(x) for x in (tmp_path / "atlas" / "runs.jsonl").read_text().splitlines()]
     assert len(rows) == 1 and rows[0]["controller"] == key and rows[0]["label"] == LABELS[key]
+
+    # the controller FMU: its C law equals the Python block at two samples (the second after one Euler update)
+    status, out, err = _cli(["fmu", "build-controller", "--controller", key, "-o", str(tmp_path / f"{key}.fmu")])
+    assert status == 0, err
+    fmu_tau, py_tau = _fmu_and_block_torques(tmp_path / f"{key}.fmu", make_block(key), tmp_path / "fmu")
+    np.testing.assert_allclose(fmu_tau, py_tau, rtol=1e-10, atol=1e-12)
+    assert np.all(np.abs(py_tau) > 1e-6)                    # the law acts
+
+
+def _fmu_and_block_torques(path, block, unzipdir, Ts=1e-3):
+    """Torques of a controller FMU (fmpy, FMI 2) and of the Python block at t = 0 and t = Ts, same inputs."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    unz = extract(path, unzipdir=unzipdir)
+    md = read_model_description(unz)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    rng = np.random.default_rng(5)
+    ys = [rng.normal(0.0, 0.2, len(inputs)) * np.where([n.startswith(("delta", "ddelta")) for n in inputs], 0.01, 1)
+          for _ in range(2)]
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="c")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    got = []
+    for k, y in enumerate(ys):
+        fmu.setReal([vr[n] for n in inputs], list(y))
+        got.append(fmu.getReal([vr["tau[0]"], vr["tau[1]"]]))
+        if k == 0:
+            fmu.doStep(0.0, Ts)
+    fmu.terminate()
+    fmu.freeInstance()
+    x, want = np.zeros(block.nstates), []
+    for k, y in enumerate(ys):
+        r = np.concatenate(trajectory(k * Ts))
+        u = np.array([dict(zip(inputs, y)).get(n, 0.0) for n in block.input_labels[:len(inputs)]] + list(r))
+        assert block.input_labels[:len(inputs)] == inputs
+        want.append(block.output(k * Ts, x, u)[:2])
+        x = block.dynamics(k * Ts, x, u)
+    return np.array(got), np.array(want)
 
 
 
@@ -182,8 +228,8 @@ def _defines(text: str, nl: int, nd: int) -> dict[str, int]:
 def test_generated_c_constants_are_the_laws_gain_layouts(nl, nd):
     got = _defines(c_constants(), nl, nd)
     for code in LAWS:
-        offsets = gain_offsets(code.law, nl, nd)
-        names = gain_layout(code.law, nd)
+        offsets = gain_offsets(code.name, nl, nd)
+        names = gain_layout(code.name, nd)
         assert got[f"CTRL_N_GAINS_{code.prefix}"] == nl * len(names)
         assert got[code.enum] == code.kind
         for name, first in offsets.items():
@@ -196,18 +242,24 @@ def test_generated_c_constants_are_the_laws_gain_layouts(nl, nd):
     assert got["CTRL_N_KINDS"] == len(LAWS)
 
 
-def test_generated_c_constants_equal_the_hand_written_header():
-    """Until the generated header replaces them: every constant of fmu/arm_control.h has the registry's value."""
+def test_c_constants_are_generated_not_written_by_hand():
+    """fmu/arm_control.h includes the generated header and defines no kind or gain offset itself; the compiled
+    engine's ctrl_n_gains is the layout's size."""
     text = HEADER.read_text()
-    for nl, nd in ((2, 4), (3, 6)):
-        hand, gen = _defines(text, nl, nd), _defines(c_constants(), nl, nd)
-        shared = set(hand) & set(gen)
-        assert {k for k in hand if k.startswith(("CTRL_G_", "CTRL_N_KINDS"))} <= shared
-        assert {k: hand[k] for k in shared} == {k: gen[k] for k in shared}
+    assert f'#include "{CONTROL_HEADER}"' in text
+    assert not re.search(r"^#define CTRL_(G_|N_KINDS|N_GAINS)", text, flags=re.M)
+    assert not re.search(r"CTRL_SMC = 0", text)
+    assert control_headers() == {CONTROL_HEADER: c_constants().encode()}
+    assert CONTROL_HEADER in model_headers()
+    lib = engine.engine_library(2)
+    for code in LAWS:
+        assert lib.engine_n_gains(code.kind) == 2 * len(gain_layout(code.name, 4))
+    assert lib.engine_n_gains(len(LAWS)) == -1
 
 
 def test_the_engine_packs_gains_in_the_registry_layout():
-    """pack_gains puts gain j of a law at gain_offsets (what ctrl_law reads through CTRL_G_*)."""
+    """pack_gains puts gain j of a law at gain_offsets (what ctrl_law reads through CTRL_G_*), and each law
+    class's gain names are its C twin's layout."""
     for k in KEYS:
         law = make_block(k).law
         spec = engine.law_spec(law)
@@ -217,6 +269,12 @@ def test_the_engine_packs_gains_in_the_registry_layout():
         for i, (g, first) in enumerate(gain_offsets(law, n, nd).items()):
             assert flat[first:first + n].tolist() == [float(i + 1)] * n, (k, g)
         assert flat.size == spec.n_gains == n * len(gain_layout(law, nd))
+    from flexctl.laws.super_twisting import SaturatedSTALaw
+
+    for code in LAWS:
+        law = SaturatedSTALaw() if code.name == "SaturatedSTALaw" else next(
+            make_block(k).law for k in KEYS if type(make_block(k).law).__name__ == code.name)
+        assert tuple(law.gain_names) == gain_layout(code.name, law.model.n_delta)
 
 
 def test_law_without_c_twin_is_named():

@@ -17,10 +17,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..blocks.plant import plant_signals
-from ..controllers import nf_smc, smc, super_twisting
+from ..laws.registry import controller_keys, make_block
 from ..model.arm import FlexibleArm
 from ..model.params import ArmParameters
-from ..native.codegen import c_string, config_header, data_header
+from ..native.codegen import c_string, config_header, control_headers, data_header
 from ..native.packing import law_spec, pack_gains, reference_vector
 from ..native.toolchain import BuildError, source_dir
 from ..native.variables import Layout, Variable, arm_parameters, plant_layout
@@ -29,9 +29,8 @@ from .plant import fmu_guid, package_fmu, read_sources
 
 __all__ = ["CONTROLLERS", "CONTROLLER_STEP", "controller_inputs", "law_block", "build_controller"]
 
-#: Controller key -> the block factory whose law the FMU runs (`law_block`).
-_FACTORIES = {"sta": super_twisting, "nfsmc": nf_smc, "smc": smc}
-CONTROLLERS = tuple(_FACTORIES)
+#: The controller keys an FMU can be built for: every key of `flexctl.laws.registry`.
+CONTROLLERS = controller_keys()
 CONTROLLER_STEP = 1e-3       # default sample period Ts [s]
 _CTRL_STATIC_SOURCES = ("arm_model.h", "arm_model.c", "arm_control.h", "arm_control.c", "arm_solver.h",
                         "arm_instance.h", "fmi_common.c", "ctrl_instance.h", "ctrl_instance.c")
@@ -73,12 +72,13 @@ class _Controller:
 
 def law_block(controller: str, nominal: ArmParameters | Mapping[str, Any] | None = None,
               Ts: float = CONTROLLER_STEP) -> Any:
-    """The python-control block whose law the controller FMU `controller` runs: its factory with ``dt = Ts``.
+    """The python-control block whose law the controller FMU `controller` runs: the registry's block
+    (`flexctl.laws.registry.make_block`, its default gains) with ``dt = Ts``.
 
     Parameters
     ----------
-    controller : {"sta", "nfsmc", "smc"}
-        The key (`CONTROLLERS`).
+    controller : str
+        A key of `flexctl.laws.registry` (`CONTROLLERS`).
     nominal : ArmParameters or dict, optional
         The controller's nominal model (default arm).
     Ts : float
@@ -95,11 +95,11 @@ def law_block(controller: str, nominal: ArmParameters | Mapping[str, Any] | None
     >>> type(law_block("sta").law).__name__
     'STALaw'
     """
-    if controller not in _FACTORIES:
+    if controller not in CONTROLLERS:
         raise ValueError(f"flexctl.fmu: controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
     if isinstance(Ts, bool) or not isinstance(Ts, (int, float)) or not np.isfinite(Ts) or not Ts > 0:
         raise ValueError(f"flexctl.fmu: Ts must be a finite number > 0, got {Ts!r}")
-    return _FACTORIES[controller](arm_parameters(nominal), dt=float(Ts))
+    return make_block(controller, arm_parameters(nominal), dt=float(Ts))
 
 
 def _controller(controller: str, gains: Mapping[str, Any] | None, nominal: ArmParameters | None,
@@ -216,9 +216,9 @@ def build_controller(path: str | os.PathLike, controller: str = "sta", gains: Ma
     ----------
     path : path-like
         The ``.fmu`` file to write.
-    controller : {"sta", "nfsmc", "smc"}
-        The law: `flexctl.super_twisting`, `flexctl.nf_smc` or `flexctl.smc`
-        with ``dt = Ts`` (so the equivalent control looks ``Ts/2`` ahead, as
+    controller : str
+        A key of `flexctl.laws.registry` (``"sta"``, ``"nfsmc"``, ``"smc"``,
+        ``"pd"``, ``"composite"``): its block (`law_block`) with ``dt = Ts`` (so the equivalent control looks ``Ts/2`` ahead, as
         the sampled-data blocks do).
     gains : dict, optional
         Start values of the gains, by the law's gain names (the block's
@@ -270,6 +270,7 @@ def build_controller(path: str | os.PathLike, controller: str = "sta", gains: Ma
         raise BuildError(f"flexctl.fmu: controller sources missing in {src}: {', '.join(missing)}")
     files = read_sources(_CTRL_STATIC_SOURCES, version)
     files["arm_data.h"] = data_header(FlexibleArm(p)).encode()
+    files.update(control_headers())
     h = hashlib.sha256(repr((controller, sorted((k, np.asarray(v).tolist()) for k, v in ctrl.gains.items()),
                              float(Ts), ref.tolist())).encode())
     files["controller.txt"] = h.hexdigest().encode()  # keys the GUID to the law and its start values

@@ -81,7 +81,8 @@ def build_ssp(path: str | os.PathLike, controller: str = "sta", gains: Mapping[s
     ----------
     path : path-like
         The ``.ssp`` file to write.
-    controller : {"sta", "nfsmc", "smc"}
+    controller : str
+        A key of `flexctl.laws.registry` (`build_controller`).
     gains : dict, optional
         Controller gains (`build_controller`).
     params : ArmParameters or dict, optional

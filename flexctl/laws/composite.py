@@ -63,6 +63,7 @@ import scipy.linalg as sla
 from ..model.arm import FlexibleArm
 from ..model.params import ArmParameters
 from ..blocks.controller import DEFAULT_TAU_MAX, ControlLaw, Signals, controller_block
+from .codes import gain_layout
 from .gains import check_gain
 from .sliding_surface import SurfaceState, switch
 
@@ -176,17 +177,12 @@ class CompositeLaw(ControlLaw):
     #: Defaults of the gains other than the fast gain G0..G{n_delta-1} (which `fast_gain` derives).
     default_gains = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0, "K": 0.0}
 
-    @staticmethod
-    def layout(n_delta: int) -> tuple[str, ...]:
-        """The gain names for `n_delta` modal coordinates: the STA's, the columns ``G0 ..``, then ``K``."""
-        return ("lam", "k1", "k2", "phi", "kappa") + tuple(f"G{j}" for j in range(n_delta)) + ("K",)
-
     def __init__(self, nominal: ArmParameters | Any = None, decoupling: str = "reduced", tau_max: Any = None,
                  **gains: Any) -> None:
         if nominal is not None and not isinstance(nominal, (ArmParameters, FlexibleArm)):
             raise ValueError(f"nominal must be ArmParameters, FlexibleArm or None, got {type(nominal).__name__}")
         n_delta = (ArmParameters() if nominal is None else nominal).n_delta
-        self.gain_names = self.layout(n_delta)
+        self.gain_names = gain_layout("CompositeLaw", n_delta)     # the STA's, G0..G{n_delta-1}, K
         self._n_delta = n_delta
         self._nominal = nominal
         super().__init__(nominal, decoupling, tau_max, **gains)

@@ -33,6 +33,7 @@ import control as ct
 
 from ..model.params import ArmParameters
 from ..blocks.controller import DEFAULT_TAU_MAX, ControlLaw, controller_block
+from .codes import gain_layout
 from .fuzzy_gain import DEFAULT_SINGLETONS, fuzzy_gain
 from .gains import check_gain
 from .neuro_fuzzy import NETWORK_INPUTS, n_rules, rule_features
@@ -44,7 +45,7 @@ __all__ = ["nf_smc", "NFSMCLaw"]
 class NFSMCLaw(ControlLaw):
     """Batched NF-SMC law. Gains: lam, K, gamma, nu, spread, kf, phi_f, kappa. States T[0..n 3^n - 1]."""
 
-    gain_names = ("lam", "K", "gamma", "nu", "spread", "kf", "phi_f", "kappa")
+    gain_names = gain_layout("NFSMCLaw")
     default_gains = {"lam": 5.0, "K": 10.0, "gamma": 50.0, "nu": 0.0, "spread": 0.5, "kf": 2.0,
                      "phi_f": 0.05, "kappa": 0.0}
 

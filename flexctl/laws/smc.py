@@ -19,6 +19,7 @@ import control as ct
 
 from ..model.params import ArmParameters
 from ..blocks.controller import DEFAULT_TAU_MAX, ControlLaw, controller_block
+from .codes import gain_layout
 from .gains import check_gain
 from .sliding_surface import SurfaceState, switch
 
@@ -28,7 +29,7 @@ __all__ = ["smc", "SMCLaw"]
 class SMCLaw(ControlLaw):
     """Batched classic SMC law. Gains: lam [1/s], K [1/s], kc [rad/s^2], phi [rad/s], kappa [-]."""
 
-    gain_names = ("lam", "K", "kc", "phi", "kappa")
+    gain_names = gain_layout("SMCLaw")
     default_gains = {"lam": 5.0, "K": 0.0, "kc": 5.0, "phi": 0.0, "kappa": 0.0}
 
     def validate(self, gains: dict[str, Any]) -> dict[str, Any]:

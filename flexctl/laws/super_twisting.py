@@ -30,6 +30,7 @@ import control as ct
 
 from ..model.params import ArmParameters
 from ..blocks.controller import DEFAULT_TAU_MAX, ControlLaw, controller_block
+from .codes import gain_layout
 from .gains import check_gain
 from .sliding_surface import SurfaceState, switch
 
@@ -41,7 +42,7 @@ FORMS = ("simplified", "saturated")
 class STALaw(ControlLaw):
     """Simplified STA (eqs. 14-15). Gains: lam, k1, k2, phi, kappa. States z[0..n-1]."""
 
-    gain_names = ("lam", "k1", "k2", "phi", "kappa")
+    gain_names = gain_layout("STALaw")
     default_gains = {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "kappa": 0.0}
     state_vectors = ("z",)
 
@@ -60,7 +61,7 @@ class STALaw(ControlLaw):
 class SaturatedSTALaw(ControlLaw):
     """Saturated STA (eqs. 7-11). Gains: lam, W, lam_u, rho, s0, v_max, phi, kappa. States u1[0..n-1]."""
 
-    gain_names = ("lam", "W", "lam_u", "rho", "s0", "v_max", "phi", "kappa")
+    gain_names = gain_layout("SaturatedSTALaw")
     default_gains = {"lam": 5.0, "W": 1.1, "lam_u": 1.5, "rho": 0.5, "s0": 1.0, "v_max": 100.0,
                      "phi": 0.0, "kappa": 0.0}
     state_vectors = ("u1",)

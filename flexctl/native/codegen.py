@@ -17,13 +17,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..laws.codes import CONTROL_HEADER, c_constants
 from ..model.arm import MAX_TIP_DEFLECTION_RATIO, FlexibleArm
 from ..model.params import ArmParameters
 from ..model.signal_table import plant_signals
 from .variables import (DEFAULT_TOLERANCE, LOG_CATEGORIES, SOLVER_SETTINGS, Layout, arm_parameters,
                         constant_fields, plant_layout, tunable)
 
-__all__ = ["arm_data_parts", "model_headers", "config_header", "data_header", "c_string"]
+__all__ = ["arm_data_parts", "model_headers", "config_header", "data_header", "control_headers", "c_string"]
 
 
 def _c_array(name: str, values: Sequence[float] | np.ndarray, ctype: str = "double") -> str:
@@ -205,20 +206,35 @@ _DATA_SCALARS = (10, 17, 18, 32)
 
 
 def model_headers(params: ArmParameters | None = None) -> dict[str, bytes]:
-    """The generated headers ``arm_config.h`` and ``arm_data.h`` of `params` (FMI 2 layout).
+    """The generated headers ``arm_config.h`` and ``arm_data.h`` of `params` (FMI 2 layout), and the
+    controller constants (`control_headers`).
 
     The closed-loop engine (`flexctl.engine`) compiles ``fmu/arm_model.c``
-    with these, so that the FMU and the engine share one C model.
+    and ``fmu/arm_control.c`` with these, so that the FMUs and the engine
+    share one C model and one set of C laws.
 
     Examples
     --------
     >>> from flexctl.native.codegen import model_headers
     >>> sorted(model_headers())
-    ['arm_config.h', 'arm_data.h']
+    ['arm_config.h', 'arm_control_kinds.h', 'arm_data.h']
     """
     p = arm_parameters(params)
     return {"arm_config.h": config_header(p, plant_layout(p), "{engine}").encode(),
-            "arm_data.h": data_header(FlexibleArm(p)).encode()}
+            "arm_data.h": data_header(FlexibleArm(p)).encode(), **control_headers()}
+
+
+def control_headers() -> dict[str, bytes]:
+    """The generated header of the C laws' constants (``CtrlKind``, the ``CTRL_G_*`` gain offsets, the gain
+    counts), from the laws' table `flexctl.laws.codes.LAWS`; ``fmu/arm_control.h`` includes it.
+
+    Examples
+    --------
+    >>> from flexctl.native.codegen import control_headers
+    >>> b"#define CTRL_G_NF_GAMMA (2 * CTRL_NL)" in control_headers()["arm_control_kinds.h"]
+    True
+    """
+    return {CONTROL_HEADER: c_constants().encode()}
 
 
 def data_header(arm: FlexibleArm) -> str:

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..laws.codes import kinds, law_code
 from ..model.arm import FlexibleArm
 from ..model.params import ArmParameters
 from ..signals.reference import per_joint
@@ -27,8 +28,8 @@ from .variables import tunable
 __all__ = ["KINDS", "EngineSensors", "engine_law_type", "arm_params", "arm_of", "pack_arm", "pack_params",
            "LawSpec", "law_spec", "pack_gains", "reference_vector"]
 
-#: Law class name -> C kind (CtrlKind in fmu/arm_control.h).
-KINDS = {"SMCLaw": 0, "STALaw": 1, "SaturatedSTALaw": 2, "NFSMCLaw": 3, "CompositeLaw": 4}
+#: Law class name -> C kind (CtrlKind of the generated arm_control_kinds.h), a view of `flexctl.laws.codes.LAWS`.
+KINDS = kinds()
 _DECOUPLING = {"reduced": 0, "rigid": 1, "collocated": 2}
 _INPUTS = {"s": 0, "e": 1, "de": 2}
 
@@ -148,10 +149,7 @@ def law_spec(law: Any) -> LawSpec:
     >>> s.kind, s.n_gains, s.n_states, s.n_joints
     (1, 10, 2, 2)
     """
-    name = type(law).__name__
-    if name not in KINDS:
-        raise ValueError(f"the engine has no C twin of {name}; known: {sorted(KINDS)}")
-    kind = KINDS[name]
+    kind = law_code(law).kind
     p = law.model.arm.params
     n = p.n_links
     st = engine_law_type(n)()
