@@ -188,6 +188,11 @@ def test_defaults_are_the_untuned_gain_set_and_the_blocks_defaults():
     from flexctl.paper import NF_GAINS, SMC_GAINS, STA_GAINS
 
     stored = load_gain_sets(stored=True)
+    shipped = {"sta": {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0},      # the untuned sets as shipped before
+               "nfsmc": {"lam": 5.0, "K": 10.0, "gamma": 50.0, "spread": 0.5, "kf": 2.0, "phi_f": 0.05},
+               "smc": {"lam": 5.0, "K": 0.0, "kc": 5.0, "phi": 0.0}, "pd": {"lam": 5.0, "K": 10.0},
+               "composite": {"lam": 5.0, "k1": 15.0, "k2": 110.0, "phi": 0.0, "zeta_f": 2 ** -0.5}}
+    assert {k: list(entry(k).defaults.items()) for k in KEYS} == {k: list(v.items()) for k, v in shipped.items()}
     for k in KEYS:
         e = entry(k)
         assert gains(k, "untuned") == dict(e.defaults)

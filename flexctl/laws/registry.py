@@ -29,6 +29,7 @@ Examples
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -63,7 +64,8 @@ class Controller:
     law : type
         The `ControlLaw` subclass behind the block (its C kind: `kind`).
     defaults : Mapping
-        The untuned gains, as factory keywords (the ``untuned`` gain set).
+        The untuned gains, as factory keywords (the ``untuned`` gain set): the factory's
+        keyword defaults, else the law's `ControlLaw.default_gains`.
     """
 
     key: str
@@ -82,18 +84,24 @@ class Controller:
         return gain_layout(self.law, n_delta)
 
 
-def _row(key: str, label: str, factory: Callable[..., Any], law: type, **defaults: Any) -> tuple[str, Controller]:
+def _row(key: str, label: str, factory: Callable[..., Any], law: type, *untuned: str) -> tuple[str, Controller]:
+    """A row whose defaults are the gains `untuned`, each at the factory's keyword default, else the law's."""
+    keywords = inspect.signature(factory).parameters
+    defaults = {}
+    for name in untuned:
+        p = keywords.get(name)
+        defaults[name] = law.default_gains[name] if p is None or p.default is p.empty else p.default
     return key, Controller(key, label, factory, law, MappingProxyType(defaults))
 
 
-#: The controllers, by key, in table order (read-only).
+#: The controllers, by key, in table order (read-only). The names after the law are the gains of the
+#: untuned set (in the order of its tables); their values are the factory's defaults (the law's).
 REGISTRY: Mapping[str, Controller] = MappingProxyType(dict((
-    _row("sta", "STA", super_twisting, STALaw, lam=5.0, k1=15.0, k2=110.0, phi=0.0),
-    _row("nfsmc", "NF-SMC", nf_smc, NFSMCLaw, lam=5.0, K=10.0, gamma=50.0, spread=0.5, kf=2.0, phi_f=0.05),
-    _row("smc", "SMC", smc, SMCLaw, lam=5.0, K=0.0, kc=5.0, phi=0.0),
-    _row("pd", "CT-PD", computed_torque, SMCLaw, lam=5.0, K=10.0),
-    _row("composite", "composite SMC", composite_smc, CompositeLaw, lam=5.0, k1=15.0, k2=110.0, phi=0.0,
-         zeta_f=2 ** -0.5),
+    _row("sta", "STA", super_twisting, STALaw, "lam", "k1", "k2", "phi"),
+    _row("nfsmc", "NF-SMC", nf_smc, NFSMCLaw, "lam", "K", "gamma", "spread", "kf", "phi_f"),
+    _row("smc", "SMC", smc, SMCLaw, "lam", "K", "kc", "phi"),
+    _row("pd", "CT-PD", computed_torque, SMCLaw, "lam", "K"),
+    _row("composite", "composite SMC", composite_smc, CompositeLaw, "lam", "k1", "k2", "phi", "zeta_f"),
 )))
 
 
