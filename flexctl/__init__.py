@@ -28,7 +28,7 @@ from .sim.loops import closed_loop, simulate, simulate_batch, zoh_plant
 from .signals.reference import disturbance
 from .studies.sweep import SweepGrid, sweep
 from .sim.results import load_result, plot_tip_path, save_result
-from .signals.shaping import modal_shaper, shaped_reference
+from .analysis.shaping import modal_shaper, shaped_reference
 
 __all__ = [
     "ArmParameters",

@@ -37,7 +37,7 @@ MOVED: dict[str, str] = {
     **{f"flexctl.controllers.{m}": f"flexctl.laws.{m}" for m in _LAWS},
     "flexctl.gain_sets": "flexctl.laws.gain_sets",
     "flexctl.controllers.block": "flexctl.blocks.controller", "flexctl.plant": "flexctl.blocks.plant",
-    "flexctl.reference": "flexctl.signals.reference", "flexctl.shaping": "flexctl.signals.shaping",
+    "flexctl.reference": "flexctl.signals.reference", "flexctl.shaping": "flexctl.analysis.shaping",
     "flexctl.sensors": "flexctl.signals.sensors",
     "flexctl.loops": "flexctl.sim.loops", "flexctl.results": "flexctl.sim.results",
     "flexctl.metrics": "flexctl.sim.metrics",

@@ -223,11 +223,11 @@ def _check_arm_runs(controllers: Sequence[str], arm, t_end: float, scaling: str)
         return
     _check_engine(arm)
     from .studies.paper import PaperSetup
-    from .studies.runner import _check_arm
+    from .studies.cases import check_arm
 
     for c in controllers:
         try:
-            _check_arm(c, arm, PaperSetup(t_end=max(t_end, 4.5), scaling=scaling))
+            check_arm(c, arm, PaperSetup(t_end=max(t_end, 4.5), scaling=scaling))
         except ValueError as exc:
             raise UserError(f"--links/--params: {str(exc).removeprefix('arm: ')}") from None
 
@@ -345,7 +345,7 @@ _CASE_OPTIONS = {"controller": "--controller", "sigma": "--sigma", "seed": "--se
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .studies.runner import check_case, simulate_case
+    from .studies.cases import check_case, simulate_case
 
     check_case(args.controller, args.sigma, args.seed, args.t_end, args.scaling, args.mp, args.ei_scale,
                names=_CASE_OPTIONS)
@@ -362,7 +362,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .studies.runner import check_case
+    from .studies.cases import check_case
     from .studies.sweep import SweepGrid, sweep
 
     for c in args.controllers:
@@ -435,10 +435,10 @@ def _plants_of(spec: str, nominal=None):
 
 def _check_engine(arm) -> None:
     """The runs go through the compiled engine: refuse an arm it does not run, naming the options."""
-    from .sim.loops import _check_engine_supports
+    from .sim.loops import check_engine_supports
 
     try:
-        _check_engine_supports([arm])
+        check_engine_supports([arm])
     except ValueError as exc:
         raise UserError(f"--links/--params/--model: {exc}".replace("; use backend='python' (the batched Python "
                                                                    "model)", "")) from None

@@ -251,12 +251,12 @@ def test_a_diverging_three_link_run_is_flagged_with_the_link_that_left_the_range
 
 
 def test_zoh_plant_knows_the_arm_interface_of_any_number_of_links():
-    from flexctl.loops import _has_arm_interface, n_joints
+    from flexctl.loops import has_arm_interface, n_joints
 
     for p in (THREE, flexctl.ArmParameters(n_links=3, n_modes=(1, 3, 2)), flexctl.ArmParameters()):
         plant = flexctl.arm_plant(p)
-        assert _has_arm_interface(plant) and n_joints(plant) == p.n_links
-    assert not _has_arm_interface(ct.nlsys(lambda t, x, u, p: -x, None, states=2, inputs=1, outputs=2))
+        assert has_arm_interface(plant) and n_joints(plant) == p.n_links
+    assert not has_arm_interface(ct.nlsys(lambda t, x, u, p: -x, None, states=2, inputs=1, outputs=2))
 
 
 def test_joint_trajectory_is_eq41_per_joint():

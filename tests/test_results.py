@@ -139,7 +139,7 @@ def test_tip_path_from_a_batch_and_a_loop_agree(batch, loop_result):
 def test_plot_of_a_diverged_run_marks_every_curve_where_it_stops_and_keeps_the_note_inside():
     """The crosses sit on the curves' last finite samples (not at y = 0 of another signal), and the note
     stays inside its panel (no overlap with the legend or the next panel)."""
-    from flexctl.runner import _run
+    from flexctl.studies.cases import _run
 
     _, b, _ = _run("nfsmc", 120.0, 0, 4.5, "acceleration", None, 1.0)
     assert b.diverged[0]

@@ -45,7 +45,7 @@ __all__ = [
 _JOINTS = ("free", "locked")
 
 
-def _as_arm(arm: FlexibleArm | ArmParameters | ct.NonlinearIOSystem | None) -> FlexibleArm:
+def as_arm(arm: FlexibleArm | ArmParameters | ct.NonlinearIOSystem | None) -> FlexibleArm:
     if arm is None:
         return FlexibleArm()
     if isinstance(arm, ArmParameters):
@@ -58,7 +58,7 @@ def _as_arm(arm: FlexibleArm | ArmParameters | ct.NonlinearIOSystem | None) -> F
                      f"got {type(arm).__name__}")
 
 
-def _check_angle(value: float, name: str = "theta2") -> float:
+def check_angle(value: float, name: str = "theta2") -> float:
     try:
         angle = float(value)
     except (TypeError, ValueError):
@@ -131,10 +131,10 @@ def _joint_angles(arm: FlexibleArm, theta2: float = 0.0, theta1: float = 0.0,
             raise ValueError(f"theta must be {n} finite joint angles (shape ({n},)), got {theta!r}")
         return th
     th = np.zeros(n)
-    th[0] = _check_angle(theta1, "theta1")
+    th[0] = check_angle(theta1, "theta1")
     if n > 1:
-        th[1] = _check_angle(theta2)
-    elif _check_angle(theta2) != 0.0:
+        th[1] = check_angle(theta2)
+    elif check_angle(theta2) != 0.0:
         raise ValueError(f"theta2 must be 0 for a one-link arm, got {theta2!r}")
     return th
 
@@ -241,9 +241,9 @@ class ModalResult:
             raise ValueError(f"mode must be in [0, {len(self.frequencies_hz) - 1}], got {mode!r}")
         rest = self._rest(theta1)
         eps = 1e-6
-        plus = _link_points(self.arm, rest + eps * self.shapes[mode], n_points)
-        minus = _link_points(self.arm, rest - eps * self.shapes[mode], n_points)
-        base = _link_points(self.arm, rest, n_points)
+        plus = link_points(self.arm, rest + eps * self.shapes[mode], n_points)
+        minus = link_points(self.arm, rest - eps * self.shapes[mode], n_points)
+        base = link_points(self.arm, rest, n_points)
         disp = [(p - m) / (2 * eps) for p, m in zip(plus, minus)]
         scale = amplitude / max(np.abs(d).max() for d in disp)
         return tuple(b + scale * d for b, d in zip(base, disp))
@@ -275,7 +275,7 @@ class ModalResult:
             fig, axes = plt.subplots(n, 1, figsize=(7, 2.3 * n), squeeze=False, sharex=True)
             axes = axes[:, 0]
         fig = axes[0].figure
-        base = _link_points(self.arm, self._rest(), 2)
+        base = link_points(self.arm, self._rest(), 2)
         for k, ax in enumerate(axes):
             links = self.deflected_shape(k, amplitude)
             for b in base:
@@ -296,7 +296,7 @@ class ModalResult:
         return fig
 
 
-def _link_points(arm: FlexibleArm, q: np.ndarray, n_points: int) -> tuple[np.ndarray, ...]:
+def link_points(arm: FlexibleArm, q: np.ndarray, n_points: int) -> tuple[np.ndarray, ...]:
     """Points (n_points, 2) along every link for configuration `q`, link 0 first.
 
     The kinematics of the arm's model: for ``"exact"`` each frame turned by its
@@ -359,7 +359,7 @@ def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float
     >>> modal_analysis(ArmParameters.uniform(3, model="exact"), joints="locked").frequencies_hz[:3].round(3)
     array([0.194, 0.832, 2.05 ])
     """
-    arm = _as_arm(arm)
+    arm = as_arm(arm)
     if joints not in _JOINTS:
         raise ValueError(f"joints must be 'free' or 'locked', got {joints!r}")
     angles = _joint_angles(arm, theta2, 0.0, theta)
@@ -377,12 +377,12 @@ def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float
     big = np.argmax(np.abs(shapes @ arm._tip_phi.T), axis=1)
     signs = np.sign((shapes @ arm._tip_phi.T)[np.arange(len(omega)), big])
     shapes *= signs[:, None]
-    zeta = _damping_ratios(Ms, Cs, Ks, omega)
+    zeta = damping_ratios(Ms, Cs, Ks, omega)
     return ModalResult(float(angles[1]) if arm.n_links > 1 else 0.0, joints, omega / (2 * np.pi), zeta, shapes,
                        arm, angles)
 
 
-def _damping_ratios(M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: np.ndarray) -> np.ndarray:
+def damping_ratios(M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """Damping ratio of the damped eigenvalue nearest to each natural frequency."""
     n = len(M)
     A = np.block([[np.zeros((n, n)), np.eye(n)],
@@ -529,7 +529,7 @@ def _block_arm(plant: ct.NonlinearIOSystem) -> FlexibleArm | None:
     arm = getattr(plant, "arm", None)
     if isinstance(arm, FlexibleArm):
         return arm
-    from ..blocks.plant import _ArmResolver
+    from ..blocks.plant import ArmResolver
 
     todo, seen = [getattr(plant, "updfcn", None), getattr(plant, "outfcn", None)], set()
     while todo:
@@ -542,7 +542,7 @@ def _block_arm(plant: ct.NonlinearIOSystem) -> FlexibleArm | None:
                 v = cell.cell_contents
             except ValueError:
                 continue
-            if isinstance(v, _ArmResolver):
+            if isinstance(v, ArmResolver):
                 return v.default
             if callable(v) and len(seen) < 16:
                 todo.append(v)
@@ -594,7 +594,7 @@ def frequency_map(arm: FlexibleArm | ArmParameters | None = None, theta2: np.nda
     theta2 : ndarray, shape (m,)
     frequencies_hz : ndarray, shape (m, n_modes)
     """
-    arm = _as_arm(arm)
+    arm = as_arm(arm)
     grid = np.linspace(-np.pi, np.pi, 73) if theta2 is None else np.asarray(theta2, dtype=float)
     freqs = np.array([modal_analysis(arm, t, joints).frequencies_hz for t in grid])
     return grid, freqs

@@ -16,13 +16,12 @@ delta_22.
 from __future__ import annotations
 
 import warnings
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 import control as ct
 
-from ..model.arm import FlexibleArm
+from ..model.arm import FlexibleArm, arm_of
 from ..model.params import MAX_LINKS, ArmParameters
 from ..model.signal_table import PlantSignals, Signal, plant_signals  # noqa: F401 - Signal: public here too
 
@@ -80,7 +79,7 @@ def param_names(name: str = "arm", n_links: int = 2) -> dict[str, str]:
     return {f"{name}_{f}": f for f in ArmParameters.flat_names(n_links)}
 
 
-class _ArmResolver:
+class ArmResolver:
     """Maps a params dict to a (cached) `FlexibleArm`; cheap when nothing changed."""
 
     def __init__(self, arm: FlexibleArm, name: str) -> None:
@@ -111,7 +110,7 @@ class _ArmResolver:
             field = str(exc).split(" ")[0].split(".")[-1]
             key = next((k for k, f in zip(self.keys, self.fields) if f == field), None)
             raise ValueError(f"param {key!r}: {exc}") from None
-        return _cached_arm(p)
+        return arm_of(p)
 
 
 _FIELDS = frozenset(ArmParameters.flat_names(MAX_LINKS) + ["n_modes", "n_links", "links", "model"])
@@ -124,11 +123,6 @@ def _warn_unprefixed(params: dict[str, Any], name: str) -> None:
         warnings.warn(f"params {odd} are ignored: flexctl blocks read only params prefixed by the block name, "
                       f"e.g. {name + '_' + odd[0] if odd[0] in _FIELDS else name + '_mp'!r} for plant {name!r}, "
                       f"'sta_lam' for a controller named 'sta'", UserWarning, stacklevel=4)
-
-
-@lru_cache(maxsize=32)
-def _cached_arm(p: ArmParameters) -> FlexibleArm:
-    return FlexibleArm(p)
 
 
 def _outputs(a: FlexibleArm, x: np.ndarray, n: int) -> np.ndarray:
@@ -197,19 +191,19 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
     (6, 18)
     """
     if arm is None or isinstance(arm, ArmParameters):
-        arm = _cached_arm(arm if arm is not None else ArmParameters())
+        arm = arm_of(arm if arm is not None else ArmParameters())
     if not isinstance(arm, FlexibleArm):
         raise ValueError(f"arm_plant: arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
     if overrides:
         try:
-            arm = _cached_arm(arm.params.replace(**overrides))
+            arm = arm_of(arm.params.replace(**overrides))
         except ValueError as exc:
             raise ValueError(f"arm_plant: {exc}") from None
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"arm_plant: name must be an identifier string, got {name!r}")
     if backend not in ("python", "c"):
         raise ValueError(f"arm_plant: backend must be 'python' or 'c', got {backend!r}")
-    resolve = _ArmResolver(arm, name)
+    resolve = ArmResolver(arm, name)
     n = arm.n_q
     if backend == "c":
         c_plant = _c_plant_resolver(resolve)
@@ -240,7 +234,7 @@ def arm_plant(arm: FlexibleArm | ArmParameters | None = None, name: str = "arm",
                       outputs=sig.names("outputs"))
 
 
-def _c_plant_resolver(resolve: _ArmResolver):
+def _c_plant_resolver(resolve: ArmResolver):
     """params -> `flexctl.engine.CPlant` of the resolved arm (the last one kept)."""
     from ..native.engine import CPlant
 

@@ -83,12 +83,12 @@ class FastDesign(dict):
 
 def _design_configuration(arm, theta2: Any) -> tuple[np.ndarray, Any]:
     """``q0`` at rest with the elbow angles ``theta[1..n-1] = theta2`` (a scalar: every elbow)."""
-    from ..analysis.modal import _check_angle
+    from ..analysis.modal import check_angle
 
     n = arm.n_links
     q0 = np.zeros(arm.n_q)
     if n == 2 or np.ndim(theta2) == 0:
-        angle = _check_angle(theta2)
+        angle = check_angle(theta2)
         q0[1:n] = angle
         return q0, (float(angle) if n == 2 else np.full(n - 1, float(angle)))
     angles = np.asarray(theta2, dtype=float)
@@ -137,7 +137,7 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: f
     >>> fast_gain(ArmParameters(n_links=3))["G"].shape
     (3, 6)
     """
-    from ..analysis.modal import _damping_ratios
+    from ..analysis.modal import damping_ratios
 
     p = ArmParameters() if nominal is None else nominal
     if not isinstance(p, (ArmParameters, FlexibleArm)):
@@ -156,7 +156,7 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: f
     lam, Phi = sla.eigh(K[n:, n:], Bdd)              # mass-normalized: Phi^T B_dd Phi = I
     omega = np.sqrt(lam)
     # the locked-joint modes' damping ratios (as flexctl.modal.modal_analysis(joints="locked"))
-    zeta = _damping_ratios(Bdd, arm.D[n:, n:], K[n:, n:], omega)
+    zeta = damping_ratios(Bdd, arm.D[n:, n:], K[n:, n:], omega)
     b = (Btd @ Phi).T                               # (n_delta, n): b_i = B_td phi_i
     if modes is None:
         modes = [i for i, w in enumerate(omega) if w * 1e-3 < 0.05]

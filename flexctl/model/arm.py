@@ -36,9 +36,10 @@ This module is pure numpy: it knows nothing of python-control.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from scipy.linalg import lapack
@@ -50,7 +51,7 @@ from .modes import arm_modes
 from .params import ArmParameters
 from .validity import FAILURES, MAX_TIP_DEFLECTION_RATIO, ArmValidity, ModelValidityError
 
-__all__ = ["FlexibleArm", "ModelValidityError", "Energy", "FAILURES", "MAX_TIP_DEFLECTION_RATIO"]
+__all__ = ["FlexibleArm", "ModelValidityError", "Energy", "FAILURES", "MAX_TIP_DEFLECTION_RATIO", "arm_params", "arm_of"]
 
 
 @dataclass(frozen=True)
@@ -520,3 +521,42 @@ class FlexibleArm(ArmKinematics, ArmValidity):
 
     def __repr__(self) -> str:
         return f"FlexibleArm(n_links={self.n_links}, n_modes={self.n_modes}, model={self.model!r}, params={self.params!r})"
+
+
+def arm_params(arm: Any) -> ArmParameters:
+    """The `ArmParameters` of a `FlexibleArm`, of itself, or the default arm for None.
+
+    Raises
+    ------
+    ValueError
+        For anything else (the message names ``arm`` and the type given).
+
+    Examples
+    --------
+    >>> from flexctl import FlexibleArm
+    >>> from flexctl.model.arm import arm_params
+    >>> arm_params(FlexibleArm()).n_links, arm_params(None).n_links
+    (2, 2)
+    """
+    if arm is None:
+        return ArmParameters()
+    if isinstance(arm, FlexibleArm):
+        return arm.params
+    if isinstance(arm, ArmParameters):
+        return arm
+    raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
+
+
+
+@lru_cache(maxsize=32)
+def arm_of(p: ArmParameters) -> FlexibleArm:
+    """The `FlexibleArm` of `p`, built once (parameter sets are hashable and immutable).
+
+    Examples
+    --------
+    >>> from flexctl import ArmParameters
+    >>> from flexctl.model.arm import arm_of
+    >>> arm_of(ArmParameters()) is arm_of(ArmParameters())
+    True
+    """
+    return FlexibleArm(p)

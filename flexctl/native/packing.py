@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..laws.codes import kinds, law_code
-from ..model.arm import FlexibleArm
+from ..model.arm import FlexibleArm, arm_of, arm_params  # noqa: F401  (arm_of, arm_params: also the engine's names)
 from ..model.params import ArmParameters
 from ..signals.reference import per_joint
 from .codegen import arm_data_parts
@@ -48,45 +48,6 @@ def engine_law_type(n_joints: int) -> type:
         ("prediction", ctypes.c_double), ("tau_max", ctypes.c_double * n_joints),
         ("singletons", ctypes.c_double * 5)]})
 
-
-
-def arm_params(arm: Any) -> ArmParameters:
-    """The `ArmParameters` of a `FlexibleArm`, of itself, or the default arm for None.
-
-    Raises
-    ------
-    ValueError
-        For anything else (the message names ``arm`` and the type given).
-
-    Examples
-    --------
-    >>> from flexctl import FlexibleArm
-    >>> from flexctl.native.packing import arm_params
-    >>> arm_params(FlexibleArm()).n_links, arm_params(None).n_links
-    (2, 2)
-    """
-    if arm is None:
-        return ArmParameters()
-    if isinstance(arm, FlexibleArm):
-        return arm.params
-    if isinstance(arm, ArmParameters):
-        return arm
-    raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
-
-
-
-@lru_cache(maxsize=32)
-def arm_of(p: ArmParameters) -> FlexibleArm:
-    """The `FlexibleArm` of `p`, built once (parameter sets are hashable and immutable).
-
-    Examples
-    --------
-    >>> from flexctl import ArmParameters
-    >>> from flexctl.native.packing import arm_of
-    >>> arm_of(ArmParameters()) is arm_of(ArmParameters())
-    True
-    """
-    return FlexibleArm(p)
 
 
 @lru_cache(maxsize=64)

@@ -203,10 +203,9 @@ class SensorModel:
 
 
 def _tip_norms(arm: Any) -> np.ndarray:
-    from ..native.packing import arm_params
-    from ..blocks.plant import _cached_arm
+    from ..model.arm import arm_of, arm_params
 
-    return np.linalg.norm(_cached_arm(arm_params(arm))._tip_phi, axis=1)
+    return np.linalg.norm(arm_of(arm_params(arm))._tip_phi, axis=1)
 
 
 def _check_seed(seed: Any) -> int:

@@ -226,7 +226,7 @@ def simulate_batch(controller: ct.NonlinearIOSystem, T: np.ndarray, d: np.ndarra
         raise ValueError(f"sensors: the sensor model is for two-joint arms, the controller has {nj} joints")
     noise = sensor_noise(sensors, nb, nt, nq - nj, noise_seed)
     if backend == "c":
-        _check_engine_supports([law.model.params] + [p.params for p in plants])
+        check_engine_supports([law.model.params] + [p.params for p in plants])
         return _batch_engine(law, [g for _, g in gains], T, D, plants, x0s, (theta0, thetaF, tf), ref, substeps,
                              threads, sampled=reference is not None, sensors=sensors, noise=noise)
     return _batch_python(law, [g for _, g in gains], T, D, plants, x0s, ref, substeps, sensors, noise)
@@ -267,7 +267,7 @@ def _per_joint(name: str, value: Any, n: int) -> np.ndarray:
     return arr
 
 
-def _check_engine_supports(arms: list[ArmParameters]) -> None:
+def check_engine_supports(arms: list[ArmParameters]) -> None:
     """Refuse arms the compiled engine cannot run (rather than run another model).
 
     The engine says which it runs through `flexctl.engine.supports`: any
@@ -284,14 +284,14 @@ def _check_engine_supports(arms: list[ArmParameters]) -> None:
 
 def _true_arm(arm: Any, nominal: FlexibleArm) -> FlexibleArm:
     """The true plant of a run: `arm`, or the controller's `nominal` arm when None (no mismatch)."""
-    from ..blocks.plant import _cached_arm
+    from ..model.arm import arm_of
 
     if arm is None:
         return nominal
     if isinstance(arm, FlexibleArm):
         return arm
     if isinstance(arm, ArmParameters):
-        return _cached_arm(arm)
+        return arm_of(arm)
     raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
 
 

@@ -46,8 +46,8 @@ from ..blocks.plant import arm_plant
 from ..signals.reference import reference as reference_block
 from ..signals.sensors import SensorModel, delay_block, measured_names, sensor_block, MEASURED_SUFFIX
 from .records import BatchResult, LoopResult
-from .zoh import zoh_plant, _has_arm_interface  # noqa: F401  (re-exported; the private name for tests)
-from .batch import simulate_batch, joint_trajectory, _check_engine_supports  # noqa: F401  (re-exported)
+from .zoh import zoh_plant, has_arm_interface  # noqa: F401  (re-exported; the private name for tests)
+from .batch import simulate_batch, joint_trajectory, check_engine_supports  # noqa: F401  (re-exported)
 
 __all__ = ["zoh_plant", "closed_loop", "simulate", "LoopResult", "simulate_batch", "BatchResult",
            "loop_outputs", "n_joints", "joint_trajectory"]

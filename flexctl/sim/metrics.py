@@ -469,13 +469,13 @@ def rms_tip_deflection(w: np.ndarray) -> tuple[float, float]:
     return tuple(float(v) for v in np.sqrt(np.mean(w * w, axis=0)))
 
 
-def _resolve_arm(arm: Any) -> Any:
+def resolve_arm(arm: Any) -> Any:
     from ..model.arm import FlexibleArm
     from ..model.params import ArmParameters
-    from ..blocks.plant import _cached_arm
+    from ..model.arm import arm_of
 
     if arm is None or isinstance(arm, ArmParameters):
-        return _cached_arm(arm if arm is not None else ArmParameters())
+        return arm_of(arm if arm is not None else ArmParameters())
     if not isinstance(arm, FlexibleArm):
         raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
     return arm
@@ -498,7 +498,7 @@ def tip_path(arm: Any, theta: np.ndarray, delta: np.ndarray) -> np.ndarray:
     ...          np.zeros((1, 6))).round(12).tolist()
     [[0.0, 0.5]]
     """
-    arm = _resolve_arm(arm)
+    arm = resolve_arm(arm)
     theta, delta = np.asarray(theta, dtype=float), np.asarray(delta, dtype=float)
     n = arm.n_links
     if theta.ndim != 2 or theta.shape[1] != n or delta.shape != (theta.shape[0], arm.n_delta):
@@ -519,7 +519,7 @@ def rigid_tip_path(arm: Any, theta_d: np.ndarray) -> np.ndarray:
     >>> rigid_tip_path(None, np.array([[0.0, 0.0]])).tolist()
     [[1.0, 0.0]]
     """
-    a = _resolve_arm(arm)
+    a = resolve_arm(arm)
     theta_d = np.asarray(theta_d, dtype=float)
     return tip_path(a, theta_d, np.zeros((theta_d.shape[0] if theta_d.ndim == 2 else 0, a.n_delta)))
 
@@ -603,7 +603,7 @@ def tip_metrics(t: np.ndarray, theta: np.ndarray, delta: np.ndarray, theta_d: np
     >>> tip_metrics(t, th, d, th).residual_vibration
     (0.0, 0.0)
     """
-    a = _resolve_arm(arm)
+    a = resolve_arm(arm)
     nan_n = (math.nan,) * a.n_links
     if status == "diverged" or not (np.all(np.isfinite(theta)) and np.all(np.isfinite(delta))):
         return TipMetrics("diverged", nan_n, nan_n, nan_n, math.nan, math.nan)

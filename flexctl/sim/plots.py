@@ -14,7 +14,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .records import divergence_reason, result_kind
+from .outcome import divergence_reason, result_kind
 
 __all__ = ["envelope", "chatters", "draw_signal", "short_reason", "mark_divergence", "plot_result",
            "plot_tip_path"]

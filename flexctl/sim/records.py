@@ -10,13 +10,20 @@ save, load, metrics, plot and display methods are implemented in
 from __future__ import annotations
 
 import copy
+import dataclasses
+import json
+import os
+from pathlib import Path
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import control as ct
 
-__all__ = ["LoopResult", "BatchResult", "result_kind", "divergence_reason"]
+from .outcome import divergence_reason, result_kind
+from .result_io import META_KEY
+
+__all__ = ["LoopResult", "BatchResult", "load_result", "result_kind", "divergence_reason"]
 
 
 class _ResultAPI:
@@ -33,7 +40,7 @@ class _ResultAPI:
 
     def time_response(self) -> ct.TimeResponseData:
         """The result as a `control.TimeResponseData` (`flexctl.results.time_response`)."""
-        from .results import time_response
+        from .result_io import time_response
 
         cache = self.__dict__.setdefault("_time_response", {})
         if self._squeeze not in cache:
@@ -85,13 +92,13 @@ class _ResultAPI:
 
     def to_pandas(self) -> Any:
         """A `pandas.DataFrame`, one column per signal (needs pandas, not a flexctl dependency)."""
-        from .results import result_to_pandas
+        from .result_io import result_to_pandas
 
         return result_to_pandas(self)
 
     def metrics(self, theta0: Any = None, thetaF: Any = None, tf: float | None = None) -> Any:
         """Metrics (`flexctl.results.result_metrics`): a `flexctl.metrics.Metrics`, one per run for a batch."""
-        from .results import result_metrics
+        from .result_io import result_metrics
 
         return result_metrics(self, theta0, thetaF, tf)
 
@@ -100,34 +107,33 @@ class _ResultAPI:
 
         Returns a `control.ControlPlot`: ``.figure``, ``.axes`` (3 x 1), ``.lines``.
         """
-        from .results import control_plot, plot_result
+        from .plots import plot_result
+        from .result_io import control_plot
 
         fig = plot_result(self, **kwargs)
         return control_plot(fig, fig.axes[:3])
 
     def save(self, path: Any, metadata: dict[str, Any] | None = None) -> Any:
         """Write the result to one ``.npz`` file (`flexctl.results.save_result`); returns the path."""
-        from .results import save_result
+        from .result_io import save_result
 
         return save_result(self, path, metadata)
 
     @classmethod
     def load(cls, path: Any) -> Any:
         """Read a result written by `save` (`flexctl.results.load_result`)."""
-        from .results import load_result
-
         res = load_result(path)
         if not isinstance(res, cls):
             raise ValueError(f"{str(path)!r} holds a {type(res).__name__}, not a {cls.__name__}")
         return res
 
     def __repr__(self) -> str:
-        from .results import result_repr
+        from .result_io import result_repr
 
         return result_repr(self)
 
     def _repr_html_(self) -> str:
-        from .results import result_html
+        from .result_io import result_html
 
         return result_html(self)
 
@@ -145,6 +151,8 @@ class LoopResult(_ResultAPI):
     message : str
         Why the run diverged.
     """
+
+    kind: ClassVar[str] = "LoopResult"     # `flexctl.sim.outcome.result_kind`
 
     status: str
     response: Any = None
@@ -177,6 +185,8 @@ class BatchResult(_ResultAPI):
     ``b.outputs["theta[1]"]`` is ``b.theta[:, :, 1]``.
     """
 
+    kind: ClassVar[str] = "BatchResult"     # `flexctl.sim.outcome.result_kind`
+
     t: np.ndarray
     theta: np.ndarray
     dtheta: np.ndarray
@@ -202,34 +212,56 @@ class BatchResult(_ResultAPI):
         return ["diverged" if d else "ok" for d in self.diverged]
 
 
-def result_kind(result: Any) -> str:
-    """``"BatchResult"`` or ``"LoopResult"``: which of the two result types `result` is.
+def load_result(path: str | os.PathLike) -> Any:
+    """Read a result written by `save_result`.
 
-    Examples
-    --------
-    >>> from flexctl.sim.records import LoopResult, result_kind
-    >>> result_kind(LoopResult("ok"))
-    'LoopResult'
+    Returns
+    -------
+    LoopResult or BatchResult
+        With a ``metadata`` attribute: the dict given to `save_result`, plus
+        ``"versions"`` (of the saving session) and ``"saved"``.
+
+    Raises
+    ------
+    ValueError
+        If the file is not a flexctl result file.
+    FileNotFoundError
+        If there is no such file.
     """
-    if isinstance(result, BatchResult):
-        return "BatchResult"
-    if isinstance(result, LoopResult):
-        return "LoopResult"
-    raise ValueError(f"result must be a LoopResult or a BatchResult, got {type(result).__name__}")
-
-
-def divergence_reason(result: Any, run: int = 0) -> str:
-    """Why run `run` diverged, or ``""`` if it did not.
-
-    Uses the result's per-run ``message`` when the engine records one;
-    otherwise states what the fast path checks (model validity range, finite
-    state and torque).
-    """
-    if result_kind(result) == "LoopResult":
-        return result.message if result.diverged else ""
-    if not bool(np.asarray(result.diverged)[run]):
-        return ""
-    msgs = getattr(result, "message", None)
-    if msgs is not None and len(msgs) > run and msgs[run]:
-        return str(msgs[run])
-    return "left the model's validity range or went non-finite"
+    path = Path(path)
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        if not path.exists():
+            raise FileNotFoundError(f"no result file {str(path)!r}") from None
+        raise ValueError(f"{str(path)!r} is not a flexctl result file ({exc})") from None
+    with data:
+        if META_KEY not in data.files:
+            raise ValueError(f"{str(path)!r} is not a flexctl result file (no metadata record)")
+        record = json.loads(str(data[META_KEY]))
+        arrays = {k: data[k] for k in data.files if k != META_KEY}
+    meta = {**record.get("metadata", {}), "versions": record.get("versions", {}), "saved": record.get("saved")}
+    if record.get("kind") == "BatchResult":
+        names = {f.name for f in dataclasses.fields(BatchResult)}
+        kw: dict[str, Any] = {k: v for k, v in arrays.items() if k in names}
+        for k in record.get("lists", []):
+            if k in kw:
+                kw[k] = kw[k].tolist()
+        for k in record.get("nones", []):
+            if k in names:
+                kw[k] = None
+        result = BatchResult(**kw)
+    elif record.get("kind") == "LoopResult":
+        response = None
+        if "time" in arrays:
+            response = ct.TimeResponseData(
+                arrays["time"], arrays["outputs"], arrays["states"], arrays["inputs"],
+                output_labels=record["output_labels"], state_labels=record["state_labels"],
+                input_labels=record["input_labels"], sysname=record.get("sysname"),
+                params=record.get("params"), success=record.get("success", True),
+                message=record.get("solver_message"))
+        result = LoopResult(record["status"], response, record.get("message", ""))
+    else:
+        raise ValueError(f"{str(path)!r}: unknown result kind {record.get('kind')!r}")
+    result.metadata = meta
+    return result

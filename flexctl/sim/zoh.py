@@ -131,7 +131,7 @@ def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, subst
             return c_plant(params).zoh_step(x, u, Ts, substeps)
 
     if strictly_proper is None:
-        strictly_proper = _has_arm_interface(plant)
+        strictly_proper = has_arm_interface(plant)
     g, cache = plant.outfcn, {}
 
     def outfcn(t, x, u, params):
@@ -151,7 +151,7 @@ def zoh_plant(plant: ct.NonlinearIOSystem | None = None, Ts: float = 1e-3, subst
                       states=plant.state_labels, params=dict(plant.params), dt=Ts)
 
 
-def _has_arm_interface(plant: ct.NonlinearIOSystem) -> bool:
+def has_arm_interface(plant: ct.NonlinearIOSystem) -> bool:
     n = sum(s.startswith("theta[") for s in plant.state_labels)
     nd = plant.nstates // 2 - n
     if n < 1 or nd < n or nd > 4 * n or plant.nstates % 2:

@@ -82,8 +82,8 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
     import matplotlib.pyplot as plt
     from matplotlib.animation import PillowWriter
 
-    from ..sim.metrics import _resolve_arm, tip_path
-    from ..analysis.modal import _link_points
+    from ..sim.metrics import resolve_arm, tip_path
+    from ..analysis.modal import link_points
 
     p = Path(path)
     if p.suffix.lower() != ".gif":
@@ -94,7 +94,7 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
         raise ValueError(f"fps must be <= {MAX_FPS:g} (a GIF frame lasts at least 20 ms in viewers), got {fps!r}")
     if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 2:
         raise ValueError(f"n_points must be an int >= 2, got {n_points!r}")
-    a = _resolve_arm(arm)
+    a = resolve_arm(arm)
     t = np.asarray(t, dtype=float)
     theta, delta = np.asarray(theta, dtype=float), np.asarray(delta, dtype=float)
     n = a.n_links
@@ -126,7 +126,7 @@ def animate_run(path: str | Path, t: np.ndarray, theta: np.ndarray, delta: np.nd
     with writer.saving(fig, str(p), dpi=80):
         for k in frames:
             q = np.concatenate((theta[k], scale * delta[k]))
-            for line, pts in zip(lines, _link_points(a, q, n_points)):
+            for line, pts in zip(lines, link_points(a, q, n_points)):
                 line.set_data(pts[:, 0], pts[:, 1])
             trace.set_data(tip[:k + 1, 0], tip[:k + 1, 1])
             ax.set_title(f"{title}  $t$ = {t[k]:.2f} s  (deflection x{scale:g})", fontsize=9)
@@ -187,7 +187,7 @@ def _saved_arm(meta: dict[str, Any], run: str | Path) -> Any:
     """The true plant of a saved run: its ``mp`` and ``ei_scale`` metadata (None or absent: nominal) applied
     to its nominal ``arm`` metadata (`flexctl.runner.simulate_case` writes it for a non-default arm)."""
     from ..model.params import ArmParameters
-    from .runner import true_arm
+    from .cases import true_arm
 
     if not isinstance(meta, dict) or (meta.get("mp") is None and meta.get("ei_scale") is None
                                       and meta.get("arm") is None):

@@ -90,7 +90,7 @@ class SweepGrid:
                 raise ValueError(f"SweepGrid.{name} must not be empty")
         if not all(isinstance(c, str) and c for c in self.controllers):
             raise ValueError(f"SweepGrid.controllers must hold names, got {self.controllers!r}")
-        from .runner import CONTROLLERS, MAX_T_END, MIN_T_END
+        from .cases import CONTROLLERS, MAX_T_END, MIN_T_END
 
         unknown = [c for c in self.controllers if c not in CONTROLLERS]
         if unknown:
@@ -284,14 +284,15 @@ def sweep(grid: SweepGrid, executor: Executor | None = None, out: str | os.PathL
         raise ValueError(f"chunk_size must be an int >= 1, got {chunk_size!r}")
     batched = runner is None
     if batched:
-        from .runner import _group_key
+        from .cases import group_key
 
+        key: Callable | None = group_key
         run_chunk: Callable[[list[dict[str, Any]]], list[dict[str, Any]]] = _run_chunk
     else:
-        run_chunk, _group_key, chunk_size = functools.partial(_run_each, runner), None, 1
+        run_chunk, key, chunk_size = functools.partial(_run_each, runner), None, 1
     points = grid.points()
     done, ran = stream_rows(points, run_chunk, out, executor=executor, workers=workers, progress=progress,
-                            chunk_size=chunk_size, group=_group_key, label="sweep",
+                            chunk_size=chunk_size, group=key, label="sweep",
                             note=lambda r: f"{r['controller']} sigma={r['sigma']:g}: {r['status']}")
     return SweepResult([done[p["key"]] for p in points], Path(out), ran=ran, skipped=len(points) - ran)
 
@@ -389,7 +390,7 @@ def _chunks(points: list[dict[str, Any]], size: int, group: Callable[[dict], Any
 
 def _run_chunk(points: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One engine batch of points; if the batch fails, each point runs alone (error rows per point)."""
-    from .runner import run_point, run_points
+    from .cases import run_point, run_points
 
     t0 = time.perf_counter()
     try:

@@ -68,7 +68,7 @@ def run_study(t_end: float = 12.0, tf: float = 3.0, thetaF: float = 0.5) -> dict
         ``{controller: (BatchResult, t_end)}`` with the runs in `PLANTS` order.
     """
     from ..sim.loops import simulate_batch
-    from ..signals.shaping import modal_shaper, simulate_shaped
+    from ..analysis.shaping import modal_shaper, simulate_shaped
 
     T = np.arange(0.0, t_end, 1e-3)
     D = np.zeros((len(PLANTS), 2, T.size))
@@ -141,7 +141,7 @@ def write_study(out_dir: str | Path, results: dict[str, Any] | None = None, gifs
 
     from .animate import animate_run
     from ..analysis.modal import modal_analysis
-    from ..signals.shaping import ei, plot_sensitivity, zv, zvd
+    from ..analysis.shaping import ei, plot_sensitivity, zv, zvd
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

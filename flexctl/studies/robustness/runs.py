@@ -160,7 +160,7 @@ def available(gain_set: str, keys: Sequence[str] | None = None) -> tuple[list[st
 
 @functools.lru_cache(maxsize=8)
 def _shaper(kind: str):
-    from ...signals.shaping import modal_shaper
+    from ...analysis.shaping import modal_shaper
 
     return modal_shaper(kind, modes=(0, 1))
 
@@ -290,7 +290,7 @@ def who_failed(message: str, t: np.ndarray, tau: np.ndarray, tau_max: Any, t_div
 def _simulate(points: list[dict[str, Any]], threads: int | None, block: Any = None):
     from ...sim.loops import simulate_batch
     from ...signals.reference import disturbance
-    from ...signals.shaping import shaped_trajectory
+    from ...analysis.shaping import shaped_trajectory
 
     p0 = points[0]
     key = p0["controller"]
@@ -434,7 +434,7 @@ def check_atlas(controllers: Any, gain_set: str, sigmas: Any, seeds: Any, sensor
             raise ValueError(f"t_end must be >= {lo:.3g} s for {c!r} (precision over t >= {precision_from:g} s "
                              f"and 2 s of residual window after its move), got {t_end!r}")
         make_controller(c, gain_set)
-    from ..runner import MAX_T_END
+    from ..cases import MAX_T_END
 
     if t_end > MAX_T_END:
         raise ValueError(f"t_end must be <= {MAX_T_END:g} s, got {t_end!r}")

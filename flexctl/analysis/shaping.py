@@ -54,7 +54,7 @@ import control as ct
 import scipy.linalg as sla
 import scipy.optimize as so
 
-from .reference import joint_count, per_joint, profile
+from ..signals.reference import joint_count, per_joint, profile
 
 __all__ = ["Shaper", "zv", "zvd", "ei", "convolve", "residual_vibration", "modal_shaper", "shaped_trajectory",
            "shaped_reference", "simulate_shaped", "plot_sensitivity", "KINDS"]
@@ -284,9 +284,9 @@ def residual_vibration(shaper: Shaper, omega: Any, zeta: float = 0.0) -> np.ndar
 
 def _move_frequencies(arm: Any, theta2: Any, joints: str, theta0: Any, thetaF: Any,
                       theta: Any = None) -> tuple[np.ndarray, np.ndarray]:
-    from ..analysis.modal import _as_arm, elbow_angles, modal_analysis
+    from .modal import as_arm, elbow_angles, modal_analysis
 
-    arm = _as_arm(arm)
+    arm = as_arm(arm)
     n = arm.n_links
     if theta is not None:
         theta2 = elbow_angles(theta, n, theta2)
@@ -320,7 +320,7 @@ def _chain_modes(arm: Any, elbows: np.ndarray, joints: str) -> tuple[np.ndarray,
     coordinates with the n rigid-body modes dropped (``"free"``; the joints'
     linearized friction in the damping).
     """
-    from ..analysis.modal import _damping_ratios
+    from .modal import damping_ratios
 
     if joints not in ("free", "locked"):
         raise ValueError(f"joints must be 'free' or 'locked', got {joints!r}")
@@ -334,7 +334,7 @@ def _chain_modes(arm: Any, elbows: np.ndarray, joints: str) -> tuple[np.ndarray,
     Ms, Cs, Ks = (X[np.ix_(idx, idx)] for X in (M, C, K))
     lam = sla.eigh(Ks, Ms, eigvals_only=True)[len(idx) - arm.n_delta:]       # drop the n rigid modes if free
     omega = np.sqrt(lam)
-    return omega / (2 * np.pi), _damping_ratios(Ms, Cs, Ks, omega)
+    return omega / (2 * np.pi), damping_ratios(Ms, Cs, Ks, omega)
 
 
 def modal_shaper(kind: str = "ZV", arm: Any = None, theta2: Any = 0.0, modes: Sequence[int] = (0,),
