@@ -185,3 +185,12 @@ def test_private_names_stay_in_their_module():
 def test_no_module_is_over_700_lines(name):
     n = len(MODULES[name].read_text().splitlines())
     assert n <= MAX_LINES, f"{MODULES[name]} has {n} lines (at most {MAX_LINES})"
+
+
+def test_every_package_is_installed():
+    """pyproject's explicit package list names every package of the source tree (a wheel would lack it)."""
+    import tomllib
+
+    listed = set(tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    packages = {name for name, path in MODULES.items() if path.name == "__init__.py"}
+    assert packages - listed == set()
