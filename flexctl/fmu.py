@@ -37,7 +37,7 @@ from __future__ import annotations
 
 # CFLAGS, CONTROLLER_STEP, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, LOG_CATEGORIES, LS_REF_NAME and
 # LS_REF_VERSION were public names of this module too (not in __all__): they stay importable.
-from .fmi.cli import main
+from .cli.fmu import main
 from .fmi.controller import CONTROLLER_STEP, CONTROLLERS, build_controller, controller_inputs
 from .fmi.description import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MODEL_IDENTIFIER, Dependencies,
                               model_dependencies, model_variables, source_date_epoch)

@@ -21,7 +21,7 @@ HOMES = {
     "model_dependencies": "fmi.description", "source_date_epoch": "fmi.description",
     "reference_result": "fmi.reference", "LS_REF_DIR": "fmi.reference",
     "build": "fmi.plant", "build_controller": "fmi.controller", "controller_inputs": "fmi.controller",
-    "CONTROLLERS": "fmi.controller", "build_ssp": "fmi.ssp", "ModelProbe": "fmi.probe", "main": "fmi.cli",
+    "CONTROLLERS": "fmi.controller", "build_ssp": "fmi.ssp", "ModelProbe": "fmi.probe", "main": "cli.fmu",
 }
 ROOT = Path(flexctl.__file__).resolve().parent
 

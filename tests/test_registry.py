@@ -24,7 +24,7 @@ from flexctl.cli import build_parser, main
 from flexctl.laws import registry
 from flexctl.laws.registry import (LAWS, REGISTRY, c_constants, controller_keys, entry, gain_layout, gain_offsets,
                                    key_of, kinds, label, law_code, make_block)
-from flexctl.laws.codes import CONTROL_HEADER
+from flexctl.native.codes import CONTROL_HEADER
 from flexctl.loops import simulate_batch
 from flexctl.native.codegen import control_headers, model_headers
 from flexctl.params import ArmParameters

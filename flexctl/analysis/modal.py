@@ -26,7 +26,8 @@ import scipy.linalg as sla
 import control as ct
 
 from ..model.arm import FlexibleArm
-from ..model.params import ArmParameters
+from ..model.modes import damping_ratios
+from ..model.params import ArmParameters, check_angle
 from ..blocks.plant import param_names
 
 __all__ = [
@@ -58,14 +59,6 @@ def as_arm(arm: FlexibleArm | ArmParameters | ct.NonlinearIOSystem | None) -> Fl
                      f"got {type(arm).__name__}")
 
 
-def check_angle(value: float, name: str = "theta2") -> float:
-    try:
-        angle = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not np.isfinite(angle):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return angle
 
 
 def elbow_angles(theta: Any, n_links: int, theta2: Any = 0.0) -> Any:
@@ -382,18 +375,6 @@ def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float
                        arm, angles)
 
 
-def damping_ratios(M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """Damping ratio of the damped eigenvalue nearest to each natural frequency."""
-    n = len(M)
-    A = np.block([[np.zeros((n, n)), np.eye(n)],
-                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
-    ev = np.linalg.eigvals(A)
-    ev = ev[ev.imag > 0]
-    zeta = np.empty(len(omega))
-    for k, w in enumerate(omega):
-        nearest = ev[np.argmin(np.abs(np.abs(ev) - w))]
-        zeta[k] = -nearest.real / abs(nearest)
-    return zeta
 
 
 def linearize_arm(plant: ct.NonlinearIOSystem | FlexibleArm | ArmParameters | None = None, theta2: float = 0.0,

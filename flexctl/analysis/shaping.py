@@ -320,7 +320,7 @@ def _chain_modes(arm: Any, elbows: np.ndarray, joints: str) -> tuple[np.ndarray,
     coordinates with the n rigid-body modes dropped (``"free"``; the joints'
     linearized friction in the damping).
     """
-    from .modal import damping_ratios
+    from ..model.modes import damping_ratios
 
     if joints not in ("free", "locked"):
         raise ValueError(f"joints must be 'free' or 'locked', got {joints!r}")

@@ -10,7 +10,6 @@ face (``flexctl.fmu.build``, ``python -m flexctl.fmu``):
 - `flexctl.fmi.ssp`: the closed loop as an SSP package;
 - `flexctl.fmi.reference`: the plant FMU's reference result (FMI-LS-REF);
 - `flexctl.fmi.probe`: `ModelProbe`, direct access to an FMU's C model for tests;
-- `flexctl.fmi.cli`: ``python -m flexctl.fmu``.
 
 The variables, the C headers and the compiler are `flexctl.native`'s, shared
 with the closed-loop engine.

@@ -61,9 +61,11 @@ import control as ct
 import scipy.linalg as sla
 
 from ..model.arm import FlexibleArm
+from ..model.modes import damping_ratios
+from ..model.params import check_angle
 from ..model.params import ArmParameters
 from ..blocks.controller import DEFAULT_TAU_MAX, ControlLaw, Signals, controller_block
-from .codes import gain_layout
+from ..native.codes import gain_layout
 from .gains import check_gain
 from .sliding_surface import SurfaceState, switch
 
@@ -83,8 +85,6 @@ class FastDesign(dict):
 
 def _design_configuration(arm, theta2: Any) -> tuple[np.ndarray, Any]:
     """``q0`` at rest with the elbow angles ``theta[1..n-1] = theta2`` (a scalar: every elbow)."""
-    from ..analysis.modal import check_angle
-
     n = arm.n_links
     q0 = np.zeros(arm.n_q)
     if n == 2 or np.ndim(theta2) == 0:
@@ -137,8 +137,6 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: f
     >>> fast_gain(ArmParameters(n_links=3))["G"].shape
     (3, 6)
     """
-    from ..analysis.modal import damping_ratios
-
     p = ArmParameters() if nominal is None else nominal
     if not isinstance(p, (ArmParameters, FlexibleArm)):
         raise ValueError(f"nominal must be ArmParameters, FlexibleArm or None, got {type(nominal).__name__}")

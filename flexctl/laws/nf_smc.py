@@ -33,7 +33,7 @@ import control as ct
 
 from ..model.params import ArmParameters
 from ..blocks.controller import DEFAULT_TAU_MAX, ControlLaw, controller_block
-from .codes import gain_layout
+from ..native.codes import gain_layout
 from .fuzzy_gain import DEFAULT_SINGLETONS, fuzzy_gain
 from .gains import check_gain
 from .neuro_fuzzy import NETWORK_INPUTS, n_rules, rule_features

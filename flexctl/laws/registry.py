@@ -6,12 +6,12 @@ Every place that lists the controllers reads this table: the command line
 robustness atlas, the mode-convergence study and the compiled engine
 (`flexctl.engine.KINDS`) and the controller FMUs (`flexctl.fmi.controller`).
 A new controller is one row of `REGISTRY` (and, for a new law, one row of
-`flexctl.laws.codes.LAWS` and its C twin in ``fmu/arm_control.c``).
+`flexctl.native.codes.LAWS` and its C twin in ``fmu/arm_control.c``).
 
 `REGISTRY` holds the user-selectable controllers, by key, in table order:
 ``sta``, ``nfsmc``, ``smc``, ``pd``, ``composite``. Each row names its
 factory, label and law class; the law's C kind and gain layout come from
-`flexctl.laws.codes` (the table of the laws' C twins, which also generates
+`flexctl.native.codes` (the table of the laws' C twins, which also generates
 the C constants). ``defaults`` are the untuned gains (the factory keywords
 of the ``untuned`` gain set, the paper experiment's gains); a law's own
 `ControlLaw.default_gains` fill in any gain a factory is not given. The
@@ -38,7 +38,7 @@ from typing import Any, Callable, Mapping
 import control as ct
 
 from ..model.params import ArmParameters
-from .codes import LAWS, LawCode, c_constants, gain_layout, gain_offsets, kinds, law_code
+from ..native.codes import LAWS, LawCode, c_constants, gain_layout, gain_offsets, kinds, law_code
 from .composite import CompositeLaw, composite_smc
 from .computed_torque import computed_torque
 from .nf_smc import NFSMCLaw, nf_smc

@@ -19,7 +19,7 @@ import control as ct
 
 from ..model.params import ArmParameters
 from ..blocks.controller import DEFAULT_TAU_MAX, ControlLaw, controller_block
-from .codes import gain_layout
+from ..native.codes import gain_layout
 from .gains import check_gain
 from .sliding_surface import SurfaceState, switch
 

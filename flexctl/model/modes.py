@@ -32,7 +32,7 @@ from scipy.optimize import brentq
 
 from .params import ArmParameters
 
-__all__ = [
+__all__ = ["damping_ratios", 
     "LinkModes",
     "gauss_points",
     "frequency_equation",
@@ -342,3 +342,28 @@ def arm_modes(p: ArmParameters) -> tuple[LinkModes, ...]:
     """
     return tuple(clamped_mass_modes(link.length, link.rho, link.EI, M, J, link.n_modes)
                  for link, (M, J) in zip(p.links, tip_loads(p)))
+
+
+def damping_ratios(M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Damping ratio of the damped eigenvalue nearest to each natural frequency.
+
+    `M`, `C`, `K` are the mass, damping and stiffness matrices of ``M x'' + C x' + K x = 0`` and
+    `omega` the undamped natural frequencies [rad/s] whose damped eigenvalues are wanted.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexctl.model.modes import damping_ratios
+    >>> damping_ratios(np.eye(1), 0.2 * np.eye(1), np.eye(1), np.array([1.0])).round(12).tolist()
+    [0.1]
+    """
+    n = len(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    ev = np.linalg.eigvals(A)
+    ev = ev[ev.imag > 0]
+    zeta = np.empty(len(omega))
+    for k, w in enumerate(omega):
+        nearest = ev[np.argmin(np.abs(np.abs(ev) - w))]
+        zeta[k] = -nearest.real / abs(nearest)
+    return zeta

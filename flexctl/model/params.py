@@ -36,7 +36,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["ArmParameters", "LinkParameters", "MODELS", "MAX_MODES", "MAX_LINKS", "unit_of"]
+__all__ = ["ArmParameters", "LinkParameters", "MODELS", "MAX_MODES", "MAX_LINKS", "unit_of", "check_angle"]
 
 MAX_MODES = 4
 MAX_LINKS = 6
@@ -506,3 +506,21 @@ def _link_from_dict(i: int, raw: Any) -> LinkParameters:
 
 
 UNITS.update({name: unit_of(name) for name in ArmParameters.flat_names(2) + ["n_modes"]})
+
+
+def check_angle(value: float, name: str = "theta2") -> float:
+    """`value` as a finite float angle [rad]; ValueError naming `name` and the value otherwise.
+
+    Examples
+    --------
+    >>> from flexctl.model.params import check_angle
+    >>> check_angle(0.5)
+    0.5
+    """
+    try:
+        angle = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not np.isfinite(angle):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return angle

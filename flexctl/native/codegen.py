@@ -17,7 +17,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..laws.codes import CONTROL_HEADER, c_constants
+from .codes import CONTROL_HEADER, c_constants
 from ..model.arm import MAX_TIP_DEFLECTION_RATIO, FlexibleArm
 from ..model.params import ArmParameters
 from ..model.signal_table import plant_signals
@@ -226,7 +226,7 @@ def model_headers(params: ArmParameters | None = None) -> dict[str, bytes]:
 
 def control_headers() -> dict[str, bytes]:
     """The generated header of the C laws' constants (``CtrlKind``, the ``CTRL_G_*`` gain offsets, the gain
-    counts), from the laws' table `flexctl.laws.codes.LAWS`; ``fmu/arm_control.h`` includes it.
+    counts), from the laws' table `flexctl.native.codes.LAWS`; ``fmu/arm_control.h`` includes it.
 
     Examples
     --------

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..laws.codes import kinds, law_code
+from .codes import kinds, law_code
 from ..model.arm import FlexibleArm, arm_of, arm_params  # noqa: F401  (arm_of, arm_params: also the engine's names)
 from ..model.params import ArmParameters
 from ..signals.reference import per_joint
@@ -28,7 +28,7 @@ from .variables import tunable
 __all__ = ["KINDS", "EngineSensors", "engine_law_type", "arm_params", "arm_of", "pack_arm", "pack_params",
            "LawSpec", "law_spec", "pack_gains", "reference_vector"]
 
-#: Law class name -> C kind (CtrlKind of the generated arm_control_kinds.h), a view of `flexctl.laws.codes.LAWS`.
+#: Law class name -> C kind (CtrlKind of the generated arm_control_kinds.h), a view of `flexctl.native.codes.LAWS`.
 KINDS = kinds()
 _DECOUPLING = {"reduced": 0, "rigid": 1, "collocated": 2}
 _INPUTS = {"s": 0, "e": 1, "de": 2}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from typing import Sequence
 
-from ..cli import main as cli_main
+from . import main as cli_main
 
 __all__ = ["main"]
 
@@ -19,7 +19,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     Examples
     --------
     >>> import contextlib, io
-    >>> from flexctl.fmi.cli import main
+    >>> from flexctl.cli.fmu import main
     >>> err = io.StringIO()
     >>> with contextlib.redirect_stderr(err):
     ...     status = main(["build", "-o", "arm.txt"])
