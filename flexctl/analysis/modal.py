@@ -27,7 +27,7 @@ import control as ct
 
 from ..model.arm import FlexibleArm
 from ..model.modes import damping_ratios
-from ..model.params import ArmParameters, check_angle
+from ..model.params import ArmParameters, check_angle, elbow_angles
 from ..blocks.plant import param_names
 
 __all__ = [
@@ -61,54 +61,6 @@ def as_arm(arm: FlexibleArm | ArmParameters | ct.NonlinearIOSystem | None) -> Fl
 
 
 
-def elbow_angles(theta: Any, n_links: int, theta2: Any = 0.0) -> Any:
-    """The ``theta2`` (the elbow angles ``theta[1..n-1]``) that 0-based joint angles `theta` give.
-
-    ``theta2=`` (of `flexctl.controllers.composite.fast_gain`, `composite_smc`,
-    `flexctl.shaping.modal_shaper`) counts joints from 1, the paper's way: it
-    is ``theta[1]``. Their ``theta=`` counts from 0, as the signals do. The
-    shoulder ``theta[0]`` does not change a planar arm's modes: unused.
-
-    Parameters
-    ----------
-    theta : array_like, shape (n_links,) or (m, n_links)
-        One configuration, or m configurations, of every joint [rad].
-    n_links : int
-        Number of joints n (>= 2).
-    theta2 : object
-        The ``theta2`` given beside `theta` (0.0: not given).
-
-    Returns
-    -------
-    float or numpy.ndarray
-        Two joints: ``theta[1]`` (a float), or (m,) for m configurations;
-        n joints: ``theta[1:]``, (n-1,) or (m, n-1).
-
-    Examples
-    --------
-    >>> from flexctl.modal import elbow_angles
-    >>> elbow_angles([0.0, 0.3], 2), elbow_angles([[0.0, 0.1], [0.5, 0.2]], 2).tolist()
-    (0.3, [0.1, 0.2])
-    >>> elbow_angles([0.0, 0.3, -0.2], 3).tolist()
-    [0.3, -0.2]
-    >>> elbow_angles([0.0, 0.3], 2, theta2=0.3)
-    Traceback (most recent call last):
-    ...
-    ValueError: give theta (joint angles counting from 0) or theta2 (theta[1]), not both; got theta = [0.0, 0.3], theta2 = 0.3
-    """
-    if not (isinstance(theta2, (int, float)) and not isinstance(theta2, bool) and theta2 == 0.0):
-        raise ValueError(f"give theta (joint angles counting from 0) or theta2 (theta[1]), not both; "
-                         f"got theta = {theta!r}, theta2 = {theta2!r}")
-    try:
-        th = np.asarray(theta, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"theta must be {n_links} joint angles (counting from 0), got {theta!r}") from None
-    if th.ndim not in (1, 2) or th.shape[-1] != n_links or n_links < 2 or not np.all(np.isfinite(th)):
-        raise ValueError(f"theta must be finite joint angles theta[0..{n_links - 1}] of shape ({n_links},) "
-                         f"or (m, {n_links}), got {theta!r}")
-    if n_links == 2:
-        return float(th[1]) if th.ndim == 1 else th[:, 1].copy()
-    return th[..., 1:].copy()
 
 
 def _joint_angles(arm: FlexibleArm, theta2: float = 0.0, theta1: float = 0.0,

@@ -54,6 +54,7 @@ import control as ct
 import scipy.linalg as sla
 import scipy.optimize as so
 
+from ..model.params import elbow_angles
 from ..signals.reference import joint_count, per_joint, profile
 
 __all__ = ["Shaper", "zv", "zvd", "ei", "convolve", "residual_vibration", "modal_shaper", "shaped_trajectory",
@@ -284,7 +285,7 @@ def residual_vibration(shaper: Shaper, omega: Any, zeta: float = 0.0) -> np.ndar
 
 def _move_frequencies(arm: Any, theta2: Any, joints: str, theta0: Any, thetaF: Any,
                       theta: Any = None) -> tuple[np.ndarray, np.ndarray]:
-    from .modal import as_arm, elbow_angles, modal_analysis
+    from .modal import as_arm, modal_analysis
 
     arm = as_arm(arm)
     n = arm.n_links
@@ -366,7 +367,7 @@ def modal_shaper(kind: str = "ZV", arm: Any = None, theta2: Any = 0.0, modes: Se
         The move, for ``theta2="move"``.
     theta : array_like, shape (n,) or (m, n), optional
         The design configuration(s) as joint angles counting from 0, like the
-        signals (`flexctl.modal.elbow_angles`): ``theta=[0, a]`` is
+        signals (`flexctl.model.params.elbow_angles`): ``theta=[0, a]`` is
         ``theta2=a`` (``theta2`` is ``theta[1]``). Give it or `theta2`, not both.
 
     Returns

@@ -62,7 +62,7 @@ import scipy.linalg as sla
 
 from ..model.arm import FlexibleArm
 from ..model.modes import damping_ratios
-from ..model.params import check_angle
+from ..model.params import check_angle, elbow_angles
 from ..model.params import ArmParameters
 from ..blocks.controller import DEFAULT_TAU_MAX, ControlLaw, Signals, controller_block
 from ..native.codes import gain_layout
@@ -113,7 +113,7 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: f
         ``theta[1..n-1]``, or give n - 1 angles.
     theta : array_like, shape (n,), optional
         The design configuration as joint angles counting from 0, like the
-        signals (`flexctl.modal.elbow_angles`): ``theta=[0, a]`` is
+        signals (`flexctl.model.params.elbow_angles`): ``theta=[0, a]`` is
         ``theta2=a``. Give it or `theta2`, not both.
     zeta_f : float
         Damping ratio targeted for each damped mode, in (0, 1].
@@ -145,8 +145,6 @@ def fast_gain(nominal: ArmParameters | None = None, theta2: Any = 0.0, zeta_f: f
     arm = p if isinstance(p, FlexibleArm) else FlexibleArm(p)
     n = arm.n_links
     if theta is not None:
-        from ..analysis.modal import elbow_angles
-
         theta2 = elbow_angles(theta, n, theta2)
     q0, theta2 = _design_configuration(arm, theta2)
     M, K = arm.mass_matrix(q0), arm.K
