@@ -66,7 +66,7 @@ def reference_csv(names: list[str], values: np.ndarray) -> bytes:
     >>> import numpy as np
     >>> from flexctl.fmi.reference import reference_csv
     >>> reference_csv(["time", "x"], np.array([[0.0, 0.1]]))
-    b'time,x\n0.0,0.1\n'
+    b'time,x\\n0.0,0.1\\n'
     """
     lines = [",".join(names)] + [",".join(repr(float(v)) for v in row) for row in values]
     return ("\n".join(lines) + "\n").encode()
