@@ -121,7 +121,7 @@ def _modes_per_link(n_modes: int | Sequence[int]) -> tuple[int, ...]:
 
 def _compile(n_modes: int | Sequence[int], sources: Sequence[str] = _SOURCES,
              c_sources: Sequence[str] = _C_SOURCES, kind: str = "engine") -> Path:
-    from . import fmu
+    from .. import fmu
 
     counts = _modes_per_link(n_modes)
     cc = fmu.require_compiler()

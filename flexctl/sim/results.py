@@ -68,7 +68,7 @@ def _versions() -> dict[str, str]:
     import control
     import scipy
 
-    from . import __version__
+    from .. import __version__
 
     return {"flexctl": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
             "control": control.__version__, "python": platform.python_version()}

@@ -332,7 +332,7 @@ def demo(out: str | Path = "flexctl-out", quick: bool = False, progress: bool = 
     flexctl.fmu.BuildError
         If there is no C compiler; checked before any computation.
     """
-    from . import fmu
+    from .. import fmu
     from .paper import PaperSetup, reproduce
     from ..progress import Progress
 
