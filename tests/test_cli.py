@@ -47,7 +47,11 @@ def test_simulate(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "status: ok" in proc.stdout
     metrics = json.loads((tmp_path / "sta_sigma6_seed3.json").read_text())
-    assert metrics["status"] == "ok" and metrics["precision"] < 0.05 and "peak_torque[1]" in metrics
+    assert metrics["status"] == "ok" and "peak_torque[1]" in metrics
+    # A fixed seed makes the run deterministic: measured 3.6318e-4 rad (seed 4: 2.31e-4, sigma 7: 5.56e-4,
+    # sigma 0: 4.5e-5). The engine equals the Python loop to 1e-12, so compilers and libm move this max
+    # by far less than the 1 % allowed; a change of gain, disturbance or reference moves it by more.
+    assert metrics["precision"] == pytest.approx(3.6318e-4, rel=0.01)
     lines = (tmp_path / "sta_sigma6_seed3.csv").read_text().splitlines()
     assert lines[0].startswith("t,theta[0],theta[1]") and len(lines) == 4501
     assert (tmp_path / "sta_sigma6_seed3.png").stat().st_size > 5000
@@ -95,9 +99,18 @@ def test_sweep(tmp_path):
     assert "0 runs made, 8 found" in again.stdout
 
 
-def test_bench(capsys):
+def test_bench(plant_bench, monkeypatch, capsys):
+    """`flexctl bench` runs the suites it is given and prints their table (the plant suite's rows are
+    run once per session, shared with test_bench); its progress goes to stderr."""
+    import flexctl.bench
+    from flexctl.bench import format_table
+
+    monkeypatch.setattr(flexctl.bench, "run_suites", plant_bench.replay)
     assert main(["bench", "--suite", "plant", "--repeats", "1"]) == 0
-    assert "plant rhs call" in capsys.readouterr().out
+    assert plant_bench.calls == [(["plant"], 1)]
+    out, err = capsys.readouterr()
+    assert out == format_table(plant_bench.rows) + "\n" and "plant rhs call" in out
+    assert err == "running suite plant ...\n"
 
 
 # ------------------------------------------------------------------ bad input

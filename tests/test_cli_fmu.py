@@ -1,7 +1,6 @@
 """``flexctl fmu build-controller`` and ``flexctl fmu build-ssp``: outputs, and user errors in one line."""
 
 import json
-import shutil
 import zipfile
 
 import pytest
@@ -9,8 +8,7 @@ from fmpy import read_model_description
 
 from flexctl.cli import main
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="needs a C compiler")
+pytestmark = pytest.mark.needs_cc
 
 
 def test_help(capsys):

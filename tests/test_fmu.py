@@ -26,22 +26,16 @@ from flexctl.fmu import TUNABLE, BuildError, ModelProbe, build, fmi_headers_dir,
 
 from conftest import check_directional_derivatives
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="needs a C compiler")
+pytestmark = pytest.mark.needs_cc
 
 STOP, H, HOLD = 5.0, 1e-3, 1e-2   # test horizon, communication step, input hold [s]
 
 
 # ----------------------------------------------------------------- fixtures
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    """FMI 2 and FMI 3 FMUs of the default arm, built once, with extracted copies."""
-    d = tmp_path_factory.mktemp("fmu")
-    out = {}
-    for v in (2, 3):
-        path = build(d / f"arm{v}.fmu", fmi_version=v)
-        out[v] = (path, Path(extract(path, unzipdir=d / f"x{v}")))
-    return out
+def fmus(plant_fmus):
+    """FMI 2 and FMI 3 FMUs of the default arm with extracted copies (built once per run, conftest)."""
+    return plant_fmus
 
 
 def held_torques(t: np.ndarray) -> np.ndarray:
@@ -205,13 +199,14 @@ def test_tunable_bounds_agree_with_arm_parameters(fmus):
 
 # ------------------------------------------------- the C model vs arm.py
 @pytest.fixture(scope="module")
-def probes(tmp_path_factory):
+def probes(tmp_path_factory, plant_fmus):
     """C model probes for the default arm and for a 3-mode arm with friction and a heavier payload."""
     d = tmp_path_factory.mktemp("probe")
     cases = {"default": ArmParameters(),
              "3 modes": ArmParameters(n_modes=3, mp=0.25, Jp=1e-3, zeta1=0.03, viscous1=0.05,
                                       coulomb2=0.02, coulomb_velocity=0.05, viscous2=0.01)}
-    return {k: (p, ModelProbe(build(d / f"{i}.fmu", p), d / f"p{i}")) for i, (k, p) in enumerate(cases.items())}
+    return {k: (p, ModelProbe(plant_fmus[2][0] if k == "default" else build(d / f"{i}.fmu", p), d / f"p{i}"))
+            for i, (k, p) in enumerate(cases.items())}
 
 
 @pytest.mark.parametrize("case", ["default", "3 modes"])

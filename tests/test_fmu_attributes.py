@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import ctypes
 import re
-import shutil
 import time
 
 import numpy as np
@@ -16,8 +15,7 @@ from fmpy import extract, read_model_description
 from flexctl import ArmParameters, FlexibleArm, __version__, plant_signals
 from flexctl.fmu import build, nominal_values, source_date_epoch
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="needs a C compiler")
+pytestmark = pytest.mark.needs_cc
 
 EPOCH = 1767225600  # 2026-01-01T00:00:00Z
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import ctypes
-import shutil
 import zipfile
 from pathlib import Path
 
@@ -16,11 +15,10 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from flexctl.controllers import nf_smc, smc, super_twisting
-from flexctl.fmu import build, build_controller, controller_inputs
+from flexctl.fmu import build_controller, controller_inputs
 from flexctl.loops import simulate_batch
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="needs a C compiler")
+pytestmark = pytest.mark.needs_cc
 
 TS, STOP = 1e-3, 10.0
 FACTORIES = {"sta": super_twisting, "nfsmc": nf_smc, "smc": smc}
@@ -28,17 +26,11 @@ INPUTS = controller_inputs(2)
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    """Plant FMUs (FMI 2, 3) and controller FMUs (every law, FMI 2 and 3), with extracted copies."""
-    d = tmp_path_factory.mktemp("ctrl")
-    out = {}
-    for v in (2, 3):
-        path = build(d / f"arm{v}.fmu", fmi_version=v)
-        out["arm", v] = (path, Path(extract(path, unzipdir=d / f"arm{v}")))
-        for name in FACTORIES:
-            path = build_controller(d / f"{name}{v}.fmu", name, fmi_version=v)
-            out[name, v] = (path, Path(extract(path, unzipdir=d / f"{name}{v}")))
-    return out
+def fmus(plant_fmus, controller_fmus):
+    """Plant FMUs (FMI 2, 3) and controller FMUs (every law, FMI 2 and 3), with extracted copies
+    (built once per run, conftest)."""
+    assert set(FACTORIES) == {name for name, _ in controller_fmus}
+    return {**{("arm", v): f for v, f in plant_fmus.items()}, **controller_fmus}
 
 
 class Slave:

@@ -9,20 +9,18 @@ ways: nothing missing, nothing spurious.
 from __future__ import annotations
 
 import ctypes
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import fmpy
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 
 from flexctl import plant_signals
-from flexctl.fmu import TUNABLE, build, model_dependencies
+from flexctl.fmu import TUNABLE, model_dependencies
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="needs a C compiler")
+pytestmark = pytest.mark.needs_cc
 
 SIG = plant_signals(2)
 STATES, INPUTS = SIG.names("states"), SIG.names("inputs")
@@ -35,9 +33,9 @@ P0 = {"zeta1": 0.03, "zeta2": 0.02, "viscous1": 0.1, "viscous2": 0.05, "coulomb1
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    d = tmp_path_factory.mktemp("deps")
-    return {v: Path(extract(build(d / f"arm{v}.fmu", fmi_version=v), unzipdir=d / f"x{v}")) for v in (2, 3)}
+def fmus(plant_fmus):
+    """The extracted plant FMUs, FMI 2 and 3 (built once per run, conftest)."""
+    return {v: unz for v, (_, unz) in plant_fmus.items()}
 
 
 def xml_dependencies(md) -> dict[str, dict[str, set[str]]]:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import ctypes
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -11,24 +10,22 @@ import pytest
 import control as ct
 
 import fmpy
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 
 from flexctl import ArmParameters, arm_plant, plant_signals
-from flexctl.fmu import build, nominal_values
+from flexctl.fmu import nominal_values
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="needs a C compiler")
+pytestmark = pytest.mark.needs_cc
 
 STATES = plant_signals(2).names("states")
 FRICTION = {"viscous1": 0.1, "coulomb2": 0.02, "coulomb_velocity": 0.05, "zeta1": 0.03}
 
 
 @pytest.fixture(scope="module")
-def fmu3(tmp_path_factory):
-    d = tmp_path_factory.mktemp("me3")
-    path = build(d / "arm3.fmu", fmi_version=3)
-    return path, Path(extract(path, unzipdir=d / "x"))
+def fmu3(plant_fmus):
+    """The FMI 3 plant FMU and its extracted copy (built once per run, conftest)."""
+    return plant_fmus[3]
 
 
 def test_fmi3_model_exchange_under_cvode_matches_the_python_plant(fmu3):

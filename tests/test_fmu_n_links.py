@@ -10,7 +10,6 @@ scipy DOP853) to 1e-9, and its directional derivatives equal differences of
 the Python plant.
 """
 
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -26,8 +25,7 @@ from flexctl.plant import plant_signals
 from conftest import check_directional_derivatives
 from test_fmu import Slave
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="needs a C compiler")
+pytestmark = pytest.mark.needs_cc
 
 THREE = ArmParameters(n_links=3, model="exact", n_modes=(1, 2, 3), mp=0.05, zeta2=0.02, viscous3=0.01)
 TWO_EXACT = ArmParameters(model="exact")

@@ -11,7 +11,6 @@ the Gauss-Seidel master holds to simulate_batch.
 
 from __future__ import annotations
 
-import shutil
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -21,7 +20,7 @@ import pytest
 
 from fmpy import extract, read_model_description
 
-from flexctl.fmu import build, build_controller, build_ssp, controller_inputs
+from flexctl.fmu import build_ssp, controller_inputs
 
 from test_fmu_controllers import Slave, cosimulate
 
@@ -35,8 +34,7 @@ except ImportError:             # the fmpy test below runs without it
 
 needs_libcosim = pytest.mark.skipif(CosimExecution is None,
                                     reason="libcosimpy (pip install libcosimpy) is not installed")
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="needs a C compiler")
+pytestmark = pytest.mark.needs_cc
 
 TS, STOP = 1e-3, 10.0
 NS = 1_000_000_000          # libcosim counts time in nanoseconds
@@ -50,12 +48,9 @@ def quiet():
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    d = tmp_path_factory.mktemp("cosim")
-    out = {"arm": build(d / "arm.fmu")}
-    for name in ("sta", "nfsmc", "smc"):
-        out[name] = build_controller(d / f"{name}.fmu", name)
-    return out
+def fmus(plant_fmus, controller_fmus):
+    """The FMI 2 plant and controller FMUs (built once per run, conftest)."""
+    return {"arm": plant_fmus[2][0], **{name: controller_fmus[name, 2][0] for name in ("sta", "nfsmc", "smc")}}
 
 
 def vrs(path) -> dict[str, int]:

@@ -82,7 +82,7 @@ def test_table1_columns_are_numeric_per_joint_and_explained():
     """Issue 12: a rise-time column that is the reference's own, a chattering sum over joints,
     a 'torque std' that was G sigma, paper columns mixing numbers and words."""
     from flexctl.paper import COLUMNS, run_grid, table1_rows
-    from flexctl.reference import disturbance, disturbance_gain
+    from flexctl.reference import disturbance
 
     setup = PaperSetup(horizon=4.5, sigmas=(0.0, 120.0), seeds=1)
     rows = table1_rows(run_grid(setup, processes=1), setup)
@@ -95,12 +95,20 @@ def test_table1_columns_are_numeric_per_joint_and_explained():
             assert isinstance(r[k], float)
     sta120 = next(r for r in rows if r["controller"] == "STA" and r["sigma"] == 120.0)
     assert math.isnan(sta120["paper_rise_time_s"]) and "rise time 'Bad'" in sta120["paper_note"]
-    # the d_std columns are the standard deviation of the torque actually applied
-    T = np.arange(0, 200, 1e-3)
-    d = disturbance(T, 6.0, seed=0, scaling="acceleration")
-    G = disturbance_gain("acceleration")
-    want = 6.0 * np.linalg.norm(G[0]) / np.sqrt(2)
-    assert np.std(d[0]) == pytest.approx(want, rel=0.02)
+    # the d_std columns are the standard deviation of the torque actually applied: the table prints
+    # sigma |G[i]| / sqrt(2); here the eq. 42 torques are drawn on the setup's own grid for 40 seeds
+    # and their std is taken over seeds and time (180 000 samples per joint). The estimate's relative
+    # standard error is sqrt(Var(w^2 sin^2) / N) / (2 E[w^2 sin^2]) = 0.94 / sqrt(N) = 0.22 %, so
+    # 1 % is 4.5 standard errors; a missing sqrt(2) is 41 % off, the torque scaling 10 times.
+    for r in rows:
+        if r["sigma"] == 0.0:
+            assert r["d_std_Nm[0]"] == r["d_std_Nm[1]"] == 0.0
+            continue
+        raw = np.stack([disturbance(setup.T, r["sigma"], seed=k, Tw=setup.Tw, scaling=setup.scaling)
+                        for k in range(40)])                          # (seeds, joints, times)
+        for i in range(2):
+            assert r[f"d_std_Nm[{i}]"] == pytest.approx(np.std(raw[:, i]), rel=0.01), (r["controller"], i)
+    assert sum(r["sigma"] > 0 for r in rows) == 2                      # STA and NF-SMC at sigma = 120
     sta0 = next(r for r in rows if r["controller"] == "STA" and r["sigma"] == 0.0)
     assert abs(sta0["rise_lag_s"]) < 0.05              # a controller that tracks well hardly lags
 
