@@ -17,6 +17,8 @@ from flexctl import ArmParameters, FlexibleArm, ModelValidityError
 from flexctl.engine import CPlant, model_library, pack_arm, pack_params
 from flexctl.plant import _outputs
 
+pytestmark = pytest.mark.needs_cc
+
 #: The exact model without the second-order terms (ArmParameters' exact default has both).
 PLAIN = dict(foreshortening=False, curvature=False)
 CASES = [

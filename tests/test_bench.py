@@ -45,6 +45,7 @@ def _value(cell: str, unit: str) -> float:
     return float(number)
 
 
+@pytest.mark.needs_cc
 def test_model_suite_times_both_models(capsys):
     assert bench.main(["--repeats", "1", "--suite", "model"]) == 0
     table = _table(capsys.readouterr().out)
@@ -105,6 +106,7 @@ def test_median_time_is_the_median_per_call_after_one_warm_up(monkeypatch):
     assert next(cost, None) is None                                   # 1 + 3 x 4 calls, no more
 
 
+@pytest.mark.needs_cc
 def test_engine_batch_throughput_is_runs_per_second():
     """The engine suite's per-core figure: a rate of whole simulate_batch calls (not asserted against a target)."""
     import math
@@ -115,6 +117,7 @@ def test_engine_batch_throughput_is_runs_per_second():
     assert math.isfinite(rate) and rate > 0
 
 
+@pytest.mark.needs_cc
 def test_links_suite_times_the_two_link_arm_and_says_why_not_for_three():
     """One row per arm of the links suite: a time, or 'unavailable' with the reason (never silently absent)."""
     from flexctl.benchmarks import links

@@ -28,6 +28,8 @@ def test_every_command_has_help(capsys):
     assert ".json (metrics" in out                          # simulate says it writes the metrics JSON
 
 
+@pytest.mark.slow
+@pytest.mark.needs_cc
 def test_demo_quick(tmp_path):
     proc = run("demo", "--quick", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
@@ -41,6 +43,7 @@ def test_demo_quick(tmp_path):
             assert written.relative_to(tmp_path).as_posix() in index, written
 
 
+@pytest.mark.needs_cc
 def test_simulate(tmp_path):
     proc = run("simulate", "--controller", "sta", "--sigma", "6", "--seed", "3", "--t-end", "4.5",
                "--out", str(tmp_path))
@@ -75,6 +78,8 @@ def test_modes_plot_without_suffix_says_what_it_wrote(tmp_path, capsys):
     assert (tmp_path / "m.png").exists() and not (tmp_path / "m").exists()
 
 
+@pytest.mark.slow
+@pytest.mark.needs_cc
 def test_fmu_build(tmp_path, capsys):
     params = tmp_path / "p.json"
     params.write_text(json.dumps({"mp": 0.2}))
@@ -86,6 +91,8 @@ def test_fmu_build(tmp_path, capsys):
     assert md.fmiVersion == "3.0"
 
 
+@pytest.mark.slow
+@pytest.mark.needs_cc
 def test_sweep(tmp_path):
     args = ("sweep", "--controllers", "sta,nfsmc", "--sigma", "0,20", "--seeds", "2", "--t-end", "4.5",
             "--workers", "2", "--out", str(tmp_path))
@@ -195,6 +202,7 @@ def test_bad_input_is_one_line_status_2_nothing_written(args, message, workdir, 
     assert _tree(workdir) == before
 
 
+@pytest.mark.slow
 def test_bad_input_through_the_real_command(workdir):
     """The installed entry point behaves the same: one line, status 2, no traceback, no file."""
     before = _tree(workdir)
@@ -205,6 +213,7 @@ def test_bad_input_through_the_real_command(workdir):
     assert _tree(workdir) == before
 
 
+@pytest.mark.slow
 def test_no_compiler_fails_before_any_work(workdir, monkeypatch, capsys):
     monkeypatch.setenv("PATH", str(workdir / "empty-bin"))
     monkeypatch.delenv("CC", raising=False)
@@ -221,6 +230,7 @@ def test_no_compiler_fails_before_any_work(workdir, monkeypatch, capsys):
     assert _tree(workdir) == before
 
 
+@pytest.mark.needs_cc
 def test_simulate_of_a_diverged_run_says_why_and_when(tmp_path, capsys):
     """NF-SMC at sigma = 120 leaves the model's range at t = 1.006 s (default exact model): stdout, the JSON and the PNG say so;
     the JSON is strict JSON (NaN as null, never the string "nan")."""
@@ -306,6 +316,7 @@ def test_params_file_errors_name_the_option_and_the_field(tmp_path, capsys):
     assert "--params file" in err and "EI3" in err
 
 
+@pytest.mark.needs_cc
 def test_a_three_link_arm_runs_through_simulate(tmp_path, capsys):
     """The engine runs n-link arms: the paper's move (0.5 rad on every joint in 3 s) overloads link 0 of a
     three-link chain, and the run says so, naming every link's deflection and the model's range."""

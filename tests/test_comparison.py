@@ -86,6 +86,7 @@ def test_configurations_set_the_limit_and_the_gains():
     assert sta.block("tuned").params["sta_lam"][0] > 5.0
 
 
+@pytest.mark.needs_cc
 def test_the_torque_limit_is_never_exceeded_on_the_engine():
     setup = PaperSetup()
     d = np.stack([disturbance(setup.T, 120.0, seed=k, scaling="acceleration") for k in range(3)])

@@ -11,6 +11,8 @@ from flexctl.modal import linear_matrices
 from flexctl.params import ArmParameters
 from flexctl.reference import disturbance
 
+pytestmark = pytest.mark.needs_cc
+
 T10 = np.arange(0, 10, 1e-3)
 
 

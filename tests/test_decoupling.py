@@ -18,6 +18,8 @@ from flexctl.controllers.equivalent_control import EquivalentControl
 from flexctl.loops import simulate_batch
 from flexctl.params import ArmParameters
 
+pytestmark = pytest.mark.needs_cc
+
 NOMINAL = ArmParameters(mp=0.12, zeta1=0.02, viscous1=0.01, coulomb2=0.02)
 
 

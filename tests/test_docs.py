@@ -9,6 +9,7 @@ import pytest
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
+@pytest.mark.slow
 def test_sphinx_build_warning_free(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
                            str(DOCS), str(tmp_path / "html")], capture_output=True, text=True)
@@ -66,6 +67,7 @@ def test_the_docs_have_python_blocks_to_run():
                                   "docs/tutorials/wire-your-own.md"} <= files
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("where, start, code", BLOCKS, ids=[f"{f}:{n}" for f, n, _ in BLOCKS])
 def test_every_python_block_of_the_docs_runs_as_a_standalone_script(where, start, code, tmp_path,
                                                                      monkeypatch):

@@ -20,6 +20,8 @@ from flexctl.params import ArmParameters
 from flexctl.paper import PaperSetup, make_controller
 from flexctl.reference import disturbance, trajectory
 
+pytestmark = pytest.mark.needs_cc
+
 SETUP = PaperSetup()
 T10 = SETUP.T                                   # 10 s at 1 kHz
 NAMES = ("STA", "NF-SMC", "SMC")

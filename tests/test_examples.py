@@ -50,6 +50,7 @@ def test_modal_analysis_example(tmp_path, capsys):
         assert ", ".join(want) in docs, (joints, want)
 
 
+@pytest.mark.needs_cc
 def test_model_mismatch_example_prints_the_table_of_the_controller_docs(capsys):
     module = runpy.run_path(str(EXAMPLES / "model_mismatch.py"))
     table = module["main"]()

@@ -272,6 +272,7 @@ def test_joint_trajectory_is_eq41_per_joint():
         np.testing.assert_array_equal(np.array([pos[i], vel[i], acc[i]]), [r[0] for r in one])
 
 
+@pytest.mark.needs_cc
 @pytest.mark.parametrize("arm", [flexctl.ArmParameters(model="exact", foreshortening=True, curvature=True),
                                  flexctl.ArmParameters(n_links=3, n_modes=(2, 1, 3), foreshortening=True,
                                                        curvature=True, mp=0.05)], ids=["2x2", "2x1x3"])

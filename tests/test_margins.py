@@ -40,6 +40,7 @@ def _perturbed_run(ctrl, arm, t_end, seed=0, size=1e-10):
     return T, dev
 
 
+@pytest.mark.needs_cc
 def test_real_unstable_eigenvalue_is_the_growth_rate_of_the_engine():
     ctrl = computed_torque(**UNTUNED_PD)
     e = loop_eigen(linearized_loop(ctrl, SOFT), SOFT)
@@ -52,6 +53,7 @@ def test_real_unstable_eigenvalue_is_the_growth_rate_of_the_engine():
     assert norm[-1] < 1e-3                                      # still small: the linear regime
 
 
+@pytest.mark.needs_cc
 def test_oscillatory_unstable_eigenvalue_is_growth_and_frequency_of_the_engine():
     ctrl = computed_torque(**TUNED_PD)
     e = loop_eigen(linearized_loop(ctrl, SOFT), SOFT)

@@ -18,6 +18,8 @@ def _metrics(status="ok", precision=1e-4):
                    two, two, two, two)
 
 
+@pytest.mark.slow
+@pytest.mark.needs_cc
 def test_reproduce_writes_figures_and_tables(tmp_path):
     setup = PaperSetup(horizon=4.5, sigmas=(0.0, 6.0, 120.0), seeds=1)
     rep = reproduce(tmp_path, setup, processes=2, break_sigmas=(6.0, 200.0),
@@ -78,6 +80,7 @@ def test_make_controller_names():
         make_controller("PID", PaperSetup())
 
 
+@pytest.mark.needs_cc
 def test_table1_columns_are_numeric_per_joint_and_explained():
     """Issue 12: a rise-time column that is the reference's own, a chattering sum over joints,
     a 'torque std' that was G sigma, paper columns mixing numbers and words."""
@@ -185,6 +188,7 @@ def _inside(inner, outer, tol=1.0):
             and inner.y1 <= outer.y1 + tol)
 
 
+@pytest.mark.needs_cc
 def test_divergence_notes_stay_inside_their_panel_and_crosses_sit_on_curves(paper_figures):
     figs, _ = paper_figures
     fig = figs["fig10_position_error_sigma120.png"]
@@ -214,6 +218,7 @@ def test_divergence_notes_stay_inside_their_panel_and_crosses_sit_on_curves(pape
     assert crosses == 4                                 # two controllers x two joints
 
 
+@pytest.mark.needs_cc
 def test_difference_panels_have_units_and_the_range_of_the_difference(paper_figures):
     figs, grid = paper_figures
     for name in ("fig02_link0_modes.png", "fig04_torques.png", "fig10_position_error_sigma120.png"):
@@ -230,6 +235,7 @@ def test_difference_panels_have_units_and_the_range_of_the_difference(paper_figu
             assert lo <= x.min() and hi >= x.max() and (hi - lo) < 1.2 * span, (name, (lo, hi), x.min(), x.max())
 
 
+@pytest.mark.needs_cc
 def test_torque_figure_shows_both_controllers_once_each(paper_figures):
     figs, _ = paper_figures
     fig = figs["fig04_torques.png"]
@@ -245,6 +251,7 @@ def test_torque_figure_shows_both_controllers_once_each(paper_figures):
     assert all(ln.get_linestyle() == "--" for ln in nf)
 
 
+@pytest.mark.needs_cc
 def test_link_figures_are_named_like_their_titles(paper_figures):
     figs, _ = paper_figures
     for name, link in (("fig02_link0_modes.png", 0), ("fig03_link1_modes.png", 1)):

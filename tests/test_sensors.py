@@ -45,6 +45,7 @@ def test_quantisation_error_is_at_most_half_a_count_and_zero_on_the_grid():
     assert np.array_equal(SensorModel(encoder_counts=None).measure(q, q)[0], q)
 
 
+@pytest.mark.needs_cc
 def test_c_measurement_equals_the_python_model_bit_for_bit():
     lib = engine.engine_library(2)
     rng = np.random.default_rng(1)
@@ -146,6 +147,7 @@ def test_delay_shifts_the_applied_torque_by_exactly_one_sample():
     np.testing.assert_allclose(ta, b.tau[0, :300], rtol=0, atol=1e-12)
 
 
+@pytest.mark.needs_cc
 @pytest.mark.parametrize("name", ["STA", "NF-SMC", "SMC"])
 def test_engine_equals_numpy_fallback_with_sensors_over_5_s(name):
     """5 s at 1 kHz (the move and 2 s of settling), two noise seeds, delay and quantisation on.
@@ -167,6 +169,7 @@ def test_engine_equals_numpy_fallback_with_sensors_over_5_s(name):
     assert np.abs(ideal.theta - c.theta).max() > 1e-5        # the sensors do act on the loop
 
 
+@pytest.mark.needs_cc
 @pytest.mark.parametrize("name", ["STA", "NF-SMC"])
 @pytest.mark.parametrize("backend", ["python", "c"])
 def test_interconnect_with_sensor_blocks_equals_engine(name, backend):

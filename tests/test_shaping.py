@@ -138,6 +138,7 @@ def test_shaped_trajectory_derivatives_are_consistent():
     np.testing.assert_allclose((vel_p - vel_m) / (2 * h), acc, atol=1e-7)
 
 
+@pytest.mark.needs_cc
 def test_engine_with_shaped_reference_equals_the_python_block_loop():
     """python-control interconnect (0.3 s) and the batched Python law (10 s) against the engine."""
     s = modal_shaper("ZV", modes=(0, 1))
