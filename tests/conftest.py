@@ -38,20 +38,25 @@ def pytest_collection_modifyitems(config, items):
 
 
 CONTROLLERS = ("sta", "nfsmc", "smc")
+#: SOURCE_DATE_EPOCH of the session's plant FMUs: 2026-01-01T00:00:00Z
+FMU_EPOCH = 1767225600
 
 
 @pytest.fixture(scope="session")
 def plant_fmus(tmp_path_factory) -> dict[int, tuple[Path, Path]]:
-    """The default arm's plant FMU, FMI 2 and FMI 3, built once per run: version -> (fmu, extracted copy)."""
+    """The default arm's plant FMU, FMI 2 and FMI 3, built once per run with SOURCE_DATE_EPOCH =
+    `FMU_EPOCH`: version -> (fmu, extracted copy)."""
     from fmpy import extract
 
     from flexctl.fmu import build
 
     d = tmp_path_factory.mktemp("plant_fmus")
     out = {}
-    for v in (2, 3):
-        path = build(d / f"arm{v}.fmu", fmi_version=v)
-        out[v] = (path, Path(extract(path, unzipdir=d / f"x{v}")))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SOURCE_DATE_EPOCH", str(FMU_EPOCH))          # reproducible: test_fmu_attributes rebuilds them
+        for v in (2, 3):
+            path = build(d / f"arm{v}.fmu", fmi_version=v)
+            out[v] = (path, Path(extract(path, unzipdir=d / f"x{v}")))
     return out
 
 

@@ -15,20 +15,15 @@ from fmpy import extract, read_model_description
 from flexctl import ArmParameters, FlexibleArm, __version__, plant_signals
 from flexctl.fmu import build, nominal_values, source_date_epoch
 
-pytestmark = pytest.mark.needs_cc
+from conftest import FMU_EPOCH as EPOCH      # 2026-01-01T00:00:00Z, the session FMUs' build time
 
-EPOCH = 1767225600  # 2026-01-01T00:00:00Z
+pytestmark = pytest.mark.needs_cc
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    d = tmp_path_factory.mktemp("attrs")
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SOURCE_DATE_EPOCH", str(EPOCH))
-    try:
-        return {v: build(d / f"arm{v}.fmu", fmi_version=v) for v in (2, 3)}
-    finally:
-        mp.undo()
+def fmus(plant_fmus):
+    """The plant FMUs, FMI 2 and 3, built once per run with SOURCE_DATE_EPOCH = EPOCH (conftest)."""
+    return {v: path for v, (path, _) in plant_fmus.items()}
 
 
 @pytest.mark.parametrize("model", ["first_order", "exact"])
