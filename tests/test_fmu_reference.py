@@ -36,8 +36,9 @@ STOP, H = 2.0, 1e-3
 # Measured worst case (ddelta[3], the fastest mode's rate): 7.2e-9 through co-simulation (the FMU's
 # own Dormand-Prince 5(4) at the experiment tolerance 1e-9) and 2.4e-6 through model exchange
 # (fmpy's CVode at the same tolerance); the Python reference (DOP853, rtol 1e-10) is within 1e-10
-# of one at rtol 1e-12. A plant 0.1 % too stiff in EI1 is off by >= 3.7e-3 on every output, a
-# 1 % change of zeta1 by >= 1.2e-3: 180 and 60 times the looser bound.
+# of one at rtol 1e-12. An FMU built with EI1 0.1 % too stiff misses on every output by >= 1.7e-3
+# (85 times the looser bound; 5e-2 on the fastest mode's rate); one with zeta1 1 % higher misses by
+# more than 10 times the bound on every output that moves (asserted below).
 TOLERANCE = {"CoSimulation": 1e-7, "ModelExchange": 2e-5}
 
 
