@@ -28,6 +28,8 @@ def test_every_command_has_help(capsys):
     assert ".json (metrics" in out                          # simulate says it writes the metrics JSON
 
 
+@pytest.mark.slow
+@pytest.mark.needs_cc
 def test_demo_quick(tmp_path):
     proc = run("demo", "--quick", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
@@ -41,13 +43,18 @@ def test_demo_quick(tmp_path):
             assert written.relative_to(tmp_path).as_posix() in index, written
 
 
+@pytest.mark.needs_cc
 def test_simulate(tmp_path):
     proc = run("simulate", "--controller", "sta", "--sigma", "6", "--seed", "3", "--t-end", "4.5",
                "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     assert "status: ok" in proc.stdout
     metrics = json.loads((tmp_path / "sta_sigma6_seed3.json").read_text())
-    assert metrics["status"] == "ok" and metrics["precision"] < 0.05 and "peak_torque[1]" in metrics
+    assert metrics["status"] == "ok" and "peak_torque[1]" in metrics
+    # A fixed seed makes the run deterministic: measured 3.6318e-4 rad (seed 4: 2.31e-4, sigma 7: 5.56e-4,
+    # sigma 0: 4.5e-5). The engine equals the Python loop to 1e-12, so compilers and libm move this max
+    # by far less than the 1 % allowed; a change of gain, disturbance or reference moves it by more.
+    assert metrics["precision"] == pytest.approx(3.6318e-4, rel=0.01)
     lines = (tmp_path / "sta_sigma6_seed3.csv").read_text().splitlines()
     assert lines[0].startswith("t,theta[0],theta[1]") and len(lines) == 4501
     assert (tmp_path / "sta_sigma6_seed3.png").stat().st_size > 5000
@@ -71,6 +78,8 @@ def test_modes_plot_without_suffix_says_what_it_wrote(tmp_path, capsys):
     assert (tmp_path / "m.png").exists() and not (tmp_path / "m").exists()
 
 
+@pytest.mark.slow
+@pytest.mark.needs_cc
 def test_fmu_build(tmp_path, capsys):
     params = tmp_path / "p.json"
     params.write_text(json.dumps({"mp": 0.2}))
@@ -82,6 +91,8 @@ def test_fmu_build(tmp_path, capsys):
     assert md.fmiVersion == "3.0"
 
 
+@pytest.mark.slow
+@pytest.mark.needs_cc
 def test_sweep(tmp_path):
     args = ("sweep", "--controllers", "sta,nfsmc", "--sigma", "0,20", "--seeds", "2", "--t-end", "4.5",
             "--workers", "2", "--out", str(tmp_path))
@@ -95,9 +106,18 @@ def test_sweep(tmp_path):
     assert "0 runs made, 8 found" in again.stdout
 
 
-def test_bench(capsys):
+def test_bench(plant_bench, monkeypatch, capsys):
+    """`flexctl bench` runs the suites it is given and prints their table (the plant suite's rows are
+    run once per session, shared with test_bench); its progress goes to stderr."""
+    import flexctl.bench
+    from flexctl.bench import format_table
+
+    monkeypatch.setattr(flexctl.bench, "run_suites", plant_bench.replay)
     assert main(["bench", "--suite", "plant", "--repeats", "1"]) == 0
-    assert "plant rhs call" in capsys.readouterr().out
+    assert plant_bench.calls == [(["plant"], 1)]
+    out, err = capsys.readouterr()
+    assert out == format_table(plant_bench.rows) + "\n" and "plant rhs call" in out
+    assert err == "running suite plant ...\n"
 
 
 # ------------------------------------------------------------------ bad input
@@ -182,6 +202,7 @@ def test_bad_input_is_one_line_status_2_nothing_written(args, message, workdir, 
     assert _tree(workdir) == before
 
 
+@pytest.mark.slow
 def test_bad_input_through_the_real_command(workdir):
     """The installed entry point behaves the same: one line, status 2, no traceback, no file."""
     before = _tree(workdir)
@@ -192,6 +213,7 @@ def test_bad_input_through_the_real_command(workdir):
     assert _tree(workdir) == before
 
 
+@pytest.mark.slow
 def test_no_compiler_fails_before_any_work(workdir, monkeypatch, capsys):
     monkeypatch.setenv("PATH", str(workdir / "empty-bin"))
     monkeypatch.delenv("CC", raising=False)
@@ -208,6 +230,7 @@ def test_no_compiler_fails_before_any_work(workdir, monkeypatch, capsys):
     assert _tree(workdir) == before
 
 
+@pytest.mark.needs_cc
 def test_simulate_of_a_diverged_run_says_why_and_when(tmp_path, capsys):
     """NF-SMC at sigma = 120 leaves the model's range at t = 1.006 s (default exact model): stdout, the JSON and the PNG say so;
     the JSON is strict JSON (NaN as null, never the string "nan")."""
@@ -293,6 +316,7 @@ def test_params_file_errors_name_the_option_and_the_field(tmp_path, capsys):
     assert "--params file" in err and "EI3" in err
 
 
+@pytest.mark.needs_cc
 def test_a_three_link_arm_runs_through_simulate(tmp_path, capsys):
     """The engine runs n-link arms: the paper's move (0.5 rad on every joint in 3 s) overloads link 0 of a
     three-link chain, and the run says so, naming every link's deflection and the model's range."""

@@ -18,6 +18,8 @@ def _metrics(status="ok", precision=1e-4):
                    two, two, two, two)
 
 
+@pytest.mark.slow
+@pytest.mark.needs_cc
 def test_reproduce_writes_figures_and_tables(tmp_path):
     setup = PaperSetup(t_end=4.5, sigmas=(0.0, 6.0, 120.0), seeds=1)
     rep = reproduce(tmp_path, setup, workers=2, break_sigmas=(6.0, 200.0),
@@ -78,11 +80,12 @@ def test_make_controller_names():
         make_controller("PID", PaperSetup())
 
 
+@pytest.mark.needs_cc
 def test_table1_columns_are_numeric_per_joint_and_explained():
     """Issue 12: a rise-time column that is the reference's own, a chattering sum over joints,
     a 'torque std' that was G sigma, paper columns mixing numbers and words."""
     from flexctl.paper import COLUMNS, run_grid, table1_rows
-    from flexctl.reference import disturbance, disturbance_gain
+    from flexctl.reference import disturbance
 
     setup = PaperSetup(t_end=4.5, sigmas=(0.0, 120.0), seeds=1)
     rows = table1_rows(run_grid(setup, workers=1), setup)
@@ -95,12 +98,20 @@ def test_table1_columns_are_numeric_per_joint_and_explained():
             assert isinstance(r[k], float)
     sta120 = next(r for r in rows if r["controller"] == "STA" and r["sigma"] == 120.0)
     assert math.isnan(sta120["paper_rise_time_s"]) and "rise time 'Bad'" in sta120["paper_note"]
-    # the d_std columns are the standard deviation of the torque actually applied
-    T = np.arange(0, 200, 1e-3)
-    d = disturbance(T, 6.0, seed=0, scaling="acceleration")
-    G = disturbance_gain("acceleration")
-    want = 6.0 * np.linalg.norm(G[0]) / np.sqrt(2)
-    assert np.std(d[0]) == pytest.approx(want, rel=0.02)
+    # the d_std columns are the standard deviation of the torque actually applied: the table prints
+    # sigma |G[i]| / sqrt(2); here the eq. 42 torques are drawn on the setup's own grid for 40 seeds
+    # and their std is taken over seeds and time (180 000 samples per joint). The estimate's relative
+    # standard error is sqrt(Var(w^2 sin^2) / N) / (2 E[w^2 sin^2]) = 0.94 / sqrt(N) = 0.22 %, so
+    # 1 % is 4.5 standard errors; a missing sqrt(2) is 41 % off, the torque scaling 10 times.
+    for r in rows:
+        if r["sigma"] == 0.0:
+            assert r["d_std_Nm[0]"] == r["d_std_Nm[1]"] == 0.0
+            continue
+        raw = np.stack([disturbance(setup.T, r["sigma"], seed=k, Tw=setup.Tw, scaling=setup.scaling)
+                        for k in range(40)])                          # (seeds, joints, times)
+        for i in range(2):
+            assert r[f"d_std_Nm[{i}]"] == pytest.approx(np.std(raw[:, i]), rel=0.01), (r["controller"], i)
+    assert sum(r["sigma"] > 0 for r in rows) == 2                      # STA and NF-SMC at sigma = 120
     sta0 = next(r for r in rows if r["controller"] == "STA" and r["sigma"] == 0.0)
     assert abs(sta0["rise_lag_s"]) < 0.05              # a controller that tracks well hardly lags
 
@@ -177,6 +188,7 @@ def _inside(inner, outer, tol=1.0):
             and inner.y1 <= outer.y1 + tol)
 
 
+@pytest.mark.needs_cc
 def test_divergence_notes_stay_inside_their_panel_and_crosses_sit_on_curves(paper_figures):
     figs, _ = paper_figures
     fig = figs["fig10_position_error_sigma120.png"]
@@ -206,6 +218,7 @@ def test_divergence_notes_stay_inside_their_panel_and_crosses_sit_on_curves(pape
     assert crosses == 4                                 # two controllers x two joints
 
 
+@pytest.mark.needs_cc
 def test_difference_panels_have_units_and_the_range_of_the_difference(paper_figures):
     figs, grid = paper_figures
     for name in ("fig02_link0_modes.png", "fig04_torques.png", "fig10_position_error_sigma120.png"):
@@ -222,6 +235,7 @@ def test_difference_panels_have_units_and_the_range_of_the_difference(paper_figu
             assert lo <= x.min() and hi >= x.max() and (hi - lo) < 1.2 * span, (name, (lo, hi), x.min(), x.max())
 
 
+@pytest.mark.needs_cc
 def test_torque_figure_shows_both_controllers_once_each(paper_figures):
     figs, _ = paper_figures
     fig = figs["fig04_torques.png"]
@@ -237,6 +251,7 @@ def test_torque_figure_shows_both_controllers_once_each(paper_figures):
     assert all(ln.get_linestyle() == "--" for ln in nf)
 
 
+@pytest.mark.needs_cc
 def test_link_figures_are_named_like_their_titles(paper_figures):
     figs, _ = paper_figures
     for name, link in (("fig02_link0_modes.png", 0), ("fig03_link1_modes.png", 1)):
