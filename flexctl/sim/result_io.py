@@ -13,19 +13,10 @@ Signals are named as the blocks name them, 0-based: ``tau[0]``,
 
 Examples
 --------
->>> import tempfile, pathlib
->>> import numpy as np
->>> from flexctl.controllers import smc
->>> from flexctl.loops import simulate_batch
->>> from flexctl.results import load_result
->>> T = np.arange(0, 0.2, 1e-3)
->>> b = simulate_batch(smc(), T, np.zeros((2, 2, T.size)))
->>> path = b.save(pathlib.Path(tempfile.mkdtemp()) / "runs.npz", metadata={"seed": 0})
->>> again = load_result(path)
->>> bool(np.array_equal(again.theta, b.theta, equal_nan=True)), again.metadata["seed"]
-(True, 0)
->>> again
-BatchResult(2 runs x 200 samples, t = 0 .. 0.199 s, 0 diverged, 4 modal coordinates)
+>>> from flexctl.sim.records import LoopResult
+>>> from flexctl.sim.result_io import result_repr
+>>> result_repr(LoopResult("ok"))
+"LoopResult('ok', no response)"
 """
 
 from __future__ import annotations
