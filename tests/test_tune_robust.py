@@ -121,4 +121,4 @@ def test_objective_and_controller_are_checked():
     with pytest.raises(ValueError, match="objective must be one of"):
         tune("pd", objective="fast")
     with pytest.raises(ValueError, match="for objective 'sigma'"):
-        tune("composite")
+        tune("lqr")                 # every registered controller has a gain box (the composite SMC too)
