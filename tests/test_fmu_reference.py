@@ -20,7 +20,7 @@ from fmpy.util import read_csv
 from fmpy.validation import validate_fmu
 
 from flexctl import ArmParameters, arm_plant
-from flexctl.fmu import LS_REF_DIR, _reference_csv, reference_result
+from flexctl.fmi.reference import LS_REF_DIR, reference_csv, reference_result
 
 pytestmark = pytest.mark.needs_cc
 
@@ -82,7 +82,7 @@ def test_fmu_validates_and_carries_the_ls_ref_manifest(fmus, default_reference, 
 
 @pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("interface", ["CoSimulation", "ModelExchange"])
-def test_replaying_the_default_experiment_matches_the_reference_csv(fmus, version, interface):
+def test_replaying_the_default_experiment_matches_thereference_csv(fmus, version, interface):
     names, values = packaged_result(fmus[version])
     step = float(read_model_description(fmus[version]).defaultExperiment.stepSize)
     # start, stop and tolerance from DefaultExperiment; fmpy's output grid set to its stepSize
@@ -135,8 +135,8 @@ def driven(fmus, tmp_path_factory):
     outputs = [v.name for v in read_model_description(str(fmus[2])).modelVariables if v.causality == "output"]
     assert sorted(outputs) == sorted(names[1:])
     order = [0] + [names.index(n) for n in outputs]
-    (d / "input.csv").write_bytes(_reference_csv(*input_table()))
-    (d / "result.csv").write_bytes(_reference_csv(["time", *outputs], values[:, order]))
+    (d / "input.csv").write_bytes(reference_csv(*input_table()))
+    (d / "result.csv").write_bytes(reference_csv(["time", *outputs], values[:, order]))
     return d
 
 
