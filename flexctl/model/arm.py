@@ -308,11 +308,16 @@ class FlexibleArm(ArmKinematics, ArmValidity):
         return self._nonlinear(q, dq)
 
     def _nonlinear(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        n = self._smooth(q, dq)
+        if self._has_friction:
+            n[..., :self.n_links] += self.friction(dq)
+        return n
+
+    def _smooth(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``h + D q' + K q (+ dV4/dq)``: the nonlinear forces but the joint friction."""
         n = self._bias(q, dq) + self._Dd * dq + self._Kd * q
         if self.curvature is not None:
             n += self.curvature.force(q)
-        if self._has_friction:
-            n[..., :self.n_links] += self.friction(dq)
         return n
 
     def generalized_forces(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
@@ -322,8 +327,10 @@ class FlexibleArm(ArmKinematics, ArmValidity):
         return self._forces(q, dq, self._joint_input(tau, d, q))
 
     def _forces(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> np.ndarray:
-        rhs = -self._nonlinear(q, dq)
+        rhs = -self._smooth(q, dq)
         rhs[..., :self.n_links] += u
+        if self._has_friction:
+            rhs[..., :self.n_links] -= self.friction(dq)
         return rhs
 
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
