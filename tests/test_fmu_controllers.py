@@ -281,7 +281,7 @@ def test_law_block_is_the_key_s_factory_at_the_sample_period(key, factory):
     law, ref = law_block(key, nominal, 2e-3).law, factory(nominal, dt=2e-3).law
     assert key in CONTROLLERS and type(law) is type(ref)
     assert law.prediction == ref.prediction == pytest.approx(1e-3)
-    assert law.model.arm.params == nominal
+    assert law.model.params == nominal
     assert {g: np.asarray(v).tolist() for g, v in law.defaults.items()} == \
         {g: np.asarray(v).tolist() for g, v in ref.defaults.items()}
 
