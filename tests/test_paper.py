@@ -154,7 +154,8 @@ def _figure_set(tmp_path_factory):
     import matplotlib.pyplot as plt
     from matplotlib.figure import Figure
 
-    from flexctl.paper import _figures, _vibration_rows, run_grid
+    from flexctl.paper import _vibration_rows, run_grid
+    from flexctl.studies.paper_figures import paper_figures as draw
 
     setup = PaperSetup(t_end=4.5, sigmas=(0.0, 120.0), seeds=1)
     grid = run_grid(setup, workers=1)
@@ -167,7 +168,7 @@ def _figure_set(tmp_path_factory):
 
     plt.close, Figure.savefig = (lambda fig=None: None), keep
     try:
-        _figures(tmp_path_factory.mktemp("figs"), grid, setup, setup.sigmas, vib)
+        draw(tmp_path_factory.mktemp("figs"), grid, setup, setup.sigmas, vib)
     finally:
         plt.close, Figure.savefig = close, savefig
     return figs, grid
