@@ -55,7 +55,7 @@ def test_every_key_runs_through_the_engine_simulate_sweep_tune_atlas_and_fmu(key
     T = np.arange(0.0, 1.0, 1e-3)
     d = np.stack([disturbance(T, 20.0, seed=1, Tw=1e-3, scaling="acceleration")])
     c = simulate_batch(block, T, d, arm=ArmParameters(model="first_order"))
-    p = simulate_batch(block, T, d, arm=ArmParameters(model="first_order"), backend="numpy")
+    p = simulate_batch(block, T, d, arm=ArmParameters(model="first_order"), backend="python")
     assert not c.diverged[0] and not p.diverged[0]
     np.testing.assert_allclose(c.theta, p.theta, rtol=0, atol=1e-12)
     np.testing.assert_allclose(c.tip_deflection, p.tip_deflection, rtol=0, atol=1e-12)
