@@ -59,10 +59,6 @@ def as_arm(arm: FlexibleArm | ArmParameters | ct.NonlinearIOSystem | None) -> Fl
                      f"got {type(arm).__name__}")
 
 
-
-
-
-
 def _joint_angles(arm: FlexibleArm, theta2: float = 0.0, theta1: float = 0.0,
                   theta: Any = None) -> np.ndarray:
     """The joint angles (n,): `theta` if given, else ``theta[0] = theta1``, ``theta[1] = theta2``, others 0."""
@@ -325,8 +321,6 @@ def modal_analysis(arm: FlexibleArm | ArmParameters | None = None, theta2: float
     zeta = damping_ratios(Ms, Cs, Ks, omega)
     return ModalResult(float(angles[1]) if arm.n_links > 1 else 0.0, joints, omega / (2 * np.pi), zeta, shapes,
                        arm, angles)
-
-
 
 
 def linearize_arm(plant: ct.NonlinearIOSystem | FlexibleArm | ArmParameters | None = None, theta2: float = 0.0,

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Callable, NoReturn, Sequence
 
 
-
 __all__ = ["FIGURE_SUFFIXES", "HelpFormatter", "Parser", "UserError", "add_arm_options", "arm_options",
            "check_arm_runs", "check_engine", "controller_list", "gain_dict", "gain_pair", "key_list",
            "output_dir", "output_file", "params_file", "require_compiler_for", "seed_list", "typed"]

@@ -63,10 +63,6 @@ def cmd_fmu_build(args: argparse.Namespace) -> int:
     return 0
 
 
-
-
-
-
 def cmd_fmu_build_controller(args: argparse.Namespace) -> int:
     from ..fmi.controller import build_controller
 
@@ -186,8 +182,6 @@ def _plants_of(spec: str, nominal=None):
     if nominal is None:
         return default_plants(int(n) if n else 5)
     return box.grid(int(n) if n else 5, fields=["payload", "EI"])
-
-
 
 
 def _check_atlas_arm(controllers: Sequence[str], gain_set: str, arm) -> None:

@@ -554,7 +554,6 @@ def arm_params(arm: Any) -> ArmParameters:
     raise ValueError(f"arm must be FlexibleArm, ArmParameters or None, got {type(arm).__name__}")
 
 
-
 @lru_cache(maxsize=32)
 def arm_of(p: ArmParameters) -> FlexibleArm:
     """The `FlexibleArm` of `p`, built once (parameter sets are hashable and immutable).

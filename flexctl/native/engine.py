@@ -46,11 +46,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.arm import FlexibleArm, ModelValidityError
+from ..model.arm import FlexibleArm, ModelValidityError, arm_of, arm_params
 from ..model.params import ArmParameters
 from .codegen import model_headers
-from .packing import (KINDS, EngineSensors, LawSpec, arm_of, arm_params, law_spec, pack_arm, pack_gains,
-                      pack_params, reference_vector)
+from .packing import (KINDS, EngineSensors, LawSpec, law_spec, pack_arm, pack_gains, pack_params,
+                      reference_vector)
 from .toolchain import BuildError, CompileError, cache_dir, cached_library, source_dir
 
 __all__ = ["EngineUnavailable", "EngineRun", "engine_library", "model_library", "cache_dir", "pack_arm",

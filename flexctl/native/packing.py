@@ -19,13 +19,13 @@ from typing import Any
 import numpy as np
 
 from .codes import kinds, law_code
-from ..model.arm import FlexibleArm, arm_of, arm_params  # noqa: F401  (arm_of, arm_params: also the engine's names)
+from ..model.arm import FlexibleArm, arm_of, arm_params
 from ..model.params import ArmParameters
 from ..signals.reference import per_joint
 from .codegen import arm_data_parts
 from .variables import tunable
 
-__all__ = ["KINDS", "EngineSensors", "engine_law_type", "arm_params", "arm_of", "pack_arm", "pack_params",
+__all__ = ["KINDS", "EngineSensors", "engine_law_type", "pack_arm", "pack_params",
            "LawSpec", "law_spec", "pack_gains", "reference_vector"]
 
 #: Law class name -> C kind (CtrlKind of the generated arm_control_kinds.h), a view of `flexctl.native.codes.LAWS`.
@@ -47,7 +47,6 @@ def engine_law_type(n_joints: int) -> type:
         ("kind", ctypes.c_int), ("decoupling", ctypes.c_int), ("inputs", ctypes.c_int),
         ("prediction", ctypes.c_double), ("tau_max", ctypes.c_double * n_joints),
         ("singletons", ctypes.c_double * 5)]})
-
 
 
 @lru_cache(maxsize=64)
@@ -78,7 +77,6 @@ def pack_params(arm: FlexibleArm | ArmParameters | None) -> np.ndarray:
     """
     p = arm_params(arm)
     return np.array([getattr(p, f) for f in tunable(p.n_links)], dtype=float)
-
 
 
 @dataclass(frozen=True)
@@ -149,7 +147,6 @@ def pack_gains(spec: LawSpec, gains: dict[str, Any]) -> np.ndarray:
             raise ValueError(f"gain {g!r} must be a scalar or have shape ({n},) for {n} joints, got shape {v.shape}")
         out.append(np.broadcast_to(v, (n,)))
     return np.concatenate(out)
-
 
 
 def reference_vector(theta0: Any = 0.0, thetaF: Any = 0.5, tf: Any = 3.0, n_joints: int = 2) -> np.ndarray:

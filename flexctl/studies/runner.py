@@ -13,8 +13,8 @@ from typing import Any
 
 from ..fmi.plant import build as build_fmu
 from ..native.toolchain import require_compiler
-from .cases import (CONTROLLERS, MAX_T_END, MIN_T_END, arm_option, check_arm, check_case, group_key,  # noqa: F401
-                    run_point, run_points, simulate_case, true_arm)
+from .cases import (CONTROLLERS, MAX_T_END, MIN_T_END, arm_option, check_case, run_point,  # noqa: F401
+                    run_points, simulate_case, true_arm)
 
 __all__ = ["CONTROLLERS", "MIN_T_END", "MAX_T_END", "check_case", "true_arm", "arm_option", "run_point", "run_points",
            "simulate_case",
